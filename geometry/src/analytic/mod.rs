@@ -1,0 +1,6 @@
+//! Analytic geometric models in pure Rust, with exact closest points, so that everything
+//! above the geometry layer can be tested without a CAD kernel.
+
+mod axis_box;
+
+pub use axis_box::AxisBox;

@@ -1,0 +1,11 @@
+//! cadapt: anisotropic adaptation of tetrahedral meshes of CAD models by local mesh
+//! modification, after Li, Shephard & Beall, "3D anisotropic mesh adaptation by mesh
+//! modification", CMAME 194 (2005) — "the seed" in these docs.
+//!
+//! Spaces: *physical* coordinates are model units; *metric* (transformed) quantities are
+//! measured after the map `Q` of the metric tensor (seed eqs. 3-4), where the desired edge
+//! length is 1. Every public item says which it takes and returns.
+
+pub mod mesh;
+
+pub use cadapt_geometry as geometry;

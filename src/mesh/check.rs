@@ -1,0 +1,502 @@
+//! The mesh invariants that need no geometry (DESIGN section 3). [`Mesh::check`] returns every
+//! violation found, each naming the entities at fault, so a test or `cadapt check` can say
+//! exactly what is wrong rather than that something is.
+
+use super::topology::{edge_key, sort3};
+use super::{GeomEntity, Mesh, SegId, TetId, TriId, VertId};
+use std::collections::HashSet;
+use std::fmt;
+
+/// One broken invariant.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Violation {
+    /// A live vertex has a NaN or infinite coordinate.
+    NonFiniteCoordinate { vert: VertId },
+    /// A tet refers to a dead or out-of-range vertex.
+    TetDeadVertex { tet: TetId, vert: VertId },
+    /// A tet uses the same vertex twice.
+    TetRepeatedVertex { tet: TetId },
+    /// A tet has zero or negative signed volume (model units³).
+    TetNotPositive { tet: TetId, volume: f64 },
+    /// The vertex-to-tet adjacency of a vertex disagrees with the tets.
+    AdjacencyMismatch { vert: VertId },
+    /// A live vertex is used by no tet.
+    OrphanVertex { vert: VertId },
+    /// A face is used by more than two tets (non-conforming or overlapping mesh).
+    FaceOverused { face: [VertId; 3], uses: u32 },
+    /// Two tets lie on the same side of their shared face (they overlap).
+    FaceSameSide { face: [VertId; 3] },
+    /// A face on the boundary of the tet complex carries no triangle.
+    OpenFaceWithoutTriangle { face: [VertId; 3] },
+    /// A face between tets of two regions carries no interface triangle.
+    InterfaceWithoutTriangle { face: [VertId; 3], regions: [i32; 2] },
+    /// A stored triangle is not a face of any live tet.
+    TriangleNotAFace { tri: TriId },
+    /// A stored triangle refers to a dead vertex or repeats one.
+    TriangleBadVertex { tri: TriId },
+    /// Two stored triangles have the same vertices.
+    TriangleDuplicate { tri: TriId, other: TriId },
+    /// A stored segment is not an edge of any live tet.
+    SegmentNotAnEdge { seg: SegId },
+    /// A stored segment refers to a dead vertex or repeats one.
+    SegmentBadVertex { seg: SegId },
+    /// Two stored segments have the same vertices.
+    SegmentDuplicate { seg: SegId, other: SegId },
+    /// An edge where triangles of two model faces meet, or where one model face ends, lies on
+    /// a model edge but carries no segment.
+    CurveEdgeWithoutSegment { edge: [VertId; 2] },
+    /// A vertex where two model edges meet, or where one ends, is not on a model vertex.
+    CurveEndNotModelVertex { vert: VertId },
+    /// A vertex of a classified mesh has no classification.
+    VertexUnclassified { vert: VertId },
+    /// A tet of a classified mesh has no region (tag 0).
+    TetUnclassified { tet: TetId },
+    /// A vertex is classified on an entity that is not in the closure of a cell it bounds
+    /// (Fig. 14's rule: a mesh entity may bound only mesh entities classified on the same
+    /// model entity or on ones whose closure holds it).
+    VertexNotInClosure {
+        vert: VertId,
+        class: GeomEntity,
+        cell: GeomEntity,
+    },
+    /// A cell is classified on an entity missing from the mesh's model topology.
+    UnknownEntity { entity: GeomEntity },
+    /// A model entity has no mesh entity classified on it.
+    EntityWithoutMesh { entity: GeomEntity },
+}
+
+impl fmt::Display for Violation {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        use Violation::*;
+        let v3 = |x: &[VertId; 3]| format!("({}, {}, {})", x[0], x[1], x[2]);
+        match self {
+            NonFiniteCoordinate { vert } => write!(f, "vertex {vert}: non-finite coordinate"),
+            TetDeadVertex { tet, vert } => write!(f, "tet {tet}: uses dead vertex {vert}"),
+            TetRepeatedVertex { tet } => write!(f, "tet {tet}: repeats a vertex"),
+            TetNotPositive { tet, volume } => {
+                write!(f, "tet {tet}: inverted or flat (signed volume {volume:e})")
+            }
+            AdjacencyMismatch { vert } => write!(f, "vertex {vert}: adjacency out of date"),
+            OrphanVertex { vert } => write!(f, "vertex {vert}: used by no tet"),
+            FaceOverused { face, uses } => {
+                write!(f, "face {}: used by {uses} tets (at most 2)", v3(face))
+            }
+            FaceSameSide { face } => {
+                write!(f, "face {}: two tets on the same side (overlap)", v3(face))
+            }
+            OpenFaceWithoutTriangle { face } => {
+                write!(f, "boundary face {}: no boundary triangle", v3(face))
+            }
+            InterfaceWithoutTriangle { face, regions } => write!(
+                f,
+                "face {} between regions {} and {}: no interface triangle",
+                v3(face),
+                regions[0],
+                regions[1]
+            ),
+            TriangleNotAFace { tri } => write!(f, "triangle {tri}: not a face of any tet"),
+            TriangleBadVertex { tri } => write!(f, "triangle {tri}: dead or repeated vertex"),
+            TriangleDuplicate { tri, other } => {
+                write!(f, "triangle {tri}: duplicates triangle {other}")
+            }
+            SegmentNotAnEdge { seg } => write!(f, "segment {seg}: not an edge of any tet"),
+            SegmentBadVertex { seg } => write!(f, "segment {seg}: dead or repeated vertex"),
+            SegmentDuplicate { seg, other } => {
+                write!(f, "segment {seg}: duplicates segment {other}")
+            }
+            CurveEdgeWithoutSegment { edge } => write!(
+                f,
+                "edge ({}, {}): on a model edge (model faces meet or end there) but no segment",
+                edge[0], edge[1]
+            ),
+            CurveEndNotModelVertex { vert } => write!(
+                f,
+                "vertex {vert}: model edges meet or end there but it is not on a model vertex"
+            ),
+            VertexUnclassified { vert } => write!(f, "vertex {vert}: not classified"),
+            TetUnclassified { tet } => write!(f, "tet {tet}: no region"),
+            VertexNotInClosure { vert, class, cell } => write!(
+                f,
+                "vertex {vert}: classified on {class}, which is not in the closure of {cell} \
+                 that a cell of the vertex is classified on"
+            ),
+            UnknownEntity { entity } => write!(f, "{entity}: used by cells, not in the model"),
+            EntityWithoutMesh { entity } => write!(f, "{entity}: no mesh entity on it"),
+        }
+    }
+}
+
+impl Mesh {
+    /// Verify every invariant that needs no geometry; an empty list means the mesh is valid.
+    ///
+    /// Always: finite coordinates, tets on live distinct vertices with positive volume,
+    /// adjacency in step with the tets, no orphan vertex, each face used by at most two tets
+    /// from opposite sides. For a classified mesh ([`Mesh::is_classified`]) also: every open
+    /// face and every face between two regions covered by a triangle, triangles and segments
+    /// that are faces and edges of tets and not duplicated, segments wherever model faces meet
+    /// or end, model vertices wherever model edges meet or end, every vertex and tet
+    /// classified, each vertex's entity in the closure of the entity of every cell it bounds
+    /// (by the model topology where the mesh has one, else by equal dimension), and with a
+    /// topology, every cell's entity known and every entity meshed.
+    ///
+    /// Cost: O(T log T) time, O(T) memory.
+    pub fn check(&self) -> Vec<Violation> {
+        let mut out = Vec::new();
+        self.check_tets(&mut out);
+        if !out.is_empty() {
+            // Face and classification checks assume tets with valid vertex references.
+            if out
+                .iter()
+                .any(|v| matches!(v, Violation::TetDeadVertex { .. }))
+            {
+                return out;
+            }
+        }
+        let faces = self.faces();
+        for f in &faces {
+            if f.uses > 2 {
+                out.push(Violation::FaceOverused {
+                    face: f.verts,
+                    uses: f.uses,
+                });
+            } else if f.same_side {
+                out.push(Violation::FaceSameSide { face: f.verts });
+            }
+        }
+        if self.is_classified() {
+            self.check_classification(&faces, &mut out);
+        }
+        out
+    }
+
+    fn check_tets(&self, out: &mut Vec<Violation>) {
+        let mut used = vec![false; self.vert_capacity()];
+        for v in self.verts() {
+            if !self.coord(v).is_finite() {
+                out.push(Violation::NonFiniteCoordinate { vert: v });
+            }
+        }
+        for t in self.tets() {
+            let tv = self.tet(t);
+            let mut ok = true;
+            for v in tv {
+                if !self.is_vert_alive(v) {
+                    out.push(Violation::TetDeadVertex { tet: t, vert: v });
+                    ok = false;
+                } else {
+                    used[v.idx()] = true;
+                    if !self.vert_tets(v).contains(&t) {
+                        out.push(Violation::AdjacencyMismatch { vert: v });
+                    }
+                }
+            }
+            if !ok {
+                continue;
+            }
+            let mut s = tv;
+            s.sort();
+            if s.windows(2).any(|w| w[0] == w[1]) {
+                out.push(Violation::TetRepeatedVertex { tet: t });
+                continue;
+            }
+            let vol = self.tet_volume(t);
+            if !(vol > 0.0) {
+                out.push(Violation::TetNotPositive {
+                    tet: t,
+                    volume: vol,
+                });
+            }
+        }
+        for v in self.verts() {
+            if !used[v.idx()] {
+                out.push(Violation::OrphanVertex { vert: v });
+            }
+            if self
+                .vert_tets(v)
+                .iter()
+                .any(|&t| !self.is_tet_alive(t) || !self.tet(t).contains(&v))
+            {
+                out.push(Violation::AdjacencyMismatch { vert: v });
+            }
+        }
+    }
+
+    fn check_classification(&self, faces: &[super::Face], out: &mut Vec<Violation>) {
+        let topo = &self.topology;
+        let has_topo = !topo.is_empty();
+        // Triangles: valid, a face of a tet, unique.
+        let mut tri_keys: Vec<([VertId; 3], TriId)> = Vec::with_capacity(self.n_tris());
+        for f in self.tris() {
+            let tv = self.tri(f);
+            let key = sort3(tv).0;
+            if tv.iter().any(|v| !self.is_vert_alive(*v)) || key[0] == key[1] || key[1] == key[2]
+            {
+                out.push(Violation::TriangleBadVertex { tri: f });
+                continue;
+            }
+            tri_keys.push((key, f));
+        }
+        tri_keys.sort();
+        for w in tri_keys.windows(2) {
+            if w[0].0 == w[1].0 {
+                out.push(Violation::TriangleDuplicate {
+                    tri: w[1].1,
+                    other: w[0].1,
+                });
+            }
+        }
+        for (key, f) in &tri_keys {
+            if faces.binary_search_by(|x| x.verts.cmp(key)).is_err() {
+                out.push(Violation::TriangleNotAFace { tri: *f });
+            }
+        }
+        let has_tri = |key: &[VertId; 3]| tri_keys.binary_search_by(|x| x.0.cmp(key)).is_ok();
+        for f in faces {
+            match f.tets {
+                [Some(_), None] if !has_tri(&f.verts) => {
+                    out.push(Violation::OpenFaceWithoutTriangle { face: f.verts })
+                }
+                [Some(a), Some(b)]
+                    if self.tet_region(a) != self.tet_region(b) && !has_tri(&f.verts) =>
+                {
+                    out.push(Violation::InterfaceWithoutTriangle {
+                        face: f.verts,
+                        regions: [self.tet_region(a), self.tet_region(b)],
+                    })
+                }
+                _ => {}
+            }
+        }
+
+        // Segments: valid, an edge of a tet, unique.
+        let edges = self.edges();
+        let mut seg_keys: Vec<(u64, SegId)> = Vec::with_capacity(self.n_segs());
+        for s in self.segs() {
+            let [a, b] = self.seg(s);
+            if !self.is_vert_alive(a) || !self.is_vert_alive(b) || a == b {
+                out.push(Violation::SegmentBadVertex { seg: s });
+                continue;
+            }
+            seg_keys.push((edge_key(a, b), s));
+        }
+        seg_keys.sort();
+        for w in seg_keys.windows(2) {
+            if w[0].0 == w[1].0 {
+                out.push(Violation::SegmentDuplicate {
+                    seg: w[1].1,
+                    other: w[0].1,
+                });
+            }
+        }
+        for (k, s) in &seg_keys {
+            let [a, b] = [VertId((k >> 32) as u32), VertId(*k as u32)];
+            if edges.binary_search(&[a, b]).is_err() {
+                out.push(Violation::SegmentNotAnEdge { seg: *s });
+            }
+        }
+
+        // Where model faces meet or end there must be a segment.
+        let mut tri_edges: Vec<(u64, i32)> = Vec::with_capacity(3 * tri_keys.len());
+        for (key, f) in &tri_keys {
+            let tag = self.tri_face(*f);
+            for (a, b) in [(0, 1), (0, 2), (1, 2)] {
+                tri_edges.push((edge_key(key[a], key[b]), tag));
+            }
+        }
+        tri_edges.sort_unstable();
+        let has_seg = |k: u64| seg_keys.binary_search_by(|x| x.0.cmp(&k)).is_ok();
+        for group in tri_edges.chunk_by(|a, b| a.0 == b.0) {
+            let distinct = group.chunk_by(|a, b| a.1 == b.1).count();
+            let ends = group.chunk_by(|a, b| a.1 == b.1).any(|g| g.len() == 1);
+            if (distinct > 1 || ends) && !has_seg(group[0].0) {
+                let k = group[0].0;
+                out.push(Violation::CurveEdgeWithoutSegment {
+                    edge: [VertId((k >> 32) as u32), VertId(k as u32)],
+                });
+            }
+        }
+        // Where model edges meet or end there must be a model vertex.
+        let mut seg_ends: Vec<(VertId, i32)> = Vec::with_capacity(2 * seg_keys.len());
+        for (_, s) in &seg_keys {
+            for v in self.seg(*s) {
+                seg_ends.push((v, self.seg_edge(*s)));
+            }
+        }
+        seg_ends.sort_unstable();
+        for group in seg_ends.chunk_by(|a, b| a.0 == b.0) {
+            let distinct = group.chunk_by(|a, b| a.1 == b.1).count();
+            let ends = group.chunk_by(|a, b| a.1 == b.1).any(|g| g.len() == 1);
+            let v = group[0].0;
+            if (distinct > 1 || ends) && self.vert_class(v).is_none_or(|c| c.dim != 0) {
+                out.push(Violation::CurveEndNotModelVertex { vert: v });
+            }
+        }
+
+        // Every vertex and tet classified; each vertex in the closure of its cells.
+        let closure_ok = |class: GeomEntity, cell: GeomEntity| {
+            if has_topo {
+                topo.is_in_closure_of(class, cell)
+            } else {
+                class.dim < cell.dim || class == cell
+            }
+        };
+        let mut flagged: HashSet<(VertId, GeomEntity)> = HashSet::new();
+        let mut check_vert = |v: VertId, cell: GeomEntity, out: &mut Vec<Violation>| {
+            if let Some(class) = self.vert_class(v) {
+                if !closure_ok(class, cell) && flagged.insert((v, cell)) {
+                    out.push(Violation::VertexNotInClosure {
+                        vert: v,
+                        class,
+                        cell,
+                    });
+                }
+            }
+        };
+        for v in self.verts() {
+            if self.vert_class(v).is_none() {
+                out.push(Violation::VertexUnclassified { vert: v });
+            }
+        }
+        for t in self.tets() {
+            let r = self.tet_region(t);
+            if r == 0 {
+                out.push(Violation::TetUnclassified { tet: t });
+                continue;
+            }
+            for v in self.tet(t) {
+                check_vert(v, GeomEntity::region(r), out);
+            }
+        }
+        for (_, f) in &tri_keys {
+            for v in self.tri(*f) {
+                check_vert(v, GeomEntity::face(self.tri_face(*f)), out);
+            }
+        }
+        for (_, s) in &seg_keys {
+            for v in self.seg(*s) {
+                check_vert(v, GeomEntity::edge(self.seg_edge(*s)), out);
+            }
+        }
+
+        if has_topo {
+            let mut used: HashSet<GeomEntity> = HashSet::new();
+            used.extend(self.tets().map(|t| GeomEntity::region(self.tet_region(t))));
+            used.extend(self.tris().map(|f| GeomEntity::face(self.tri_face(f))));
+            used.extend(self.segs().map(|s| GeomEntity::edge(self.seg_edge(s))));
+            used.extend(self.verts().filter_map(|v| self.vert_class(v)));
+            let mut unknown: Vec<_> = used.iter().filter(|e| topo.get(**e).is_none()).collect();
+            unknown.sort();
+            for e in unknown {
+                if e.tag != 0 {
+                    out.push(Violation::UnknownEntity { entity: *e });
+                }
+            }
+            for r in topo.all() {
+                if !used.contains(&r.entity) {
+                    out.push(Violation::EntityWithoutMesh { entity: r.entity });
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::fixtures;
+    use super::*;
+
+    #[test]
+    fn fixtures_are_valid() {
+        for (name, m) in [
+            ("one_tet", fixtures::one_tet()),
+            ("two_tets", fixtures::two_tets()),
+            ("kuhn_cube", fixtures::kuhn_cube()),
+            ("kuhn_grid(3)", fixtures::kuhn_grid(3)),
+        ] {
+            let v = m.check();
+            assert!(v.is_empty(), "{name}: {v:?}");
+        }
+    }
+
+    #[test]
+    fn flipped_tet_is_reported() {
+        let mut m = fixtures::kuhn_cube();
+        let t = TetId(2);
+        let mut tv = m.tet(t);
+        tv.swap(0, 1);
+        m.remove_tet(t);
+        let t2 = m.add_tet(tv, 1);
+        let v = m.check();
+        assert!(
+            v.iter()
+                .any(|x| matches!(x, Violation::TetNotPositive { tet, .. } if *tet == t2)),
+            "{v:?}"
+        );
+    }
+
+    #[test]
+    fn missing_boundary_triangle_is_reported() {
+        let mut m = fixtures::kuhn_cube();
+        let f = m.tris().next().unwrap();
+        m.remove_tri(f);
+        let v = m.check();
+        assert!(v
+            .iter()
+            .any(|x| matches!(x, Violation::OpenFaceWithoutTriangle { .. })));
+    }
+
+    #[test]
+    fn missing_interface_triangle_is_reported() {
+        let mut m = fixtures::two_tets();
+        let f = m
+            .tris()
+            .find(|f| sort3(m.tri(*f)).0 == [VertId(1), VertId(2), VertId(3)])
+            .unwrap();
+        m.remove_tri(f);
+        let v = m.check();
+        assert!(
+            v.iter()
+                .any(|x| matches!(x, Violation::InterfaceWithoutTriangle { .. })),
+            "{v:?}"
+        );
+    }
+
+    #[test]
+    fn overlapping_tets_are_reported() {
+        let mut m = fixtures::one_tet();
+        m.add_tet([VertId(0), VertId(1), VertId(2), VertId(3)], 1);
+        let v = m.check();
+        assert!(v.iter().any(|x| matches!(x, Violation::FaceOverused { .. })
+            || matches!(x, Violation::FaceSameSide { .. })));
+    }
+
+    #[test]
+    fn vertex_off_its_closure_is_reported() {
+        let mut m = fixtures::kuhn_grid(2);
+        let v = m
+            .verts()
+            .find(|v| m.vert_class(*v).is_some_and(|c| c.dim == 2))
+            .unwrap();
+        // A face vertex reclassified into the region lies on triangles it no longer may bound.
+        m.set_vert_class(v, Some(GeomEntity::region(1)), super::super::NO_PARAMS);
+        let found = m.check();
+        assert!(found
+            .iter()
+            .any(|x| matches!(x, Violation::VertexNotInClosure { vert, .. } if *vert == v)));
+    }
+
+    #[test]
+    fn missing_segment_and_unmeshed_entity_are_reported() {
+        let mut m = fixtures::kuhn_cube();
+        let s = m.segs().next().unwrap();
+        let tag = m.seg_edge(s);
+        m.remove_seg(s);
+        let v = m.check();
+        assert!(v
+            .iter()
+            .any(|x| matches!(x, Violation::CurveEdgeWithoutSegment { .. })));
+        assert!(v.iter().any(
+            |x| matches!(x, Violation::EntityWithoutMesh { entity } if *entity == GeomEntity::edge(tag))
+        ));
+    }
+}

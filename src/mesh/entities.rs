@@ -1,0 +1,74 @@
+use cadapt_geometry::GeomEntity;
+use std::collections::HashMap;
+
+/// One model entity as a mesh file records it (Gmsh `$Entities`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct EntityRecord {
+    /// The entity.
+    pub entity: GeomEntity,
+    /// Bounding box `[xmin, ymin, zmin, xmax, ymax, zmax]`, model units; for a vertex, its
+    /// position twice.
+    pub bbox: [f64; 6],
+    /// Physical group tags the entity belongs to.
+    pub physical: Vec<i32>,
+    /// Tags of the bounding entities of dimension `dim - 1`, signed by orientation as Gmsh
+    /// writes them (empty for a vertex).
+    pub bounding: Vec<i32>,
+}
+
+/// The model topology a mesh is classified on: the entities of each dimension and what
+/// bounds them. An empty topology means an unclassified mesh.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ModelTopology {
+    records: [Vec<EntityRecord>; 4],
+    index: HashMap<GeomEntity, usize>,
+}
+
+impl ModelTopology {
+    /// A topology from its records (any order; kept sorted by dimension then tag).
+    pub fn from_records(records: impl IntoIterator<Item = EntityRecord>) -> Self {
+        let mut t = ModelTopology::default();
+        for r in records {
+            t.records[r.entity.dim as usize].push(r);
+        }
+        for d in 0..4 {
+            t.records[d].sort_by_key(|r| r.entity.tag);
+            for (i, r) in t.records[d].iter().enumerate() {
+                t.index.insert(r.entity, i);
+            }
+        }
+        t
+    }
+    /// Whether no entity is recorded.
+    pub fn is_empty(&self) -> bool {
+        self.records.iter().all(Vec::is_empty)
+    }
+    /// Records of dimension `dim` in increasing tag order.
+    pub fn of_dim(&self, dim: u8) -> &[EntityRecord] {
+        &self.records[dim as usize]
+    }
+    /// All records, dimension by dimension.
+    pub fn all(&self) -> impl Iterator<Item = &EntityRecord> {
+        self.records.iter().flatten()
+    }
+    /// The record of `e`, if present.
+    pub fn get(&self, e: GeomEntity) -> Option<&EntityRecord> {
+        self.index
+            .get(&e)
+            .map(|&i| &self.records[e.dim as usize][i])
+    }
+    /// Whether `a` is `b` or lies in the closure of `b` by the recorded bounding relations.
+    /// Unknown entities are in the closure of nothing but themselves.
+    pub fn is_in_closure_of(&self, a: GeomEntity, b: GeomEntity) -> bool {
+        if a == b {
+            return true;
+        }
+        if a.dim >= b.dim {
+            return false;
+        }
+        let Some(rb) = self.get(b) else { return false };
+        rb.bounding
+            .iter()
+            .any(|&t| self.is_in_closure_of(a, GeomEntity::new(b.dim - 1, t.abs())))
+    }
+}

@@ -1,0 +1,439 @@
+//! The tetrahedral mesh: arrays of vertices, tetrahedra, boundary triangles and model-edge
+//! segments with typed ids, vertex-to-tet adjacency and classification on model entities.
+//!
+//! Data design (DESIGN section 3): coordinates are physical, in model units. Tetrahedra are
+//! stored positively oriented (`det(v1-v0, v2-v0, v3-v0) > 0`); [`Mesh::check`] reports any
+//! that is not. Triangles classified on model faces and segments classified on model edges are
+//! cells of their own; interior edges and faces are classified implicitly on the region of
+//! their tets. A vertex carries its lowest-dimension model entity and its parameters there.
+//!
+//! Removed entities leave a dead slot on a free list that a later addition reuses, so ids are
+//! stable until [`Mesh::compact`], which renumbers densely and returns the old-to-new maps.
+
+mod check;
+mod compact;
+mod entities;
+pub mod fixtures;
+mod ids;
+mod topology;
+
+pub use cadapt_geometry::GeomEntity;
+pub use check::Violation;
+pub use compact::Compaction;
+pub use entities::{EntityRecord, ModelTopology};
+pub use ids::{SegId, TetId, TriId, VertId};
+pub use topology::{Face, TET_EDGES, TET_FACES};
+
+use glam::DVec3;
+
+/// Marks a dead cell slot: the first vertex of a removed tet, triangle or segment.
+const DEAD: VertId = VertId(u32::MAX);
+
+/// Parameters of a vertex on its model entity: `[t, unused]` on an edge, `[u, v]` on a face.
+/// `NO_PARAMS` (NaN) where the vertex has none (interior vertices, or not yet computed).
+pub type Params = [f64; 2];
+
+/// The parameters of a vertex that has none.
+pub const NO_PARAMS: Params = [f64::NAN, f64::NAN];
+
+/// A tetrahedral mesh with classification. See the module documentation for its invariants.
+#[derive(Clone, Debug, Default)]
+pub struct Mesh {
+    coords: Vec<DVec3>,
+    vert_class: Vec<Option<GeomEntity>>,
+    vert_params: Vec<Params>,
+    vert_alive: Vec<bool>,
+    vert_tets: Vec<Vec<TetId>>,
+    free_verts: Vec<VertId>,
+    n_verts: usize,
+
+    tet_verts: Vec<[VertId; 4]>,
+    tet_region: Vec<i32>,
+    free_tets: Vec<TetId>,
+    n_tets: usize,
+
+    tri_verts: Vec<[VertId; 3]>,
+    tri_face: Vec<i32>,
+    free_tris: Vec<TriId>,
+    n_tris: usize,
+
+    seg_verts: Vec<[VertId; 2]>,
+    seg_edge: Vec<i32>,
+    free_segs: Vec<SegId>,
+    n_segs: usize,
+
+    /// The model topology the mesh is classified on, as read from a mesh file's `$Entities`
+    /// or built from a geometric model; empty for an unclassified mesh.
+    pub topology: ModelTopology,
+}
+
+/// Reuse a free slot or push a new one; returns the index.
+fn take_slot<I: Copy>(free: &mut Vec<I>, len: usize, idx: impl Fn(I) -> usize) -> usize {
+    free.pop().map(idx).unwrap_or(len)
+}
+
+fn put<T>(v: &mut Vec<T>, i: usize, x: T) {
+    if i == v.len() {
+        v.push(x);
+    } else {
+        v[i] = x;
+    }
+}
+
+impl Mesh {
+    /// An empty mesh.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Reserve room for `verts` vertices and `tets` tetrahedra (a hint; amortized otherwise).
+    pub fn reserve(&mut self, verts: usize, tets: usize) {
+        self.coords.reserve(verts);
+        self.vert_class.reserve(verts);
+        self.vert_params.reserve(verts);
+        self.vert_alive.reserve(verts);
+        self.vert_tets.reserve(verts);
+        self.tet_verts.reserve(tets);
+        self.tet_region.reserve(tets);
+    }
+
+    // ----- vertices -----
+
+    /// Add a vertex at physical position `x`, classified on `class` (None: not classified yet)
+    /// with parameters `params` there. O(1).
+    pub fn add_vertex(&mut self, x: DVec3, class: Option<GeomEntity>, params: Params) -> VertId {
+        let i = take_slot(&mut self.free_verts, self.coords.len(), VertId::idx);
+        put(&mut self.coords, i, x);
+        put(&mut self.vert_class, i, class);
+        put(&mut self.vert_params, i, params);
+        put(&mut self.vert_alive, i, true);
+        put(&mut self.vert_tets, i, Vec::new());
+        self.n_verts += 1;
+        VertId::from_idx(i)
+    }
+
+    /// Remove vertex `v`. Requires that no tet uses it (cells are the caller's to remove
+    /// first); returns false and does nothing otherwise or if `v` is dead.
+    pub fn remove_vertex(&mut self, v: VertId) -> bool {
+        if !self.is_vert_alive(v) || !self.vert_tets[v.idx()].is_empty() {
+            return false;
+        }
+        self.vert_alive[v.idx()] = false;
+        self.vert_class[v.idx()] = None;
+        self.free_verts.push(v);
+        self.n_verts -= 1;
+        true
+    }
+
+    /// Number of live vertices.
+    pub fn n_verts(&self) -> usize {
+        self.n_verts
+    }
+    /// One past the largest vertex index ever used (live or dead); arrays indexed by vertex
+    /// id must have this length.
+    pub fn vert_capacity(&self) -> usize {
+        self.coords.len()
+    }
+    /// Whether `v` is a live vertex of this mesh.
+    pub fn is_vert_alive(&self, v: VertId) -> bool {
+        self.vert_alive.get(v.idx()).copied().unwrap_or(false)
+    }
+    /// Live vertex ids in increasing order.
+    pub fn verts(&self) -> impl Iterator<Item = VertId> + '_ {
+        (0..self.coords.len())
+            .filter(|&i| self.vert_alive[i])
+            .map(VertId::from_idx)
+    }
+    /// Physical position of `v`.
+    #[inline]
+    pub fn coord(&self, v: VertId) -> DVec3 {
+        self.coords[v.idx()]
+    }
+    /// All positions, indexed by vertex id (dead slots included).
+    pub fn coords(&self) -> &[DVec3] {
+        &self.coords
+    }
+    /// Move `v` to `x`. Does not check validity; evaluate the move first.
+    pub fn set_coord(&mut self, v: VertId, x: DVec3) {
+        self.coords[v.idx()] = x;
+    }
+    /// Model entity `v` is classified on, or None if not classified yet.
+    #[inline]
+    pub fn vert_class(&self, v: VertId) -> Option<GeomEntity> {
+        self.vert_class[v.idx()]
+    }
+    /// Parameters of `v` on its model entity ([`NO_PARAMS`] if none).
+    #[inline]
+    pub fn vert_params(&self, v: VertId) -> Params {
+        self.vert_params[v.idx()]
+    }
+    /// Set the classification and parameters of `v`.
+    pub fn set_vert_class(&mut self, v: VertId, class: Option<GeomEntity>, params: Params) {
+        self.vert_class[v.idx()] = class;
+        self.vert_params[v.idx()] = params;
+    }
+    /// Tets that use `v`, in no particular order.
+    #[inline]
+    pub fn vert_tets(&self, v: VertId) -> &[TetId] {
+        &self.vert_tets[v.idx()]
+    }
+
+    // ----- tetrahedra -----
+
+    /// Add a tet over `verts` in region `region` (model region tag; 0: not classified yet).
+    /// The tet must be positively oriented; that is checked by [`Mesh::check`], not here.
+    /// O(1) amortized.
+    pub fn add_tet(&mut self, verts: [VertId; 4], region: i32) -> TetId {
+        let i = take_slot(&mut self.free_tets, self.tet_verts.len(), TetId::idx);
+        put(&mut self.tet_verts, i, verts);
+        put(&mut self.tet_region, i, region);
+        let t = TetId::from_idx(i);
+        for v in verts {
+            self.vert_tets[v.idx()].push(t);
+        }
+        self.n_tets += 1;
+        t
+    }
+
+    /// Remove tet `t`; its slot goes to the free list. O(adjacency of its vertices).
+    /// Returns false if `t` is already dead.
+    pub fn remove_tet(&mut self, t: TetId) -> bool {
+        if !self.is_tet_alive(t) {
+            return false;
+        }
+        for v in self.tet_verts[t.idx()] {
+            let list = &mut self.vert_tets[v.idx()];
+            if let Some(p) = list.iter().position(|&x| x == t) {
+                list.swap_remove(p);
+            }
+        }
+        self.tet_verts[t.idx()] = [DEAD; 4];
+        self.free_tets.push(t);
+        self.n_tets -= 1;
+        true
+    }
+
+    /// Number of live tets.
+    pub fn n_tets(&self) -> usize {
+        self.n_tets
+    }
+    /// One past the largest tet index ever used.
+    pub fn tet_capacity(&self) -> usize {
+        self.tet_verts.len()
+    }
+    /// Whether `t` is a live tet.
+    pub fn is_tet_alive(&self, t: TetId) -> bool {
+        self.tet_verts.get(t.idx()).is_some_and(|v| v[0] != DEAD)
+    }
+    /// Live tet ids in increasing order.
+    pub fn tets(&self) -> impl Iterator<Item = TetId> + '_ {
+        (0..self.tet_verts.len())
+            .filter(|&i| self.tet_verts[i][0] != DEAD)
+            .map(TetId::from_idx)
+    }
+    /// Vertices of `t`.
+    #[inline]
+    pub fn tet(&self, t: TetId) -> [VertId; 4] {
+        self.tet_verts[t.idx()]
+    }
+    /// Raw tet array indexed by tet id; dead slots have `u32::MAX` as their first vertex.
+    pub fn tet_slots(&self) -> &[[VertId; 4]] {
+        &self.tet_verts
+    }
+    /// Region tag of `t` (0: not classified yet).
+    #[inline]
+    pub fn tet_region(&self, t: TetId) -> i32 {
+        self.tet_region[t.idx()]
+    }
+    /// Set the region tag of `t`.
+    pub fn set_tet_region(&mut self, t: TetId, region: i32) {
+        self.tet_region[t.idx()] = region;
+    }
+    /// Physical positions of the vertices of `t`.
+    #[inline]
+    pub fn tet_points(&self, t: TetId) -> [DVec3; 4] {
+        self.tet_verts[t.idx()].map(|v| self.coords[v.idx()])
+    }
+    /// Signed physical volume of `t` (positive for a correctly oriented tet), model units³.
+    pub fn tet_volume(&self, t: TetId) -> f64 {
+        signed_volume(self.tet_points(t))
+    }
+
+    // ----- boundary triangles -----
+
+    /// Add a triangle classified on model face `face` (tag). O(1) amortized.
+    pub fn add_tri(&mut self, verts: [VertId; 3], face: i32) -> TriId {
+        let i = take_slot(&mut self.free_tris, self.tri_verts.len(), TriId::idx);
+        put(&mut self.tri_verts, i, verts);
+        put(&mut self.tri_face, i, face);
+        self.n_tris += 1;
+        TriId::from_idx(i)
+    }
+    /// Remove triangle `f`; returns false if already dead.
+    pub fn remove_tri(&mut self, f: TriId) -> bool {
+        if !self.is_tri_alive(f) {
+            return false;
+        }
+        self.tri_verts[f.idx()] = [DEAD; 3];
+        self.free_tris.push(f);
+        self.n_tris -= 1;
+        true
+    }
+    /// Number of live triangles.
+    pub fn n_tris(&self) -> usize {
+        self.n_tris
+    }
+    /// Whether `f` is a live triangle.
+    pub fn is_tri_alive(&self, f: TriId) -> bool {
+        self.tri_verts.get(f.idx()).is_some_and(|v| v[0] != DEAD)
+    }
+    /// Live triangle ids in increasing order.
+    pub fn tris(&self) -> impl Iterator<Item = TriId> + '_ {
+        (0..self.tri_verts.len())
+            .filter(|&i| self.tri_verts[i][0] != DEAD)
+            .map(TriId::from_idx)
+    }
+    /// Vertices of triangle `f`.
+    #[inline]
+    pub fn tri(&self, f: TriId) -> [VertId; 3] {
+        self.tri_verts[f.idx()]
+    }
+    /// Model face tag of triangle `f`.
+    #[inline]
+    pub fn tri_face(&self, f: TriId) -> i32 {
+        self.tri_face[f.idx()]
+    }
+    /// Set the model face tag of triangle `f`.
+    pub fn set_tri_face(&mut self, f: TriId, face: i32) {
+        self.tri_face[f.idx()] = face;
+    }
+
+    // ----- model-edge segments -----
+
+    /// Add a segment classified on model edge `edge` (tag). O(1) amortized.
+    pub fn add_seg(&mut self, verts: [VertId; 2], edge: i32) -> SegId {
+        let i = take_slot(&mut self.free_segs, self.seg_verts.len(), SegId::idx);
+        put(&mut self.seg_verts, i, verts);
+        put(&mut self.seg_edge, i, edge);
+        self.n_segs += 1;
+        SegId::from_idx(i)
+    }
+    /// Remove segment `s`; returns false if already dead.
+    pub fn remove_seg(&mut self, s: SegId) -> bool {
+        if !self.is_seg_alive(s) {
+            return false;
+        }
+        self.seg_verts[s.idx()] = [DEAD; 2];
+        self.free_segs.push(s);
+        self.n_segs -= 1;
+        true
+    }
+    /// Number of live segments.
+    pub fn n_segs(&self) -> usize {
+        self.n_segs
+    }
+    /// Whether `s` is a live segment.
+    pub fn is_seg_alive(&self, s: SegId) -> bool {
+        self.seg_verts.get(s.idx()).is_some_and(|v| v[0] != DEAD)
+    }
+    /// Live segment ids in increasing order.
+    pub fn segs(&self) -> impl Iterator<Item = SegId> + '_ {
+        (0..self.seg_verts.len())
+            .filter(|&i| self.seg_verts[i][0] != DEAD)
+            .map(SegId::from_idx)
+    }
+    /// Vertices of segment `s`.
+    #[inline]
+    pub fn seg(&self, s: SegId) -> [VertId; 2] {
+        self.seg_verts[s.idx()]
+    }
+    /// Model edge tag of segment `s`.
+    #[inline]
+    pub fn seg_edge(&self, s: SegId) -> i32 {
+        self.seg_edge[s.idx()]
+    }
+    /// Set the model edge tag of segment `s`.
+    pub fn set_seg_edge(&mut self, s: SegId, edge: i32) {
+        self.seg_edge[s.idx()] = edge;
+    }
+
+    /// Whether the mesh carries classification: boundary triangles or a model topology.
+    /// A bare tet mesh (from a Medit file without triangles, say) is not classified and must
+    /// be classified against a geometric model before adaptation.
+    pub fn is_classified(&self) -> bool {
+        self.n_tris > 0 || !self.topology.is_empty()
+    }
+
+    /// Drop all classification: vertex entities and parameters, regions, triangles, segments
+    /// and the model topology. Leaves the tets and vertices as they are.
+    pub fn clear_classification(&mut self) {
+        self.vert_class.iter_mut().for_each(|c| *c = None);
+        self.vert_params.iter_mut().for_each(|p| *p = NO_PARAMS);
+        self.tet_region.iter_mut().for_each(|r| *r = 0);
+        self.tri_verts.clear();
+        self.tri_face.clear();
+        self.free_tris.clear();
+        self.n_tris = 0;
+        self.seg_verts.clear();
+        self.seg_edge.clear();
+        self.free_segs.clear();
+        self.n_segs = 0;
+        self.topology = ModelTopology::default();
+    }
+
+    /// Approximate heap bytes held by the mesh structure (arrays and adjacency lists).
+    pub fn heap_bytes(&self) -> usize {
+        use std::mem::size_of;
+        let adj: usize = self
+            .vert_tets
+            .iter()
+            .map(|l| l.capacity() * size_of::<TetId>())
+            .sum();
+        self.coords.capacity() * size_of::<DVec3>()
+            + self.vert_class.capacity() * size_of::<Option<GeomEntity>>()
+            + self.vert_params.capacity() * size_of::<Params>()
+            + self.vert_alive.capacity()
+            + self.vert_tets.capacity() * size_of::<Vec<TetId>>()
+            + adj
+            + self.tet_verts.capacity() * size_of::<[VertId; 4]>()
+            + self.tet_region.capacity() * size_of::<i32>()
+            + self.tri_verts.capacity() * size_of::<[VertId; 3]>()
+            + self.tri_face.capacity() * size_of::<i32>()
+            + self.seg_verts.capacity() * size_of::<[VertId; 2]>()
+            + self.seg_edge.capacity() * size_of::<i32>()
+    }
+}
+
+/// Signed volume of the tet `p` (physical, model units³): `det(p1-p0, p2-p0, p3-p0) / 6`.
+#[inline]
+pub fn signed_volume(p: [DVec3; 4]) -> f64 {
+    (p[1] - p[0]).cross(p[2] - p[0]).dot(p[3] - p[0]) / 6.0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn free_slots_are_reused_and_adjacency_follows() {
+        let mut m = fixtures::two_tets();
+        let t0 = TetId(0);
+        let before: Vec<_> = m.tet(t0).to_vec();
+        assert!(m.remove_tet(t0));
+        assert!(!m.remove_tet(t0), "removing twice is refused");
+        assert_eq!(m.n_tets(), 1);
+        for v in &before {
+            assert!(!m.vert_tets(*v).contains(&t0));
+        }
+        let t = m.add_tet([before[0], before[1], before[2], before[3]], 1);
+        assert_eq!(t, t0, "the free slot is reused");
+        assert!(m.check().is_empty(), "{:?}", m.check());
+    }
+
+    #[test]
+    fn vertex_in_use_is_not_removed() {
+        let mut m = fixtures::one_tet();
+        assert!(!m.remove_vertex(VertId(0)));
+        assert_eq!(m.n_verts(), 4);
+    }
+}
