@@ -9,3 +9,5 @@
 pub mod mesh;
 
 pub use cadapt_geometry as geometry;
+pub mod metric;
+pub mod quality;

@@ -1,0 +1,13 @@
+//! The metric field (seed section 2; DESIGN section 6): SPD tensors, edge length in metric
+//! space (eqs. 5-6), the metric mid-point (eq. 16), interpolation and intersection, and the
+//! sources a field comes from.
+
+mod length;
+mod source;
+mod tensor;
+
+pub use length::{edge_length, edge_length_quadrature, metric_midpoint, midpoint_parameter};
+pub use source::{
+    parse_preset, AnalyticMetric, Isotropic, MetricSource, Shock, SourceError, VertexField,
+};
+pub use tensor::{Metric, MetricEigen, MetricError};

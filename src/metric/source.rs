@@ -1,0 +1,286 @@
+//! Where metrics come from: analytic presets, re-evaluated exactly at every new vertex, and
+//! per-vertex fields read from files, interpolated (log-Euclidean) at new vertices.
+
+use super::{Metric, MetricError};
+use crate::mesh::{Mesh, VertId};
+use glam::DVec3;
+use thiserror::Error;
+
+/// A metric source failure, naming where the bad value came from.
+#[derive(Debug, Error)]
+pub enum SourceError {
+    /// A bad tensor at a vertex of a field read from a file.
+    #[error("{origin}: vertex {vertex}: {fault}")]
+    BadValue {
+        origin: String,
+        vertex: usize,
+        fault: MetricError,
+    },
+    /// The field has a different number of values than the mesh has vertices.
+    #[error("{origin}: {found} metric values for a mesh of {expected} vertices")]
+    CountMismatch {
+        origin: String,
+        found: usize,
+        expected: usize,
+    },
+    /// The preset specification could not be parsed.
+    #[error("metric `{spec}`: {why}")]
+    BadSpec { spec: String, why: String },
+}
+
+/// A metric field over the domain.
+///
+/// `vertex_metrics` gives the metric at every vertex of a mesh; `new_vertex` gives the metric
+/// for a vertex about to be created at `x` from parents with weights (for instance an edge's
+/// two ends and the split parameter). Analytic sources evaluate at `x`; discrete ones
+/// interpolate the parents'. Implementations are deterministic and thread-safe.
+pub trait MetricSource: Send + Sync {
+    /// A short description for reports (`shock:0.6`, `file.sol`).
+    fn describe(&self) -> String;
+    /// Metrics indexed by vertex id (length [`Mesh::vert_capacity`]; dead slots identity).
+    fn vertex_metrics(&self, mesh: &Mesh) -> Result<Vec<Metric>, SourceError>;
+    /// Metric for a new vertex at physical `x` whose parents have metrics and weights
+    /// `parents`.
+    fn new_vertex(&self, x: DVec3, parents: &[(Metric, f64)]) -> Metric;
+    /// Whether the field is known everywhere (analytic) rather than only at vertices.
+    fn is_analytic(&self) -> bool;
+}
+
+/// An analytic field: a metric at every physical point.
+pub trait AnalyticMetric: Send + Sync {
+    /// Metric at physical point `x` (SPD by construction).
+    fn at(&self, x: DVec3) -> Metric;
+    /// A short description.
+    fn describe(&self) -> String;
+}
+
+impl<A: AnalyticMetric> MetricSource for A {
+    fn describe(&self) -> String {
+        AnalyticMetric::describe(self)
+    }
+    fn vertex_metrics(&self, mesh: &Mesh) -> Result<Vec<Metric>, SourceError> {
+        use rayon::prelude::*;
+        Ok((0..mesh.vert_capacity())
+            .into_par_iter()
+            .map(|i| {
+                let v = VertId::from_idx(i);
+                if mesh.is_vert_alive(v) {
+                    self.at(mesh.coord(v))
+                } else {
+                    Metric::IDENTITY
+                }
+            })
+            .collect())
+    }
+    fn new_vertex(&self, x: DVec3, _parents: &[(Metric, f64)]) -> Metric {
+        self.at(x)
+    }
+    fn is_analytic(&self) -> bool {
+        true
+    }
+}
+
+/// The uniform isotropic field of size `h` (model units).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Isotropic {
+    h: f64,
+    metric: Metric,
+}
+
+impl Isotropic {
+    /// Size `h > 0`, finite.
+    pub fn new(h: f64) -> Result<Self, MetricError> {
+        Ok(Isotropic {
+            h,
+            metric: Metric::isotropic(h)?,
+        })
+    }
+}
+
+impl AnalyticMetric for Isotropic {
+    fn at(&self, _x: DVec3) -> Metric {
+        self.metric
+    }
+    fn describe(&self) -> String {
+        format!("iso:{}", self.h)
+    }
+}
+
+/// The expanding spherical shock of the seed's example 4.1 (eqs. 17-18), centred at the
+/// origin (a corner of the unit cube): radial size
+/// `h_r = 0.125 (1 − exp(−3 |r² − t²|)) + 0.00125`, tangential sizes 0.125, isotropic 0.125 at
+/// `r = 0`. Lengths in model units.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Shock {
+    /// Shock parameter `t` (the radius of the shock front), model units.
+    pub t: f64,
+}
+
+impl Shock {
+    /// Tangential size, model units.
+    pub const H_TANGENTIAL: f64 = 0.125;
+
+    /// The radial desired size at radius `r`, model units.
+    pub fn radial_size(&self, r: f64) -> f64 {
+        0.125 * (1.0 - (-3.0 * (r * r - self.t * self.t).abs()).exp()) + 0.00125
+    }
+}
+
+impl AnalyticMetric for Shock {
+    fn at(&self, x: DVec3) -> Metric {
+        let r = x.length();
+        let lt = 1.0 / (Self::H_TANGENTIAL * Self::H_TANGENTIAL);
+        if r < 1e-12 {
+            return Metric([lt, 0.0, lt, 0.0, 0.0, lt]);
+        }
+        let e = x / r;
+        let hr = self.radial_size(r);
+        let c = 1.0 / (hr * hr) - lt;
+        // T = lt I + (1/h_r² − lt) e eᵀ: h_r along e_r, 0.125 across.
+        Metric([
+            lt + c * e.x * e.x,
+            c * e.x * e.y,
+            lt + c * e.y * e.y,
+            c * e.x * e.z,
+            c * e.y * e.z,
+            lt + c * e.z * e.z,
+        ])
+    }
+    fn describe(&self) -> String {
+        format!("shock:{}", self.t)
+    }
+}
+
+/// A per-vertex field read from a file (`.sol` or MSH `$NodeData`), values in the mesh's
+/// vertex order; new vertices get the log-Euclidean mean of their parents.
+#[derive(Clone, Debug)]
+pub struct VertexField {
+    origin: String,
+    values: Vec<Metric>,
+}
+
+impl VertexField {
+    /// A field from raw values in vertex order, each checked SPD; `origin` names the file
+    /// for messages. Raw values are `[m11, m12, m22, m13, m23, m33]`.
+    pub fn new(origin: impl Into<String>, raw: Vec<[f64; 6]>) -> Result<Self, SourceError> {
+        let origin = origin.into();
+        let mut values = Vec::with_capacity(raw.len());
+        for (i, m) in raw.into_iter().enumerate() {
+            values.push(
+                Metric::from_components(m).map_err(|fault| SourceError::BadValue {
+                    origin: origin.clone(),
+                    vertex: i + 1,
+                    fault,
+                })?,
+            );
+        }
+        Ok(VertexField { origin, values })
+    }
+    /// Number of values.
+    pub fn len(&self) -> usize {
+        self.values.len()
+    }
+    /// Whether there are no values.
+    pub fn is_empty(&self) -> bool {
+        self.values.is_empty()
+    }
+}
+
+impl MetricSource for VertexField {
+    fn describe(&self) -> String {
+        self.origin.clone()
+    }
+    fn vertex_metrics(&self, mesh: &Mesh) -> Result<Vec<Metric>, SourceError> {
+        if self.values.len() != mesh.n_verts() || mesh.n_verts() != mesh.vert_capacity() {
+            return Err(SourceError::CountMismatch {
+                origin: self.origin.clone(),
+                found: self.values.len(),
+                expected: mesh.n_verts(),
+            });
+        }
+        Ok(self.values.clone())
+    }
+    fn new_vertex(&self, _x: DVec3, parents: &[(Metric, f64)]) -> Metric {
+        Metric::interpolate(parents)
+    }
+    fn is_analytic(&self) -> bool {
+        false
+    }
+}
+
+/// Parse a preset specification: `shock:T` or `iso:H`. Returns None when `spec` is not a
+/// preset name (then it is a file path).
+pub fn parse_preset(spec: &str) -> Option<Result<Box<dyn MetricSource>, SourceError>> {
+    let (name, arg) = spec.split_once(':')?;
+    let bad = |why: String| SourceError::BadSpec {
+        spec: spec.to_string(),
+        why,
+    };
+    let value = || -> Result<f64, SourceError> {
+        let v: f64 = arg
+            .trim()
+            .parse()
+            .map_err(|_| bad(format!("`{arg}` is not a number")))?;
+        if !v.is_finite() {
+            return Err(bad(format!("`{arg}` is not finite")));
+        }
+        Ok(v)
+    };
+    Some(match name {
+        "shock" => value().map(|t| Box::new(Shock { t }) as Box<dyn MetricSource>),
+        "iso" => value().and_then(|h| {
+            Isotropic::new(h)
+                .map(|m| Box::new(m) as Box<dyn MetricSource>)
+                .map_err(|e| bad(e.to_string()))
+        }),
+        _ => Err(bad(format!(
+            "unknown preset `{name}` (known: shock:T, iso:H)"
+        ))),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shock_sizes_follow_eq18() {
+        let s = Shock { t: 0.6 };
+        let x = DVec3::new(0.6, 0.0, 0.0);
+        let m = s.at(x);
+        assert!((m.desired_length(DVec3::X) - 0.00125).abs() < 1e-15);
+        assert!((m.desired_length(DVec3::Y) - 0.125).abs() < 1e-12);
+        let y = DVec3::new(0.3, 0.4, 0.0);
+        let hr = 0.125 * (1.0 - (-3.0f64 * (0.25f64 - 0.36).abs()).exp()) + 0.00125;
+        assert!((s.at(y).desired_length(y) - hr).abs() < 1e-12);
+        let o = s.at(DVec3::ZERO);
+        assert!((o.desired_length(DVec3::new(1.0, 2.0, 3.0)) - 0.125).abs() < 1e-12);
+        assert!(Metric::from_components(s.at(DVec3::new(0.1, 0.7, 0.2)).0).is_ok());
+    }
+
+    #[test]
+    fn presets_parse_and_refuse_nonsense() {
+        assert!(parse_preset("mesh.sol").is_none());
+        assert_eq!(
+            parse_preset("shock:0.6").unwrap().unwrap().describe(),
+            "shock:0.6"
+        );
+        assert!(parse_preset("iso:0").unwrap().is_err());
+        assert!(parse_preset("iso:abc").unwrap().is_err());
+        assert!(parse_preset("shock:nan").unwrap().is_err());
+        let e = parse_preset("wave:1").unwrap().err().unwrap().to_string();
+        assert!(e.contains("unknown preset"), "{e}");
+    }
+
+    #[test]
+    fn vertex_field_names_the_bad_vertex() {
+        let e = VertexField::new(
+            "m.sol",
+            vec![[1.0, 0.0, 1.0, 0.0, 0.0, 1.0], [1.0, 2.0, 1.0, 0.0, 0.0, 1.0]],
+        )
+        .err()
+        .unwrap()
+        .to_string();
+        assert!(e.contains("m.sol") && e.contains("vertex 2"), "{e}");
+    }
+}

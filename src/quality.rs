@@ -1,0 +1,119 @@
+//! Element quality in metric space: the mean ratio cubed η' of seed eq. 10.
+
+use crate::metric::Metric;
+use crate::mesh::{signed_volume, Mesh, TetId, TET_EDGES};
+use glam::DVec3;
+
+/// Mean ratio cubed of the tet `p` (physical positions) under the constant metric `m`
+/// (eq. 10): `η' = 15552 V'² / (Σ l'ᵢ²)³` with `V' = V sqrt(det T)` and `l'ᵢ² = dᵢᵀ T dᵢ`.
+///
+/// 1 for a tet that is regular in metric space, 0 for a flat one. Returned with the sign of
+/// the physical volume, so a negative value marks an inverted tet (its magnitude is the
+/// quality the tet would have if it were turned over). Dimensionless.
+#[inline]
+pub fn mean_ratio_cubed(p: [DVec3; 4], m: &Metric) -> f64 {
+    let v = signed_volume(p);
+    let vm2 = v * v * m.det();
+    let s: f64 = TET_EDGES.iter().map(|[a, b]| m.quad(p[*b] - p[*a])).sum();
+    if s <= 0.0 {
+        return 0.0;
+    }
+    let q = 15552.0 * vm2 / (s * s * s);
+    if v < 0.0 {
+        -q
+    } else {
+        q
+    }
+}
+
+/// Index (0..4) of the metric of highest aspect ratio among a tet's four vertices
+/// (Remark 3), given the per-vertex aspect ratios; ties go to the lowest index.
+#[inline]
+pub fn most_anisotropic(aspect: [f64; 4]) -> usize {
+    let mut best = 0;
+    for i in 1..4 {
+        if aspect[i] > aspect[best] {
+            best = i;
+        }
+    }
+    best
+}
+
+/// η' of tet `t` of `mesh`, with `metrics` and `aspect` (from [`aspect_ratios`]) indexed by
+/// vertex id, using the metric of highest aspect ratio among its vertices (Remark 3).
+pub fn tet_quality(mesh: &Mesh, t: TetId, metrics: &[Metric], aspect: &[f64]) -> f64 {
+    let tv = mesh.tet(t);
+    let k = most_anisotropic(tv.map(|v| aspect[v.idx()]));
+    mean_ratio_cubed(mesh.tet_points(t), &metrics[tv[k].idx()])
+}
+
+/// Aspect ratio of every metric (see [`Metric::aspect_ratio`]), in parallel.
+pub fn aspect_ratios(metrics: &[Metric]) -> Vec<f64> {
+    use rayon::prelude::*;
+    metrics.par_iter().map(Metric::aspect_ratio).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn regular() -> [DVec3; 4] {
+        [
+            DVec3::new(1.0, 1.0, 1.0),
+            DVec3::new(1.0, -1.0, -1.0),
+            DVec3::new(-1.0, 1.0, -1.0),
+            DVec3::new(-1.0, -1.0, 1.0),
+        ]
+    }
+
+    #[test]
+    fn regular_tet_has_quality_one() {
+        let mut p = regular();
+        if signed_volume(p) < 0.0 {
+            p.swap(2, 3);
+        }
+        let q = mean_ratio_cubed(p, &Metric::IDENTITY);
+        assert!((q - 1.0).abs() < 1e-12, "{q}");
+        let q = mean_ratio_cubed(p, &Metric::isotropic(0.01).unwrap());
+        assert!((q - 1.0).abs() < 1e-12, "scale does not matter: {q}");
+    }
+
+    #[test]
+    fn tet_regular_only_after_the_transformation_has_quality_one() {
+        let mut p = regular();
+        if signed_volume(p) < 0.0 {
+            p.swap(2, 3);
+        }
+        // Stretch by 100 along x in physical space; a metric with size 100 along x maps it back.
+        let q = p.map(|x| DVec3::new(100.0 * x.x, x.y, x.z));
+        let m = Metric::from_sizes([DVec3::X, DVec3::Y, DVec3::Z], [100.0, 1.0, 1.0]).unwrap();
+        assert!(mean_ratio_cubed(q, &Metric::IDENTITY) < 0.01);
+        let eta = mean_ratio_cubed(q, &m);
+        assert!((eta - 1.0).abs() < 1e-12, "{eta}");
+    }
+
+    #[test]
+    fn flat_sliver_is_zero_and_inverted_is_negative() {
+        let flat = [
+            DVec3::new(0.0, 0.0, 0.0),
+            DVec3::new(1.0, 0.0, 0.0),
+            DVec3::new(1.0, 1.0, 0.0),
+            DVec3::new(0.0, 1.0, 1e-9),
+        ];
+        let q = mean_ratio_cubed(flat, &Metric::IDENTITY);
+        assert!(q.abs() < 1e-15, "{q}");
+        let mut p = regular();
+        if signed_volume(p) > 0.0 {
+            p.swap(2, 3);
+        }
+        assert!((mean_ratio_cubed(p, &Metric::IDENTITY) + 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn kuhn_tet_has_closed_form_quality() {
+        // Edges 1,1,1,√2,√2,√3: Σl² = 10, V = 1/6, η' = 15552/36/1000 = 0.432.
+        let p = [DVec3::ZERO, DVec3::X, DVec3::new(1.0, 1.0, 0.0), DVec3::ONE];
+        let q = mean_ratio_cubed(p, &Metric::IDENTITY).abs();
+        assert!((q - 0.432).abs() < 1e-12, "{q}");
+    }
+}
