@@ -9,5 +9,7 @@
 pub mod mesh;
 
 pub use cadapt_geometry as geometry;
+pub mod io;
 pub mod metric;
 pub mod quality;
+pub mod stats;

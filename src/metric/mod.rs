@@ -3,10 +3,12 @@
 //! sources a field comes from.
 
 mod length;
+mod load;
 mod source;
 mod tensor;
 
 pub use length::{edge_length, edge_length_quadrature, metric_midpoint, midpoint_parameter};
+pub use load::{load_metric, LoadError};
 pub use source::{
     parse_preset, AnalyticMetric, Isotropic, MetricSource, Shock, SourceError, VertexField,
 };

@@ -1,0 +1,207 @@
+use super::{IoError, Location};
+use std::path::Path;
+use std::str::FromStr;
+
+/// A read position in a file held in memory, reading whitespace-separated ASCII tokens or
+/// little-endian binary numbers, and turning every fault into an [`IoError`] at the current
+/// line (ASCII) or byte offset (binary).
+pub struct Cursor<'a> {
+    path: &'a Path,
+    data: &'a [u8],
+    pos: usize,
+    /// Whether numbers are read as binary (MSH binary sections) rather than ASCII tokens.
+    pub binary: bool,
+    /// Bytes of a binary `size_t` (MSH header's data-size field).
+    pub size_t: usize,
+}
+
+impl<'a> Cursor<'a> {
+    /// A cursor at the start of `data`, which was read from `path`.
+    pub fn new(path: &'a Path, data: &'a [u8]) -> Self {
+        Cursor {
+            path,
+            data,
+            pos: 0,
+            binary: false,
+            size_t: 8,
+        }
+    }
+
+    /// Current byte offset.
+    pub fn pos(&self) -> usize {
+        self.pos
+    }
+
+    /// Whether everything has been read (trailing whitespace ignored).
+    pub fn at_end(&mut self) -> bool {
+        self.skip_ws();
+        self.pos >= self.data.len()
+    }
+
+    /// 1-based line number of the current position.
+    pub fn line(&self) -> usize {
+        1 + self.data[..self.pos.min(self.data.len())]
+            .iter()
+            .filter(|&&b| b == b'\n')
+            .count()
+    }
+
+    /// An error at the current position.
+    pub fn err(&self, fault: impl Into<String>) -> IoError {
+        IoError {
+            path: self.path.to_path_buf(),
+            location: Some(if self.binary {
+                Location::Byte(self.pos)
+            } else {
+                Location::Line(self.line())
+            }),
+            fault: fault.into(),
+        }
+    }
+
+    fn skip_ws(&mut self) {
+        while self.pos < self.data.len() && self.data[self.pos].is_ascii_whitespace() {
+            self.pos += 1;
+        }
+    }
+
+    /// Skip whitespace and return the next ASCII token, or None at the end of the data.
+    pub fn try_token(&mut self) -> Option<&'a str> {
+        self.skip_ws();
+        let start = self.pos;
+        while self.pos < self.data.len() && !self.data[self.pos].is_ascii_whitespace() {
+            self.pos += 1;
+        }
+        if start == self.pos {
+            return None;
+        }
+        std::str::from_utf8(&self.data[start..self.pos]).ok()
+    }
+
+    /// The next ASCII token; `what` names what was expected, for the error.
+    pub fn token(&mut self, what: &str) -> Result<&'a str, IoError> {
+        let save = self.pos;
+        match self.try_token() {
+            Some(t) => Ok(t),
+            None => {
+                self.pos = save.max(self.pos);
+                Err(self.err(format!(
+                    "unexpected end of file, expected {what} (truncated file?)"
+                )))
+            }
+        }
+    }
+
+    /// Parse the next ASCII token as `T`.
+    pub fn parse<T: FromStr>(&mut self, what: &str) -> Result<T, IoError> {
+        let t = self.token(what)?;
+        t.parse()
+            .map_err(|_| self.err(format!("expected {what}, found `{t}`")))
+    }
+
+    /// The rest of the current line (without the newline), and move past it.
+    pub fn rest_of_line(&mut self) -> &'a str {
+        let start = self.pos;
+        while self.pos < self.data.len() && self.data[self.pos] != b'\n' {
+            self.pos += 1;
+        }
+        let s = std::str::from_utf8(&self.data[start..self.pos]).unwrap_or("");
+        if self.pos < self.data.len() {
+            self.pos += 1;
+        }
+        s.trim_end_matches('\r')
+    }
+
+    /// Skip to the start of the next line.
+    pub fn next_line(&mut self) {
+        self.rest_of_line();
+    }
+
+    /// Expect the next token to be `word` (a section end marker, say).
+    pub fn expect(&mut self, word: &str) -> Result<(), IoError> {
+        let t = self.token(word)?;
+        if t != word {
+            return Err(self.err(format!("expected `{word}`, found `{t}`")));
+        }
+        Ok(())
+    }
+
+    fn bytes(&mut self, n: usize, what: &str) -> Result<&'a [u8], IoError> {
+        if self.pos + n > self.data.len() {
+            return Err(self.err(format!(
+                "unexpected end of file, expected {what} (truncated file?)"
+            )));
+        }
+        let b = &self.data[self.pos..self.pos + n];
+        self.pos += n;
+        Ok(b)
+    }
+
+    /// A size (MSH `size_t`): binary of `size_t` bytes, or an ASCII integer.
+    pub fn size(&mut self, what: &str) -> Result<u64, IoError> {
+        if !self.binary {
+            return self.parse(what);
+        }
+        let n = self.size_t;
+        let b = self.bytes(n, what)?;
+        Ok(match n {
+            4 => u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as u64,
+            _ => u64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]),
+        })
+    }
+
+    /// A 32-bit integer: binary little-endian or ASCII.
+    pub fn int(&mut self, what: &str) -> Result<i32, IoError> {
+        if !self.binary {
+            return self.parse(what);
+        }
+        let b = self.bytes(4, what)?;
+        Ok(i32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+    }
+
+    /// A double: binary little-endian or ASCII.
+    pub fn real(&mut self, what: &str) -> Result<f64, IoError> {
+        if !self.binary {
+            return self.parse(what);
+        }
+        let b = self.bytes(8, what)?;
+        let mut a = [0u8; 8];
+        a.copy_from_slice(b);
+        Ok(f64::from_le_bytes(a))
+    }
+
+    /// A count that must fit memory sensibly: refuse counts above `limit` (a corrupt or
+    /// hostile header must not make the reader allocate without bound).
+    pub fn count(&mut self, what: &str, limit: u64) -> Result<usize, IoError> {
+        let n = self.size(what)?;
+        if n > limit {
+            return Err(self.err(format!("{what} {n} is larger than the file can hold")));
+        }
+        Ok(n as usize)
+    }
+
+    /// Bytes left after the current position.
+    pub fn remaining(&self) -> usize {
+        self.data.len().saturating_sub(self.pos)
+    }
+
+    /// Move to the first line starting with `marker` at or after the current position.
+    /// Returns false if there is none.
+    pub fn seek_line(&mut self, marker: &str) -> bool {
+        let m = marker.as_bytes();
+        let mut p = self.pos;
+        loop {
+            if self.data[p.min(self.data.len())..].starts_with(m) {
+                self.pos = p;
+                return true;
+            }
+            match self.data[p.min(self.data.len())..]
+                .iter()
+                .position(|&b| b == b'\n')
+            {
+                Some(k) => p += k + 1,
+                None => return false,
+            }
+        }
+    }
+}

@@ -1,0 +1,360 @@
+//! Medit `.mesh` (ASCII, read and write) and `.sol` (ASCII `SolAtVertices`, read and write),
+//! the formats MMG and refine read.
+//!
+//! References: a tet's is its region tag, a triangle's its model face, an edge's its model
+//! edge. A vertex's reference carries no dimension, so vertex classification is derived from
+//! the cells: the lowest-dimension cell kind that holds it, when all such cells agree on one
+//! entity; where segments of several model edges meet (or `Corners` lists the vertex) it is a
+//! model vertex tagged by its reference. A file without triangles carries no boundary
+//! classification and is read as an unclassified mesh.
+
+use super::{read_bytes, write_atomic, Cursor, IoError, MeshFile};
+use crate::mesh::{GeomEntity, Mesh, VertId, NO_PARAMS};
+use glam::DVec3;
+use std::path::Path;
+
+/// Keywords whose records are skipped, with the numbers per record.
+fn skipped_width(kw: &str) -> Option<usize> {
+    Some(match kw {
+        "Corners" | "Ridges" | "RequiredVertices" | "RequiredEdges" | "RequiredTriangles"
+        | "RequiredTetrahedra" => 1,
+        "NormalAtVertices" | "TangentAtVertices" => 2,
+        "Normals" | "Tangents" => 3,
+        _ => return None,
+    })
+}
+
+/// Read a Medit ASCII `.mesh` file.
+pub fn read(path: &Path) -> Result<MeshFile, IoError> {
+    let data = read_bytes(path)?;
+    let mut c = Cursor::new(path, &data);
+    let mut file = MeshFile::default();
+    let mut corners: Vec<usize> = Vec::new();
+    let mut vert_ref: Vec<i32> = Vec::new();
+    let mut saw_version = false;
+    let mut nv = 0usize;
+    let index = |c: &mut Cursor, nv: usize| -> Result<VertId, IoError> {
+        let i: i64 = c.parse("a vertex index")?;
+        if i < 1 || i as usize > nv {
+            return Err(c.err(format!("vertex index {i} is out of range 1..{nv}")));
+        }
+        Ok(VertId::from_idx(i as usize - 1))
+    };
+    while let Some(kw) = c.try_token() {
+        let limit = c.remaining() as u64;
+        match kw {
+            "MeshVersionFormatted" => {
+                let v: i32 = c.parse("the format version")?;
+                if !(1..=4).contains(&v) {
+                    return Err(c.err(format!("MeshVersionFormatted {v} is not 1..4")));
+                }
+                saw_version = true;
+            }
+            "Dimension" => {
+                let d: i32 = c.parse("the dimension")?;
+                if d != 3 {
+                    return Err(c.err(format!(
+                        "dimension {d}: cadapt adapts 3D meshes (Dimension 3)"
+                    )));
+                }
+            }
+            "Vertices" => {
+                nv = c.count("the number of vertices", limit)?;
+                file.mesh.reserve(nv, 6 * nv);
+                for i in 0..nv {
+                    let x = DVec3::new(c.parse("x")?, c.parse("y")?, c.parse("z")?);
+                    let r: i32 = c.parse("a vertex reference")?;
+                    if !x.is_finite() {
+                        return Err(c.err(format!("vertex {} has a non-finite coordinate", i + 1)));
+                    }
+                    file.mesh.add_vertex(x, None, NO_PARAMS);
+                    file.node_tags.push(i as u64 + 1);
+                    vert_ref.push(r);
+                }
+            }
+            "Edges" => {
+                let n = c.count("the number of edges", limit)?;
+                for _ in 0..n {
+                    let v = [index(&mut c, nv)?, index(&mut c, nv)?];
+                    let r: i32 = c.parse("an edge reference")?;
+                    if v[0] == v[1] {
+                        return Err(c.err("an edge repeats a vertex"));
+                    }
+                    file.mesh.add_seg(v, r);
+                }
+            }
+            "Triangles" => {
+                let n = c.count("the number of triangles", limit)?;
+                for _ in 0..n {
+                    let v = [index(&mut c, nv)?, index(&mut c, nv)?, index(&mut c, nv)?];
+                    let r: i32 = c.parse("a triangle reference")?;
+                    if v[0] == v[1] || v[1] == v[2] || v[0] == v[2] {
+                        return Err(c.err("a triangle repeats a vertex"));
+                    }
+                    file.mesh.add_tri(v, r);
+                }
+            }
+            "Tetrahedra" => {
+                let n = c.count("the number of tetrahedra", limit)?;
+                for _ in 0..n {
+                    let mut v = [VertId(0); 4];
+                    for s in &mut v {
+                        *s = index(&mut c, nv)?;
+                    }
+                    let r: i32 = c.parse("a tetrahedron reference")?;
+                    if (0..4).any(|i| (0..i).any(|j| v[i] == v[j])) {
+                        return Err(c.err("a tetrahedron repeats a vertex"));
+                    }
+                    file.mesh.add_tet(v, r);
+                }
+            }
+            "Corners" => {
+                let n = c.count("the number of corners", limit)?;
+                for _ in 0..n {
+                    corners.push(index(&mut c, nv)?.idx());
+                }
+            }
+            "End" => break,
+            "Quadrilaterals" | "Hexahedra" | "Prisms" | "Pyramids" => {
+                return Err(c.err(format!(
+                    "`{kw}` is not supported: cadapt reads tetrahedral meshes"
+                )))
+            }
+            kw if skipped_width(kw).is_some() => {
+                let n = c.count("a record count", limit)?;
+                for _ in 0..n * skipped_width(kw).unwrap_or(1) {
+                    c.token("a record value")?;
+                }
+            }
+            kw => return Err(c.err(format!("unknown Medit keyword `{kw}`"))),
+        }
+    }
+    if !saw_version {
+        return Err(IoError::new(
+            path,
+            "not a Medit mesh (no MeshVersionFormatted)",
+        ));
+    }
+    derive_vertex_classification(&mut file.mesh, &vert_ref, &corners);
+    Ok(file)
+}
+
+/// Vertex classification from the cells (see the module documentation).
+fn derive_vertex_classification(mesh: &mut Mesh, vert_ref: &[i32], corners: &[usize]) {
+    if mesh.n_tris() == 0 {
+        mesh.clear_classification();
+        return;
+    }
+    const NONE: i64 = i64::MIN;
+    const MIXED: i64 = i64::MAX;
+    let n = mesh.vert_capacity();
+    // Per dimension, the single tag seen at each vertex (or MIXED, or NONE).
+    let mut seen = vec![[NONE; 3]; n];
+    let mut note = |v: VertId, d: usize, tag: i32| {
+        let s = &mut seen[v.idx()][d];
+        *s = match *s {
+            NONE => tag as i64,
+            x if x == tag as i64 => x,
+            _ => MIXED,
+        };
+    };
+    for s in mesh.segs() {
+        for v in mesh.seg(s) {
+            note(v, 0, mesh.seg_edge(s));
+        }
+    }
+    for f in mesh.tris() {
+        for v in mesh.tri(f) {
+            note(v, 1, mesh.tri_face(f));
+        }
+    }
+    for t in mesh.tets() {
+        for v in mesh.tet(t) {
+            note(v, 2, mesh.tet_region(t));
+        }
+    }
+    // A vertex ending a model edge (one segment of it) is a model vertex too.
+    let mut seg_uses = vec![0u32; n];
+    for s in mesh.segs() {
+        for v in mesh.seg(s) {
+            seg_uses[v.idx()] += 1;
+        }
+    }
+    let mut is_corner = vec![false; n];
+    for &i in corners {
+        is_corner[i] = true;
+    }
+    let verts: Vec<VertId> = mesh.verts().collect();
+    for v in verts {
+        let s = seen[v.idx()];
+        let i = v.idx();
+        let class = if is_corner[i] || s[0] == MIXED || seg_uses[i] == 1 {
+            Some(GeomEntity::vertex(vert_ref[i]))
+        } else if s[0] != NONE {
+            Some(GeomEntity::edge(s[0] as i32))
+        } else if s[1] != NONE && s[1] != MIXED {
+            Some(GeomEntity::face(s[1] as i32))
+        } else if s[1] == NONE && s[2] != NONE && s[2] != MIXED {
+            Some(GeomEntity::region(s[2] as i32))
+        } else {
+            None
+        };
+        mesh.set_vert_class(v, class, NO_PARAMS);
+    }
+}
+
+/// Write `mesh` as Medit ASCII (version 2, double precision): vertices with their entity tag
+/// as reference, `Edges` (segments), `Triangles`, `Tetrahedra`, and `Corners` and `Ridges` for
+/// vertices on model vertices and all segments, so MMG keeps them. Live entities are
+/// renumbered densely in id order. Atomic.
+pub fn write(path: &Path, mesh: &Mesh) -> Result<(), IoError> {
+    let mut index = vec![0usize; mesh.vert_capacity()];
+    for (i, v) in mesh.verts().enumerate() {
+        index[v.idx()] = i + 1;
+    }
+    write_atomic(path, |w| {
+        writeln!(w, "MeshVersionFormatted 2\n\nDimension 3\n")?;
+        writeln!(w, "Vertices\n{}", mesh.n_verts())?;
+        for v in mesh.verts() {
+            let x = mesh.coord(v);
+            let r = mesh.vert_class(v).map(|e| e.tag).unwrap_or(0);
+            writeln!(w, "{:?} {:?} {:?} {r}", x.x, x.y, x.z)?;
+        }
+        if mesh.n_segs() > 0 {
+            writeln!(w, "\nEdges\n{}", mesh.n_segs())?;
+            for s in mesh.segs() {
+                let [a, b] = mesh.seg(s);
+                writeln!(w, "{} {} {}", index[a.idx()], index[b.idx()], mesh.seg_edge(s))?;
+            }
+            writeln!(w, "\nRidges\n{}", mesh.n_segs())?;
+            for i in 0..mesh.n_segs() {
+                writeln!(w, "{}", i + 1)?;
+            }
+        }
+        let corners: Vec<usize> = mesh
+            .verts()
+            .filter(|v| mesh.vert_class(*v).is_some_and(|e| e.dim == 0))
+            .map(|v| index[v.idx()])
+            .collect();
+        if !corners.is_empty() {
+            writeln!(w, "\nCorners\n{}", corners.len())?;
+            for c in corners {
+                writeln!(w, "{c}")?;
+            }
+        }
+        if mesh.n_tris() > 0 {
+            writeln!(w, "\nTriangles\n{}", mesh.n_tris())?;
+            for f in mesh.tris() {
+                let [a, b, c] = mesh.tri(f).map(|v| index[v.idx()]);
+                writeln!(w, "{a} {b} {c} {}", mesh.tri_face(f))?;
+            }
+        }
+        writeln!(w, "\nTetrahedra\n{}", mesh.n_tets())?;
+        for t in mesh.tets() {
+            let [a, b, c, d] = mesh.tet(t).map(|v| index[v.idx()]);
+            writeln!(w, "{a} {b} {c} {d} {}", mesh.tet_region(t))?;
+        }
+        writeln!(w, "\nEnd")
+    })
+}
+
+/// Values of a `.sol` file: per vertex, one size (`SolAtVertices` type 1) or a symmetric
+/// tensor (type 3, `[m11, m12, m22, m13, m23, m33]`).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Sol {
+    /// Desired isotropic size per vertex, model units.
+    Scalar(Vec<f64>),
+    /// Metric tensor per vertex, model units⁻².
+    Tensor(Vec<[f64; 6]>),
+}
+
+/// Read the first solution of an ASCII `.sol` file (`SolAtVertices`, type 1 or 3).
+pub fn read_sol(path: &Path) -> Result<Sol, IoError> {
+    let data = read_bytes(path)?;
+    let mut c = Cursor::new(path, &data);
+    let mut out = None;
+    let mut saw_version = false;
+    while let Some(kw) = c.try_token() {
+        match kw {
+            "MeshVersionFormatted" => {
+                c.parse::<i32>("the format version")?;
+                saw_version = true;
+            }
+            "Dimension" => {
+                let d: i32 = c.parse("the dimension")?;
+                if d != 3 {
+                    return Err(c.err(format!("dimension {d}: expected 3")));
+                }
+            }
+            "SolAtVertices" => {
+                let n = c.count("the number of vertices", c.remaining() as u64)?;
+                let k: usize = c.parse("the number of solutions")?;
+                if k == 0 {
+                    return Err(c.err("SolAtVertices holds no solution"));
+                }
+                let mut types = Vec::with_capacity(k);
+                for _ in 0..k {
+                    types.push(c.parse::<i32>("a solution type")?);
+                }
+                let width = |t: i32| match t {
+                    1 => 1,
+                    2 => 3,
+                    _ => 6,
+                };
+                if !matches!(types[0], 1 | 3) {
+                    return Err(c.err(format!(
+                        "solution type {} is not a metric (expected 1 scalar or 3 tensor)",
+                        types[0]
+                    )));
+                }
+                if let Some(t) = types.iter().find(|t| !(1..=3).contains(*t)) {
+                    return Err(c.err(format!("unknown solution type {t}")));
+                }
+                let rest: usize = types[1..].iter().map(|t| width(*t)).sum();
+                let mut sc = Vec::new();
+                let mut te = Vec::new();
+                for _ in 0..n {
+                    if types[0] == 1 {
+                        sc.push(c.parse::<f64>("a size value")?);
+                    } else {
+                        let mut m = [0.0; 6];
+                        for x in &mut m {
+                            *x = c.parse("a tensor component")?;
+                        }
+                        te.push(m);
+                    }
+                    for _ in 0..rest {
+                        c.parse::<f64>("a solution value")?;
+                    }
+                }
+                out = Some(if types[0] == 1 {
+                    Sol::Scalar(sc)
+                } else {
+                    Sol::Tensor(te)
+                });
+            }
+            "End" => break,
+            kw => return Err(c.err(format!("unknown .sol keyword `{kw}`"))),
+        }
+    }
+    if !saw_version {
+        return Err(IoError::new(path, "not a Medit .sol file (no MeshVersionFormatted)"));
+    }
+    out.ok_or_else(|| IoError::new(path, "no SolAtVertices section"))
+}
+
+/// Write per-vertex metric tensors as a `.sol` file (type 3), the order MMG reads. Atomic.
+pub fn write_sol(path: &Path, tensors: &[[f64; 6]]) -> Result<(), IoError> {
+    write_atomic(path, |w| {
+        writeln!(w, "MeshVersionFormatted 2\n\nDimension 3\n")?;
+        writeln!(w, "SolAtVertices\n{}\n1 3", tensors.len())?;
+        for m in tensors {
+            writeln!(
+                w,
+                "{:?} {:?} {:?} {:?} {:?} {:?}",
+                m[0], m[1], m[2], m[3], m[4], m[5]
+            )?;
+        }
+        writeln!(w, "\nEnd")
+    })
+}

@@ -1,0 +1,840 @@
+//! Gmsh MSH: 4.1 ASCII and binary (read and write) and 2.2 ASCII (read).
+//!
+//! Classification comes from the file: each node sits in the block of its lowest-dimension
+//! entity, with its parametric coordinates when the file has them (`Mesh.SaveParametric`);
+//! each element's block names its entity; `$Entities` gives the model topology. Only linear
+//! tetrahedra, triangles, lines and points are accepted; any other element type is an error.
+
+use super::{read_bytes, write_atomic, Cursor, IoError, MeshFile, NodeData};
+use crate::mesh::{EntityRecord, GeomEntity, Mesh, ModelTopology, VertId, NO_PARAMS};
+use glam::DVec3;
+use std::collections::{BTreeMap, HashMap};
+use std::io::Write;
+use std::path::Path;
+
+/// Text or binary MSH 4.1 output.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Encoding {
+    /// ASCII (`file-type 0`).
+    Ascii,
+    /// Binary little-endian with 8-byte `size_t` (`file-type 1`).
+    Binary,
+}
+
+/// Gmsh element types cadapt reads: (type, nodes, dimension).
+const POINT: i32 = 15;
+const LINE: i32 = 1;
+const TRIANGLE: i32 = 2;
+const TET: i32 = 4;
+
+fn element_shape(ty: i32) -> Option<(usize, u8)> {
+    match ty {
+        POINT => Some((1, 0)),
+        LINE => Some((2, 1)),
+        TRIANGLE => Some((3, 2)),
+        TET => Some((4, 3)),
+        _ => None,
+    }
+}
+
+fn element_name(ty: i32) -> &'static str {
+    match ty {
+        3 => "4-node quadrangle",
+        5 => "8-node hexahedron",
+        6 => "6-node prism",
+        7 => "5-node pyramid",
+        8 => "3-node line",
+        9 => "6-node triangle",
+        11 => "10-node tetrahedron",
+        _ => "element",
+    }
+}
+
+/// Node tag to vertex id.
+#[derive(Default)]
+struct NodeIndex {
+    map: HashMap<u64, VertId>,
+}
+
+impl NodeIndex {
+    fn get(&self, c: &Cursor, tag: u64) -> Result<VertId, IoError> {
+        self.map
+            .get(&tag)
+            .copied()
+            .ok_or_else(|| c.err(format!("node tag {tag} is not defined in $Nodes")))
+    }
+}
+
+/// Read an MSH file (4.1 ASCII or binary, 2.2 ASCII).
+pub fn read(path: &Path) -> Result<MeshFile, IoError> {
+    let data = read_bytes(path)?;
+    let mut c = Cursor::new(path, &data);
+    match c.try_token() {
+        Some("$MeshFormat") => {}
+        _ => {
+            return Err(IoError::new(
+                path,
+                "not a Gmsh MSH file (it does not start with $MeshFormat)",
+            ))
+        }
+    }
+    let version: String = c.parse("the format version")?;
+    let file_type: i32 = c.parse("the file type (0 ASCII, 1 binary)")?;
+    let data_size: usize = c.parse("the data size")?;
+    let binary = match file_type {
+        0 => false,
+        1 => true,
+        t => return Err(c.err(format!("file type {t} is neither 0 (ASCII) nor 1 (binary)"))),
+    };
+    if binary {
+        if data_size != 8 && data_size != 4 {
+            return Err(c.err(format!("data size {data_size} is neither 4 nor 8")));
+        }
+        c.size_t = data_size;
+        c.next_line();
+        c.binary = true;
+        let one = c.int("the endianness marker")?;
+        c.binary = false;
+        if one != 1 {
+            return Err(c.err("big-endian binary MSH is not supported"));
+        }
+    }
+    c.expect("$EndMeshFormat")?;
+    match version.as_str() {
+        "4.1" => read_v4(&mut c, binary),
+        v if v.starts_with("2.") => {
+            if binary {
+                Err(c.err("binary MSH 2 is not supported; save as MSH 4.1 or ASCII 2.2"))
+            } else {
+                read_v2(&mut c)
+            }
+        }
+        v => Err(c.err(format!(
+            "MSH version {v} is not supported (expected 4.1 or 2.2)"
+        ))),
+    }
+}
+
+fn read_v4(c: &mut Cursor, binary: bool) -> Result<MeshFile, IoError> {
+    let mut file = MeshFile::default();
+    let mut index = NodeIndex::default();
+    let mut seen_nodes = false;
+    let mut records = Vec::new();
+    // Element counts are bounded by the bytes left: each element takes at least one byte.
+    while let Some(section) = c.try_token() {
+        match section {
+            "$PhysicalNames" => {
+                skip_to_end(c, "$EndPhysicalNames")?;
+            }
+            "$Entities" => {
+                c.binary = binary;
+                if binary {
+                    c.next_line();
+                }
+                records = read_entities(c)?;
+                c.binary = false;
+                c.expect("$EndEntities")?;
+            }
+            "$PartitionedEntities" => {
+                return Err(c.err(
+                    "partitioned MSH files are not supported yet; save the mesh unpartitioned",
+                ))
+            }
+            "$Nodes" => {
+                c.binary = binary;
+                if binary {
+                    c.next_line();
+                }
+                read_nodes(c, &mut file, &mut index)?;
+                c.binary = false;
+                c.expect("$EndNodes")?;
+                seen_nodes = true;
+            }
+            "$Elements" => {
+                if !seen_nodes {
+                    return Err(c.err("$Elements comes before $Nodes"));
+                }
+                c.binary = binary;
+                if binary {
+                    c.next_line();
+                }
+                read_elements(c, &mut file.mesh, &index)?;
+                c.binary = false;
+                c.expect("$EndElements")?;
+            }
+            "$NodeData" => {
+                let d = read_node_data_section(c, binary)?;
+                file.node_data.push(d);
+                c.expect("$EndNodeData")?;
+            }
+            s if s.starts_with("$End") => {
+                return Err(c.err(format!("`{s}` without its section start")));
+            }
+            s if s.starts_with('$') => {
+                let end = format!("$End{}", &s[1..]);
+                skip_to_end(c, &end)?;
+            }
+            s => return Err(c.err(format!("expected a section such as $Nodes, found `{s}`"))),
+        }
+    }
+    if !seen_nodes {
+        return Err(c.err("the file has no $Nodes section"));
+    }
+    file.mesh.topology = ModelTopology::from_records(records);
+    Ok(file)
+}
+
+fn skip_to_end(c: &mut Cursor, end: &str) -> Result<(), IoError> {
+    if !c.seek_line(end) {
+        return Err(c.err(format!("missing `{end}` (truncated file?)")));
+    }
+    c.expect(end)
+}
+
+fn read_entities(c: &mut Cursor) -> Result<Vec<EntityRecord>, IoError> {
+    let limit = c.remaining() as u64;
+    let counts = [
+        c.count("the number of points", limit)?,
+        c.count("the number of curves", limit)?,
+        c.count("the number of surfaces", limit)?,
+        c.count("the number of volumes", limit)?,
+    ];
+    let mut out = Vec::with_capacity(counts.iter().sum());
+    for (dim, &n) in counts.iter().enumerate() {
+        for _ in 0..n {
+            let tag = c.int("an entity tag")?;
+            let bbox = if dim == 0 {
+                let p = [c.real("x")?, c.real("y")?, c.real("z")?];
+                [p[0], p[1], p[2], p[0], p[1], p[2]]
+            } else {
+                let mut b = [0.0; 6];
+                for x in &mut b {
+                    *x = c.real("a bounding-box coordinate")?;
+                }
+                b
+            };
+            let np = c.count("the number of physical tags", limit)?;
+            let physical = (0..np)
+                .map(|_| c.int("a physical tag"))
+                .collect::<Result<_, _>>()?;
+            let bounding = if dim == 0 {
+                Vec::new()
+            } else {
+                let nb = c.count("the number of bounding entities", limit)?;
+                (0..nb)
+                    .map(|_| c.int("a bounding entity tag"))
+                    .collect::<Result<_, _>>()?
+            };
+            out.push(EntityRecord {
+                entity: GeomEntity::new(dim as u8, tag),
+                bbox,
+                physical,
+                bounding,
+            });
+        }
+    }
+    Ok(out)
+}
+
+fn read_dim(c: &Cursor, d: i32) -> Result<u8, IoError> {
+    u8::try_from(d)
+        .ok()
+        .filter(|d| *d <= 3)
+        .ok_or_else(|| c.err(format!("entity dimension {d} is not 0..3")))
+}
+
+fn read_nodes(c: &mut Cursor, file: &mut MeshFile, index: &mut NodeIndex) -> Result<(), IoError> {
+    let limit = c.remaining() as u64;
+    let blocks = c.count("the number of node blocks", limit)?;
+    let n = c.count("the number of nodes", limit)?;
+    c.size("the minimum node tag")?;
+    c.size("the maximum node tag")?;
+    file.mesh.reserve(n, 6 * n);
+    file.node_tags.reserve(n);
+    index.map.reserve(n);
+    let mut total = 0usize;
+    for _ in 0..blocks {
+        let dim = c.int("an entity dimension")?;
+        let dim = read_dim(c, dim)?;
+        let tag = c.int("an entity tag")?;
+        let parametric = c.int("the parametric flag")? != 0;
+        let k = c.count("the number of nodes in the block", limit)?;
+        total += k;
+        if total > n {
+            return Err(c.err(format!(
+                "node blocks hold more nodes than the {n} the header announces"
+            )));
+        }
+        let mut tags = Vec::with_capacity(k);
+        for _ in 0..k {
+            tags.push(c.size("a node tag")?);
+        }
+        let class = Some(GeomEntity::new(dim, tag));
+        let n_params = if parametric { dim as usize } else { 0 };
+        for t in tags {
+            let x = DVec3::new(c.real("x")?, c.real("y")?, c.real("z")?);
+            let mut params = NO_PARAMS;
+            for i in 0..n_params {
+                let u = c.real("a parametric coordinate")?;
+                if i < 2 {
+                    params[i] = u;
+                }
+            }
+            if !x.is_finite() {
+                return Err(c.err(format!("node {t} has a non-finite coordinate")));
+            }
+            let v = file.mesh.add_vertex(x, class, params);
+            if index.map.insert(t, v).is_some() {
+                return Err(c.err(format!("node tag {t} is defined twice")));
+            }
+            file.node_tags.push(t);
+        }
+    }
+    if total != n {
+        return Err(c.err(format!(
+            "the header announces {n} nodes but the blocks hold {total}"
+        )));
+    }
+    Ok(())
+}
+
+fn read_elements(c: &mut Cursor, mesh: &mut Mesh, index: &NodeIndex) -> Result<(), IoError> {
+    let limit = c.remaining() as u64;
+    let blocks = c.count("the number of element blocks", limit)?;
+    let n = c.count("the number of elements", limit)?;
+    c.size("the minimum element tag")?;
+    c.size("the maximum element tag")?;
+    let mut total = 0usize;
+    for _ in 0..blocks {
+        let dim = c.int("an entity dimension")?;
+        let dim = read_dim(c, dim)?;
+        let tag = c.int("an entity tag")?;
+        let ty = c.int("an element type")?;
+        let k = c.count("the number of elements in the block", limit)?;
+        total += k;
+        let Some((nodes, edim)) = element_shape(ty) else {
+            return Err(c.err(format!(
+                "element type {ty} ({}) is not supported: cadapt reads linear tetrahedra, \
+                 triangles, lines and points",
+                element_name(ty)
+            )));
+        };
+        if edim != dim {
+            return Err(c.err(format!(
+                "element type {ty} of dimension {edim} in a block of dimension {dim}"
+            )));
+        }
+        let mut v = [VertId(0); 4];
+        for _ in 0..k {
+            let etag = c.size("an element tag")?;
+            for slot in v.iter_mut().take(nodes) {
+                let t = c.size("a node tag")?;
+                *slot = index.get(c, t)?;
+            }
+            let distinct = (0..nodes).all(|i| (0..i).all(|j| v[i] != v[j]));
+            if !distinct {
+                return Err(c.err(format!("element {etag} repeats a node")));
+            }
+            match ty {
+                TET => {
+                    mesh.add_tet(v, tag);
+                }
+                TRIANGLE => {
+                    mesh.add_tri([v[0], v[1], v[2]], tag);
+                }
+                LINE => {
+                    mesh.add_seg([v[0], v[1]], tag);
+                }
+                _ => {}
+            }
+        }
+    }
+    if total != n {
+        return Err(c.err(format!(
+            "the header announces {n} elements but the blocks hold {total}"
+        )));
+    }
+    Ok(())
+}
+
+fn read_node_data_section(c: &mut Cursor, binary: bool) -> Result<NodeData, IoError> {
+    let ns: usize = c.parse("the number of string tags")?;
+    let mut name = String::new();
+    for i in 0..ns {
+        c.next_line();
+        let s = c.rest_of_line().trim().trim_matches('"').to_string();
+        if i == 0 {
+            name = s;
+        }
+    }
+    let nr: usize = c.parse("the number of real tags")?;
+    for _ in 0..nr {
+        c.parse::<f64>("a real tag")?;
+    }
+    let ni: usize = c.parse("the number of integer tags")?;
+    let mut ints = Vec::with_capacity(ni);
+    for _ in 0..ni {
+        ints.push(c.parse::<i64>("an integer tag")?);
+    }
+    if ints.len() < 3 {
+        return Err(c.err("$NodeData needs 3 integer tags (step, components, entries)"));
+    }
+    let components = usize::try_from(ints[1])
+        .ok()
+        .filter(|k| (1..=9).contains(k))
+        .ok_or_else(|| c.err(format!("{} components per node is not 1..9", ints[1])))?;
+    let entries = usize::try_from(ints[2])
+        .ok()
+        .filter(|&e| e <= c.remaining())
+        .ok_or_else(|| c.err(format!("{} entries is not a valid count", ints[2])))?;
+    c.binary = binary;
+    if binary {
+        c.next_line();
+    }
+    let mut values = Vec::with_capacity(entries);
+    for _ in 0..entries {
+        let tag = if binary {
+            c.int("a node tag")? as u64
+        } else {
+            c.parse("a node tag")?
+        };
+        let mut v = Vec::with_capacity(components);
+        for _ in 0..components {
+            v.push(c.real("a field value")?);
+        }
+        values.push((tag, v));
+    }
+    c.binary = false;
+    Ok(NodeData {
+        name,
+        components,
+        values,
+    })
+}
+
+fn read_v2(c: &mut Cursor) -> Result<MeshFile, IoError> {
+    let mut file = MeshFile::default();
+    let mut index = NodeIndex::default();
+    let mut seen_nodes = false;
+    // Lowest element dimension seen at each vertex and that element's entity tag.
+    let mut lowest: Vec<(u8, i32)> = Vec::new();
+    while let Some(section) = c.try_token() {
+        match section {
+            "$Nodes" => {
+                let limit = c.remaining() as u64;
+                let n = c.count("the number of nodes", limit)?;
+                file.mesh.reserve(n, 6 * n);
+                for _ in 0..n {
+                    let t: u64 = c.parse("a node tag")?;
+                    let x = DVec3::new(c.parse("x")?, c.parse("y")?, c.parse("z")?);
+                    if !x.is_finite() {
+                        return Err(c.err(format!("node {t} has a non-finite coordinate")));
+                    }
+                    let v = file.mesh.add_vertex(x, None, NO_PARAMS);
+                    if index.map.insert(t, v).is_some() {
+                        return Err(c.err(format!("node tag {t} is defined twice")));
+                    }
+                    file.node_tags.push(t);
+                }
+                lowest = vec![(4, 0); n];
+                c.expect("$EndNodes")?;
+                seen_nodes = true;
+            }
+            "$Elements" => {
+                if !seen_nodes {
+                    return Err(c.err("$Elements comes before $Nodes"));
+                }
+                let limit = c.remaining() as u64;
+                let n = c.count("the number of elements", limit)?;
+                for _ in 0..n {
+                    let etag: u64 = c.parse("an element tag")?;
+                    let ty: i32 = c.parse("an element type")?;
+                    let nt: usize = c.parse("the number of tags")?;
+                    let mut tags = Vec::with_capacity(nt);
+                    for _ in 0..nt {
+                        tags.push(c.parse::<i32>("an element tag value")?);
+                    }
+                    let entity = tags.get(1).or(tags.first()).copied().unwrap_or(0);
+                    let Some((nodes, dim)) = element_shape(ty) else {
+                        return Err(c.err(format!(
+                            "element type {ty} ({}) is not supported: cadapt reads linear \
+                             tetrahedra, triangles, lines and points",
+                            element_name(ty)
+                        )));
+                    };
+                    let mut v = [VertId(0); 4];
+                    for slot in v.iter_mut().take(nodes) {
+                        let t: u64 = c.parse("a node tag")?;
+                        *slot = index.get(c, t)?;
+                    }
+                    if !(0..nodes).all(|i| (0..i).all(|j| v[i] != v[j])) {
+                        return Err(c.err(format!("element {etag} repeats a node")));
+                    }
+                    for x in v.iter().take(nodes) {
+                        let l = &mut lowest[x.idx()];
+                        if dim < l.0 {
+                            *l = (dim, entity);
+                        }
+                    }
+                    match ty {
+                        TET => {
+                            file.mesh.add_tet(v, entity);
+                        }
+                        TRIANGLE => {
+                            file.mesh.add_tri([v[0], v[1], v[2]], entity);
+                        }
+                        LINE => {
+                            file.mesh.add_seg([v[0], v[1]], entity);
+                        }
+                        _ => {}
+                    }
+                }
+                c.expect("$EndElements")?;
+            }
+            "$NodeData" => {
+                let d = read_node_data_section(c, false)?;
+                file.node_data.push(d);
+                c.expect("$EndNodeData")?;
+            }
+            s if s.starts_with('$') && !s.starts_with("$End") => {
+                let end = format!("$End{}", &s[1..]);
+                skip_to_end(c, &end)?;
+            }
+            s => return Err(c.err(format!("expected a section such as $Nodes, found `{s}`"))),
+        }
+    }
+    if !seen_nodes {
+        return Err(c.err("the file has no $Nodes section"));
+    }
+    if file.mesh.n_tris() > 0 {
+        for (i, (dim, tag)) in lowest.iter().enumerate() {
+            if *dim <= 3 {
+                file.mesh
+                    .set_vert_class(VertId::from_idx(i), Some(GeomEntity::new(*dim, *tag)), NO_PARAMS);
+            }
+        }
+    } else {
+        // Without triangles the file does not say which vertices are on the boundary.
+        file.mesh.clear_classification();
+    }
+    Ok(file)
+}
+
+// ---------------------------------------------------------------- writing
+
+/// The entities to write: the mesh's topology plus any entity its cells use that the
+/// topology lacks, with bounding boxes from the mesh where the record has none.
+fn entities_for_output(mesh: &Mesh, vert_entity: &[GeomEntity]) -> Vec<EntityRecord> {
+    let mut boxes: BTreeMap<GeomEntity, [f64; 6]> = BTreeMap::new();
+    let mut grow = |e: GeomEntity, x: DVec3| {
+        let b = boxes.entry(e).or_insert([
+            f64::INFINITY,
+            f64::INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+        ]);
+        for k in 0..3 {
+            b[k] = b[k].min(x[k]);
+            b[k + 3] = b[k + 3].max(x[k]);
+        }
+    };
+    for v in mesh.verts() {
+        grow(vert_entity[v.idx()], mesh.coord(v));
+    }
+    for t in mesh.tets() {
+        for v in mesh.tet(t) {
+            grow(GeomEntity::region(mesh.tet_region(t)), mesh.coord(v));
+        }
+    }
+    for f in mesh.tris() {
+        for v in mesh.tri(f) {
+            grow(GeomEntity::face(mesh.tri_face(f)), mesh.coord(v));
+        }
+    }
+    for s in mesh.segs() {
+        for v in mesh.seg(s) {
+            grow(GeomEntity::edge(mesh.seg_edge(s)), mesh.coord(v));
+        }
+    }
+    let mut out: BTreeMap<GeomEntity, EntityRecord> = BTreeMap::new();
+    for r in mesh.topology.all() {
+        let mut r = r.clone();
+        if !r.bbox.iter().all(|x| x.is_finite()) {
+            r.bbox = boxes.get(&r.entity).copied().unwrap_or([0.0; 6]);
+        }
+        out.insert(r.entity, r);
+    }
+    for (e, b) in boxes {
+        out.entry(e).or_insert(EntityRecord {
+            entity: e,
+            bbox: b,
+            physical: Vec::new(),
+            bounding: Vec::new(),
+        });
+    }
+    out.into_values().collect()
+}
+
+/// The entity each live vertex is written under: its classification, else the region of
+/// one of its tets (an unclassified mesh written to MSH comes back classified that way).
+fn vertex_entities(mesh: &Mesh) -> Vec<GeomEntity> {
+    let mut out = vec![GeomEntity::region(0); mesh.vert_capacity()];
+    for v in mesh.verts() {
+        out[v.idx()] = mesh.vert_class(v).unwrap_or_else(|| {
+            let r = mesh
+                .vert_tets(v)
+                .first()
+                .map(|t| mesh.tet_region(*t))
+                .unwrap_or(0);
+            GeomEntity::region(r)
+        });
+    }
+    out
+}
+
+struct Out<'w> {
+    w: &'w mut dyn Write,
+    binary: bool,
+}
+
+impl Out<'_> {
+    fn size(&mut self, x: u64) -> std::io::Result<()> {
+        if self.binary {
+            self.w.write_all(&x.to_le_bytes())
+        } else {
+            write!(self.w, "{x} ")
+        }
+    }
+    fn int(&mut self, x: i32) -> std::io::Result<()> {
+        if self.binary {
+            self.w.write_all(&x.to_le_bytes())
+        } else {
+            write!(self.w, "{x} ")
+        }
+    }
+    fn real(&mut self, x: f64) -> std::io::Result<()> {
+        if self.binary {
+            self.w.write_all(&x.to_le_bytes())
+        } else {
+            write!(self.w, "{x:?} ")
+        }
+    }
+    fn nl(&mut self) -> std::io::Result<()> {
+        if self.binary {
+            Ok(())
+        } else {
+            writeln!(self.w)
+        }
+    }
+    fn section_start(&mut self, name: &str) -> std::io::Result<()> {
+        writeln!(self.w, "${name}")
+    }
+    fn section_end(&mut self, name: &str) -> std::io::Result<()> {
+        if self.binary {
+            writeln!(self.w)?;
+        }
+        writeln!(self.w, "$End{name}")
+    }
+}
+
+/// Write `mesh` as MSH 4.1 with its classification: `$Entities`, one node block per entity
+/// (parametric coordinates on edges and faces where every vertex of the block has them) and
+/// element blocks for points, segments, triangles and tets. Node tags are 1-based in vertex
+/// id order over live vertices. Atomic: no partial file on failure.
+pub fn write(path: &Path, mesh: &Mesh, encoding: Encoding) -> Result<(), IoError> {
+    write_with_data(path, mesh, encoding, &[])
+}
+
+/// [`write`], followed by `$NodeData` sections whose node tags are the written ones
+/// (1-based rank among live vertices).
+pub fn write_with_data(
+    path: &Path,
+    mesh: &Mesh,
+    encoding: Encoding,
+    data: &[NodeData],
+) -> Result<(), IoError> {
+    let binary = encoding == Encoding::Binary;
+    let mut node_tag = vec![0u64; mesh.vert_capacity()];
+    for (i, v) in mesh.verts().enumerate() {
+        node_tag[v.idx()] = i as u64 + 1;
+    }
+    let vent = vertex_entities(mesh);
+    let entities = entities_for_output(mesh, &vent);
+    write_atomic(path, |w| {
+        let mut o = Out { w, binary };
+        o.section_start("MeshFormat")?;
+        writeln!(o.w, "4.1 {} 8", binary as i32)?;
+        if binary {
+            o.w.write_all(&1i32.to_le_bytes())?;
+            writeln!(o.w)?;
+        }
+        writeln!(o.w, "$EndMeshFormat")?;
+
+        o.section_start("Entities")?;
+        let count = |d: u8| entities.iter().filter(|r| r.entity.dim == d).count() as u64;
+        for d in 0..4 {
+            o.size(count(d))?;
+        }
+        o.nl()?;
+        for r in &entities {
+            o.int(r.entity.tag)?;
+            let nb = if r.entity.dim == 0 { 3 } else { 6 };
+            for x in &r.bbox[..nb] {
+                o.real(*x)?;
+            }
+            o.size(r.physical.len() as u64)?;
+            for p in &r.physical {
+                o.int(*p)?;
+            }
+            if r.entity.dim > 0 {
+                o.size(r.bounding.len() as u64)?;
+                for b in &r.bounding {
+                    o.int(*b)?;
+                }
+            }
+            o.nl()?;
+        }
+        o.section_end("Entities")?;
+
+        let mut blocks: BTreeMap<GeomEntity, Vec<VertId>> = BTreeMap::new();
+        for v in mesh.verts() {
+            blocks.entry(vent[v.idx()]).or_default().push(v);
+        }
+        o.section_start("Nodes")?;
+        o.size(blocks.len() as u64)?;
+        o.size(mesh.n_verts() as u64)?;
+        o.size(1.min(mesh.n_verts() as u64))?;
+        o.size(mesh.n_verts() as u64)?;
+        o.nl()?;
+        for (e, vs) in &blocks {
+            let parametric = (e.dim == 1 || e.dim == 2)
+                && vs.iter().all(|v| {
+                    let p = mesh.vert_params(*v);
+                    p[..e.dim as usize].iter().all(|x| x.is_finite())
+                });
+            o.int(e.dim as i32)?;
+            o.int(e.tag)?;
+            o.int(parametric as i32)?;
+            o.size(vs.len() as u64)?;
+            o.nl()?;
+            for v in vs {
+                o.size(node_tag[v.idx()])?;
+                o.nl()?;
+            }
+            for v in vs {
+                let x = mesh.coord(*v);
+                o.real(x.x)?;
+                o.real(x.y)?;
+                o.real(x.z)?;
+                if parametric {
+                    let p = mesh.vert_params(*v);
+                    for u in &p[..e.dim as usize] {
+                        o.real(*u)?;
+                    }
+                }
+                o.nl()?;
+            }
+        }
+        o.section_end("Nodes")?;
+
+        // Element blocks: points on model vertices, then segments, triangles, tets.
+        let mut eblocks: BTreeMap<(u8, i32), Vec<Vec<u64>>> = BTreeMap::new();
+        for (e, vs) in blocks.iter().filter(|(e, _)| e.dim == 0) {
+            for v in vs {
+                eblocks
+                    .entry((0, e.tag))
+                    .or_default()
+                    .push(vec![node_tag[v.idx()]]);
+            }
+        }
+        for s in mesh.segs() {
+            let n = mesh.seg(s).map(|v| node_tag[v.idx()]).to_vec();
+            eblocks.entry((1, mesh.seg_edge(s))).or_default().push(n);
+        }
+        for f in mesh.tris() {
+            let n = mesh.tri(f).map(|v| node_tag[v.idx()]).to_vec();
+            eblocks.entry((2, mesh.tri_face(f))).or_default().push(n);
+        }
+        for t in mesh.tets() {
+            let n = mesh.tet(t).map(|v| node_tag[v.idx()]).to_vec();
+            eblocks.entry((3, mesh.tet_region(t))).or_default().push(n);
+        }
+        let total: usize = eblocks.values().map(Vec::len).sum();
+        o.section_start("Elements")?;
+        o.size(eblocks.len() as u64)?;
+        o.size(total as u64)?;
+        o.size(1.min(total as u64))?;
+        o.size(total as u64)?;
+        o.nl()?;
+        let mut etag = 1u64;
+        for ((dim, tag), elems) in &eblocks {
+            let ty = [POINT, LINE, TRIANGLE, TET][*dim as usize];
+            o.int(*dim as i32)?;
+            o.int(*tag)?;
+            o.int(ty)?;
+            o.size(elems.len() as u64)?;
+            o.nl()?;
+            for nodes in elems {
+                o.size(etag)?;
+                etag += 1;
+                for n in nodes {
+                    o.size(*n)?;
+                }
+                o.nl()?;
+            }
+        }
+        o.section_end("Elements")?;
+
+        for d in data {
+            o.section_start("NodeData")?;
+            writeln!(o.w, "1\n\"{}\"\n1\n0.0\n3\n0\n{}\n{}", d.name, d.components, d.values.len())?;
+            for (tag, vals) in &d.values {
+                if binary {
+                    o.int(*tag as i32)?;
+                } else {
+                    write!(o.w, "{tag} ")?;
+                }
+                for x in vals {
+                    o.real(*x)?;
+                }
+                o.nl()?;
+            }
+            o.section_end("NodeData")?;
+        }
+        Ok(())
+    })
+}
+
+/// Read only the `$NodeData` sections of an MSH file (4.1 or 2.2, ASCII or binary 4.1),
+/// for a metric stored apart from its mesh. Node tags refer to the mesh's nodes.
+pub fn read_node_data(path: &Path) -> Result<Vec<NodeData>, IoError> {
+    let data = read_bytes(path)?;
+    let mut c = Cursor::new(path, &data);
+    if c.try_token() != Some("$MeshFormat") {
+        return Err(IoError::new(
+            path,
+            "not a Gmsh MSH file (it does not start with $MeshFormat)",
+        ));
+    }
+    c.token("the format version")?;
+    let binary = c.parse::<i32>("the file type")? == 1;
+    c.parse::<usize>("the data size")?;
+    if !c.seek_line("$EndMeshFormat") {
+        return Err(c.err("missing $EndMeshFormat"));
+    }
+    c.expect("$EndMeshFormat")?;
+    let mut out = Vec::new();
+    while let Some(section) = c.try_token() {
+        if section == "$NodeData" {
+            out.push(read_node_data_section(&mut c, binary)?);
+            c.expect("$EndNodeData")?;
+        } else if let Some(name) = section.strip_prefix('$').filter(|s| !s.starts_with("End")) {
+            skip_to_end(&mut c, &format!("$End{name}"))?;
+        } else {
+            return Err(c.err(format!("expected a section, found `{section}`")));
+        }
+    }
+    Ok(out)
+}
