@@ -181,7 +181,97 @@ fn read_v4(c: &mut Cursor, binary: bool) -> Result<MeshFile, IoError> {
         return Err(c.err("the file has no $Nodes section"));
     }
     file.mesh.topology = ModelTopology::from_records(records);
+    infer_embedded_and_degenerate(&mut file.mesh);
     Ok(file)
+}
+
+/// Complete a topology read from `$Entities`, which lists only bounding relations: an
+/// entity that bounds nothing of the next dimension yet is meshed inside higher-dimension
+/// cells is embedded in their entities; a curve whose box is a point (Gmsh pads boxes by
+/// 1e-7) is degenerate.
+fn infer_embedded_and_degenerate(mesh: &mut Mesh) {
+    let topo = &mesh.topology;
+    if topo.is_empty() {
+        return;
+    }
+    let size = topo
+        .all()
+        .map(|r| (0..3).map(|k| r.bbox[k + 3] - r.bbox[k]).fold(0.0, f64::max))
+        .fold(0.0, f64::max);
+    let degenerate: Vec<GeomEntity> = topo
+        .of_dim(1)
+        .iter()
+        .filter(|r| {
+            let diag = (0..3).map(|k| (r.bbox[k + 3] - r.bbox[k]).powi(2)).sum::<f64>();
+            diag.sqrt() <= 1e-6 * size.max(1.0)
+        })
+        .map(|r| r.entity)
+        .collect();
+    let loose: Vec<GeomEntity> = (0..3u8)
+        .flat_map(|d| topo.of_dim(d).iter().map(|r| r.entity))
+        .filter(|e| !topo.bounds_something(*e))
+        .collect();
+    let mut pairs: Vec<(GeomEntity, GeomEntity)> = Vec::new();
+    if !loose.is_empty() {
+        // Higher-dimension cells through the mesh entities of each loose entity.
+        let faces = mesh.faces();
+        let lookup = |key: [VertId; 3]| faces.binary_search_by(|f| f.verts.cmp(&key)).ok();
+        for f in mesh.tris() {
+            let e = GeomEntity::face(mesh.tri_face(f));
+            if !loose.contains(&e) {
+                continue;
+            }
+            let mut key = mesh.tri(f);
+            key.sort();
+            if let Some(i) = lookup(key) {
+                for t in faces[i].tets.iter().flatten() {
+                    pairs.push((GeomEntity::region(mesh.tet_region(*t)), e));
+                }
+            }
+        }
+        for v in mesh.verts() {
+            let Some(e) = mesh.vert_class(v).filter(|e| e.dim < 2 && loose.contains(e)) else {
+                continue;
+            };
+            for t in mesh.vert_tets(v) {
+                pairs.push((GeomEntity::region(mesh.tet_region(*t)), e));
+            }
+        }
+        let mut loose_segs: HashMap<(VertId, VertId), GeomEntity> = HashMap::new();
+        for s in mesh.segs() {
+            let e = GeomEntity::edge(mesh.seg_edge(s));
+            if loose.contains(&e) {
+                let [a, b] = mesh.seg(s);
+                loose_segs.insert((a.min(b), a.max(b)), e);
+            }
+        }
+        if !loose_segs.is_empty() {
+            for f in mesh.tris() {
+                let tv = mesh.tri(f);
+                for (i, j) in [(0, 1), (1, 2), (0, 2)] {
+                    let k = (tv[i].min(tv[j]), tv[i].max(tv[j]));
+                    if let Some(e) = loose_segs.get(&k) {
+                        pairs.push((GeomEntity::face(mesh.tri_face(f)), *e));
+                    }
+                }
+            }
+        }
+    }
+    pairs.sort();
+    pairs.dedup();
+    let topo = &mut mesh.topology;
+    for (host, e) in pairs {
+        if host.dim > e.dim && !topo.is_in_closure_of(e, host) {
+            if let Some(r) = topo.get_mut(host) {
+                r.embedded.push(e);
+            }
+        }
+    }
+    for e in degenerate {
+        if let Some(r) = topo.get_mut(e) {
+            r.degenerate = true;
+        }
+    }
 }
 
 fn skip_to_end(c: &mut Cursor, end: &str) -> Result<(), IoError> {
@@ -225,12 +315,9 @@ fn read_entities(c: &mut Cursor) -> Result<Vec<EntityRecord>, IoError> {
                     .map(|_| c.int("a bounding entity tag"))
                     .collect::<Result<_, _>>()?
             };
-            out.push(EntityRecord {
-                entity: GeomEntity::new(dim as u8, tag),
-                bbox,
-                physical,
-                bounding,
-            });
+            let mut r = EntityRecord::new(GeomEntity::new(dim as u8, tag), bbox, bounding);
+            r.physical = physical;
+            out.push(r);
         }
     }
     Ok(out)
@@ -567,12 +654,7 @@ fn entities_for_output(mesh: &Mesh, vert_entity: &[GeomEntity]) -> Vec<EntityRec
         out.insert(r.entity, r);
     }
     for (e, b) in boxes {
-        out.entry(e).or_insert(EntityRecord {
-            entity: e,
-            bbox: b,
-            physical: Vec::new(),
-            bounding: Vec::new(),
-        });
+        out.entry(e).or_insert(EntityRecord::new(e, b, Vec::new()));
     }
     out.into_values().collect()
 }

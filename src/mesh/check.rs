@@ -392,7 +392,7 @@ impl Mesh {
                 }
             }
             for r in topo.all() {
-                if !used.contains(&r.entity) {
+                if !used.contains(&r.entity) && !r.degenerate {
                     out.push(Violation::EntityWithoutMesh { entity: r.entity });
                 }
             }

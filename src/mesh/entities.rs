@@ -14,6 +14,27 @@ pub struct EntityRecord {
     /// Tags of the bounding entities of dimension `dim - 1`, signed by orientation as Gmsh
     /// writes them (empty for a vertex).
     pub bounding: Vec<i32>,
+    /// Lower-dimension entities embedded in this one without bounding it (a baffle face in
+    /// a region, a curve inside a face). Gmsh's `$Entities` does not record them; the MSH
+    /// reader infers them from the mesh and a CAD backend gives them exactly.
+    pub embedded: Vec<GeomEntity>,
+    /// A degenerate entity (a curve collapsed to a point, as at a sphere's pole), which
+    /// carries no mesh entity.
+    pub degenerate: bool,
+}
+
+impl EntityRecord {
+    /// A record with no physical groups, embedded entities or degeneracy.
+    pub fn new(entity: GeomEntity, bbox: [f64; 6], bounding: Vec<i32>) -> Self {
+        EntityRecord {
+            entity,
+            bbox,
+            physical: Vec::new(),
+            bounding,
+            embedded: Vec::new(),
+            degenerate: false,
+        }
+    }
 }
 
 /// The model topology a mesh is classified on: the entities of each dimension and what
@@ -57,8 +78,13 @@ impl ModelTopology {
             .get(&e)
             .map(|&i| &self.records[e.dim as usize][i])
     }
-    /// Whether `a` is `b` or lies in the closure of `b` by the recorded bounding relations.
-    /// Unknown entities are in the closure of nothing but themselves.
+    /// Mutable record of `e`, if present.
+    pub fn get_mut(&mut self, e: GeomEntity) -> Option<&mut EntityRecord> {
+        let i = *self.index.get(&e)?;
+        Some(&mut self.records[e.dim as usize][i])
+    }
+    /// Whether `a` is `b` or lies in the closure of `b` by the recorded bounding and
+    /// embedding relations. Unknown entities are in the closure of nothing but themselves.
     pub fn is_in_closure_of(&self, a: GeomEntity, b: GeomEntity) -> bool {
         if a == b {
             return true;
@@ -69,6 +95,15 @@ impl ModelTopology {
         let Some(rb) = self.get(b) else { return false };
         rb.bounding
             .iter()
-            .any(|&t| self.is_in_closure_of(a, GeomEntity::new(b.dim - 1, t.abs())))
+            .map(|&t| GeomEntity::new(b.dim - 1, t.abs()))
+            .chain(rb.embedded.iter().copied())
+            .any(|c| self.is_in_closure_of(a, c))
+    }
+    /// Whether some entity of dimension `dim + 1` lists `e` among its bounding entities.
+    pub fn bounds_something(&self, e: GeomEntity) -> bool {
+        e.dim < 3
+            && self.records[e.dim as usize + 1]
+                .iter()
+                .any(|r| r.bounding.iter().any(|t| t.abs() == e.tag))
     }
 }

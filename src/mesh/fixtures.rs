@@ -23,12 +23,11 @@ pub fn topology_of(model: &dyn GeometricModel) -> ModelTopology {
                     .map(|b| b.tag)
                     .collect()
             };
-            records.push(EntityRecord {
-                entity: e,
-                bbox: model.bbox(e).unwrap_or([f64::NAN; 6]),
-                physical: Vec::new(),
+            records.push(EntityRecord::new(
+                e,
+                model.bbox(e).unwrap_or([f64::NAN; 6]),
                 bounding,
-            });
+            ));
         }
     }
     ModelTopology::from_records(records)
@@ -116,12 +115,11 @@ fn classify_as_own_model(m: &mut Mesh) {
     for v in &verts {
         let x = m.coord(*v);
         m.set_vert_class(*v, Some(GeomEntity::vertex(v.0 as i32 + 1)), NO_PARAMS);
-        records.push(EntityRecord {
-            entity: GeomEntity::vertex(v.0 as i32 + 1),
-            bbox: [x.x, x.y, x.z, x.x, x.y, x.z],
-            physical: Vec::new(),
-            bounding: Vec::new(),
-        });
+        records.push(EntityRecord::new(
+            GeomEntity::vertex(v.0 as i32 + 1),
+            [x.x, x.y, x.z, x.x, x.y, x.z],
+            Vec::new(),
+        ));
     }
     let faces: Vec<_> = m
         .faces()
@@ -148,12 +146,11 @@ fn classify_as_own_model(m: &mut Mesh) {
     };
     for (i, e) in edges.iter().enumerate() {
         m.add_seg(*e, i as i32 + 1);
-        records.push(EntityRecord {
-            entity: GeomEntity::edge(i as i32 + 1),
-            bbox: bbox_of(m, e),
-            physical: Vec::new(),
-            bounding: e.iter().map(|v| v.0 as i32 + 1).collect(),
-        });
+        records.push(EntityRecord::new(
+            GeomEntity::edge(i as i32 + 1),
+            bbox_of(m, e),
+            e.iter().map(|v| v.0 as i32 + 1).collect(),
+        ));
     }
     let mut region_faces: Vec<Vec<i32>> = vec![Vec::new(); 3];
     for (i, f) in faces.iter().enumerate() {
@@ -174,24 +171,22 @@ fn classify_as_own_model(m: &mut Mesh) {
                     .map(|k| k as i32 + 1)
             })
             .collect();
-        records.push(EntityRecord {
-            entity: GeomEntity::face(tag),
-            bbox: bbox_of(m, &f.verts),
-            physical: Vec::new(),
+        records.push(EntityRecord::new(
+            GeomEntity::face(tag),
+            bbox_of(m, &f.verts),
             bounding,
-        });
+        ));
     }
     for (r, fs) in region_faces.iter().enumerate().skip(1) {
         if fs.is_empty() {
             continue;
         }
         let vs: Vec<VertId> = m.verts().collect();
-        records.push(EntityRecord {
-            entity: GeomEntity::region(r as i32),
-            bbox: bbox_of(m, &vs),
-            physical: Vec::new(),
-            bounding: fs.clone(),
-        });
+        records.push(EntityRecord::new(
+            GeomEntity::region(r as i32),
+            bbox_of(m, &vs),
+            fs.clone(),
+        ));
     }
     m.topology = ModelTopology::from_records(records);
 }

@@ -38,11 +38,11 @@ pub fn load_metric(
     let path = Path::new(spec);
     match io::extension(path).as_str() {
         "sol" => {
-            let raw = match medit::read_sol(path)? {
-                medit::Sol::Scalar(h) => h.iter().map(|&h| size_tensor(h)).collect(),
-                medit::Sol::Tensor(t) => t,
-            };
-            Ok(Box::new(VertexField::new(path.display().to_string(), raw)?))
+            let origin = path.display().to_string();
+            Ok(Box::new(match medit::read_sol(path)? {
+                medit::Sol::Scalar(h) => VertexField::from_sizes(origin, &h)?,
+                medit::Sol::Tensor(t) => VertexField::new(origin, t)?,
+            }))
         }
         "msh" => {
             let data = if path == mesh_path {
@@ -57,8 +57,13 @@ pub fn load_metric(
                 .ok_or_else(|| {
                     IoError::new(path, "no $NodeData field with 1, 6 or 9 components")
                 })?;
-            let raw = node_data_tensors(path, field, &mesh_file.node_tags)?;
-            Ok(Box::new(VertexField::new(path.display().to_string(), raw)?))
+            let values = node_values(path, field, &mesh_file.node_tags)?;
+            let origin = path.display().to_string();
+            Ok(Box::new(if field.components == 1 {
+                VertexField::from_sizes(origin, &values.iter().map(|v| v[0]).collect::<Vec<_>>())?
+            } else {
+                VertexField::new(origin, values)?
+            }))
         }
         _ => Err(LoadError::Source(SourceError::BadSpec {
             spec: spec.to_string(),
@@ -67,16 +72,9 @@ pub fn load_metric(
     }
 }
 
-/// The metric `I / h²` of size `h` as raw components (a non-positive `h` gives a tensor
-/// that fails the SPD check with the vertex named).
-fn size_tensor(h: f64) -> [f64; 6] {
-    let l = 1.0 / (h * h);
-    let l = if h > 0.0 { l } else { -1.0 };
-    [l, 0.0, l, 0.0, 0.0, l]
-}
-
-/// Raw tensors in vertex order from a `$NodeData` field keyed by node tag.
-fn node_data_tensors(
+/// Values in vertex order from a `$NodeData` field keyed by node tag: for 1 component the
+/// size in slot 0, else the tensor as `[m11, m12, m22, m13, m23, m33]`.
+fn node_values(
     path: &Path,
     field: &NodeData,
     node_tags: &[u64],
@@ -93,7 +91,7 @@ fn node_data_tensors(
                 IoError::new(path, format!("field `{}` has no value at node {tag}", field.name))
             })?;
             Ok(match field.components {
-                1 => size_tensor(v[0]),
+                1 => [v[0], 0.0, 0.0, 0.0, 0.0, 0.0],
                 6 => [v[0], v[1], v[3], v[2], v[4], v[5]],
                 9 => {
                     let asym = (v[1] - v[3]).abs() + (v[2] - v[6]).abs() + (v[5] - v[7]).abs();

@@ -176,6 +176,23 @@ impl VertexField {
         }
         Ok(VertexField { origin, values })
     }
+    /// A field of isotropic sizes `h` (model units) in vertex order, each checked positive
+    /// and finite.
+    pub fn from_sizes(origin: impl Into<String>, sizes: &[f64]) -> Result<Self, SourceError> {
+        let origin = origin.into();
+        let values = sizes
+            .iter()
+            .enumerate()
+            .map(|(i, &h)| {
+                Metric::isotropic(h).map_err(|fault| SourceError::BadValue {
+                    origin: origin.clone(),
+                    vertex: i + 1,
+                    fault,
+                })
+            })
+            .collect::<Result<_, _>>()?;
+        Ok(VertexField { origin, values })
+    }
     /// Number of values.
     pub fn len(&self) -> usize {
         self.values.len()

@@ -1,0 +1,233 @@
+//! A catalogue of bad inputs: each is a named case with the message it must produce. None
+//! may panic; every error names the file and, where it applies, the line or byte.
+
+mod common;
+
+use cadapt::io::{self, Location};
+use std::path::{Path, PathBuf};
+
+fn write(dir: &Path, name: &str, body: &[u8]) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, body).unwrap();
+    p
+}
+
+/// Read `body` as a mesh file named `name`; the error text must contain every `want`.
+fn expect_mesh_error(name: &str, body: &[u8], want: &[&str]) -> io::IoError {
+    let dir = tempfile::tempdir().unwrap();
+    let p = write(dir.path(), name, body);
+    let e = io::read_mesh(&p).expect_err("bad input must be refused");
+    let text = e.to_string();
+    assert!(text.contains(name), "message must name the file: {text}");
+    for w in want {
+        assert!(text.contains(w), "expected `{w}` in: {text}");
+    }
+    e
+}
+
+const TINY41: &str = "$MeshFormat\n4.1 0 8\n$EndMeshFormat\n\
+$Nodes\n1 4 1 4\n3 1 0 4\n1\n2\n3\n4\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n$EndNodes\n\
+$Elements\n1 1 1 1\n3 1 4 1\n1 1 2 3 4\n$EndElements\n";
+
+#[test]
+fn tiny_valid_file_reads() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = write(dir.path(), "tiny.msh", TINY41.as_bytes());
+    let f = io::read_mesh(&p).unwrap();
+    assert_eq!(f.mesh.n_tets(), 1);
+}
+
+#[test]
+fn missing_file() {
+    let e = io::read_mesh(Path::new("/nonexistent/dir/none.msh")).unwrap_err();
+    assert!(e.to_string().contains("none.msh") && e.fault.contains("cannot read"));
+}
+
+#[test]
+fn unknown_extension() {
+    expect_mesh_error("mesh.stl", b"solid x", &["unknown mesh format"]);
+}
+
+#[test]
+fn not_an_msh_file() {
+    expect_mesh_error("junk.msh", b"hello world\n", &["not a Gmsh MSH file"]);
+}
+
+#[test]
+fn unsupported_version() {
+    expect_mesh_error(
+        "v3.msh",
+        b"$MeshFormat\n3.0 0 8\n$EndMeshFormat\n",
+        &["version 3.0 is not supported"],
+    );
+}
+
+#[test]
+fn truncated_ascii_file_names_the_line() {
+    let cut = &TINY41.as_bytes()[..TINY41.find("0 1 0\n").unwrap()];
+    let e = expect_mesh_error("cut.msh", cut, &["unexpected end of file", "truncated"]);
+    assert!(matches!(e.location, Some(Location::Line(_))));
+}
+
+#[test]
+fn truncated_binary_file_names_the_byte() {
+    let full = std::fs::read(common::repo("tests/data/cube_coarse_bin41.msh")).unwrap();
+    let e = expect_mesh_error("cut_bin.msh", &full[..full.len() / 2], &["byte", "truncated"]);
+    assert!(matches!(e.location, Some(Location::Byte(_))));
+}
+
+#[test]
+fn wrong_node_count() {
+    let body = TINY41.replace("$Nodes\n1 4 1 4", "$Nodes\n1 5 1 5");
+    expect_mesh_error("count.msh", body.as_bytes(), &["announces 5 nodes", ":"]);
+}
+
+#[test]
+fn node_index_out_of_range() {
+    let body = TINY41.replace("1 1 2 3 4\n$EndElements", "1 1 2 3 99\n$EndElements");
+    expect_mesh_error("range.msh", body.as_bytes(), &["node tag 99 is not defined"]);
+}
+
+#[test]
+fn unknown_element_type() {
+    let body = TINY41.replace("3 1 4 1\n1 1 2 3 4", "3 1 5 1\n1 1 2 3 4");
+    expect_mesh_error("hex.msh", body.as_bytes(), &["element type 5", "not supported"]);
+}
+
+#[test]
+fn surface_only_mesh() {
+    let body = TINY41.replace("3 1 0 4", "2 1 0 4").replace(
+        "$Elements\n1 1 1 1\n3 1 4 1\n1 1 2 3 4",
+        "$Elements\n1 1 1 1\n2 1 2 1\n1 1 2 3",
+    );
+    expect_mesh_error("surf.msh", body.as_bytes(), &["no tetrahedra"]);
+}
+
+#[test]
+fn nan_coordinate() {
+    let body = TINY41.replace("1 0 0\n0 1 0", "nan 0 0\n0 1 0");
+    expect_mesh_error("nan.msh", body.as_bytes(), &["non-finite coordinate"]);
+}
+
+#[test]
+fn repeated_node_in_element() {
+    let body = TINY41.replace("1 1 2 3 4\n$End", "1 1 2 2 4\n$End");
+    expect_mesh_error("rep.msh", body.as_bytes(), &["repeats a node"]);
+}
+
+#[test]
+fn duplicate_node_tag() {
+    let body = TINY41.replace("1\n2\n3\n4\n0 0 0", "1\n2\n3\n3\n0 0 0");
+    expect_mesh_error("dup.msh", body.as_bytes(), &["node tag 3 is defined twice"]);
+}
+
+#[test]
+fn huge_count_does_not_allocate() {
+    let body = TINY41.replace("$Nodes\n1 4 1 4", "$Nodes\n1 99999999999999 1 4");
+    expect_mesh_error("huge.msh", body.as_bytes(), &["larger than the file can hold"]);
+}
+
+const TINY_MEDIT: &str = "MeshVersionFormatted 2\nDimension 3\nVertices\n4\n0 0 0 0\n1 0 0 0\n\
+0 1 0 0\n0 0 1 0\nTetrahedra\n1\n1 2 3 4 1\nEnd\n";
+
+#[test]
+fn medit_index_out_of_range() {
+    let body = TINY_MEDIT.replace("1 2 3 4 1", "1 2 3 7 1");
+    expect_mesh_error("bad.mesh", body.as_bytes(), &["vertex index 7 is out of range 1..4"]);
+}
+
+#[test]
+fn medit_2d() {
+    let body = TINY_MEDIT.replace("Dimension 3", "Dimension 2");
+    expect_mesh_error("flat.mesh", body.as_bytes(), &["dimension 2"]);
+}
+
+#[test]
+fn medit_hexahedra() {
+    let body = TINY_MEDIT.replace("Tetrahedra\n1\n1 2 3 4 1", "Hexahedra\n0");
+    expect_mesh_error("hex.mesh", body.as_bytes(), &["`Hexahedra` is not supported"]);
+}
+
+#[test]
+fn medit_unknown_keyword() {
+    let body = TINY_MEDIT.replace("Tetrahedra", "Tetraeder");
+    expect_mesh_error("kw.mesh", body.as_bytes(), &["unknown Medit keyword `Tetraeder`"]);
+}
+
+fn metric_error(sol: &str) -> String {
+    let dir = tempfile::tempdir().unwrap();
+    let mp = write(dir.path(), "m.mesh", TINY_MEDIT.as_bytes());
+    let sp = write(dir.path(), "m.sol", sol.as_bytes());
+    let f = io::read_mesh(&mp).unwrap();
+    let e = match cadapt::metric::load_metric(sp.to_str().unwrap(), &mp, &f) {
+        Ok(src) => src.vertex_metrics(&f.mesh).err().map(|e| e.to_string()),
+        Err(e) => Some(e.to_string()),
+    };
+    let e = e.expect("bad metric must be refused");
+    assert!(e.contains("m.sol"), "must name the file: {e}");
+    e
+}
+
+#[test]
+fn sol_not_spd_names_the_vertex() {
+    let e = metric_error(
+        "MeshVersionFormatted 2\nDimension 3\nSolAtVertices\n4\n1 3\n\
+1 0 1 0 0 1\n1 0 1 0 0 1\n1 0 -1 0 0 1\n1 0 1 0 0 1\nEnd\n",
+    );
+    assert!(e.contains("vertex 3") && e.contains("not positive definite"), "{e}");
+}
+
+#[test]
+fn sol_nan_names_the_vertex() {
+    let e = metric_error(
+        "MeshVersionFormatted 2\nDimension 3\nSolAtVertices\n4\n1 1\n0.1\nnan\n0.1\n0.1\nEnd\n",
+    );
+    assert!(e.contains("vertex 2") && e.contains("NaN is not a positive finite"), "{e}");
+}
+
+#[test]
+fn sol_negative_size() {
+    let e = metric_error(
+        "MeshVersionFormatted 2\nDimension 3\nSolAtVertices\n4\n1 1\n0.1\n0.1\n-2\n0.1\nEnd\n",
+    );
+    assert!(e.contains("vertex 3"), "{e}");
+}
+
+#[test]
+fn sol_count_mismatch() {
+    let e = metric_error(
+        "MeshVersionFormatted 2\nDimension 3\nSolAtVertices\n3\n1 1\n0.1\n0.1\n0.1\nEnd\n",
+    );
+    assert!(e.contains("3 metric values for a mesh of 4 vertices"), "{e}");
+}
+
+#[test]
+fn sol_truncated() {
+    let e = metric_error(
+        "MeshVersionFormatted 2\nDimension 3\nSolAtVertices\n4\n1 3\n1 0 1 0 0 1\n1 0",
+    );
+    assert!(e.contains("unexpected end of file"), "{e}");
+}
+
+#[test]
+fn sol_vector_type_is_not_a_metric() {
+    let e = metric_error("MeshVersionFormatted 2\nDimension 3\nSolAtVertices\n4\n1 2\nEnd\n");
+    assert!(e.contains("type 2 is not a metric"), "{e}");
+}
+
+#[test]
+fn every_prefix_of_a_real_file_fails_cleanly() {
+    // Truncation anywhere is an error, never a panic; sample a few hundred cut points.
+    let full = std::fs::read(common::repo("tests/data/cube_coarse_41.msh")).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let step = (full.len() / 300).max(1);
+    for cut in (0..full.len() - 20).step_by(step) {
+        let p = write(dir.path(), "prefix.msh", &full[..cut]);
+        assert!(io::read_mesh(&p).is_err(), "prefix of {cut} bytes was accepted");
+    }
+    let full = std::fs::read(common::repo("tests/data/cube_coarse_bin41.msh")).unwrap();
+    for cut in (0..full.len() - 20).step_by(step) {
+        let p = write(dir.path(), "prefix.msh", &full[..cut]);
+        assert!(io::read_mesh(&p).is_err(), "binary prefix of {cut} bytes was accepted");
+    }
+}

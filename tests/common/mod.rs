@@ -1,0 +1,112 @@
+//! Helpers shared by the integration tests.
+#![allow(dead_code)]
+
+use cadapt::io::MeshFile;
+use cadapt::mesh::Mesh;
+use std::path::{Path, PathBuf};
+
+/// Path of a file under the repository root.
+pub fn repo(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
+}
+
+/// Read a mesh, panicking with the error (tests only).
+pub fn read(rel: &str) -> MeshFile {
+    cadapt::io::read_mesh(&repo(rel)).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Assert two meshes are the same: vertices (position, class, parameters), tets with
+/// regions, triangles and segments with entities, all in id order.
+pub fn assert_same_mesh(a: &Mesh, b: &Mesh) {
+    assert_same_mesh_within(a, b, 0.0);
+}
+
+/// [`assert_same_mesh`] with positions and parameters equal to `tol` (relative to 1).
+pub fn assert_same_mesh_within(a: &Mesh, b: &Mesh, tol: f64) {
+    assert_eq!(a.n_verts(), b.n_verts(), "vertex count");
+    assert_eq!(a.n_tets(), b.n_tets(), "tet count");
+    assert_eq!(a.n_tris(), b.n_tris(), "triangle count");
+    assert_eq!(a.n_segs(), b.n_segs(), "segment count");
+    let av: Vec<_> = a.verts().collect();
+    let bv: Vec<_> = b.verts().collect();
+    // Compare as sets keyed by position (quantized by `tol`): writers may regroup vertices
+    // by entity.
+    let q = |x: f64| {
+        if tol == 0.0 {
+            x.to_bits() as i64
+        } else {
+            (x / (tol * 1e3)).round() as i64
+        }
+    };
+    let key = |m: &Mesh, v: cadapt::mesh::VertId| {
+        let x = m.coord(v);
+        (q(x.x), q(x.y), q(x.z))
+    };
+    let mut amap = std::collections::HashMap::new();
+    for v in &av {
+        amap.insert(key(a, *v), *v);
+    }
+    let mut to_a = vec![cadapt::mesh::VertId(0); b.vert_capacity()];
+    for v in &bv {
+        let va = *amap.get(&key(b, *v)).expect("vertex position preserved exactly");
+        assert_eq!(a.vert_class(va), b.vert_class(*v), "class of vertex at {}", b.coord(*v));
+        let (pa, pb) = (a.vert_params(va), b.vert_params(*v));
+        for k in 0..2 {
+            assert!(
+                (pa[k] - pb[k]).abs() <= tol * pa[k].abs().max(1.0)
+                    || (pa[k].is_nan() && pb[k].is_nan()),
+                "params {pa:?} vs {pb:?}"
+            );
+        }
+        to_a[v.idx()] = va;
+    }
+    let sorted = |mut x: Vec<Vec<u32>>| {
+        x.sort();
+        x
+    };
+    let tets_a = sorted(
+        a.tets()
+            .map(|t| {
+                let mut v: Vec<u32> = a.tet(t).iter().map(|v| v.0).collect();
+                v.push(a.tet_region(t) as u32);
+                v
+            })
+            .collect(),
+    );
+    let tets_b = sorted(
+        b.tets()
+            .map(|t| {
+                let mut v: Vec<u32> = b.tet(t).iter().map(|v| to_a[v.idx()].0).collect();
+                v.push(b.tet_region(t) as u32);
+                v
+            })
+            .collect(),
+    );
+    assert_eq!(tets_a, tets_b, "tets (orientation and region included)");
+    let tris = |m: &Mesh, map: &dyn Fn(cadapt::mesh::VertId) -> u32| {
+        sorted(
+            m.tris()
+                .map(|f| {
+                    let mut v: Vec<u32> = m.tri(f).iter().map(|v| map(*v)).collect();
+                    v.sort();
+                    v.push(m.tri_face(f) as u32);
+                    v
+                })
+                .collect(),
+        )
+    };
+    assert_eq!(tris(a, &|v| v.0), tris(b, &|v| to_a[v.idx()].0), "triangles");
+    let segs = |m: &Mesh, map: &dyn Fn(cadapt::mesh::VertId) -> u32| {
+        sorted(
+            m.segs()
+                .map(|s| {
+                    let mut v: Vec<u32> = m.seg(s).iter().map(|v| map(*v)).collect();
+                    v.sort();
+                    v.push(m.seg_edge(s) as u32);
+                    v
+                })
+                .collect(),
+        )
+    };
+    assert_eq!(segs(a, &|v| v.0), segs(b, &|v| to_a[v.idx()].0), "segments");
+}
