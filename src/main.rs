@@ -80,7 +80,11 @@ fn stats(a: &StatsArgs) -> Result<ExitCode> {
     let source = load_metric(&a.metric, &a.mesh, &file)?;
     let metrics = source.vertex_metrics(&file.mesh)?;
     let s = mesh_stats(&file.mesh, &metrics, l_low, l_up);
-    println!("mesh   {}\nmetric {}\n", a.mesh.display(), source.describe());
+    println!(
+        "mesh   {}\nmetric {}\n",
+        a.mesh.display(),
+        source.describe()
+    );
     print!("{s}");
     if let Some(out) = &a.json {
         write_json(out, &s)?;

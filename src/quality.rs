@@ -1,7 +1,7 @@
 //! Element quality in metric space: the mean ratio cubed η' of seed eq. 10.
 
-use crate::metric::Metric;
 use crate::mesh::{signed_volume, Mesh, TetId, TET_EDGES};
+use crate::metric::Metric;
 use glam::DVec3;
 
 /// Mean ratio cubed of the tet `p` (physical positions) under the constant metric `m`
@@ -27,12 +27,14 @@ pub fn mean_ratio_cubed(p: [DVec3; 4], m: &Metric) -> f64 {
 }
 
 /// Index (0..4) of the metric of highest aspect ratio among a tet's four vertices
-/// (Remark 3), given the per-vertex aspect ratios; ties go to the lowest index.
+/// (Remark 3), given the per-vertex aspect ratios. Aspect ratios within 1e-9 relative count
+/// as tied and ties go to the lowest index, so the choice does not hang on eigen-solver
+/// round-off (fields such as the seed's shock are exactly tied over large regions).
 #[inline]
 pub fn most_anisotropic(aspect: [f64; 4]) -> usize {
     let mut best = 0;
     for i in 1..4 {
-        if aspect[i] > aspect[best] {
+        if aspect[i] > aspect[best] * (1.0 + 1e-9) {
             best = i;
         }
     }

@@ -153,7 +153,16 @@ pub fn mesh_stats(mesh: &Mesh, metrics: &[Metric], l_low: f64, l_up: f64) -> Mes
     let (lmin, lmax, lsum, band, b0715, lhist) = lens
         .par_iter()
         .fold(
-            || (f64::INFINITY, 0.0f64, 0.0, 0usize, 0usize, Histogram::new(LENGTH_BINS.to_vec())),
+            || {
+                (
+                    f64::INFINITY,
+                    0.0f64,
+                    0.0,
+                    0usize,
+                    0usize,
+                    Histogram::new(LENGTH_BINS.to_vec()),
+                )
+            },
             |mut a, &l| {
                 a.0 = a.0.min(l);
                 a.1 = a.1.max(l);
@@ -165,8 +174,26 @@ pub fn mesh_stats(mesh: &Mesh, metrics: &[Metric], l_low: f64, l_up: f64) -> Mes
             },
         )
         .reduce(
-            || (f64::INFINITY, 0.0f64, 0.0, 0usize, 0usize, Histogram::new(LENGTH_BINS.to_vec())),
-            |a, b| (a.0.min(b.0), a.1.max(b.1), a.2 + b.2, a.3 + b.3, a.4 + b.4, a.5.merge(b.5)),
+            || {
+                (
+                    f64::INFINITY,
+                    0.0f64,
+                    0.0,
+                    0usize,
+                    0usize,
+                    Histogram::new(LENGTH_BINS.to_vec()),
+                )
+            },
+            |a, b| {
+                (
+                    a.0.min(b.0),
+                    a.1.max(b.1),
+                    a.2 + b.2,
+                    a.3 + b.3,
+                    a.4 + b.4,
+                    a.5.merge(b.5),
+                )
+            },
         );
     let ne = lens.len();
 
@@ -260,7 +287,11 @@ pub fn mesh_stats(mesh: &Mesh, metrics: &[Metric], l_low: f64, l_up: f64) -> Mes
         },
         quality: QualityStats {
             min: if acc.n > 0 { acc.qmin } else { 0.0 },
-            mean: if acc.n > 0 { acc.qsum / acc.n as f64 } else { 0.0 },
+            mean: if acc.n > 0 {
+                acc.qsum / acc.n as f64
+            } else {
+                0.0
+            },
             above_01: frac(acc.a01, acc.n),
             above_02: frac(acc.a02, acc.n),
             histogram: acc.hist,

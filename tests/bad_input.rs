@@ -72,7 +72,11 @@ fn truncated_ascii_file_names_the_line() {
 #[test]
 fn truncated_binary_file_names_the_byte() {
     let full = std::fs::read(common::repo("tests/data/cube_coarse_bin41.msh")).unwrap();
-    let e = expect_mesh_error("cut_bin.msh", &full[..full.len() / 2], &["byte", "truncated"]);
+    let e = expect_mesh_error(
+        "cut_bin.msh",
+        &full[..full.len() / 2],
+        &["byte", "truncated"],
+    );
     assert!(matches!(e.location, Some(Location::Byte(_))));
 }
 
@@ -85,13 +89,21 @@ fn wrong_node_count() {
 #[test]
 fn node_index_out_of_range() {
     let body = TINY41.replace("1 1 2 3 4\n$EndElements", "1 1 2 3 99\n$EndElements");
-    expect_mesh_error("range.msh", body.as_bytes(), &["node tag 99 is not defined"]);
+    expect_mesh_error(
+        "range.msh",
+        body.as_bytes(),
+        &["node tag 99 is not defined"],
+    );
 }
 
 #[test]
 fn unknown_element_type() {
     let body = TINY41.replace("3 1 4 1\n1 1 2 3 4", "3 1 5 1\n1 1 2 3 4");
-    expect_mesh_error("hex.msh", body.as_bytes(), &["element type 5", "not supported"]);
+    expect_mesh_error(
+        "hex.msh",
+        body.as_bytes(),
+        &["element type 5", "not supported"],
+    );
 }
 
 #[test]
@@ -124,7 +136,11 @@ fn duplicate_node_tag() {
 #[test]
 fn huge_count_does_not_allocate() {
     let body = TINY41.replace("$Nodes\n1 4 1 4", "$Nodes\n1 99999999999999 1 4");
-    expect_mesh_error("huge.msh", body.as_bytes(), &["larger than the file can hold"]);
+    expect_mesh_error(
+        "huge.msh",
+        body.as_bytes(),
+        &["larger than the file can hold"],
+    );
 }
 
 const TINY_MEDIT: &str = "MeshVersionFormatted 2\nDimension 3\nVertices\n4\n0 0 0 0\n1 0 0 0\n\
@@ -133,7 +149,11 @@ const TINY_MEDIT: &str = "MeshVersionFormatted 2\nDimension 3\nVertices\n4\n0 0 
 #[test]
 fn medit_index_out_of_range() {
     let body = TINY_MEDIT.replace("1 2 3 4 1", "1 2 3 7 1");
-    expect_mesh_error("bad.mesh", body.as_bytes(), &["vertex index 7 is out of range 1..4"]);
+    expect_mesh_error(
+        "bad.mesh",
+        body.as_bytes(),
+        &["vertex index 7 is out of range 1..4"],
+    );
 }
 
 #[test]
@@ -145,13 +165,21 @@ fn medit_2d() {
 #[test]
 fn medit_hexahedra() {
     let body = TINY_MEDIT.replace("Tetrahedra\n1\n1 2 3 4 1", "Hexahedra\n0");
-    expect_mesh_error("hex.mesh", body.as_bytes(), &["`Hexahedra` is not supported"]);
+    expect_mesh_error(
+        "hex.mesh",
+        body.as_bytes(),
+        &["`Hexahedra` is not supported"],
+    );
 }
 
 #[test]
 fn medit_unknown_keyword() {
     let body = TINY_MEDIT.replace("Tetrahedra", "Tetraeder");
-    expect_mesh_error("kw.mesh", body.as_bytes(), &["unknown Medit keyword `Tetraeder`"]);
+    expect_mesh_error(
+        "kw.mesh",
+        body.as_bytes(),
+        &["unknown Medit keyword `Tetraeder`"],
+    );
 }
 
 fn metric_error(sol: &str) -> String {
@@ -174,7 +202,10 @@ fn sol_not_spd_names_the_vertex() {
         "MeshVersionFormatted 2\nDimension 3\nSolAtVertices\n4\n1 3\n\
 1 0 1 0 0 1\n1 0 1 0 0 1\n1 0 -1 0 0 1\n1 0 1 0 0 1\nEnd\n",
     );
-    assert!(e.contains("vertex 3") && e.contains("not positive definite"), "{e}");
+    assert!(
+        e.contains("vertex 3") && e.contains("not positive definite"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -182,7 +213,10 @@ fn sol_nan_names_the_vertex() {
     let e = metric_error(
         "MeshVersionFormatted 2\nDimension 3\nSolAtVertices\n4\n1 1\n0.1\nnan\n0.1\n0.1\nEnd\n",
     );
-    assert!(e.contains("vertex 2") && e.contains("NaN is not a positive finite"), "{e}");
+    assert!(
+        e.contains("vertex 2") && e.contains("NaN is not a positive finite"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -198,7 +232,10 @@ fn sol_count_mismatch() {
     let e = metric_error(
         "MeshVersionFormatted 2\nDimension 3\nSolAtVertices\n3\n1 1\n0.1\n0.1\n0.1\nEnd\n",
     );
-    assert!(e.contains("3 metric values for a mesh of 4 vertices"), "{e}");
+    assert!(
+        e.contains("3 metric values for a mesh of 4 vertices"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -223,11 +260,17 @@ fn every_prefix_of_a_real_file_fails_cleanly() {
     let step = (full.len() / 300).max(1);
     for cut in (0..full.len() - 20).step_by(step) {
         let p = write(dir.path(), "prefix.msh", &full[..cut]);
-        assert!(io::read_mesh(&p).is_err(), "prefix of {cut} bytes was accepted");
+        assert!(
+            io::read_mesh(&p).is_err(),
+            "prefix of {cut} bytes was accepted"
+        );
     }
     let full = std::fs::read(common::repo("tests/data/cube_coarse_bin41.msh")).unwrap();
     for cut in (0..full.len() - 20).step_by(step) {
         let p = write(dir.path(), "prefix.msh", &full[..cut]);
-        assert!(io::read_mesh(&p).is_err(), "binary prefix of {cut} bytes was accepted");
+        assert!(
+            io::read_mesh(&p).is_err(),
+            "binary prefix of {cut} bytes was accepted"
+        );
     }
 }

@@ -8,14 +8,25 @@ use common::{assert_same_mesh, assert_same_mesh_within, read, repo};
 
 #[test]
 fn every_model_mesh_from_gmsh_passes_check() {
-    for name in ["cube", "cube_hole", "sphere", "torus", "bracket", "two_boxes", "baffle"] {
+    for name in [
+        "cube",
+        "cube_hole",
+        "sphere",
+        "torus",
+        "bracket",
+        "two_boxes",
+        "baffle",
+    ] {
         let m = read(&format!("models/{name}/{name}.msh")).mesh;
         let v = m.check();
         assert!(v.is_empty(), "{name}: {:?}", &v[..v.len().min(5)]);
     }
     // The baffle's plate is embedded in the region, found though $Entities omits it.
     let b = read("models/baffle/baffle.msh").mesh;
-    assert_eq!(b.topology.get(GeomEntity::region(1)).unwrap().embedded, vec![GeomEntity::face(7)]);
+    assert_eq!(
+        b.topology.get(GeomEntity::region(1)).unwrap().embedded,
+        vec![GeomEntity::face(7)]
+    );
     // The sphere's pole edges are degenerate and carry no mesh.
     let s = read("models/sphere/sphere.msh").mesh;
     assert!(s.topology.of_dim(1).iter().filter(|r| r.degenerate).count() == 2);
@@ -56,7 +67,10 @@ fn msh41_ascii_and_binary_round_trip() {
             msh::write(&p, &mesh, enc).unwrap();
             let back = io::read_mesh(&p).unwrap_or_else(|e| panic!("{e}"));
             assert_same_mesh(&mesh, &back.mesh);
-            assert_eq!(back.mesh.topology.of_dim(2).len(), mesh.topology.of_dim(2).len());
+            assert_eq!(
+                back.mesh.topology.of_dim(2).len(),
+                mesh.topology.of_dim(2).len()
+            );
             for r in mesh.topology.all() {
                 let b = back.mesh.topology.get(r.entity).expect("entity kept");
                 assert_eq!(b.bounding, r.bounding, "{}", r.entity);
@@ -118,7 +132,10 @@ fn medit_without_triangles_reads_as_unclassified() {
 fn sol_round_trip_and_gmsh_node_data_metric() {
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("m.sol");
-    let vals = vec![[1.0, 0.25, 2.0, 0.0, 0.1, 3.0], [4.0, 0.0, 4.0, 0.0, 0.0, 4.0]];
+    let vals = vec![
+        [1.0, 0.25, 2.0, 0.0, 0.1, 3.0],
+        [4.0, 0.0, 4.0, 0.0, 0.0, 4.0],
+    ];
     medit::write_sol(&p, &vals).unwrap();
     assert_eq!(medit::read_sol(&p).unwrap(), medit::Sol::Tensor(vals));
 
@@ -152,7 +169,11 @@ fn vtu_is_written_with_fields() {
     let text = std::fs::read_to_string(&p).unwrap();
     assert!(text.contains(r#"NumberOfCells="48""#));
     assert!(text.contains(r#"Name="eta""#) && text.contains(r#"Name="h""#));
-    assert_eq!(text.lines().filter(|l| *l == "10").count(), 48, "one VTK_TETRA type per tet");
+    assert_eq!(
+        text.lines().filter(|l| *l == "10").count(),
+        48,
+        "one VTK_TETRA type per tet"
+    );
     let short = io::vtu::Fields {
         cell: vec![("eta".into(), vec![1.0])],
         point: vec![],

@@ -224,7 +224,13 @@ pub fn write(path: &Path, mesh: &Mesh) -> Result<(), IoError> {
             writeln!(w, "\nEdges\n{}", mesh.n_segs())?;
             for s in mesh.segs() {
                 let [a, b] = mesh.seg(s);
-                writeln!(w, "{} {} {}", index[a.idx()], index[b.idx()], mesh.seg_edge(s))?;
+                writeln!(
+                    w,
+                    "{} {} {}",
+                    index[a.idx()],
+                    index[b.idx()],
+                    mesh.seg_edge(s)
+                )?;
             }
             writeln!(w, "\nRidges\n{}", mesh.n_segs())?;
             for i in 0..mesh.n_segs() {
@@ -338,7 +344,10 @@ pub fn read_sol(path: &Path) -> Result<Sol, IoError> {
         }
     }
     if !saw_version {
-        return Err(IoError::new(path, "not a Medit .sol file (no MeshVersionFormatted)"));
+        return Err(IoError::new(
+            path,
+            "not a Medit .sol file (no MeshVersionFormatted)",
+        ));
     }
     out.ok_or_else(|| IoError::new(path, "no SolAtVertices section"))
 }

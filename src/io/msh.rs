@@ -196,13 +196,19 @@ fn infer_embedded_and_degenerate(mesh: &mut Mesh) {
     }
     let size = topo
         .all()
-        .map(|r| (0..3).map(|k| r.bbox[k + 3] - r.bbox[k]).fold(0.0, f64::max))
+        .map(|r| {
+            (0..3)
+                .map(|k| r.bbox[k + 3] - r.bbox[k])
+                .fold(0.0, f64::max)
+        })
         .fold(0.0, f64::max);
     let degenerate: Vec<GeomEntity> = topo
         .of_dim(1)
         .iter()
         .filter(|r| {
-            let diag = (0..3).map(|k| (r.bbox[k + 3] - r.bbox[k]).powi(2)).sum::<f64>();
+            let diag = (0..3)
+                .map(|k| (r.bbox[k + 3] - r.bbox[k]).powi(2))
+                .sum::<f64>();
             diag.sqrt() <= 1e-6 * size.max(1.0)
         })
         .map(|r| r.entity)
@@ -230,7 +236,10 @@ fn infer_embedded_and_degenerate(mesh: &mut Mesh) {
             }
         }
         for v in mesh.verts() {
-            let Some(e) = mesh.vert_class(v).filter(|e| e.dim < 2 && loose.contains(e)) else {
+            let Some(e) = mesh
+                .vert_class(v)
+                .filter(|e| e.dim < 2 && loose.contains(e))
+            else {
                 continue;
             };
             for t in mesh.vert_tets(v) {
@@ -360,13 +369,12 @@ fn read_nodes(c: &mut Cursor, file: &mut MeshFile, index: &mut NodeIndex) -> Res
         let n_params = if parametric { dim as usize } else { 0 };
         for t in tags {
             let x = DVec3::new(c.real("x")?, c.real("y")?, c.real("z")?);
-            let mut params = NO_PARAMS;
-            for i in 0..n_params {
-                let u = c.real("a parametric coordinate")?;
-                if i < 2 {
-                    params[i] = u;
-                }
+            // u, v, w as present; a volume node's w is read and dropped.
+            let mut uvw = [f64::NAN; 3];
+            for slot in uvw.iter_mut().take(n_params) {
+                *slot = c.real("a parametric coordinate")?;
             }
+            let params = [uvw[0], uvw[1]];
             if !x.is_finite() {
                 return Err(c.err(format!("node {t} has a non-finite coordinate")));
             }
@@ -596,8 +604,11 @@ fn read_v2(c: &mut Cursor) -> Result<MeshFile, IoError> {
     if file.mesh.n_tris() > 0 {
         for (i, (dim, tag)) in lowest.iter().enumerate() {
             if *dim <= 3 {
-                file.mesh
-                    .set_vert_class(VertId::from_idx(i), Some(GeomEntity::new(*dim, *tag)), NO_PARAMS);
+                file.mesh.set_vert_class(
+                    VertId::from_idx(i),
+                    Some(GeomEntity::new(*dim, *tag)),
+                    NO_PARAMS,
+                );
             }
         }
     } else {
@@ -729,7 +740,7 @@ pub fn write(path: &Path, mesh: &Mesh, encoding: Encoding) -> Result<(), IoError
     write_with_data(path, mesh, encoding, &[])
 }
 
-/// [`write`], followed by `$NodeData` sections whose node tags are the written ones
+/// [`write()`], followed by `$NodeData` sections whose node tags are the written ones
 /// (1-based rank among live vertices).
 pub fn write_with_data(
     path: &Path,
@@ -871,7 +882,13 @@ pub fn write_with_data(
 
         for d in data {
             o.section_start("NodeData")?;
-            writeln!(o.w, "1\n\"{}\"\n1\n0.0\n3\n0\n{}\n{}", d.name, d.components, d.values.len())?;
+            writeln!(
+                o.w,
+                "1\n\"{}\"\n1\n0.0\n3\n0\n{}\n{}",
+                d.name,
+                d.components,
+                d.values.len()
+            )?;
             for (tag, vals) in &d.values {
                 if binary {
                     o.int(*tag as i32)?;

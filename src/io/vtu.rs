@@ -19,12 +19,18 @@ pub struct Fields {
 pub fn write(path: &Path, mesh: &Mesh, fields: &Fields) -> Result<(), IoError> {
     for (name, v) in &fields.cell {
         if v.len() < mesh.tet_capacity() {
-            return Err(IoError::new(path, format!("cell field `{name}` is too short")));
+            return Err(IoError::new(
+                path,
+                format!("cell field `{name}` is too short"),
+            ));
         }
     }
     for (name, v) in &fields.point {
         if v.len() < mesh.vert_capacity() {
-            return Err(IoError::new(path, format!("point field `{name}` is too short")));
+            return Err(IoError::new(
+                path,
+                format!("point field `{name}` is too short"),
+            ));
         }
     }
     let mut index = vec![0usize; mesh.vert_capacity()];
@@ -64,7 +70,10 @@ pub fn write(path: &Path, mesh: &Mesh, fields: &Fields) -> Result<(), IoError> {
             writeln!(w, "{a} {b} {c} {d}")?;
         }
         writeln!(w, "</DataArray>")?;
-        writeln!(w, r#"<DataArray type="Int64" Name="offsets" format="ascii">"#)?;
+        writeln!(
+            w,
+            r#"<DataArray type="Int64" Name="offsets" format="ascii">"#
+        )?;
         for i in 0..mesh.n_tets() {
             writeln!(w, "{}", 4 * (i + 1))?;
         }
@@ -75,13 +84,19 @@ pub fn write(path: &Path, mesh: &Mesh, fields: &Fields) -> Result<(), IoError> {
         }
         writeln!(w, "</DataArray>\n</Cells>")?;
         writeln!(w, "<CellData>")?;
-        writeln!(w, r#"<DataArray type="Int32" Name="region" format="ascii">"#)?;
+        writeln!(
+            w,
+            r#"<DataArray type="Int32" Name="region" format="ascii">"#
+        )?;
         for t in mesh.tets() {
             writeln!(w, "{}", mesh.tet_region(t))?;
         }
         writeln!(w, "</DataArray>")?;
         for (name, vals) in &fields.cell {
-            writeln!(w, r#"<DataArray type="Float64" Name="{name}" format="ascii">"#)?;
+            writeln!(
+                w,
+                r#"<DataArray type="Float64" Name="{name}" format="ascii">"#
+            )?;
             for t in mesh.tets() {
                 writeln!(w, "{:?}", vals[t.idx()])?;
             }
@@ -90,7 +105,10 @@ pub fn write(path: &Path, mesh: &Mesh, fields: &Fields) -> Result<(), IoError> {
         writeln!(w, "</CellData>")?;
         writeln!(w, "<PointData>")?;
         for (name, vals) in &fields.point {
-            writeln!(w, r#"<DataArray type="Float64" Name="{name}" format="ascii">"#)?;
+            writeln!(
+                w,
+                r#"<DataArray type="Float64" Name="{name}" format="ascii">"#
+            )?;
             for v in mesh.verts() {
                 writeln!(w, "{:?}", vals[v.idx()])?;
             }

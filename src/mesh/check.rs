@@ -29,7 +29,10 @@ pub enum Violation {
     /// A face on the boundary of the tet complex carries no triangle.
     OpenFaceWithoutTriangle { face: [VertId; 3] },
     /// A face between tets of two regions carries no interface triangle.
-    InterfaceWithoutTriangle { face: [VertId; 3], regions: [i32; 2] },
+    InterfaceWithoutTriangle {
+        face: [VertId; 3],
+        regions: [i32; 2],
+    },
     /// A stored triangle is not a face of any live tet.
     TriangleNotAFace { tri: TriId },
     /// A stored triangle refers to a dead vertex or repeats one.
@@ -200,7 +203,7 @@ impl Mesh {
                 continue;
             }
             let vol = self.tet_volume(t);
-            if !(vol > 0.0) {
+            if vol.is_nan() || vol <= 0.0 {
                 out.push(Violation::TetNotPositive {
                     tet: t,
                     volume: vol,
@@ -229,8 +232,7 @@ impl Mesh {
         for f in self.tris() {
             let tv = self.tri(f);
             let key = sort3(tv).0;
-            if tv.iter().any(|v| !self.is_vert_alive(*v)) || key[0] == key[1] || key[1] == key[2]
-            {
+            if tv.iter().any(|v| !self.is_vert_alive(*v)) || key[0] == key[1] || key[1] == key[2] {
                 out.push(Violation::TriangleBadVertex { tri: f });
                 continue;
             }

@@ -141,7 +141,9 @@ fn classify_as_own_model(m: &mut Mesh) {
     edges.dedup();
     let bbox_of = |m: &Mesh, vs: &[VertId]| {
         let lo = vs.iter().fold(DVec3::INFINITY, |a, v| a.min(m.coord(*v)));
-        let hi = vs.iter().fold(DVec3::NEG_INFINITY, |a, v| a.max(m.coord(*v)));
+        let hi = vs
+            .iter()
+            .fold(DVec3::NEG_INFINITY, |a, v| a.max(m.coord(*v)));
         [lo.x, lo.y, lo.z, hi.x, hi.y, hi.z]
     };
     for (i, e) in edges.iter().enumerate() {

@@ -113,7 +113,10 @@ mod tests {
             let whole = edge_length(a, b, &f(a), &f(b));
             let first = edge_length(a, c, &f(a), &f(c));
             let second = edge_length(c, b, &f(c), &f(b));
-            assert!((first - second).abs() < 1e-12 * whole, "{first} vs {second}");
+            assert!(
+                (first - second).abs() < 1e-12 * whole,
+                "{first} vs {second}"
+            );
             assert!((first + second - whole).abs() < 1e-12 * whole);
         }
     }

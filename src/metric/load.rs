@@ -74,11 +74,7 @@ pub fn load_metric(
 
 /// Values in vertex order from a `$NodeData` field keyed by node tag: for 1 component the
 /// size in slot 0, else the tensor as `[m11, m12, m22, m13, m23, m33]`.
-fn node_values(
-    path: &Path,
-    field: &NodeData,
-    node_tags: &[u64],
-) -> Result<Vec<[f64; 6]>, IoError> {
+fn node_values(path: &Path, field: &NodeData, node_tags: &[u64]) -> Result<Vec<[f64; 6]>, IoError> {
     let by_tag: HashMap<u64, &[f64]> = field
         .values
         .iter()
@@ -88,7 +84,10 @@ fn node_values(
         .iter()
         .map(|tag| {
             let v = by_tag.get(tag).ok_or_else(|| {
-                IoError::new(path, format!("field `{}` has no value at node {tag}", field.name))
+                IoError::new(
+                    path,
+                    format!("field `{}` has no value at node {tag}", field.name),
+                )
             })?;
             Ok(match field.components {
                 1 => [v[0], 0.0, 0.0, 0.0, 0.0, 0.0],
@@ -99,7 +98,10 @@ fn node_values(
                     if asym > 1e-10 * scale || !asym.is_finite() {
                         return Err(IoError::new(
                             path,
-                            format!("field `{}`: tensor at node {tag} is not symmetric", field.name),
+                            format!(
+                                "field `{}`: tensor at node {tag} is not symmetric",
+                                field.name
+                            ),
                         ));
                     }
                     [v[0], v[1], v[4], v[2], v[5], v[8]]
@@ -107,7 +109,10 @@ fn node_values(
                 k => {
                     return Err(IoError::new(
                         path,
-                        format!("field `{}` has {k} components; a metric needs 1, 6 or 9", field.name),
+                        format!(
+                            "field `{}` has {k} components; a metric needs 1, 6 or 9",
+                            field.name
+                        ),
                     ))
                 }
             })

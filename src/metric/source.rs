@@ -293,7 +293,10 @@ mod tests {
     fn vertex_field_names_the_bad_vertex() {
         let e = VertexField::new(
             "m.sol",
-            vec![[1.0, 0.0, 1.0, 0.0, 0.0, 1.0], [1.0, 2.0, 1.0, 0.0, 0.0, 1.0]],
+            vec![
+                [1.0, 0.0, 1.0, 0.0, 0.0, 1.0],
+                [1.0, 2.0, 1.0, 0.0, 0.0, 1.0],
+            ],
         )
         .err()
         .unwrap()

@@ -246,7 +246,10 @@ mod tests {
         let m = aniso();
         let e = m.eigen();
         let h = e.sizes();
-        assert!((h[0] - 0.5).abs() < 1e-12 && (h[2] - 0.01).abs() < 1e-14, "{h:?}");
+        assert!(
+            (h[0] - 0.5).abs() < 1e-12 && (h[2] - 0.01).abs() < 1e-14,
+            "{h:?}"
+        );
         let d = DVec3::new(0.3, -0.1, 0.7);
         assert!((e.map(d).length_squared() - m.quad(d)).abs() < 1e-9 * m.quad(d));
         assert!((m.aspect_ratio() - 50.0).abs() < 1e-9);

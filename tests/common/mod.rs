@@ -48,8 +48,15 @@ pub fn assert_same_mesh_within(a: &Mesh, b: &Mesh, tol: f64) {
     }
     let mut to_a = vec![cadapt::mesh::VertId(0); b.vert_capacity()];
     for v in &bv {
-        let va = *amap.get(&key(b, *v)).expect("vertex position preserved exactly");
-        assert_eq!(a.vert_class(va), b.vert_class(*v), "class of vertex at {}", b.coord(*v));
+        let va = *amap
+            .get(&key(b, *v))
+            .expect("vertex position preserved exactly");
+        assert_eq!(
+            a.vert_class(va),
+            b.vert_class(*v),
+            "class of vertex at {}",
+            b.coord(*v)
+        );
         let (pa, pb) = (a.vert_params(va), b.vert_params(*v));
         for k in 0..2 {
             assert!(
@@ -95,7 +102,11 @@ pub fn assert_same_mesh_within(a: &Mesh, b: &Mesh, tol: f64) {
                 .collect(),
         )
     };
-    assert_eq!(tris(a, &|v| v.0), tris(b, &|v| to_a[v.idx()].0), "triangles");
+    assert_eq!(
+        tris(a, &|v| v.0),
+        tris(b, &|v| to_a[v.idx()].0),
+        "triangles"
+    );
     let segs = |m: &Mesh, map: &dyn Fn(cadapt::mesh::VertId) -> u32| {
         sorted(
             m.segs()

@@ -31,7 +31,7 @@ fn others(a: usize) -> (usize, usize) {
 impl AxisBox {
     /// The box `[lo, hi]`. `hi` must exceed `lo` in every coordinate.
     pub fn new(lo: DVec3, hi: DVec3) -> Result<Self, GeomError> {
-        if !(hi.x > lo.x && hi.y > lo.y && hi.z > lo.z) || !(lo.is_finite() && hi.is_finite()) {
+        if !(hi.x > lo.x && hi.y > lo.y && hi.z > lo.z && lo.is_finite() && hi.is_finite()) {
             return Err(GeomError::Kernel(format!(
                 "box corners {lo} and {hi} do not span a box"
             )));
@@ -70,7 +70,7 @@ impl AxisBox {
             }
         }
         let fixed: Vec<usize> = (0..3).filter(|&a| side[a].is_some()).collect();
-        let s = |a: usize| side[a].unwrap_or(0) as i32;
+        let s = |a: usize| side[a].unwrap_or(0);
         Some(match fixed.len() {
             3 => GeomEntity::vertex(1 + 4 * s(0) + 2 * s(1) + s(2)),
             2 => {
@@ -287,7 +287,11 @@ mod tests {
             let (p, uv) = b.closest_point(e, x, None).unwrap();
             assert!(b.eval(e, uv).unwrap().distance(p) < 1e-15);
         }
-        assert!(b.is_in_closure_of(GeomEntity::vertex(1), GeomEntity::region(1)).unwrap());
-        assert!(!b.is_in_closure_of(GeomEntity::vertex(8), GeomEntity::face(1)).unwrap());
+        assert!(b
+            .is_in_closure_of(GeomEntity::vertex(1), GeomEntity::region(1))
+            .unwrap());
+        assert!(!b
+            .is_in_closure_of(GeomEntity::vertex(8), GeomEntity::face(1))
+            .unwrap());
     }
 }

@@ -1,0 +1,122 @@
+//! Property tests over random operation sequences and random metrics.
+
+use cadapt::mesh::{fixtures, Mesh, TetId, VertId};
+use cadapt::metric::{edge_length, metric_midpoint, Metric};
+use cadapt::quality::mean_ratio_cubed;
+use glam::DVec3;
+use proptest::prelude::*;
+
+/// A random SPD metric: sizes in [1e-3, 1] along a random rotation.
+fn metric() -> impl Strategy<Value = Metric> {
+    (
+        prop::array::uniform3(-3.0f64..0.0),
+        prop::array::uniform3(-1.0f64..1.0),
+        0.0f64..std::f64::consts::TAU,
+    )
+        .prop_map(|(logh, axis, angle)| {
+            let a = DVec3::from_array(axis);
+            let a = if a.length() < 1e-3 {
+                DVec3::Z
+            } else {
+                a.normalize()
+            };
+            let q = glam::DQuat::from_axis_angle(a, angle);
+            let h = logh.map(|x| 10f64.powf(x));
+            Metric::from_sizes([q * DVec3::X, q * DVec3::Y, q * DVec3::Z], h).unwrap()
+        })
+}
+
+fn point() -> impl Strategy<Value = DVec3> {
+    prop::array::uniform3(-1.0f64..1.0).prop_map(DVec3::from_array)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(200))]
+
+    #[test]
+    fn interpolation_and_intersection_stay_spd(a in metric(), b in metric(), w in 0.0f64..1.0) {
+        let i = Metric::interpolate(&[(a, w), (b, 1.0 - w + 1e-12)]);
+        prop_assert!(Metric::from_components(i.0).is_ok());
+        let x = a.intersect(&b);
+        prop_assert!(Metric::from_components(x.0).is_ok());
+        // The intersection asks for sizes no larger than either input in any direction.
+        for d in [DVec3::X, DVec3::Y, DVec3::Z, DVec3::ONE.normalize()] {
+            let hx = x.desired_length(d);
+            prop_assert!(hx <= a.desired_length(d) * (1.0 + 1e-6));
+            prop_assert!(hx <= b.desired_length(d) * (1.0 + 1e-6));
+        }
+    }
+
+    #[test]
+    fn edge_length_is_symmetric_bounded_and_split_additive(
+        p in point(), q in point(), a in metric(), b in metric()
+    ) {
+        prop_assume!(p.distance(q) > 1e-6);
+        let l = edge_length(p, q, &a, &b);
+        prop_assert!((l - edge_length(q, p, &b, &a)).abs() <= 1e-12 * l);
+        let (la, lb) = (a.length(q - p), b.length(q - p));
+        prop_assert!(l >= la.min(lb) * (1.0 - 1e-12) && l <= la.max(lb) * (1.0 + 1e-12));
+        // Along one direction the metric mid-point splits eq. 6 exactly in half when the
+        // mid-point's metric is the one eq. 15's linear h implies; with isotropic ends it is.
+        let ia = Metric::isotropic(1.0 / a.length(DVec3::X)).unwrap();
+        let ib = Metric::isotropic(1.0 / b.length(DVec3::X)).unwrap();
+        let c = metric_midpoint(p, q, &ia, &ib);
+        let s = (c - p).length() / (q - p).length();
+        let hc = (1.0 - s) / ia.length(DVec3::X) + s / ib.length(DVec3::X);
+        let ic = Metric::isotropic(hc).unwrap();
+        let whole = edge_length(p, q, &ia, &ib);
+        let first = edge_length(p, c, &ia, &ic);
+        prop_assert!((2.0 * first - whole).abs() <= 1e-9 * whole);
+    }
+
+    #[test]
+    fn quality_is_invariant_under_the_metric_map(m in metric(), pts in prop::array::uniform4(point())) {
+        // η' under metric T of a tet equals η' under the identity of the mapped tet.
+        let e = m.eigen();
+        let mapped = pts.map(|x| e.map(x));
+        let q1 = mean_ratio_cubed(pts, &m);
+        let q2 = mean_ratio_cubed(mapped, &Metric::IDENTITY);
+        prop_assert!((q1.abs() - q2.abs()).abs() <= 1e-9, "{} vs {}", q1, q2);
+        prop_assert!(q1.abs() <= 1.0 + 1e-12);
+    }
+
+    #[test]
+    fn random_remove_add_compact_keeps_structure(ops in prop::collection::vec((0usize..48, any::<bool>()), 1..60)) {
+        let mut m = fixtures::kuhn_grid(2);
+        m.clear_classification();
+        let original: Vec<[VertId; 4]> = m.tets().map(|t| m.tet(t)).collect();
+        let mut removed: Vec<[VertId; 4]> = Vec::new();
+        for (i, re_add) in ops {
+            let t = TetId::from_idx(i % m.tet_capacity());
+            if m.is_tet_alive(t) {
+                removed.push(m.tet(t));
+                m.remove_tet(t);
+            } else if re_add {
+                if let Some(tv) = removed.pop() {
+                    m.add_tet(tv, 1);
+                }
+            }
+            assert_structure(&m);
+        }
+        let before: std::collections::BTreeSet<[VertId; 4]> = m.tets().map(|t| m.tet(t)).collect();
+        let c = m.compact();
+        assert_structure(&m);
+        let after: std::collections::BTreeSet<[VertId; 4]> = m.tets().map(|t| m.tet(t)).collect();
+        let mapped: std::collections::BTreeSet<[VertId; 4]> =
+            before.iter().map(|tv| tv.map(|v| c.verts[v.idx()].unwrap())).collect();
+        prop_assert_eq!(after, mapped);
+        prop_assert_eq!(m.n_tets() + removed.len(), original.len());
+    }
+}
+
+/// Adjacency agrees with the tets and live tets have positive volume.
+fn assert_structure(m: &Mesh) {
+    for t in m.tets() {
+        for v in m.tet(t) {
+            assert!(m.vert_tets(v).contains(&t));
+        }
+        assert!(m.tet_volume(t) > 0.0);
+    }
+    let total: usize = m.verts().map(|v| m.vert_tets(v).len()).sum();
+    assert_eq!(total, 4 * m.n_tets());
+}
