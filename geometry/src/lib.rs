@@ -13,4 +13,4 @@ mod entity;
 mod model;
 
 pub use entity::{GeomEntity, ModelDim};
-pub use model::{GeomError, GeometricModel, Query};
+pub use model::{GeomError, GeometricModel, Params, Query};

@@ -11,6 +11,12 @@ pub enum GeomError {
     /// The entity is not part of the model.
     #[error("{0} is not in the model")]
     NoSuchEntity(GeomEntity),
+    /// The query does not apply to an entity of this dimension (a normal of an edge, say).
+    #[error("`{query:?}` does not apply to {entity}")]
+    WrongDimension { query: Query, entity: GeomEntity },
+    /// The model could not be loaded.
+    #[error("cannot load the model {path}: {why}")]
+    Load { path: String, why: String },
     /// The backend (for instance the CAD kernel) reported a failure.
     #[error("geometry kernel: {0}")]
     Kernel(String),
@@ -21,64 +27,162 @@ pub enum GeomError {
 pub enum Query {
     /// [`GeometricModel::eval`].
     Eval,
+    /// [`GeometricModel::first_derivative`].
+    FirstDerivative,
+    /// [`GeometricModel::normal`].
+    Normal,
     /// [`GeometricModel::closest_point`].
     ClosestPoint,
+    /// [`GeometricModel::reparam`].
+    Reparam,
+    /// [`GeometricModel::range`].
+    Range,
     /// [`GeometricModel::is_point_in_region`].
     PointInRegion,
     /// [`GeometricModel::bbox`].
     BoundingBox,
+    /// [`GeometricModel::curvature`].
+    Curvature,
+    /// [`GeometricModel::volume`].
+    Volume,
 }
 
-/// A boundary-representation model that mesh entities are classified on.
+/// Parameters on an entity: `[t, unused]` on an edge, `[u, v]` on a face.
+pub type Params = [f64; 2];
+
+/// A boundary-representation model that mesh entities are classified on (DESIGN section 5),
+/// on the pattern of SCOREC's `gmi_model_ops` and refine's `ref_geom`.
 ///
-/// All positions are physical coordinates in model units. Implementations are immutable after
-/// construction and must be `Send + Sync` so that read-only queries can run from rayon
-/// threads; a backend whose kernel is not thread-safe serializes internally.
+/// Positions are physical coordinates in model units. Implementations are immutable after
+/// construction and `Send + Sync`: read-only queries may run from several threads at once; a
+/// backend whose kernel is not thread-safe for a query serializes it internally. Queries a
+/// backend cannot answer return [`GeomError::Unsupported`] from their default bodies; callers
+/// that can do without ask [`GeometricModel::supports`] first.
 pub trait GeometricModel: Send + Sync {
     /// The entities of dimension `dim`, in increasing tag order.
     fn entities(&self, dim: u8) -> Vec<GeomEntity>;
 
-    /// The entities of dimension `dim` adjacent to `e`: its boundary when `dim < e.dim`,
-    /// the entities it bounds when `dim > e.dim`.
+    /// The entities of dimension `dim` adjacent to `e`: its boundary (and entities embedded
+    /// in it) when `dim < e.dim`, the entities it bounds or is embedded in when
+    /// `dim > e.dim`. Transitive: a region's adjacent vertices are all vertices in its
+    /// closure.
     fn adjacent(&self, e: GeomEntity, dim: u8) -> Result<Vec<GeomEntity>, GeomError>;
 
-    /// Whether this backend answers `q`; when false the query returns
-    /// [`GeomError::Unsupported`].
+    /// Whether `e` is an entity of this model.
+    fn find(&self, e: GeomEntity) -> bool {
+        e.dim <= 3 && self.entities(e.dim).contains(&e)
+    }
+
+    /// Whether this backend answers `q`.
     fn supports(&self, q: Query) -> bool {
         let _ = q;
         false
     }
 
-    /// The point of entity `e` at parameters `params` (t for an edge, (u, v) for a face).
-    fn eval(&self, e: GeomEntity, params: [f64; 2]) -> Result<DVec3, GeomError> {
+    /// The point of entity `e` at `params` (t on an edge, (u, v) on a face; ignored on a
+    /// vertex).
+    fn eval(&self, e: GeomEntity, params: Params) -> Result<DVec3, GeomError> {
         let _ = (e, params);
         Err(GeomError::Unsupported(Query::Eval))
     }
 
-    /// The point of `e` closest to `x`, with its parameters; `hint` seeds the search.
+    /// First derivatives at `params`: `[dX/dt, 0]` on an edge, `[dX/du, dX/dv]` on a face
+    /// (model units per parameter unit).
+    fn first_derivative(&self, e: GeomEntity, params: Params) -> Result<[DVec3; 2], GeomError> {
+        let _ = (e, params);
+        Err(GeomError::Unsupported(Query::FirstDerivative))
+    }
+
+    /// Unit normal of face `e` at `params`. With `side = Some(region)` it points out of that
+    /// region (a face shared by two solids has one orientation in the CAD; this gives the
+    /// normal per side); with None it follows the face's own orientation.
+    fn normal(
+        &self,
+        e: GeomEntity,
+        params: Params,
+        side: Option<GeomEntity>,
+    ) -> Result<DVec3, GeomError> {
+        let _ = (e, params, side);
+        Err(GeomError::Unsupported(Query::Normal))
+    }
+
+    /// The point of `e` closest to `x` and its parameters, within the entity's bounds (a
+    /// trimmed face's trim, an edge's range). `hint` seeds the search and, on a periodic face,
+    /// picks the parameter branch nearest to it (across a seam).
     fn closest_point(
         &self,
         e: GeomEntity,
         x: DVec3,
-        hint: Option<[f64; 2]>,
-    ) -> Result<(DVec3, [f64; 2]), GeomError> {
+        hint: Option<Params>,
+    ) -> Result<(DVec3, Params), GeomError> {
         let _ = (e, x, hint);
         Err(GeomError::Unsupported(Query::ClosestPoint))
     }
 
-    /// Whether `x` lies inside region `e` (boundary included within tolerance).
-    fn is_point_in_region(&self, e: GeomEntity, x: DVec3) -> Result<bool, GeomError> {
-        let _ = (e, x);
-        Err(GeomError::Unsupported(Query::PointInRegion))
+    /// The parameters on face `to` of the point at parameter `t` of edge `from`, which must
+    /// bound `to`. On a seam edge (which bounds its face twice) `hint` picks the side.
+    fn reparam(
+        &self,
+        from: GeomEntity,
+        t: f64,
+        to: GeomEntity,
+        hint: Option<Params>,
+    ) -> Result<Params, GeomError> {
+        let _ = (from, t, to, hint);
+        Err(GeomError::Unsupported(Query::Reparam))
     }
 
-    /// Axis-aligned bounding box of `e`: `[xmin, ymin, zmin, xmax, ymax, zmax]`, model units.
+    /// Parameter ranges: `[[t0, t1], [0, 0]]` on an edge, `[[u0, u1], [v0, v1]]` on a face.
+    fn range(&self, e: GeomEntity) -> Result<[[f64; 2]; 2], GeomError> {
+        let _ = e;
+        Err(GeomError::Unsupported(Query::Range))
+    }
+
+    /// Period of each parameter (None where not periodic).
+    fn period(&self, e: GeomEntity) -> Result<[Option<f64>; 2], GeomError> {
+        let _ = e;
+        Ok([None, None])
+    }
+
+    /// Axis-aligned bounding box `[xmin, ymin, zmin, xmax, ymax, zmax]`, model units.
     fn bbox(&self, e: GeomEntity) -> Result<[f64; 6], GeomError> {
         let _ = e;
         Err(GeomError::Unsupported(Query::BoundingBox))
     }
 
-    /// Whether `a` is `b` or lies in the closure of `b` (on its boundary, recursively).
+    /// Whether `x` lies inside region `e`, its boundary included within tolerance.
+    fn is_point_in_region(&self, e: GeomEntity, x: DVec3) -> Result<bool, GeomError> {
+        let _ = (e, x);
+        Err(GeomError::Unsupported(Query::PointInRegion))
+    }
+
+    /// Geometric tolerance of `e`, model units: points closer than this are on it.
+    fn tolerance(&self, e: GeomEntity) -> f64 {
+        let _ = e;
+        1e-7
+    }
+
+    /// Principal curvatures `[k_min, k_max]` of face `e` at `params` (model units⁻¹).
+    fn curvature(&self, e: GeomEntity, params: Params) -> Result<[f64; 2], GeomError> {
+        let _ = (e, params);
+        Err(GeomError::Unsupported(Query::Curvature))
+    }
+
+    /// Whether `e` is degenerate (an edge collapsed to a point, such as a sphere's pole); a
+    /// degenerate entity carries no mesh entity.
+    fn is_degenerate(&self, e: GeomEntity) -> bool {
+        let _ = e;
+        false
+    }
+
+    /// Volume of region `e`, model units³.
+    fn volume(&self, e: GeomEntity) -> Result<f64, GeomError> {
+        let _ = e;
+        Err(GeomError::Unsupported(Query::Volume))
+    }
+
+    /// Whether `a` is `b` or lies in the closure of `b` (on its boundary, or embedded in it,
+    /// recursively).
     fn is_in_closure_of(&self, a: GeomEntity, b: GeomEntity) -> Result<bool, GeomError> {
         if a == b {
             return Ok(true);
@@ -86,11 +190,6 @@ pub trait GeometricModel: Send + Sync {
         if a.dim >= b.dim {
             return Ok(false);
         }
-        for d in self.adjacent(b, b.dim - 1)? {
-            if self.is_in_closure_of(a, d)? {
-                return Ok(true);
-            }
-        }
-        Ok(false)
+        Ok(self.adjacent(b, a.dim)?.contains(&a))
     }
 }

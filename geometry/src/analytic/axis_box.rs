@@ -1,4 +1,4 @@
-use crate::{GeomEntity, GeomError, GeometricModel, Query};
+use crate::{GeomEntity, GeomError, GeometricModel, Params, Query};
 use glam::DVec3;
 
 /// An axis-aligned box `[lo, hi]` as a model: 8 vertices, 12 edges, 6 faces, 1 region.
@@ -20,7 +20,7 @@ pub struct AxisBox {
     pub hi: DVec3,
 }
 
-fn others(a: usize) -> (usize, usize) {
+pub(crate) fn others(a: usize) -> (usize, usize) {
     match a {
         0 => (1, 2),
         1 => (0, 2),
@@ -83,7 +83,7 @@ impl AxisBox {
         })
     }
 
-    fn check(&self, e: GeomEntity) -> Result<(), GeomError> {
+    pub(crate) fn check(&self, e: GeomEntity) -> Result<(), GeomError> {
         let n = [8, 12, 6, 1][e.dim as usize];
         if e.tag < 1 || e.tag > n {
             return Err(GeomError::NoSuchEntity(e));
@@ -92,12 +92,12 @@ impl AxisBox {
     }
 
     /// Decode an edge tag into (axis, bound of first other axis, bound of second).
-    fn edge_parts(tag: i32) -> (usize, usize, usize) {
+    pub(crate) fn edge_parts(tag: i32) -> (usize, usize, usize) {
         let k = (tag - 1) as usize;
         (k / 4, (k % 4) / 2, k % 2)
     }
 
-    fn vertex_point(&self, tag: i32) -> DVec3 {
+    pub(crate) fn vertex_point(&self, tag: i32) -> DVec3 {
         let k = (tag - 1) as usize;
         DVec3::new(
             self.bound(0, k / 4),
@@ -159,11 +159,99 @@ impl GeometricModel for AxisBox {
         })
     }
 
-    fn supports(&self, q: Query) -> bool {
-        matches!(
-            q,
-            Query::Eval | Query::ClosestPoint | Query::PointInRegion | Query::BoundingBox
-        )
+    fn supports(&self, _q: Query) -> bool {
+        true
+    }
+
+    fn first_derivative(&self, e: GeomEntity, _params: Params) -> Result<[DVec3; 2], GeomError> {
+        self.check(e)?;
+        let unit = |a: usize| {
+            let mut d = DVec3::ZERO;
+            d[a] = 1.0;
+            d
+        };
+        match e.dim {
+            1 => Ok([unit(Self::edge_parts(e.tag).0), DVec3::ZERO]),
+            2 => {
+                let (b, c) = others(((e.tag - 1) / 2) as usize);
+                Ok([unit(b), unit(c)])
+            }
+            _ => Err(GeomError::WrongDimension {
+                query: Query::FirstDerivative,
+                entity: e,
+            }),
+        }
+    }
+
+    fn normal(
+        &self,
+        e: GeomEntity,
+        _params: Params,
+        _side: Option<GeomEntity>,
+    ) -> Result<DVec3, GeomError> {
+        self.check(e)?;
+        if e.dim != 2 {
+            return Err(GeomError::WrongDimension {
+                query: Query::Normal,
+                entity: e,
+            });
+        }
+        let k = (e.tag - 1) as usize;
+        let mut n = DVec3::ZERO;
+        n[k / 2] = if k % 2 == 0 { -1.0 } else { 1.0 };
+        Ok(n)
+    }
+
+    fn reparam(
+        &self,
+        from: GeomEntity,
+        t: f64,
+        to: GeomEntity,
+        _hint: Option<Params>,
+    ) -> Result<Params, GeomError> {
+        self.check(from)?;
+        self.check(to)?;
+        if from.dim != 1 || to.dim != 2 || !self.is_in_closure_of(from, to)? {
+            return Err(GeomError::WrongDimension {
+                query: Query::Reparam,
+                entity: from,
+            });
+        }
+        let p = self.eval(from, [t, f64::NAN])?;
+        Ok(self.closest_point(to, p, None)?.1)
+    }
+
+    fn range(&self, e: GeomEntity) -> Result<[[f64; 2]; 2], GeomError> {
+        self.check(e)?;
+        match e.dim {
+            1 => {
+                let a = Self::edge_parts(e.tag).0;
+                Ok([[self.lo[a], self.hi[a]], [0.0, 0.0]])
+            }
+            2 => {
+                let (b, c) = others(((e.tag - 1) / 2) as usize);
+                Ok([[self.lo[b], self.hi[b]], [self.lo[c], self.hi[c]]])
+            }
+            _ => Err(GeomError::WrongDimension {
+                query: Query::Range,
+                entity: e,
+            }),
+        }
+    }
+
+    fn tolerance(&self, _e: GeomEntity) -> f64 {
+        1e-12 * (self.hi - self.lo).max_element()
+    }
+
+    fn curvature(&self, e: GeomEntity, _params: Params) -> Result<[f64; 2], GeomError> {
+        self.check(e)?;
+        Ok([0.0, 0.0])
+    }
+
+    fn volume(&self, e: GeomEntity) -> Result<f64, GeomError> {
+        self.check(e)?;
+        let d = self.hi - self.lo;
+        Ok(d.x * d.y * d.z)
     }
 
     fn bbox(&self, e: GeomEntity) -> Result<[f64; 6], GeomError> {
