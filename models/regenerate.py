@@ -24,7 +24,7 @@ from OCP.GProp import GProp_GProps
 from OCP.BRepTools import BRepTools
 from OCP.IFSelect import IFSelect_RetDone
 from OCP.Interface import Interface_Static
-from OCP.STEPControl import STEPControl_AsIs, STEPControl_Writer
+from OCP.STEPControl import STEPControl_AsIs, STEPControl_Reader, STEPControl_Writer
 from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE, TopAbs_SOLID, TopAbs_VERTEX
 from OCP.TopExp import TopExp
 from OCP.TopTools import TopTools_IndexedMapOfShape, TopTools_ListOfShape
@@ -141,6 +141,16 @@ def solid_volumes(shape):
     return vols
 
 
+def read_step_counts(path):
+    """Entity counts of a STEP file read as cadapt reads it (non-manifold mode)."""
+    Interface_Static.SetIVal_s("read.step.nonmanifold", 1)
+    r = STEPControl_Reader()
+    if r.ReadFile(path) != IFSelect_RetDone:
+        raise RuntimeError(f"cannot read {path}")
+    r.TransferRoots()
+    return counts(cq.Shape.cast(r.OneShape()))
+
+
 def write_step(shape, path, nonmanifold):
     Interface_Static.SetIVal_s("write.step.nonmanifold", 1 if nonmanifold else 0)
     w = STEPControl_Writer()
@@ -200,6 +210,7 @@ def main():
         if gm != occ:
             raise RuntimeError(f"{name}: Gmsh sees {gm} entities, OCCT {occ}")
         manifest[name] = {
+            "step_keeps_topology": read_step_counts(step) == counts(shape),
             "cad": os.path.relpath(cad, HERE),
             "step": os.path.relpath(step, HERE),
             "mesh": os.path.relpath(msh, HERE),

@@ -6,11 +6,15 @@
 //! The [`GeometricModel`] trait follows SCOREC's `gmi_model_ops` and refine's `ref_geom`:
 //! few required methods, and default methods that return [`GeomError::Unsupported`] where a
 //! backend cannot answer, so callers can ask first (see [`GeometricModel::supports`]).
-#![forbid(unsafe_code)]
+//!
+//! Backends: [`analytic`] (pure Rust) and [`occt`] (OCCT 7.6 through a cxx bridge; the only
+//! module with `unsafe`).
+#![deny(unsafe_code)]
 
 pub mod analytic;
 mod entity;
 mod model;
+pub mod occt;
 
 pub use entity::{GeomEntity, ModelDim};
 pub use model::{GeomError, GeometricModel, Params, Query};

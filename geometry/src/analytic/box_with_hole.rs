@@ -408,7 +408,9 @@ mod tests {
         // Just below the seam, a hint near 2π keeps u near 2π.
         let y = m.circle_point(-1e-3, 0.5);
         let (_, a) = m.closest_point(GeomEntity::face(7), y, None).unwrap();
-        let (_, b) = m.closest_point(GeomEntity::face(7), y, Some([0.1, 0.5])).unwrap();
+        let (_, b) = m
+            .closest_point(GeomEntity::face(7), y, Some([0.1, 0.5]))
+            .unwrap();
         assert!((a[0] - (TAU - 1e-3)).abs() < 1e-12 && (b[0] + 1e-3).abs() < 1e-12);
         // A point inside the hole projects onto the annulus at the circle.
         let (q, _) = m

@@ -1,0 +1,47 @@
+// The C++ side of cadapt's OCCT bridge: one facade class owning a loaded shape and its
+// indexed maps of vertices, edges, faces and solids, and the few free functions Rust calls.
+// Every opencascade::handle stays on this side. Tags are TopExp::MapShapes indices (1-based),
+// which equal Gmsh's entity tags for an imported STEP or BREP.
+//
+// Errors: OCCT 7.6's Standard_Failure is not a std::exception, so every function catches it
+// (and std::exception) and rethrows std::runtime_error, which cxx turns into a Rust Err.
+#pragma once
+
+#include <memory>
+
+#include "rust/cxx.h"
+
+struct OccPoint;
+struct OccEval;
+struct OccProjection;
+
+// The loaded model. Its OCCT state lives behind a pointer to an implementation so that OCCT
+// headers stay out of the bridge; it is never mutated after occ_load returns.
+class OccModel {
+ public:
+  struct Impl;
+  explicit OccModel(std::unique_ptr<Impl> impl);
+  ~OccModel();
+  const Impl& impl() const { return *impl_; }
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+std::unique_ptr<OccModel> occ_load(rust::Str path);
+int32_t occ_count(const OccModel& m, int32_t dim);
+rust::Vec<int32_t> occ_adjacent(const OccModel& m, int32_t dim, int32_t tag, int32_t to_dim);
+rust::Vec<double> occ_bbox(const OccModel& m, int32_t dim, int32_t tag);
+bool occ_is_degenerate(const OccModel& m, int32_t edge);
+rust::Vec<double> occ_range(const OccModel& m, int32_t dim, int32_t tag);
+rust::Vec<double> occ_period(const OccModel& m, int32_t dim, int32_t tag);
+OccEval occ_eval(const OccModel& m, int32_t dim, int32_t tag, double u, double v);
+OccPoint occ_normal(const OccModel& m, int32_t face, double u, double v, int32_t solid);
+OccProjection occ_project(const OccModel& m, int32_t dim, int32_t tag, OccPoint x,
+                          bool has_hint, double hu, double hv);
+rust::Vec<double> occ_reparam(const OccModel& m, int32_t edge, double t, int32_t face,
+                              bool has_hint, double hu, double hv);
+int32_t occ_classify_point(const OccModel& m, int32_t solid, OccPoint x, double tol);
+double occ_tolerance(const OccModel& m, int32_t dim, int32_t tag);
+rust::Vec<double> occ_curvature(const OccModel& m, int32_t face, double u, double v);
+double occ_volume(const OccModel& m, int32_t solid);
