@@ -506,3 +506,19 @@ double occ_volume(const OccModel& model, int32_t solid) {
     return (double)g.Mass();
   });
 }
+
+rust::Vec<int32_t> occ_internal(const OccModel& model, int32_t dim, int32_t tag) {
+  return guard([&] {
+    const OccModel::Impl& m = model.impl();
+    const TopoDS_Shape& s = m.get(dim, tag);
+    rust::Vec<int32_t> out;
+    if (dim < 2) return out;
+    for (TopExp_Explorer x(s, kKinds[dim - 1]); x.More(); x.Next()) {
+      if (x.Current().Orientation() != TopAbs_INTERNAL) continue;
+      int k = m.maps[dim - 1].FindIndex(x.Current());
+      if (k > 0 && std::find(out.begin(), out.end(), k) == out.end()) out.push_back(k);
+    }
+    std::sort(out.begin(), out.end());
+    return out;
+  });
+}

@@ -45,3 +45,4 @@ int32_t occ_classify_point(const OccModel& m, int32_t solid, OccPoint x, double 
 double occ_tolerance(const OccModel& m, int32_t dim, int32_t tag);
 rust::Vec<double> occ_curvature(const OccModel& m, int32_t face, double u, double v);
 double occ_volume(const OccModel& m, int32_t solid);
+rust::Vec<int32_t> occ_internal(const OccModel& m, int32_t dim, int32_t tag);

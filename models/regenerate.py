@@ -159,12 +159,17 @@ def write_step(shape, path, nonmanifold):
         raise RuntimeError(f"cannot write {path}")
 
 
-def mesh_model(cad_path, msh_path, size):
+def mesh_model(cad_path, msh_path, size, rewrite_brep):
+    """Mesh with Gmsh. With rewrite_brep, Gmsh writes the BREP back over cad_path first:
+    where Gmsh numbers entities otherwise than TopExp::MapShapes (sub-shapes of an embedded
+    face), the BREP Gmsh writes is in Gmsh's order, so model and mesh tags agree."""
     gmsh.initialize()
     try:
         gmsh.option.setNumber("General.Terminal", 0)
         gmsh.option.setNumber("Geometry.OCCImportLabels", 0)
         gmsh.open(cad_path)
+        if rewrite_brep:
+            gmsh.write(cad_path)
         gmsh.option.setNumber("Mesh.MeshSizeMax", size)
         gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 12)
         gmsh.option.setNumber("Mesh.Algorithm3D", 1)
@@ -203,7 +208,7 @@ def main():
             cad = os.path.join(d, f"{name}.brep")
             BRepTools.Write_s(shape.wrapped, cad)
         msh = os.path.join(d, f"{name}.msh")
-        ents, nodes, tets = mesh_model(cad, msh, size)
+        ents, nodes, tets = mesh_model(cad, msh, size, rewrite_brep=brep)
         c = counts(shape)
         gm = [ents[0], ents[1], ents[2], ents[3]]
         occ = [c["vertices"], c["edges"], c["faces"], c["solids"]]

@@ -9,7 +9,9 @@
 pub mod mesh;
 
 pub use cadapt_geometry as geometry;
+pub mod classify;
 pub mod io;
 pub mod metric;
+pub mod model;
 pub mod quality;
 pub mod stats;

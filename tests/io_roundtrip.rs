@@ -85,7 +85,7 @@ fn gmsh_binary_41_and_ascii_22_read_like_ascii_41() {
     let a = read("tests/data/cube_coarse_41.msh").mesh;
     let b = read("tests/data/cube_coarse_bin41.msh").mesh;
     // Gmsh prints 16 significant digits in ASCII, so positions agree to 1 ulp-ish only.
-    assert_same_mesh_within(&a, &b, 1e-15);
+    assert_same_mesh_within(&a, &b, 1e-12, 1e-12);
     let c = read("tests/data/cube_coarse_22.msh").mesh;
     assert_eq!(c.n_tets(), a.n_tets());
     assert_eq!(c.n_tris(), a.n_tris());

@@ -175,6 +175,14 @@ pub trait GeometricModel: Send + Sync {
         false
     }
 
+    /// The entities of dimension `e.dim - 1` embedded in `e` without bounding it (a baffle
+    /// face inside a solid, with material on both sides). They are also among
+    /// [`GeometricModel::adjacent`]'s answer, since they are in `e`'s closure.
+    fn embedded(&self, e: GeomEntity) -> Vec<GeomEntity> {
+        let _ = e;
+        Vec::new()
+    }
+
     /// Volume of region `e`, model units³.
     fn volume(&self, e: GeomEntity) -> Result<f64, GeomError> {
         let _ = e;

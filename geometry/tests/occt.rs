@@ -215,6 +215,8 @@ fn shared_face_normal_is_given_per_side_and_internal_faces_are_adjacent() {
         .unwrap();
     assert!(b.is_in_closure_of(plate, GeomEntity::region(1)).unwrap());
     assert_eq!(b.adjacent(plate, 3).unwrap(), vec![GeomEntity::region(1)]);
+    assert_eq!(b.embedded(GeomEntity::region(1)), vec![plate]);
+    assert!(m.embedded(GeomEntity::region(1)).is_empty());
 }
 
 #[test]

@@ -1,4 +1,4 @@
-use cadapt_geometry::GeomEntity;
+use cadapt_geometry::{GeomEntity, GeometricModel};
 use std::collections::HashMap;
 
 /// One model entity as a mesh file records it (Gmsh `$Entities`).
@@ -59,6 +59,33 @@ impl ModelTopology {
             }
         }
         t
+    }
+    /// The topology of a geometric model: every entity with its box, its bounding entities
+    /// (its boundary of one dimension less, embedded ones excluded), the entities embedded
+    /// in it and whether it is degenerate.
+    pub fn from_model(model: &dyn GeometricModel) -> Self {
+        let mut records = Vec::new();
+        for dim in 0..4u8 {
+            for e in model.entities(dim) {
+                let embedded = model.embedded(e);
+                let bounding = if dim == 0 {
+                    Vec::new()
+                } else {
+                    model
+                        .adjacent(e, dim - 1)
+                        .unwrap_or_default()
+                        .iter()
+                        .filter(|b| !embedded.contains(b))
+                        .map(|b| b.tag)
+                        .collect()
+                };
+                let mut r = EntityRecord::new(e, model.bbox(e).unwrap_or([f64::NAN; 6]), bounding);
+                r.embedded = embedded;
+                r.degenerate = model.is_degenerate(e);
+                records.push(r);
+            }
+        }
+        ModelTopology::from_records(records)
     }
     /// Whether no entity is recorded.
     pub fn is_empty(&self) -> bool {

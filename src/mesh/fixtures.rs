@@ -8,31 +8,6 @@ use cadapt_geometry::analytic::AxisBox;
 use cadapt_geometry::GeometricModel;
 use glam::DVec3;
 
-/// The model topology of a geometric model, as the mesh records it.
-pub fn topology_of(model: &dyn GeometricModel) -> ModelTopology {
-    let mut records = Vec::new();
-    for dim in 0..4u8 {
-        for e in model.entities(dim) {
-            let bounding = if dim == 0 {
-                Vec::new()
-            } else {
-                model
-                    .adjacent(e, dim - 1)
-                    .unwrap_or_default()
-                    .iter()
-                    .map(|b| b.tag)
-                    .collect()
-            };
-            records.push(EntityRecord::new(
-                e,
-                model.bbox(e).unwrap_or([f64::NAN; 6]),
-                bounding,
-            ));
-        }
-    }
-    ModelTopology::from_records(records)
-}
-
 /// Classify a mesh of (part of) an axis-aligned box onto it: vertex entities and
 /// parameters, boundary triangles from the open faces, segments on box edges, region 1.
 /// `tol` is in model units. Tets keep their vertices; previous classification is dropped.
@@ -67,7 +42,7 @@ pub fn classify_on_box(mesh: &mut Mesh, model: &AxisBox, tol: f64) {
             mesh.add_seg([a, b], e.tag);
         }
     }
-    mesh.topology = topology_of(model);
+    mesh.topology = ModelTopology::from_model(model);
 }
 
 fn from_raw(points: &[DVec3], tets: &[[u32; 4]]) -> Mesh {

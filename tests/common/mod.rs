@@ -18,24 +18,25 @@ pub fn read(rel: &str) -> MeshFile {
 /// Assert two meshes are the same: vertices (position, class, parameters), tets with
 /// regions, triangles and segments with entities, all in id order.
 pub fn assert_same_mesh(a: &Mesh, b: &Mesh) {
-    assert_same_mesh_within(a, b, 0.0);
+    assert_same_mesh_within(a, b, 0.0, 0.0);
 }
 
-/// [`assert_same_mesh`] with positions and parameters equal to `tol` (relative to 1).
-pub fn assert_same_mesh_within(a: &Mesh, b: &Mesh, tol: f64) {
+/// [`assert_same_mesh`] with positions equal on a grid of `pos_tol` (0: bit for bit) and
+/// parameters equal to `param_tol` (relative to 1).
+pub fn assert_same_mesh_within(a: &Mesh, b: &Mesh, pos_tol: f64, param_tol: f64) {
     assert_eq!(a.n_verts(), b.n_verts(), "vertex count");
     assert_eq!(a.n_tets(), b.n_tets(), "tet count");
     assert_eq!(a.n_tris(), b.n_tris(), "triangle count");
     assert_eq!(a.n_segs(), b.n_segs(), "segment count");
     let av: Vec<_> = a.verts().collect();
     let bv: Vec<_> = b.verts().collect();
-    // Compare as sets keyed by position (quantized by `tol`): writers may regroup vertices
-    // by entity.
+    // Compare as sets keyed by position (quantized by `pos_tol`): writers may regroup
+    // vertices by entity.
     let q = |x: f64| {
-        if tol == 0.0 {
+        if pos_tol == 0.0 {
             x.to_bits() as i64
         } else {
-            (x / (tol * 1e3)).round() as i64
+            (x / pos_tol).round() as i64
         }
     };
     let key = |m: &Mesh, v: cadapt::mesh::VertId| {
@@ -44,7 +45,10 @@ pub fn assert_same_mesh_within(a: &Mesh, b: &Mesh, tol: f64) {
     };
     let mut amap = std::collections::HashMap::new();
     for v in &av {
-        amap.insert(key(a, *v), *v);
+        assert!(
+            amap.insert(key(a, *v), *v).is_none(),
+            "two vertices share a position key"
+        );
     }
     let mut to_a = vec![cadapt::mesh::VertId(0); b.vert_capacity()];
     for v in &bv {
@@ -60,7 +64,7 @@ pub fn assert_same_mesh_within(a: &Mesh, b: &Mesh, tol: f64) {
         let (pa, pb) = (a.vert_params(va), b.vert_params(*v));
         for k in 0..2 {
             assert!(
-                (pa[k] - pb[k]).abs() <= tol * pa[k].abs().max(1.0)
+                (pa[k] - pb[k]).abs() <= param_tol * pa[k].abs().max(1.0)
                     || (pa[k].is_nan() && pb[k].is_nan()),
                 "params {pa:?} vs {pb:?}"
             );

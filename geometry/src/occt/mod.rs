@@ -24,6 +24,8 @@ struct EntityInfo {
     tolerance: f64,
     period: [Option<f64>; 2],
     degenerate: bool,
+    /// Entities of dimension `dim - 1` embedded (INTERNAL) in it.
+    internal: Vec<i32>,
 }
 
 /// A CAD model loaded through OCCT. Immutable after loading; `Send + Sync`.
@@ -92,6 +94,7 @@ impl OccModel {
                 e.tolerance = bridge::occ_tolerance(m, dim, tag).map_err(kernel)?;
                 let per = bridge::occ_period(m, dim, tag).map_err(kernel)?;
                 e.period = [per[0], per[1]].map(|p| (p > 0.0).then_some(p));
+                e.internal = bridge::occ_internal(m, dim, tag).map_err(kernel)?;
                 info[dim as usize].push(e);
             }
         }
@@ -268,6 +271,17 @@ impl GeometricModel for OccModel {
 
     fn is_degenerate(&self, e: GeomEntity) -> bool {
         self.info(e).is_ok_and(|i| i.degenerate)
+    }
+
+    fn embedded(&self, e: GeomEntity) -> Vec<GeomEntity> {
+        match self.info(e) {
+            Ok(i) if e.dim > 0 => i
+                .internal
+                .iter()
+                .map(|&t| GeomEntity::new(e.dim - 1, t))
+                .collect(),
+            _ => Vec::new(),
+        }
     }
 
     fn volume(&self, e: GeomEntity) -> Result<f64, GeomError> {

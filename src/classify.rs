@@ -1,0 +1,716 @@
+//! Geometric classification of a tet mesh onto a geometric model (DESIGN section 5).
+//!
+//! From scratch, whatever the mesh file said (its tags are only compared with the result):
+//! 1. vertices on the boundary of the tet complex, and vertices near faces that lie inside the
+//!    model (faces shared by two solids, embedded faces), go onto the lowest-dimension entity
+//!    within tolerance: the faces within tolerance, then the edges and vertices of those faces;
+//! 2. open faces of the tet complex, and interior faces whose vertices all lie on one inner
+//!    model face, become triangles on the model face common to their vertices' closures (ties
+//!    broken by the centroid's distance);
+//! 3. triangle edges where model faces meet or end, and seam crossings of a periodic face,
+//!    become segments on the model edge common to both vertices' closures;
+//! 4. tets are grouped into components across faces that carry no triangle, and each
+//!    component goes to the region holding its first tet's centroid;
+//! 5. the remaining vertices go to the region of their tets, and the mesh gets the model's
+//!    topology.
+//!
+//! Cost: O(T log T) for the face and edge sorts, plus one projection per candidate vertex
+//! and face (in parallel), plus one point-in-solid query per tet component.
+
+use crate::mesh::{Face, GeomEntity, Mesh, ModelTopology, TetId, VertId, NO_PARAMS};
+use cadapt_geometry::{GeomError, GeometricModel, Params};
+use glam::DVec3;
+use rayon::prelude::*;
+use std::collections::{HashMap, HashSet};
+use thiserror::Error;
+
+/// Why a mesh could not be classified onto a model.
+#[derive(Debug, Error)]
+pub enum ClassifyError {
+    /// A vertex on the mesh boundary is on no model face.
+    #[error(
+        "vertex {vert} at {pos}: on the mesh boundary but on no model face within {tol:e} \
+         (does the mesh match the model?)"
+    )]
+    BoundaryVertexOffModel { vert: VertId, pos: DVec3, tol: f64 },
+    /// A boundary triangle's vertices share no model face.
+    #[error("boundary triangle ({}, {}, {}) with centroid {pos}: its vertices share no model face", verts[0], verts[1], verts[2])]
+    TriangleOnNoFace { verts: [VertId; 3], pos: DVec3 },
+    /// Model faces meet at a mesh edge whose vertices share no model edge.
+    #[error(
+        "mesh edge ({}, {}) at {pos}: model faces {faces:?} meet or end there but no model \
+         edge holds both vertices", verts[0], verts[1]
+    )]
+    EdgeOnNoCurve {
+        verts: [VertId; 2],
+        pos: DVec3,
+        faces: Vec<i32>,
+    },
+    /// A tet's centroid lies in no region.
+    #[error("tet {tet} with centroid {pos}: in no region of the model")]
+    TetInNoRegion { tet: TetId, pos: DVec3 },
+    /// A geometric query failed.
+    #[error(transparent)]
+    Geom(#[from] GeomError),
+}
+
+/// Options of [`classify`].
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ClassifyOptions {
+    /// Distance (model units) within which a vertex is on an entity; default
+    /// `max(1e-6 × model size, 10 × the largest entity tolerance)`.
+    pub tolerance: Option<f64>,
+}
+
+/// How far a new classification agrees with the one the mesh had (its file's tags).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct Agreement {
+    /// Vertices with the same entity, of all vertices.
+    pub vertices: [usize; 2],
+    /// Triangles present before with the same face, of all triangles after.
+    pub triangles: [usize; 2],
+    /// Segments present before with the same edge, of all segments after.
+    pub segments: [usize; 2],
+    /// Tets with the same region, of all tets.
+    pub tets: [usize; 2],
+}
+
+impl Agreement {
+    /// Whether everything agrees.
+    pub fn is_total(&self) -> bool {
+        [self.vertices, self.triangles, self.segments, self.tets]
+            .iter()
+            .all(|[a, b]| a == b)
+    }
+}
+
+/// What [`classify`] did.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct ClassifyReport {
+    /// The distance tolerance used, model units.
+    pub tolerance: f64,
+    /// Vertices classified on model vertices, edges, faces and regions.
+    pub vertices_by_dim: [usize; 4],
+    /// Triangles created (boundary and interface).
+    pub triangles: usize,
+    /// Segments created.
+    pub segments: usize,
+    /// Connected tet components between triangles.
+    pub tet_components: usize,
+    /// Agreement with the classification the mesh had, if it had one.
+    pub agreement: Option<Agreement>,
+}
+
+/// The previous classification, for [`Agreement`].
+struct Before {
+    verts: Vec<Option<GeomEntity>>,
+    tris: HashMap<[VertId; 3], i32>,
+    segs: HashMap<[VertId; 2], i32>,
+    regions: Vec<i32>,
+}
+
+fn sorted3(mut v: [VertId; 3]) -> [VertId; 3] {
+    v.sort();
+    v
+}
+
+fn sorted2(a: VertId, b: VertId) -> [VertId; 2] {
+    [a.min(b), a.max(b)]
+}
+
+fn inflate(b: [f64; 6], tol: f64) -> [f64; 6] {
+    [
+        b[0] - tol,
+        b[1] - tol,
+        b[2] - tol,
+        b[3] + tol,
+        b[4] + tol,
+        b[5] + tol,
+    ]
+}
+
+fn in_box(b: &[f64; 6], x: DVec3) -> bool {
+    x.x >= b[0] && x.y >= b[1] && x.z >= b[2] && x.x <= b[3] && x.y <= b[4] && x.z <= b[5]
+}
+
+/// The model's entities with the lookups classification needs, computed once.
+struct ModelIndex<'a> {
+    model: &'a dyn GeometricModel,
+    tol: f64,
+    faces: Vec<(GeomEntity, [f64; 6])>,
+    /// Faces inside the model: shared by two solids, bounding none, or embedded in one.
+    inner_faces: HashSet<GeomEntity>,
+    boxes: HashMap<GeomEntity, [f64; 6]>,
+    closure_edges: HashMap<GeomEntity, Vec<GeomEntity>>,
+    closure_verts: HashMap<GeomEntity, Vec<GeomEntity>>,
+    up_faces: HashMap<GeomEntity, Vec<GeomEntity>>,
+    up_edges: HashMap<GeomEntity, Vec<GeomEntity>>,
+}
+
+impl<'a> ModelIndex<'a> {
+    fn new(model: &'a dyn GeometricModel, opts: &ClassifyOptions) -> Result<Self, GeomError> {
+        let mut lo = DVec3::INFINITY;
+        let mut hi = DVec3::NEG_INFINITY;
+        let mut max_tol: f64 = 0.0;
+        let mut boxes = HashMap::new();
+        for d in 0..4 {
+            for e in model.entities(d) {
+                let b = model.bbox(e)?;
+                lo = lo.min(DVec3::new(b[0], b[1], b[2]));
+                hi = hi.max(DVec3::new(b[3], b[4], b[5]));
+                if d < 3 {
+                    max_tol = max_tol.max(model.tolerance(e));
+                }
+                boxes.insert(e, b);
+            }
+        }
+        let size = (hi - lo).length().max(f64::MIN_POSITIVE);
+        let tol = opts
+            .tolerance
+            .unwrap_or_else(|| (1e-6 * size).max(10.0 * max_tol));
+        let mut embedded = HashSet::new();
+        for r in model.entities(3) {
+            embedded.extend(model.embedded(r));
+        }
+        let mut faces = Vec::new();
+        let mut inner_faces = HashSet::new();
+        let mut closure_edges = HashMap::new();
+        let mut closure_verts = HashMap::new();
+        for f in model.entities(2) {
+            faces.push((f, inflate(boxes[&f], tol)));
+            if model.adjacent(f, 3)?.len() != 1 || embedded.contains(&f) {
+                inner_faces.insert(f);
+            }
+            let edges: Vec<GeomEntity> = model
+                .adjacent(f, 1)?
+                .into_iter()
+                .filter(|e| !model.is_degenerate(*e))
+                .collect();
+            closure_edges.insert(f, edges);
+            closure_verts.insert(f, model.adjacent(f, 0)?);
+        }
+        let mut up_faces = HashMap::new();
+        let mut up_edges = HashMap::new();
+        for e in model.entities(1) {
+            closure_verts.insert(e, model.adjacent(e, 0)?);
+            up_faces.insert(e, model.adjacent(e, 2)?);
+        }
+        for v in model.entities(0) {
+            up_faces.insert(v, model.adjacent(v, 2)?);
+            let edges: Vec<GeomEntity> = model
+                .adjacent(v, 1)?
+                .into_iter()
+                .filter(|e| !model.is_degenerate(*e))
+                .collect();
+            up_edges.insert(v, edges);
+        }
+        Ok(ModelIndex {
+            model,
+            tol,
+            faces,
+            inner_faces,
+            boxes,
+            closure_edges,
+            closure_verts,
+            up_faces,
+            up_edges,
+        })
+    }
+
+    /// The lowest-dimension entity within tolerance of `x`, with its parameters, or None
+    /// when no model face is within tolerance.
+    fn locate(&self, x: DVec3) -> Result<Option<(GeomEntity, Params)>, GeomError> {
+        let m = self.model;
+        let mut near_faces = Vec::new();
+        for (f, b) in &self.faces {
+            if in_box(b, x) {
+                let (p, uv) = m.closest_point(*f, x, None)?;
+                let d = p.distance(x);
+                if d <= self.tol {
+                    near_faces.push((*f, uv, d));
+                }
+            }
+        }
+        if near_faces.is_empty() {
+            return Ok(None);
+        }
+        let mut edges: Vec<GeomEntity> = near_faces
+            .iter()
+            .flat_map(|(f, _, _)| self.closure_edges[f].iter().copied())
+            .collect();
+        edges.sort();
+        edges.dedup();
+        let mut near_edges = Vec::new();
+        for e in edges {
+            if in_box(&inflate(self.boxes[&e], self.tol), x) {
+                let (p, t) = m.closest_point(e, x, None)?;
+                let d = p.distance(x);
+                if d <= self.tol {
+                    near_edges.push((e, t, d));
+                }
+            }
+        }
+        let mut verts: Vec<GeomEntity> = near_faces
+            .iter()
+            .flat_map(|(f, _, _)| self.closure_verts[f].iter().copied())
+            .collect();
+        verts.sort();
+        verts.dedup();
+        let mut best_vertex: Option<(GeomEntity, f64)> = None;
+        for v in verts {
+            let b = self.boxes[&v];
+            let d = DVec3::new(b[0], b[1], b[2]).distance(x);
+            if d <= self.tol && best_vertex.is_none_or(|(_, bd)| d < bd) {
+                best_vertex = Some((v, d));
+            }
+        }
+        if let Some((v, _)) = best_vertex {
+            return Ok(Some((v, NO_PARAMS)));
+        }
+        let nearest = |a: &(GeomEntity, Params, f64), b: &(GeomEntity, Params, f64)| {
+            a.2.total_cmp(&b.2).then(a.0.cmp(&b.0))
+        };
+        if let Some((e, t, _)) = near_edges.iter().min_by(|a, b| nearest(a, b)) {
+            return Ok(Some((*e, [t[0], f64::NAN])));
+        }
+        let (f, uv, _) = near_faces
+            .iter()
+            .min_by(|a, b| nearest(a, b))
+            .copied()
+            .unwrap_or((GeomEntity::face(0), NO_PARAMS, 0.0));
+        Ok(Some((f, uv)))
+    }
+
+    /// Model faces whose closure holds entity `e` (of dimension 0..2).
+    fn faces_of(&self, e: GeomEntity) -> Vec<GeomEntity> {
+        match e.dim {
+            2 => vec![e],
+            0 | 1 => self.up_faces.get(&e).cloned().unwrap_or_default(),
+            _ => Vec::new(),
+        }
+    }
+
+    /// Model edges whose closure holds entity `e` (of dimension 0..1).
+    fn edges_of(&self, e: GeomEntity) -> Vec<GeomEntity> {
+        match e.dim {
+            1 => vec![e],
+            0 => self.up_edges.get(&e).cloned().unwrap_or_default(),
+            _ => Vec::new(),
+        }
+    }
+}
+
+fn intersect(a: &[GeomEntity], b: &[GeomEntity]) -> Vec<GeomEntity> {
+    a.iter().filter(|x| b.contains(x)).copied().collect()
+}
+
+/// Classify `mesh` onto `model` from scratch (see the module documentation). The mesh's
+/// previous classification, if any, is only compared with the result ([`Agreement`]).
+/// Tets and vertices are kept; triangles, segments, vertex entities and parameters, regions
+/// and the topology are replaced.
+pub fn classify(
+    mesh: &mut Mesh,
+    model: &dyn GeometricModel,
+    opts: &ClassifyOptions,
+) -> Result<ClassifyReport, ClassifyError> {
+    let index = ModelIndex::new(model, opts)?;
+    let tol = index.tol;
+    let before = mesh.is_classified().then(|| Before {
+        verts: (0..mesh.vert_capacity())
+            .map(|i| mesh.vert_class(VertId::from_idx(i)))
+            .collect(),
+        tris: mesh
+            .tris()
+            .map(|f| (sorted3(mesh.tri(f)), mesh.tri_face(f)))
+            .collect(),
+        segs: mesh
+            .segs()
+            .map(|s| {
+                let [a, b] = mesh.seg(s);
+                (sorted2(a, b), mesh.seg_edge(s))
+            })
+            .collect(),
+        regions: (0..mesh.tet_capacity())
+            .map(|i| mesh.tet_region(TetId::from_idx(i)))
+            .collect(),
+    });
+    mesh.clear_classification();
+
+    // 1. Vertices.
+    let faces = mesh.faces();
+    let open: Vec<([VertId; 3], TetId)> = mesh.open_faces();
+    let mut on_boundary = vec![false; mesh.vert_capacity()];
+    for (f, _) in &open {
+        for v in f {
+            on_boundary[v.idx()] = true;
+        }
+    }
+    let inner_boxes: Vec<[f64; 6]> = index
+        .inner_faces
+        .iter()
+        .map(|f| inflate(index.boxes[f], tol))
+        .collect();
+    let candidates: Vec<VertId> = mesh
+        .verts()
+        .filter(|v| on_boundary[v.idx()] || inner_boxes.iter().any(|b| in_box(b, mesh.coord(*v))))
+        .collect();
+    let located: Vec<Result<Option<(GeomEntity, Params)>, GeomError>> = candidates
+        .par_iter()
+        .map(|v| index.locate(mesh.coord(*v)))
+        .collect();
+    for (v, r) in candidates.iter().zip(located) {
+        match r? {
+            Some((e, p)) => mesh.set_vert_class(*v, Some(e), p),
+            None if on_boundary[v.idx()] => {
+                return Err(ClassifyError::BoundaryVertexOffModel {
+                    vert: *v,
+                    pos: mesh.coord(*v),
+                    tol,
+                })
+            }
+            None => {}
+        }
+    }
+
+    // 2. Triangles.
+    let faces_at = |mesh: &Mesh, v: VertId| -> Vec<GeomEntity> {
+        mesh.vert_class(v)
+            .map(|e| index.faces_of(e))
+            .unwrap_or_default()
+    };
+    let common_faces = |mesh: &Mesh, f: &[VertId; 3]| -> Vec<GeomEntity> {
+        let a = faces_at(mesh, f[0]);
+        let b = intersect(&a, &faces_at(mesh, f[1]));
+        intersect(&b, &faces_at(mesh, f[2]))
+    };
+    let centroid = |mesh: &Mesh, f: &[VertId; 3]| -> DVec3 {
+        (mesh.coord(f[0]) + mesh.coord(f[1]) + mesh.coord(f[2])) / 3.0
+    };
+    let nearest_face = |c: DVec3, cands: &[GeomEntity]| -> Result<(GeomEntity, f64), GeomError> {
+        let mut best = (cands[0], f64::INFINITY);
+        for f in cands {
+            let d = model.closest_point(*f, c, None)?.0.distance(c);
+            if d < best.1 {
+                best = (*f, d);
+            }
+        }
+        Ok(best)
+    };
+    let mut new_tris: Vec<([VertId; 3], i32)> = Vec::with_capacity(open.len());
+    for (f, _) in &open {
+        let cands = common_faces(mesh, f);
+        let face = match cands.len() {
+            0 => {
+                return Err(ClassifyError::TriangleOnNoFace {
+                    verts: *f,
+                    pos: centroid(mesh, f),
+                })
+            }
+            1 => cands[0],
+            _ => nearest_face(centroid(mesh, f), &cands)?.0,
+        };
+        new_tris.push((*f, face.tag));
+    }
+    if !index.inner_faces.is_empty() {
+        let inner: Vec<&Face> = faces
+            .iter()
+            .filter(|f| f.uses == 2)
+            .filter(|f| {
+                f.verts
+                    .iter()
+                    .all(|v| mesh.vert_class(*v).is_some_and(|e| e.dim <= 2))
+            })
+            .collect();
+        for f in inner {
+            let cands: Vec<GeomEntity> = common_faces(mesh, &f.verts)
+                .into_iter()
+                .filter(|g| index.inner_faces.contains(g))
+                .collect();
+            if cands.is_empty() {
+                continue;
+            }
+            let c = centroid(mesh, &f.verts);
+            let (face, d) = nearest_face(c, &cands)?;
+            let shortest = [(0, 1), (1, 2), (0, 2)]
+                .iter()
+                .map(|&(a, b)| mesh.coord(f.verts[a]).distance(mesh.coord(f.verts[b])))
+                .fold(f64::INFINITY, f64::min);
+            // A face whose vertices lie on an inner model face but which cuts across it (a
+            // chord of a curved face, or outside a trimmed one) is not on it.
+            if d <= tol.max(0.1 * shortest) {
+                let oriented = f
+                    .tets
+                    .first()
+                    .copied()
+                    .flatten()
+                    .and_then(|t| mesh.oriented_face(t, f.verts))
+                    .unwrap_or(f.verts);
+                new_tris.push((oriented, face.tag));
+            }
+        }
+    }
+    for (v, tag) in &new_tris {
+        mesh.add_tri(*v, *tag);
+    }
+
+    // 3. Segments.
+    let mut edge_uses: HashMap<[VertId; 2], Vec<(i32, VertId)>> = HashMap::new();
+    for (v, tag) in &new_tris {
+        for (a, b, c) in [(0, 1, 2), (1, 2, 0), (0, 2, 1)] {
+            edge_uses
+                .entry(sorted2(v[a], v[b]))
+                .or_default()
+                .push((*tag, v[c]));
+        }
+    }
+    let mut keys: Vec<[VertId; 2]> = edge_uses.keys().copied().collect();
+    keys.sort();
+    let edges_at = |mesh: &Mesh, v: VertId| -> Vec<GeomEntity> {
+        mesh.vert_class(v)
+            .map(|e| index.edges_of(e))
+            .unwrap_or_default()
+    };
+    for key in keys {
+        let uses = &edge_uses[&key];
+        let mut face_tags: Vec<i32> = uses.iter().map(|u| u.0).collect();
+        face_tags.sort();
+        let distinct: Vec<i32> = {
+            let mut d = face_tags.clone();
+            d.dedup();
+            d
+        };
+        let ends = distinct
+            .iter()
+            .any(|t| face_tags.iter().filter(|x| *x == t).count() == 1);
+        let cands = intersect(&edges_at(mesh, key[0]), &edges_at(mesh, key[1]));
+        let mid = 0.5 * (mesh.coord(key[0]) + mesh.coord(key[1]));
+        let needed = distinct.len() > 1 || ends;
+        let chosen = if needed {
+            let on_all: Vec<GeomEntity> = cands
+                .iter()
+                .filter(|e| {
+                    distinct
+                        .iter()
+                        .all(|t| index.faces_of(**e).contains(&GeomEntity::face(*t)))
+                })
+                .copied()
+                .collect();
+            let pool = if on_all.is_empty() { &cands } else { &on_all };
+            if pool.is_empty() {
+                return Err(ClassifyError::EdgeOnNoCurve {
+                    verts: key,
+                    pos: mid,
+                    faces: distinct,
+                });
+            }
+            Some(nearest_edge(model, mid, pool)?)
+        } else {
+            // One face on both sides: a segment only where the edge is a seam of the face
+            // and the two triangles lie on opposite sides of it in parameter space.
+            let face = GeomEntity::face(distinct[0]);
+            let seams: Vec<GeomEntity> = cands
+                .iter()
+                .filter(|e| index.faces_of(**e) == vec![face])
+                .copied()
+                .collect();
+            if seams.is_empty() || uses.len() != 2 {
+                None
+            } else if crosses_seam(model, face, mesh.coord(uses[0].1), mesh.coord(uses[1].1))? {
+                Some(nearest_edge(model, mid, &seams)?)
+            } else {
+                None
+            }
+        };
+        if let Some(e) = chosen {
+            mesh.add_seg(key, e.tag);
+        }
+    }
+
+    // 4. Regions, one point-in-solid query per component of tets between triangles.
+    let tri_keys: HashSet<[VertId; 3]> = new_tris.iter().map(|(v, _)| sorted3(*v)).collect();
+    let mut uf = UnionFind::new(mesh.tet_capacity());
+    for f in &faces {
+        if let [Some(a), Some(b)] = f.tets {
+            if !tri_keys.contains(&f.verts) {
+                uf.union(a.idx(), b.idx());
+            }
+        }
+    }
+    let regions = model.entities(3);
+    let region_boxes: Vec<[f64; 6]> = regions
+        .iter()
+        .map(|r| inflate(index.boxes[r], tol))
+        .collect();
+    let mut component_region: HashMap<usize, i32> = HashMap::new();
+    let tets: Vec<TetId> = mesh.tets().collect();
+    for t in &tets {
+        let root = uf.find(t.idx());
+        if component_region.contains_key(&root) {
+            continue;
+        }
+        let p = mesh.tet_points(*t);
+        let c = (p[0] + p[1] + p[2] + p[3]) / 4.0;
+        let mut found = None;
+        for (r, b) in regions.iter().zip(&region_boxes) {
+            if in_box(b, c) && model.is_point_in_region(*r, c)? {
+                found = Some(r.tag);
+                break;
+            }
+        }
+        let tag = found.ok_or(ClassifyError::TetInNoRegion { tet: *t, pos: c })?;
+        component_region.insert(root, tag);
+    }
+    for t in &tets {
+        let r = component_region[&uf.find(t.idx())];
+        mesh.set_tet_region(*t, r);
+    }
+
+    // 5. Interior vertices and the topology.
+    let verts: Vec<VertId> = mesh.verts().collect();
+    for v in &verts {
+        if mesh.vert_class(*v).is_none() {
+            let r = mesh
+                .vert_tets(*v)
+                .first()
+                .map(|t| mesh.tet_region(*t))
+                .unwrap_or(0);
+            mesh.set_vert_class(*v, Some(GeomEntity::region(r)), NO_PARAMS);
+        }
+    }
+    mesh.topology = ModelTopology::from_model(model);
+
+    let mut report = ClassifyReport {
+        tolerance: tol,
+        triangles: mesh.n_tris(),
+        segments: mesh.n_segs(),
+        tet_components: component_region.len(),
+        ..Default::default()
+    };
+    for v in &verts {
+        if let Some(e) = mesh.vert_class(*v) {
+            report.vertices_by_dim[e.dim as usize] += 1;
+        }
+    }
+    report.agreement = before.map(|b| agreement(mesh, &b));
+    Ok(report)
+}
+
+fn nearest_edge(
+    model: &dyn GeometricModel,
+    x: DVec3,
+    cands: &[GeomEntity],
+) -> Result<GeomEntity, GeomError> {
+    if cands.len() == 1 {
+        return Ok(cands[0]);
+    }
+    let mut best = (cands[0], f64::INFINITY);
+    for e in cands {
+        let d = model.closest_point(*e, x, None)?.0.distance(x);
+        if d < best.1 {
+            best = (*e, d);
+        }
+    }
+    Ok(best.0)
+}
+
+/// Whether points `a` and `b` of periodic face `f` lie on opposite sides of its seam: their
+/// parameters differ by more than half a period in a periodic direction.
+fn crosses_seam(
+    model: &dyn GeometricModel,
+    f: GeomEntity,
+    a: DVec3,
+    b: DVec3,
+) -> Result<bool, GeomError> {
+    let per = model.period(f)?;
+    let (_, pa) = model.closest_point(f, a, None)?;
+    let (_, pb) = model.closest_point(f, b, None)?;
+    Ok((0..2).any(|k| per[k].is_some_and(|p| (pa[k] - pb[k]).abs() > 0.5 * p)))
+}
+
+fn agreement(mesh: &Mesh, b: &Before) -> Agreement {
+    let mut a = Agreement::default();
+    for v in mesh.verts() {
+        a.vertices[1] += 1;
+        a.vertices[0] += (b.verts.get(v.idx()).copied().flatten() == mesh.vert_class(v)) as usize;
+    }
+    for f in mesh.tris() {
+        a.triangles[1] += 1;
+        a.triangles[0] += (b.tris.get(&sorted3(mesh.tri(f))) == Some(&mesh.tri_face(f))) as usize;
+    }
+    for s in mesh.segs() {
+        let [x, y] = mesh.seg(s);
+        a.segments[1] += 1;
+        a.segments[0] += (b.segs.get(&sorted2(x, y)) == Some(&mesh.seg_edge(s))) as usize;
+    }
+    for t in mesh.tets() {
+        a.tets[1] += 1;
+        a.tets[0] += (b.regions.get(t.idx()) == Some(&mesh.tet_region(t))) as usize;
+    }
+    a
+}
+
+/// Disjoint sets over `0..n` with path halving and union by index (deterministic).
+struct UnionFind {
+    parent: Vec<usize>,
+}
+
+impl UnionFind {
+    fn new(n: usize) -> Self {
+        UnionFind {
+            parent: (0..n).collect(),
+        }
+    }
+    fn find(&mut self, mut x: usize) -> usize {
+        while self.parent[x] != x {
+            self.parent[x] = self.parent[self.parent[x]];
+            x = self.parent[x];
+        }
+        x
+    }
+    fn union(&mut self, a: usize, b: usize) {
+        let (ra, rb) = (self.find(a), self.find(b));
+        if ra != rb {
+            let (lo, hi) = (ra.min(rb), ra.max(rb));
+            self.parent[hi] = lo;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::fixtures;
+    use cadapt_geometry::analytic::AxisBox;
+
+    #[test]
+    fn kuhn_grid_reclassifies_onto_the_unit_box_exactly_as_the_fixture() {
+        let mut m = fixtures::kuhn_grid(3);
+        let r = classify(&mut m, &AxisBox::unit(), &ClassifyOptions::default()).unwrap();
+        let a = r.agreement.unwrap();
+        assert!(a.is_total(), "{a:?}");
+        assert_eq!(r.vertices_by_dim, [8, 12 * 2, 6 * 4, 8]);
+        assert!(m.check().is_empty(), "{:?}", m.check());
+    }
+
+    #[test]
+    fn a_bare_mesh_is_classified_from_scratch() {
+        let mut m = fixtures::kuhn_grid_unclassified(2);
+        let r = classify(&mut m, &AxisBox::unit(), &ClassifyOptions::default()).unwrap();
+        assert!(r.agreement.is_none());
+        assert_eq!(r.triangles, 12 * 4);
+        assert_eq!(m.n_segs(), 12 * 2);
+        assert!(m.check().is_empty(), "{:?}", m.check());
+    }
+
+    #[test]
+    fn a_mesh_off_the_model_is_refused_naming_the_vertex() {
+        let mut m = fixtures::kuhn_grid_unclassified(2);
+        let big = AxisBox::new(DVec3::splat(-1.0), DVec3::splat(2.0)).unwrap();
+        let e = classify(&mut m, &big, &ClassifyOptions::default()).unwrap_err();
+        assert!(
+            matches!(e, ClassifyError::BoundaryVertexOffModel { .. }),
+            "{e}"
+        );
+        assert!(e.to_string().contains("does the mesh match the model"));
+    }
+}
