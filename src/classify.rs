@@ -133,6 +133,12 @@ fn in_box(b: &[f64; 6], x: DVec3) -> bool {
     x.x >= b[0] && x.y >= b[1] && x.z >= b[2] && x.x <= b[3] && x.y <= b[4] && x.z <= b[5]
 }
 
+/// The default distance tolerance for `model`: `max(1e-6 × model size, 10 × the largest
+/// entity tolerance)`, model units.
+pub fn default_tolerance(model: &dyn GeometricModel) -> Result<f64, GeomError> {
+    Ok(ModelIndex::new(model, &ClassifyOptions::default())?.tol)
+}
+
 /// The model's entities with the lookups classification needs, computed once.
 struct ModelIndex<'a> {
     model: &'a dyn GeometricModel,

@@ -10,6 +10,7 @@ pub mod mesh;
 
 pub use cadapt_geometry as geometry;
 pub mod classify;
+pub mod geometry_check;
 pub mod io;
 pub mod metric;
 pub mod model;

@@ -3,8 +3,12 @@
 //! error (from clap).
 
 use anyhow::{bail, Context, Result};
+use cadapt::classify::{classify, ClassifyOptions, ClassifyReport};
+use cadapt::geometry::GeometricModel;
+use cadapt::geometry_check::check_against_model;
 use cadapt::io::{self, write_atomic};
 use cadapt::metric::load_metric;
+use cadapt::model::load_model;
 use cadapt::stats::mesh_stats;
 use clap::{Args, Parser, Subcommand};
 use std::path::{Path, PathBuf};
@@ -30,6 +34,47 @@ struct Cli {
 enum Command {
     /// Edge-length and quality statistics of a mesh in metric space (seed Fig. 32).
     Stats(StatsArgs),
+    /// Classify a mesh onto a CAD model from scratch and write it as MSH 4.1 whose $Entities
+    /// mirror the CAD topology, with parametric coordinates.
+    Classify(ClassifyArgs),
+    /// Check a mesh against a CAD model (an unclassified mesh is classified first); exit 1
+    /// on any violation.
+    Check(CheckArgs),
+}
+
+#[derive(Args)]
+struct ModelMesh {
+    /// The CAD model (.step/.stp, .brep, .igs/.iges).
+    #[arg(long)]
+    model: PathBuf,
+    /// The mesh (.msh 4.1/2.2 or .mesh).
+    #[arg(long)]
+    mesh: PathBuf,
+    /// Distance within which a vertex is on a model entity, model units [default:
+    /// max(1e-6 × model size, 10 × the largest CAD tolerance)].
+    #[arg(long)]
+    tol: Option<f64>,
+}
+
+#[derive(Args)]
+struct ClassifyArgs {
+    #[command(flatten)]
+    input: ModelMesh,
+    /// Output mesh: .msh (MSH 4.1) or .mesh (Medit).
+    #[arg(short = 'o', long = "output")]
+    output: PathBuf,
+    /// Write MSH 4.1 binary instead of ASCII.
+    #[arg(long)]
+    binary: bool,
+}
+
+#[derive(Args)]
+struct CheckArgs {
+    #[command(flatten)]
+    input: ModelMesh,
+    /// Also write the report as JSON to this file.
+    #[arg(long, value_name = "OUT")]
+    json: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -102,10 +147,136 @@ fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<()> {
     Ok(())
 }
 
+/// Read the model and the mesh and classify the mesh from scratch.
+fn load_and_classify(
+    a: &ModelMesh,
+    always: bool,
+) -> Result<(
+    Box<dyn GeometricModel>,
+    io::MeshFile,
+    Option<ClassifyReport>,
+)> {
+    if let Some(t) = a.tol {
+        if !(t.is_finite() && t > 0.0) {
+            bail!("--tol {t} must be a positive number");
+        }
+    }
+    let model = load_model(&a.model)?;
+    let mut file = io::read_mesh(&a.mesh)?;
+    let report = if always || !file.mesh.is_classified() {
+        let opts = ClassifyOptions { tolerance: a.tol };
+        Some(
+            classify(&mut file.mesh, model.as_ref(), &opts).with_context(|| {
+                format!(
+                    "classifying {} onto {}",
+                    a.mesh.display(),
+                    a.model.display()
+                )
+            })?,
+        )
+    } else {
+        None
+    };
+    Ok((model, file, report))
+}
+
+fn print_classify_report(r: &ClassifyReport) {
+    let d = r.vertices_by_dim;
+    println!(
+        "classified: {} vertices on model vertices, {} on edges, {} on faces, {} in regions",
+        d[0], d[1], d[2], d[3]
+    );
+    println!(
+        "            {} triangles, {} segments, {} tet components (tolerance {:.2e})",
+        r.triangles, r.segments, r.tet_components, r.tolerance
+    );
+    if let Some(a) = r.agreement {
+        let pct = |x: [usize; 2]| 100.0 * x[0] as f64 / x[1].max(1) as f64;
+        println!(
+            "agreement with the mesh file's tags: vertices {:.2} %, triangles {:.2} %, \
+             segments {:.2} %, tets {:.2} %",
+            pct(a.vertices),
+            pct(a.triangles),
+            pct(a.segments),
+            pct(a.tets)
+        );
+    }
+}
+
+fn classify_cmd(a: &ClassifyArgs) -> Result<ExitCode> {
+    let (_, file, report) = load_and_classify(&a.input, true)?;
+    if let Some(r) = &report {
+        print_classify_report(r);
+    }
+    match io::extension(&a.output).as_str() {
+        "msh" => {
+            let enc = if a.binary {
+                io::msh::Encoding::Binary
+            } else {
+                io::msh::Encoding::Ascii
+            };
+            io::msh::write(&a.output, &file.mesh, enc)?
+        }
+        "mesh" => io::medit::write(&a.output, &file.mesh)?,
+        e => bail!(
+            "{}: unknown output format `.{e}` (expected .msh or .mesh)",
+            a.output.display()
+        ),
+    }
+    println!("wrote {}", a.output.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+fn check_cmd(a: &CheckArgs) -> Result<ExitCode> {
+    let (model, mut file, report) = load_and_classify(&a.input, false)?;
+    if let Some(r) = &report {
+        println!("the mesh carried no classification; classified it first");
+        print_classify_report(r);
+    }
+    let tol = match (a.input.tol, &report) {
+        (Some(t), _) => t,
+        (None, Some(r)) => r.tolerance,
+        (None, None) => cadapt::classify::default_tolerance(model.as_ref())?,
+    };
+    let r = check_against_model(&mut file.mesh, model.as_ref(), tol)?;
+    println!(
+        "boundary vertices: {}, max distance from their entity {:.3e} (tolerance {:.1e})",
+        r.boundary_vertices, r.max_vertex_distance, r.tolerance
+    );
+    println!(
+        "chord error of boundary triangles: max {:.3e} ({:.3e} of the triangle's longest edge)",
+        r.max_chord_error, r.max_chord_error_relative
+    );
+    for v in &r.volumes {
+        println!(
+            "region {}: mesh volume {:.6e}, CAD volume {:.6e}, relative error {:+.3e}",
+            v.region, v.mesh, v.cad, v.relative_error
+        );
+    }
+    if let Some(out) = &a.json {
+        write_json(out, &r)?;
+    }
+    if r.passes() {
+        println!("check passed");
+        Ok(ExitCode::SUCCESS)
+    } else {
+        println!("{} violations:", r.violations.len());
+        for v in r.violations.iter().take(50) {
+            println!("  {v}");
+        }
+        if r.violations.len() > 50 {
+            println!("  ... and {} more", r.violations.len() - 50);
+        }
+        Ok(ExitCode::FAILURE)
+    }
+}
+
 fn run() -> Result<ExitCode> {
     let cli = Cli::parse();
     match &cli.command {
         Command::Stats(a) => stats(a),
+        Command::Classify(a) => classify_cmd(a),
+        Command::Check(a) => check_cmd(a),
     }
 }
 

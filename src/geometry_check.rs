@@ -1,0 +1,189 @@
+//! Checking a classified mesh against its geometric model: the invariants of
+//! [`Mesh::check`] under the model's topology, plus what needs the geometry — every vertex on
+//! its entity within tolerance (and at its stored parameters), the chord error of boundary
+//! triangles, and mesh volume against CAD volume per region.
+
+use crate::mesh::{GeomEntity, Mesh, ModelTopology, VertId};
+use cadapt_geometry::{GeomError, GeometricModel};
+use glam::DVec3;
+use rayon::prelude::*;
+use serde::Serialize;
+
+/// Mesh volume against CAD volume for one region, model units³.
+#[derive(Clone, Debug, Serialize)]
+pub struct RegionVolume {
+    /// Region tag.
+    pub region: i32,
+    /// Sum of the signed volumes of the region's tets.
+    pub mesh: f64,
+    /// The model's volume of the region.
+    pub cad: f64,
+    /// `(mesh − cad) / cad`.
+    pub relative_error: f64,
+}
+
+/// The outcome of [`check_against_model`]. `violations` empty means the mesh passes.
+#[derive(Clone, Debug, Serialize)]
+pub struct ModelCheckReport {
+    /// Distance tolerance used, model units.
+    pub tolerance: f64,
+    /// Every violation found, in words naming the entity and the fault.
+    pub violations: Vec<String>,
+    /// Vertices classified on model vertices, edges or faces that were measured.
+    pub boundary_vertices: usize,
+    /// Largest distance of such a vertex from its entity, model units.
+    pub max_vertex_distance: f64,
+    /// Largest sampled distance of a boundary triangle from its model face (chord error),
+    /// model units: at its centroid and edge mid-points.
+    pub max_chord_error: f64,
+    /// The same relative to that triangle's longest edge.
+    pub max_chord_error_relative: f64,
+    /// Per-region volumes.
+    pub volumes: Vec<RegionVolume>,
+}
+
+impl ModelCheckReport {
+    /// Whether no violation was found.
+    pub fn passes(&self) -> bool {
+        self.violations.is_empty()
+    }
+}
+
+/// Check `mesh` (already classified, with tags of `model`) against `model`. Replaces the
+/// mesh's topology by the model's. `tol` is the distance (model units) within which a vertex
+/// is on its entity.
+pub fn check_against_model(
+    mesh: &mut Mesh,
+    model: &dyn GeometricModel,
+    tol: f64,
+) -> Result<ModelCheckReport, GeomError> {
+    mesh.topology = ModelTopology::from_model(model);
+    let mut violations: Vec<String> = mesh.check().iter().map(|v| v.to_string()).collect();
+
+    let on_model: Vec<(VertId, GeomEntity)> = mesh
+        .verts()
+        .filter_map(|v| mesh.vert_class(v).map(|e| (v, e)))
+        .filter(|(_, e)| e.dim <= 2 && model.find(*e))
+        .collect();
+    let measured: Vec<Result<(f64, f64), GeomError>> = on_model
+        .par_iter()
+        .map(|(v, e)| {
+            let x = mesh.coord(*v);
+            let p = mesh.vert_params(*v);
+            let hint = p[0].is_finite().then_some(p);
+            let (q, _) = model.closest_point(*e, x, hint)?;
+            let at_params = if e.dim > 0 && p[..e.dim as usize].iter().all(|u| u.is_finite()) {
+                model.eval(*e, p)?.distance(x)
+            } else {
+                0.0
+            };
+            Ok((q.distance(x), at_params))
+        })
+        .collect();
+    let mut max_vertex_distance: f64 = 0.0;
+    for ((v, e), r) in on_model.iter().zip(measured) {
+        let (d, dp) = r?;
+        max_vertex_distance = max_vertex_distance.max(d);
+        if d > tol {
+            violations.push(format!(
+                "vertex {v} at {}: classified on {e} but {d:.3e} from it (tolerance {tol:.1e})",
+                mesh.coord(*v)
+            ));
+        } else if dp > tol {
+            violations.push(format!(
+                "vertex {v}: its parameters on {e} give a point {dp:.3e} away from it"
+            ));
+        }
+    }
+
+    let tris: Vec<_> = mesh
+        .tris()
+        .filter(|f| model.find(GeomEntity::face(mesh.tri_face(*f))))
+        .collect();
+    let chords: Vec<Result<(f64, f64), GeomError>> = tris
+        .par_iter()
+        .map(|f| {
+            let p = mesh.tri(*f).map(|v| mesh.coord(v));
+            let face = GeomEntity::face(mesh.tri_face(*f));
+            let longest = [(0, 1), (1, 2), (0, 2)]
+                .iter()
+                .map(|&(a, b)| p[a].distance(p[b]))
+                .fold(0.0, f64::max);
+            let samples: [DVec3; 4] = [
+                (p[0] + p[1] + p[2]) / 3.0,
+                0.5 * (p[0] + p[1]),
+                0.5 * (p[1] + p[2]),
+                0.5 * (p[0] + p[2]),
+            ];
+            let mut worst: f64 = 0.0;
+            for s in samples {
+                worst = worst.max(model.closest_point(face, s, None)?.0.distance(s));
+            }
+            Ok((worst, worst / longest.max(f64::MIN_POSITIVE)))
+        })
+        .collect();
+    let (mut max_chord, mut max_rel) = (0.0f64, 0.0f64);
+    for c in chords {
+        let (a, r) = c?;
+        max_chord = max_chord.max(a);
+        max_rel = max_rel.max(r);
+    }
+
+    let mut volumes = Vec::new();
+    for r in model.entities(3) {
+        let mesh_vol: f64 = mesh
+            .tets()
+            .filter(|t| mesh.tet_region(*t) == r.tag)
+            .map(|t| mesh.tet_volume(t))
+            .sum();
+        let cad = model.volume(r)?;
+        volumes.push(RegionVolume {
+            region: r.tag,
+            mesh: mesh_vol,
+            cad,
+            relative_error: (mesh_vol - cad) / cad,
+        });
+    }
+    Ok(ModelCheckReport {
+        tolerance: tol,
+        violations,
+        boundary_vertices: on_model.len(),
+        max_vertex_distance,
+        max_chord_error: max_chord,
+        max_chord_error_relative: max_rel,
+        volumes,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::fixtures;
+    use cadapt_geometry::analytic::AxisBox;
+
+    #[test]
+    fn a_fixture_passes_and_a_moved_vertex_fails() {
+        let model = AxisBox::unit();
+        let mut m = fixtures::kuhn_grid(3);
+        let r = check_against_model(&mut m, &model, 1e-9).unwrap();
+        assert!(r.passes(), "{:?}", r.violations);
+        assert!(r.max_chord_error < 1e-15);
+        assert!(r.volumes[0].relative_error.abs() < 1e-14);
+        let v = m
+            .verts()
+            .find(|v| m.vert_class(*v).is_some_and(|e| e.dim == 2))
+            .unwrap();
+        let x = m.coord(v);
+        let e = m.vert_class(v).unwrap();
+        let n = model.normal(e, [0.0, 0.0], None).unwrap();
+        m.set_coord(v, x + n * 1e-3);
+        let r = check_against_model(&mut m, &model, 1e-9).unwrap();
+        assert!(
+            r.violations
+                .iter()
+                .any(|s| s.contains(&format!("vertex {v} ")) && s.contains("1.000e-3")),
+            "{:?}",
+            r.violations
+        );
+    }
+}

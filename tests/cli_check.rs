@@ -1,0 +1,258 @@
+//! `cadapt classify` and `cadapt check` end to end on the committed models, and the failures
+//! they must report.
+
+mod common;
+
+use cadapt::mesh::{GeomEntity, TetId};
+use std::process::{Command, Output};
+
+fn cadapt(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_cadapt"))
+        .args(args)
+        .output()
+        .expect("run cadapt")
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+fn cad(name: &str) -> String {
+    let man: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(common::repo("models/manifest.json")).unwrap(),
+    )
+    .unwrap();
+    common::repo(&format!("models/{}", man[name]["cad"].as_str().unwrap()))
+        .display()
+        .to_string()
+}
+
+fn mesh(name: &str) -> String {
+    common::repo(&format!("models/{name}/{name}.msh"))
+        .display()
+        .to_string()
+}
+
+#[test]
+fn check_passes_on_every_model() {
+    for name in [
+        "cube",
+        "cube_hole",
+        "sphere",
+        "torus",
+        "bracket",
+        "two_boxes",
+        "baffle",
+    ] {
+        let dir = tempfile::tempdir().unwrap();
+        let json = dir.path().join("r.json");
+        let o = cadapt(&[
+            "check",
+            "--model",
+            &cad(name),
+            "--mesh",
+            &mesh(name),
+            "--json",
+            json.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{name}: {}", text(&o));
+        let r: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        assert!(r["violations"].as_array().unwrap().is_empty());
+        assert!(r["max_vertex_distance"].as_f64().unwrap() < 1e-9, "{name}");
+        for v in r["volumes"].as_array().unwrap() {
+            // Coarse meshes of curved models lose some volume to chords; planar ones none.
+            assert!(
+                v["relative_error"].as_f64().unwrap().abs() < 0.05,
+                "{name}: {v}"
+            );
+        }
+    }
+}
+
+#[test]
+fn classify_writes_msh_mirroring_the_cad_that_passes_check() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("two_boxes.msh");
+    // Start from a bare copy (Medit, no triangles) so nothing comes from Gmsh's tags.
+    let mut bare = common::read("models/two_boxes/two_boxes.msh").mesh;
+    bare.clear_classification();
+    let bare_path = dir.path().join("bare.mesh");
+    cadapt::io::medit::write(&bare_path, &bare).unwrap();
+    let o = cadapt(&[
+        "classify",
+        "--model",
+        &cad("two_boxes"),
+        "--mesh",
+        bare_path.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let back = cadapt::io::read_mesh(&out).unwrap().mesh;
+    let counts: Vec<usize> = (0..4).map(|d| back.topology.of_dim(d).len()).collect();
+    assert_eq!(counts, vec![12, 20, 11, 2]);
+    let gmsh = common::read("models/two_boxes/two_boxes.msh").mesh;
+    common::assert_same_mesh_within(&gmsh, &back, 0.0, 1e-9);
+    let o = cadapt(&[
+        "check",
+        "--model",
+        &cad("two_boxes"),
+        "--mesh",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    // An unclassified mesh given to check is classified first.
+    let o = cadapt(&[
+        "check",
+        "--model",
+        &cad("two_boxes"),
+        "--mesh",
+        bare_path.to_str().unwrap(),
+    ]);
+    assert!(o.status.success() && text(&o).contains("classified it first"));
+}
+
+#[test]
+fn check_against_the_wrong_model_fails() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("r.json");
+    let o = cadapt(&[
+        "check",
+        "--model",
+        &cad("sphere"),
+        "--mesh",
+        &mesh("cube"),
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("violations"));
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let v: Vec<&str> = r["violations"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_str().unwrap())
+        .collect();
+    // The cube's faces 2..6 do not exist in the sphere; its vertices are far from face 1.
+    assert!(v
+        .iter()
+        .any(|s| s.contains("model face 6: used by cells, not in the model")));
+    assert!(v
+        .iter()
+        .any(|s| s.contains("classified on model face 1 but")));
+}
+
+#[test]
+fn a_boundary_vertex_moved_off_its_face_fails() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut m = common::read("models/cube_hole/cube_hole.msh").mesh;
+    let v = m
+        .verts()
+        .find(|v| m.vert_class(*v) == Some(GeomEntity::face(1)))
+        .expect("a vertex on face 1");
+    let model = cadapt::model::load_model(std::path::Path::new(&cad("cube_hole"))).unwrap();
+    let n = model
+        .normal(GeomEntity::face(1), m.vert_params(v), None)
+        .unwrap();
+    m.set_coord(v, m.coord(v) + n * 1e-3);
+    let p = dir.path().join("moved.msh");
+    cadapt::io::msh::write(&p, &m, cadapt::io::msh::Encoding::Ascii).unwrap();
+    let o = cadapt(&[
+        "check",
+        "--model",
+        &cad("cube_hole"),
+        "--mesh",
+        p.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let t = text(&o);
+    assert!(
+        t.contains(&format!("vertex {v} at")) && t.contains("model face 1 but 1.000e-3 from it"),
+        "{t}"
+    );
+}
+
+#[test]
+fn a_flipped_tet_fails() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut m = common::read("models/cube/cube.msh").mesh;
+    let t = TetId(10);
+    let mut tv = m.tet(t);
+    let r = m.tet_region(t);
+    tv.swap(0, 1);
+    m.remove_tet(t);
+    m.add_tet(tv, r);
+    let p = dir.path().join("flipped.msh");
+    cadapt::io::msh::write(&p, &m, cadapt::io::msh::Encoding::Binary).unwrap();
+    let o = cadapt(&[
+        "check",
+        "--model",
+        &cad("cube"),
+        "--mesh",
+        p.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(text(&o).contains("inverted or flat"), "{}", text(&o));
+}
+
+#[test]
+fn model_errors_name_the_file_and_exit_1() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("broken.step");
+    std::fs::write(&bad, "ISO-10303-21;\nHEADER;\nENDSEC;\n").unwrap();
+    for args in [
+        vec![
+            "check",
+            "--model",
+            bad.to_str().unwrap(),
+            "--mesh",
+            &mesh("cube"),
+        ],
+        vec!["check", "--model", "/no/such.step", "--mesh", &mesh("cube")],
+        vec![
+            "classify",
+            "--model",
+            &cad("sphere"),
+            "--mesh",
+            &mesh("cube"),
+            "-o",
+            "/tmp/never-written.msh",
+        ],
+    ] {
+        let o = cadapt(&args);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {}", text(&o));
+        let t = text(&o);
+        assert!(t.contains("error"), "{t}");
+        assert!(!t.contains("panicked") && !t.contains("terminate"), "{t}");
+    }
+    let o = cadapt(&[
+        "check",
+        "--model",
+        bad.to_str().unwrap(),
+        "--mesh",
+        &mesh("cube"),
+    ]);
+    assert!(text(&o).contains("broken.step"));
+    let o = cadapt(&[
+        "classify",
+        "--model",
+        &cad("sphere"),
+        "--mesh",
+        &mesh("cube"),
+        "-o",
+        "/tmp/never-written.msh",
+    ]);
+    assert!(
+        text(&o).contains("does the mesh match the model"),
+        "{}",
+        text(&o)
+    );
+    assert!(!std::path::Path::new("/tmp/never-written.msh").exists());
+}
