@@ -25,7 +25,11 @@ fn points(n: usize, lo: DVec3, hi: DVec3) -> Vec<DVec3> {
 
 fn projection_rate(name: &str, model: &dyn GeometricModel, n: usize) {
     let b = model.bbox(GeomEntity::region(1)).unwrap();
-    let pts = points(n, DVec3::new(b[0], b[1], b[2]), DVec3::new(b[3], b[4], b[5]));
+    let pts = points(
+        n,
+        DVec3::new(b[0], b[1], b[2]),
+        DVec3::new(b[3], b[4], b[5]),
+    );
     let faces = model.entities(2);
     let job = |i: usize| {
         let f = faces[i % faces.len()];

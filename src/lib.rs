@@ -9,10 +9,13 @@
 pub mod mesh;
 
 pub use cadapt_geometry as geometry;
+pub mod cavity;
 pub mod classify;
 pub mod geometry_check;
 pub mod io;
 pub mod metric;
 pub mod model;
+pub mod ops;
 pub mod quality;
+pub mod refine;
 pub mod stats;

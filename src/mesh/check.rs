@@ -218,6 +218,14 @@ impl Mesh {
                 .vert_tets(v)
                 .iter()
                 .any(|&t| !self.is_tet_alive(t) || !self.tet(t).contains(&v))
+                || self
+                    .vert_tris(v)
+                    .iter()
+                    .any(|&f| !self.is_tri_alive(f) || !self.tri(f).contains(&v))
+                || self
+                    .vert_segs(v)
+                    .iter()
+                    .any(|&s| !self.is_seg_alive(s) || !self.seg(s).contains(&v))
             {
                 out.push(Violation::AdjacencyMismatch { vert: v });
             }

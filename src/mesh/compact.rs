@@ -45,6 +45,8 @@ impl Mesh {
         squeeze(&mut self.vert_class, &va, VertId::from_idx);
         squeeze(&mut self.vert_params, &va, VertId::from_idx);
         squeeze(&mut self.vert_tets, &va, VertId::from_idx);
+        squeeze(&mut self.vert_tris, &va, VertId::from_idx);
+        squeeze(&mut self.vert_segs, &va, VertId::from_idx);
         squeeze(&mut self.vert_alive, &va, VertId::from_idx);
         let tets = squeeze(&mut self.tet_verts, &ta, TetId::from_idx);
         squeeze(&mut self.tet_region, &ta, TetId::from_idx);
@@ -70,6 +72,16 @@ impl Mesh {
         for list in &mut self.vert_tets {
             for t in list.iter_mut() {
                 *t = tets[t.idx()].unwrap_or(TetId(u32::MAX));
+            }
+        }
+        for list in &mut self.vert_tris {
+            for f in list.iter_mut() {
+                *f = tris[f.idx()].unwrap_or(TriId(u32::MAX));
+            }
+        }
+        for list in &mut self.vert_segs {
+            for s in list.iter_mut() {
+                *s = segs[s.idx()].unwrap_or(SegId(u32::MAX));
             }
         }
         Compaction {

@@ -31,7 +31,7 @@ const DEAD: VertId = VertId(u32::MAX);
 
 /// Parameters of a vertex on its model entity: `[t, unused]` on an edge, `[u, v]` on a face.
 /// `NO_PARAMS` (NaN) where the vertex has none (interior vertices, or not yet computed).
-pub type Params = [f64; 2];
+pub use cadapt_geometry::Params;
 
 /// The parameters of a vertex that has none.
 pub const NO_PARAMS: Params = [f64::NAN, f64::NAN];
@@ -44,6 +44,8 @@ pub struct Mesh {
     vert_params: Vec<Params>,
     vert_alive: Vec<bool>,
     vert_tets: Vec<Vec<TetId>>,
+    vert_tris: Vec<Vec<TriId>>,
+    vert_segs: Vec<Vec<SegId>>,
     free_verts: Vec<VertId>,
     n_verts: usize,
 
@@ -93,6 +95,8 @@ impl Mesh {
         self.vert_params.reserve(verts);
         self.vert_alive.reserve(verts);
         self.vert_tets.reserve(verts);
+        self.vert_tris.reserve(verts);
+        self.vert_segs.reserve(verts);
         self.tet_verts.reserve(tets);
         self.tet_region.reserve(tets);
     }
@@ -108,14 +112,20 @@ impl Mesh {
         put(&mut self.vert_params, i, params);
         put(&mut self.vert_alive, i, true);
         put(&mut self.vert_tets, i, Vec::new());
+        put(&mut self.vert_tris, i, Vec::new());
+        put(&mut self.vert_segs, i, Vec::new());
         self.n_verts += 1;
         VertId::from_idx(i)
     }
 
-    /// Remove vertex `v`. Requires that no tet uses it (cells are the caller's to remove
-    /// first); returns false and does nothing otherwise or if `v` is dead.
+    /// Remove vertex `v`. Requires that no tet, triangle or segment uses it (cells are the
+    /// caller's to remove first); returns false and does nothing otherwise or if `v` is dead.
     pub fn remove_vertex(&mut self, v: VertId) -> bool {
-        if !self.is_vert_alive(v) || !self.vert_tets[v.idx()].is_empty() {
+        if !self.is_vert_alive(v)
+            || !self.vert_tets[v.idx()].is_empty()
+            || !self.vert_tris[v.idx()].is_empty()
+            || !self.vert_segs[v.idx()].is_empty()
+        {
             return false;
         }
         self.vert_alive[v.idx()] = false;
@@ -176,6 +186,40 @@ impl Mesh {
     #[inline]
     pub fn vert_tets(&self, v: VertId) -> &[TetId] {
         &self.vert_tets[v.idx()]
+    }
+    /// Triangles that use `v`, in no particular order.
+    #[inline]
+    pub fn vert_tris(&self, v: VertId) -> &[TriId] {
+        &self.vert_tris[v.idx()]
+    }
+    /// Segments that use `v`, in no particular order.
+    #[inline]
+    pub fn vert_segs(&self, v: VertId) -> &[SegId] {
+        &self.vert_segs[v.idx()]
+    }
+    /// Tets that use both `a` and `b` (the tets around edge `ab`). O(adjacency of `a`).
+    pub fn edge_tets(&self, a: VertId, b: VertId) -> Vec<TetId> {
+        self.vert_tets(a)
+            .iter()
+            .copied()
+            .filter(|t| self.tet(*t).contains(&b))
+            .collect()
+    }
+    /// Triangles that use both `a` and `b`.
+    pub fn edge_tris(&self, a: VertId, b: VertId) -> Vec<TriId> {
+        self.vert_tris(a)
+            .iter()
+            .copied()
+            .filter(|f| self.tri(*f).contains(&b))
+            .collect()
+    }
+    /// Segments on `a` and `b` (at most one in a valid mesh).
+    pub fn edge_segs(&self, a: VertId, b: VertId) -> Vec<SegId> {
+        self.vert_segs(a)
+            .iter()
+            .copied()
+            .filter(|s| self.seg(*s).contains(&b))
+            .collect()
     }
 
     // ----- tetrahedra -----
@@ -267,12 +311,22 @@ impl Mesh {
         put(&mut self.tri_verts, i, verts);
         put(&mut self.tri_face, i, face);
         self.n_tris += 1;
-        TriId::from_idx(i)
+        let f = TriId::from_idx(i);
+        for v in verts {
+            self.vert_tris[v.idx()].push(f);
+        }
+        f
     }
     /// Remove triangle `f`; returns false if already dead.
     pub fn remove_tri(&mut self, f: TriId) -> bool {
         if !self.is_tri_alive(f) {
             return false;
+        }
+        for v in self.tri_verts[f.idx()] {
+            let list = &mut self.vert_tris[v.idx()];
+            if let Some(p) = list.iter().position(|&x| x == f) {
+                list.swap_remove(p);
+            }
         }
         self.tri_verts[f.idx()] = [DEAD; 3];
         self.free_tris.push(f);
@@ -316,12 +370,22 @@ impl Mesh {
         put(&mut self.seg_verts, i, verts);
         put(&mut self.seg_edge, i, edge);
         self.n_segs += 1;
-        SegId::from_idx(i)
+        let s = SegId::from_idx(i);
+        for v in verts {
+            self.vert_segs[v.idx()].push(s);
+        }
+        s
     }
     /// Remove segment `s`; returns false if already dead.
     pub fn remove_seg(&mut self, s: SegId) -> bool {
         if !self.is_seg_alive(s) {
             return false;
+        }
+        for v in self.seg_verts[s.idx()] {
+            let list = &mut self.vert_segs[v.idx()];
+            if let Some(p) = list.iter().position(|&x| x == s) {
+                list.swap_remove(p);
+            }
         }
         self.seg_verts[s.idx()] = [DEAD; 2];
         self.free_segs.push(s);
@@ -378,6 +442,8 @@ impl Mesh {
         self.seg_edge.clear();
         self.free_segs.clear();
         self.n_segs = 0;
+        self.vert_tris.iter_mut().for_each(Vec::clear);
+        self.vert_segs.iter_mut().for_each(Vec::clear);
         self.topology = ModelTopology::default();
     }
 
@@ -388,7 +454,17 @@ impl Mesh {
             .vert_tets
             .iter()
             .map(|l| l.capacity() * size_of::<TetId>())
-            .sum();
+            .sum::<usize>()
+            + self
+                .vert_tris
+                .iter()
+                .map(|l| l.capacity() * size_of::<TriId>() + size_of::<Vec<TriId>>())
+                .sum::<usize>()
+            + self
+                .vert_segs
+                .iter()
+                .map(|l| l.capacity() * size_of::<SegId>() + size_of::<Vec<SegId>>())
+                .sum::<usize>();
         self.coords.capacity() * size_of::<DVec3>()
             + self.vert_class.capacity() * size_of::<Option<GeomEntity>>()
             + self.vert_params.capacity() * size_of::<Params>()

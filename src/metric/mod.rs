@@ -5,6 +5,7 @@
 mod length;
 mod load;
 mod source;
+mod state;
 mod tensor;
 
 pub use length::{edge_length, edge_length_quadrature, metric_midpoint, midpoint_parameter};
@@ -12,4 +13,5 @@ pub use load::{load_metric, LoadError};
 pub use source::{
     parse_preset, AnalyticMetric, Isotropic, MetricSource, Shock, SourceError, VertexField,
 };
+pub use state::MeshMetric;
 pub use tensor::{Metric, MetricEigen, MetricError};
