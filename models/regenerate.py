@@ -108,6 +108,10 @@ def baffle():
     return general_fuse([box, plate])
 
 
+# Coarser initial meshes of the curved models, for convergence studies that start coarser
+# than every target size.
+COARSE = {"cube_hole": 0.4, "sphere": 0.4, "torus": 0.5}
+
 MODELS = {
     # name: (builder, mesh size, needs BREP to keep its topology)
     "cube": (cube, 0.1, False),
@@ -159,7 +163,7 @@ def write_step(shape, path, nonmanifold):
         raise RuntimeError(f"cannot write {path}")
 
 
-def mesh_model(cad_path, msh_path, size, rewrite_brep):
+def mesh_model(cad_path, msh_path, size, rewrite_brep, curvature=12):
     """Mesh with Gmsh. With rewrite_brep, Gmsh writes the BREP back over cad_path first:
     where Gmsh numbers entities otherwise than TopExp::MapShapes (sub-shapes of an embedded
     face), the BREP Gmsh writes is in Gmsh's order, so model and mesh tags agree."""
@@ -171,7 +175,7 @@ def mesh_model(cad_path, msh_path, size, rewrite_brep):
         if rewrite_brep:
             gmsh.write(cad_path)
         gmsh.option.setNumber("Mesh.MeshSizeMax", size)
-        gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 12)
+        gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", curvature)
         gmsh.option.setNumber("Mesh.Algorithm3D", 1)
         gmsh.option.setNumber("Mesh.RandomFactor", 1e-9)
         gmsh.model.mesh.generate(3)
@@ -209,6 +213,8 @@ def main():
             BRepTools.Write_s(shape.wrapped, cad)
         msh = os.path.join(d, f"{name}.msh")
         ents, nodes, tets = mesh_model(cad, msh, size, rewrite_brep=brep)
+        if name in COARSE:
+            mesh_model(cad, os.path.join(d, f"{name}_coarse.msh"), COARSE[name], False, 0)
         c = counts(shape)
         gm = [ents[0], ents[1], ents[2], ents[3]]
         occ = [c["vertices"], c["edges"], c["faces"], c["solids"]]

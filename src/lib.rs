@@ -9,6 +9,7 @@
 pub mod mesh;
 
 pub use cadapt_geometry as geometry;
+pub mod adapt;
 pub mod cavity;
 pub mod classify;
 pub mod geometry_check;
@@ -18,4 +19,5 @@ pub mod model;
 pub mod ops;
 pub mod quality;
 pub mod refine;
+pub mod snap;
 pub mod stats;

@@ -3,14 +3,18 @@
 //! error (from clap).
 
 use anyhow::{bail, Context, Result};
+use cadapt::adapt::{adapt, Options};
 use cadapt::classify::{classify, ClassifyOptions, ClassifyReport};
 use cadapt::geometry::GeometricModel;
 use cadapt::geometry_check::check_against_model;
 use cadapt::io::{self, write_atomic};
 use cadapt::metric::load_metric;
+use cadapt::metric::MeshMetric;
 use cadapt::model::load_model;
 use cadapt::stats::mesh_stats;
+use cadapt::stats::metric_fields;
 use clap::{Args, Parser, Subcommand};
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -40,6 +44,43 @@ enum Command {
     /// Check a mesh against a CAD model (an unclassified mesh is classified first); exit 1
     /// on any violation.
     Check(CheckArgs),
+    /// Adapt a mesh of a CAD model to a metric (seed Fig. 6), snapping new boundary
+    /// vertices onto the CAD.
+    Adapt(AdaptArgs),
+}
+
+#[derive(Args)]
+struct AdaptArgs {
+    #[command(flatten)]
+    input: ModelMesh,
+    /// The metric: shock:T, iso:H, a .sol or a .msh with $NodeData.
+    #[arg(long, value_name = "SPEC")]
+    metric: String,
+    /// Output mesh: .msh (MSH 4.1 with classification and parameters) or .mesh (Medit).
+    #[arg(short = 'o', long = "output")]
+    output: PathBuf,
+    /// Write the report (input and output statistics, iterations, operation counts, snap
+    /// failures, times) as JSON.
+    #[arg(long, value_name = "R.json")]
+    report: Option<PathBuf>,
+    /// Write the adapted mesh as VTU with η', metric edge lengths and desired sizes.
+    #[arg(long, value_name = "V.vtu")]
+    vtu: Option<PathBuf>,
+    /// Upper end of the edge length band in metric space [default √2]; L_low follows eq. 7.
+    #[arg(long, conflicts_with = "l_low")]
+    l_up: Option<f64>,
+    /// Lower end of the band [default 1/√2]; L_up follows eq. 7.
+    #[arg(long)]
+    l_low: Option<f64>,
+    /// Length reduction rate α in [√2/2, 1] (eq. 13) [default 0.8].
+    #[arg(long)]
+    alpha: Option<f64>,
+    /// Refinement iterations before stopping [default 200].
+    #[arg(long)]
+    max_iterations: Option<usize>,
+    /// Worker threads [default: all cores]. The result does not depend on it.
+    #[arg(long)]
+    threads: Option<usize>,
 }
 
 #[derive(Args)]
@@ -271,9 +312,114 @@ fn check_cmd(a: &CheckArgs) -> Result<ExitCode> {
     }
 }
 
+fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
+    let mut opts = Options::new(a.l_up, a.l_low, a.alpha)?;
+    if let Some(n) = a.max_iterations {
+        if n == 0 {
+            bail!("--max-iterations must be at least 1");
+        }
+        opts.max_iterations = n;
+    }
+    let (model, mut file, report) = load_and_classify(&a.input, true)?;
+    if let Some(r) = &report {
+        print_classify_report(r);
+    }
+    let source = load_metric(&a.metric, &a.input.mesh, &file)?;
+    let mut field = MeshMetric::new(source.as_ref(), &file.mesh)?;
+    let tty = std::io::stderr().is_terminal();
+    let r = adapt(&mut file.mesh, model.as_ref(), &mut field, &opts, |it| {
+        if tty {
+            eprint!(
+                "\riteration {:>2}: L'max {:>9.3} -> split {:>8} edges, {:>9} tets",
+                it.iteration, it.l_max, it.splits, it.tets
+            );
+        }
+    })?;
+    if tty {
+        eprintln!();
+    }
+    println!("stages run: {}", r.stages_run.join(", "));
+    println!(
+        "stages not implemented yet (skipped): {}",
+        r.stages_pending.join(", ")
+    );
+    println!(" iter    L'max    L'ref    splits  snapped  failed      tets");
+    for it in &r.iterations {
+        println!(
+            " {:>4} {:>8.3} {:>8.3} {:>9} {:>8} {:>7} {:>9}",
+            it.iteration, it.l_max, it.l_ref, it.splits, it.snap.snapped, it.snap.failed, it.tets
+        );
+    }
+    println!(
+        "final L'max {:.4} ({}), snap failures {}, {:.2} s (mark {:.2}, refine {:.2}, snap {:.2})",
+        r.l_max,
+        if r.converged {
+            "<= L_up"
+        } else {
+            "NOT converged: iteration cap"
+        },
+        r.snap_failures,
+        r.times.total,
+        r.times.mark,
+        r.times.refine,
+        r.times.snap
+    );
+    if let Some(out) = &r.output {
+        println!("\n{out}");
+    }
+    // All outputs or none: a failure removes what this run already wrote.
+    let mut written: Vec<&Path> = Vec::new();
+    let result = (|| -> Result<()> {
+        match io::extension(&a.output).as_str() {
+            "msh" => io::msh::write(&a.output, &file.mesh, io::msh::Encoding::Ascii)?,
+            "mesh" => io::medit::write(&a.output, &file.mesh)?,
+            e => bail!(
+                "{}: unknown output format `.{e}` (expected .msh or .mesh)",
+                a.output.display()
+            ),
+        }
+        written.push(&a.output);
+        if let Some(v) = &a.vtu {
+            let fields = metric_fields(&file.mesh, field.all());
+            io::vtu::write(v, &file.mesh, &fields)?;
+            written.push(v);
+        }
+        if let Some(p) = &a.report {
+            write_json(p, &r)?;
+            written.push(p);
+        }
+        Ok(())
+    })();
+    if let Err(e) = result {
+        for p in written {
+            let _ = std::fs::remove_file(p);
+        }
+        return Err(e);
+    }
+    println!("wrote {}", a.output.display());
+    Ok(if r.converged && r.snap_failures == 0 {
+        ExitCode::SUCCESS
+    } else {
+        eprintln!("cadapt: warning: the adaptation did not fully succeed (see above)");
+        ExitCode::FAILURE
+    })
+}
+
 fn run() -> Result<ExitCode> {
     let cli = Cli::parse();
+    if let Command::Adapt(a) = &cli.command {
+        if let Some(n) = a.threads {
+            if n == 0 {
+                bail!("--threads must be at least 1");
+            }
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build_global()
+                .context("setting up the thread pool")?;
+        }
+    }
     match &cli.command {
+        Command::Adapt(a) => adapt_cmd(a),
         Command::Stats(a) => stats(a),
         Command::Classify(a) => classify_cmd(a),
         Command::Check(a) => check_cmd(a),

@@ -1,0 +1,319 @@
+//! The overall procedure of the seed's Fig. 6: coarsening and shape correction of the input
+//! (lines 1-5), then refinement iterations until `L'_max ≤ L_up` (lines 7-16), each one
+//! marking the edges longer than `L'_ref = max(α L'_max, L_up)` (eq. 13), subdividing them,
+//! snapping the new boundary vertices onto the model, and then coarsening and shape
+//! correction of what that created.
+//!
+//! Coarsening (§3.2) and shape correction (§3.3) are not implemented yet; the report lists
+//! them under `stages_pending` and the driver runs without them.
+
+use crate::mesh::Mesh;
+use crate::metric::MeshMetric;
+use crate::refine::{mark_edges, refine_edges};
+use crate::snap::{snap_vertices, SnapOptions, SnapStats};
+use crate::stats::{mesh_stats, MeshStats};
+use cadapt_geometry::{GeomError, GeometricModel};
+use rayon::prelude::*;
+use serde::Serialize;
+use std::time::Instant;
+use thiserror::Error;
+
+/// Invalid adaptation options.
+#[derive(Debug, Error, PartialEq)]
+pub enum OptionsError {
+    /// A length is not a positive finite number.
+    #[error("{name} = {value} must be a positive finite number")]
+    NotPositive { name: &'static str, value: f64 },
+    /// Eq. 7 does not hold.
+    #[error("L_low = {l_low} and L_up = {l_up} violate L_low <= 0.5 L_up (eq. 7)")]
+    Eq7 { l_low: f64, l_up: f64 },
+    /// α outside `[√2/2, 1]`.
+    #[error("alpha = {0} is outside [√2/2, 1] (seed §3.1, eq. 13)")]
+    Alpha(f64),
+    /// An iteration cap of zero.
+    #[error("max_iterations must be at least 1")]
+    NoIterations,
+}
+
+/// All thresholds of the procedure, validated once at construction (STYLE: Omega_h's
+/// `AdaptOpts`). Lengths are in metric space (dimensionless).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Options {
+    /// Upper end of the accepted edge length band; default √2.
+    pub l_up: f64,
+    /// Lower end; `l_low ≤ 0.5 l_up` (eq. 7); default `l_up / 2`.
+    pub l_low: f64,
+    /// Length reduction rate α of eq. 13, in `[√2/2, 1]`; default 0.8.
+    pub alpha: f64,
+    /// Refinement iterations before the driver stops and reports.
+    pub max_iterations: usize,
+    /// Snapping limits.
+    #[serde(skip)]
+    pub snap: SnapOptions,
+}
+
+impl Options {
+    /// Options from what the user gave: at most one of `l_up`, `l_low` (the other follows
+    /// eq. 7 with equality), and `alpha`.
+    pub fn new(
+        l_up: Option<f64>,
+        l_low: Option<f64>,
+        alpha: Option<f64>,
+    ) -> Result<Self, OptionsError> {
+        let (l_up, l_low) = match (l_up, l_low) {
+            (Some(u), Some(l)) => (u, l),
+            (Some(u), None) => (u, 0.5 * u),
+            (None, Some(l)) => (2.0 * l, l),
+            (None, None) => (2f64.sqrt(), 0.5f64.sqrt()),
+        };
+        for (name, value) in [("L_up", l_up), ("L_low", l_low)] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(OptionsError::NotPositive { name, value });
+            }
+        }
+        if l_low > 0.5 * l_up * (1.0 + 1e-12) {
+            return Err(OptionsError::Eq7 { l_low, l_up });
+        }
+        let alpha = alpha.unwrap_or(0.8);
+        if !(alpha >= 0.5f64.sqrt() - 1e-12 && alpha <= 1.0) {
+            return Err(OptionsError::Alpha(alpha));
+        }
+        Ok(Options {
+            l_up,
+            l_low,
+            alpha,
+            max_iterations: 200,
+            snap: SnapOptions::default(),
+        })
+    }
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            l_up: 2f64.sqrt(),
+            l_low: 0.5f64.sqrt(),
+            alpha: 0.8,
+            max_iterations: 200,
+            snap: SnapOptions::default(),
+        }
+    }
+}
+
+/// One refinement iteration (Fig. 6, lines 8-15).
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Iteration {
+    /// 1-based iteration number.
+    pub iteration: usize,
+    /// `L'_max` before the iteration.
+    pub l_max: f64,
+    /// `L'_ref` of eq. 13.
+    pub l_ref: f64,
+    /// Edges marked (and split).
+    pub splits: usize,
+    /// Snapping of the new boundary vertices.
+    pub snap: SnapStats,
+    /// Tets after the iteration.
+    pub tets: usize,
+    /// Wall time, seconds.
+    pub seconds: f64,
+}
+
+/// Counts of performed operations (the seed's Table 3 will extend this with shape
+/// correction).
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct OperationCounts {
+    /// Edge splits.
+    pub edge_splits: usize,
+    /// Boundary vertices snapped onto the model.
+    pub snaps: usize,
+    /// Part-way snapping moves.
+    pub snap_partial_moves: usize,
+    /// Interior vertices moved to make room for snapping.
+    pub snap_smoothing_moves: usize,
+}
+
+/// Wall time per stage, seconds.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct StageTimes {
+    /// Measuring lengths and marking.
+    pub mark: f64,
+    /// Subdivision.
+    pub refine: f64,
+    /// Snapping.
+    pub snap: f64,
+    /// Whole run, statistics included.
+    pub total: f64,
+}
+
+/// What [`adapt`] did.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Report {
+    /// The options used.
+    pub options: Option<Options>,
+    /// Description of the metric.
+    pub metric: String,
+    /// Stages of Fig. 6 that ran.
+    pub stages_run: Vec<String>,
+    /// Stages of Fig. 6 not implemented yet (skipped).
+    pub stages_pending: Vec<String>,
+    /// Statistics of the input mesh.
+    pub input: Option<MeshStats>,
+    /// Statistics of the output mesh.
+    pub output: Option<MeshStats>,
+    /// Refinement iterations.
+    pub iterations: Vec<Iteration>,
+    /// Operation counts.
+    pub operations: OperationCounts,
+    /// Boundary vertices left off the model (target 0).
+    pub snap_failures: usize,
+    /// Whether `L'_max ≤ L_up` at the end.
+    pub converged: bool,
+    /// Final `L'_max`.
+    pub l_max: f64,
+    /// Time per stage.
+    pub times: StageTimes,
+}
+
+/// Why adaptation could not run.
+#[derive(Debug, Error)]
+pub enum AdaptError {
+    /// The input mesh is invalid.
+    #[error("the input mesh is invalid: {0}")]
+    InvalidInput(String),
+    /// A geometric query failed.
+    #[error(transparent)]
+    Geom(#[from] GeomError),
+}
+
+fn max_length(mesh: &Mesh, field: &MeshMetric) -> f64 {
+    mesh.edges()
+        .par_iter()
+        .map(|[a, b]| field.length(mesh, *a, *b))
+        .reduce(|| 0.0, f64::max)
+}
+
+/// Adapt `mesh` (classified on `model`) to the metric in `field` (Fig. 6). The mesh must pass
+/// [`Mesh::check`]; `progress` is called after every iteration. Deterministic for a given
+/// input; terminates (splits always apply; the iteration cap reports rather than hangs).
+pub fn adapt(
+    mesh: &mut Mesh,
+    model: &dyn GeometricModel,
+    field: &mut MeshMetric,
+    opts: &Options,
+    mut progress: impl FnMut(&Iteration),
+) -> Result<Report, AdaptError> {
+    let start = Instant::now();
+    let violations = mesh.check();
+    if let Some(v) = violations.first() {
+        return Err(AdaptError::InvalidInput(format!(
+            "{v}{}",
+            if violations.len() > 1 {
+                format!(" (and {} more)", violations.len() - 1)
+            } else {
+                String::new()
+            }
+        )));
+    }
+    let mut report = Report {
+        options: Some(*opts),
+        metric: field.source().describe(),
+        input: Some(mesh_stats(mesh, field.all(), opts.l_low, opts.l_up)),
+        stages_run: vec![
+            "refinement (lines 7-12, 15)".into(),
+            "snapping (line 12)".into(),
+        ],
+        stages_pending: vec![
+            "coarsening (lines 1-2, 13)".into(),
+            "shape correction (lines 4-5, 14)".into(),
+        ],
+        ..Default::default()
+    };
+
+    // Lines 1-5: coarsening and shape correction of the input arrive with their issues.
+
+    // Vertices that could not be placed in their iteration, retried at the end.
+    let mut unsnapped: Vec<crate::mesh::VertId> = Vec::new();
+    // Line 7.
+    let t = Instant::now();
+    let mut l_max = max_length(mesh, field);
+    report.times.mark += t.elapsed().as_secs_f64();
+    // Lines 8-16.
+    while l_max > opts.l_up && report.iterations.len() < opts.max_iterations {
+        let it_start = Instant::now();
+        let l_ref = (opts.alpha * l_max).max(opts.l_up);
+        let t = Instant::now();
+        let marked = mark_edges(mesh, field, l_ref);
+        report.times.mark += t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let pass = refine_edges(mesh, field, &marked);
+        report.times.refine += t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let (snap, failed) = snap_vertices(mesh, model, field, &pass.new_boundary, &opts.snap)?;
+        unsnapped.extend(failed);
+        report.times.snap += t.elapsed().as_secs_f64();
+        // Lines 13-14: coarsening of new short edges and shape correction of what snapping
+        // degraded arrive with their issues.
+        report.operations.edge_splits += pass.splits;
+        report.operations.snaps += snap.snapped;
+        report.operations.snap_partial_moves += snap.partial_moves;
+        report.operations.snap_smoothing_moves += snap.smoothed;
+        let it = Iteration {
+            iteration: report.iterations.len() + 1,
+            l_max,
+            l_ref,
+            splits: pass.splits,
+            snap,
+            tets: mesh.n_tets(),
+            seconds: it_start.elapsed().as_secs_f64(),
+        };
+        progress(&it);
+        report.iterations.push(it);
+        let t = Instant::now();
+        l_max = max_length(mesh, field);
+        report.times.mark += t.elapsed().as_secs_f64();
+        if pass.splits == 0 {
+            break;
+        }
+    }
+    // A last repair attempt on what could not be placed, after the mesh around it changed.
+    if !unsnapped.is_empty() {
+        let t = Instant::now();
+        let (last, left) = snap_vertices(mesh, model, field, &unsnapped, &opts.snap)?;
+        report.operations.snaps += last.snapped;
+        report.operations.snap_partial_moves += last.partial_moves;
+        report.operations.snap_smoothing_moves += last.smoothed;
+        report.snap_failures = left.len();
+        report.times.snap += t.elapsed().as_secs_f64();
+        l_max = max_length(mesh, field);
+    }
+    report.l_max = l_max;
+    report.converged = l_max <= opts.l_up;
+    report.output = Some(mesh_stats(mesh, field.all(), opts.l_low, opts.l_up));
+    report.times.total = start.elapsed().as_secs_f64();
+    Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn options_follow_eq7_and_validate_alpha() {
+        let o = Options::new(None, None, None).unwrap();
+        assert!((o.l_low - 0.5 * o.l_up).abs() < 1e-15 && o.alpha == 0.8);
+        let o = Options::new(Some(2.0), None, None).unwrap();
+        assert_eq!(o.l_low, 1.0);
+        let o = Options::new(None, Some(0.4), None).unwrap();
+        assert_eq!(o.l_up, 0.8);
+        assert!(matches!(
+            Options::new(Some(1.0), Some(0.6), None),
+            Err(OptionsError::Eq7 { .. })
+        ));
+        assert!(matches!(
+            Options::new(None, None, Some(0.5)),
+            Err(OptionsError::Alpha(_))
+        ));
+        assert!(Options::new(Some(f64::NAN), None, None).is_err());
+    }
+}

@@ -1,0 +1,208 @@
+//! Placing new boundary vertices on the model (seed §3.4, Fig. 11) and repairing what that
+//! breaks.
+//!
+//! A vertex created on a model edge or face sits on its parent mesh edge until the pass is
+//! over; then it moves to the closest point of its entity, seeded by its parameters (so on a
+//! periodic face it stays on its branch of the seam). A move that would invert or flatten an
+//! adjacent tet is not made; instead, in rounds: smooth the interior vertices around it
+//! (each to the centroid of its neighbours, kept only if it does not lower their worst
+//! quality), retry, and otherwise move part of the way (1/2, 1/4, 1/8) and retry next round,
+//! after neighbours have changed. Vertices still off the model after the last round are
+//! reported; the target is none.
+
+use crate::mesh::{Mesh, VertId};
+use crate::metric::MeshMetric;
+use cadapt_geometry::{GeomError, GeometricModel};
+use glam::DVec3;
+use serde::Serialize;
+
+/// Limits of [`snap_vertices`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SnapOptions {
+    /// Repair rounds before a vertex counts as failed.
+    pub rounds: usize,
+    /// A tet whose η' (metric space) would fall below this counts as flattened.
+    pub min_quality: f64,
+}
+
+impl Default for SnapOptions {
+    fn default() -> Self {
+        SnapOptions {
+            rounds: 8,
+            min_quality: 1e-10,
+        }
+    }
+}
+
+/// What [`snap_vertices`] did.
+#[derive(Clone, Debug, Default, Serialize, PartialEq)]
+pub struct SnapStats {
+    /// Boundary vertices given.
+    pub attempted: usize,
+    /// Vertices now on their model entity.
+    pub snapped: usize,
+    /// Part-way moves made on the way.
+    pub partial_moves: usize,
+    /// Interior vertices moved to make room.
+    pub smoothed: usize,
+    /// Vertices left off their entity (the target is 0).
+    pub failed: usize,
+    /// Longest snapping move, model units.
+    pub max_move: f64,
+}
+
+/// Whether moving `v` to `x` keeps every tet around it positive with η' at least
+/// `min_quality`; returns the worst η' it would leave (None if invalid).
+fn worst_if_moved(
+    mesh: &Mesh,
+    field: &MeshMetric,
+    v: VertId,
+    x: DVec3,
+    min_quality: f64,
+) -> Option<f64> {
+    let m = field.for_new_vertex(x, &[(v, 1.0)]);
+    let mut worst = f64::INFINITY;
+    for t in mesh.vert_tets(v) {
+        let tv = mesh.tet(*t);
+        let p = tv.map(|w| if w == v { x } else { mesh.coord(w) });
+        if crate::mesh::signed_volume(p) <= 0.0 {
+            return None;
+        }
+        let ms = tv.map(|w| if w == v { m } else { *field.at(w) });
+        let q = MeshMetric::quality_of(p, [&ms[0], &ms[1], &ms[2], &ms[3]]);
+        if q < min_quality {
+            return None;
+        }
+        worst = worst.min(q);
+    }
+    Some(worst)
+}
+
+fn move_vertex(mesh: &mut Mesh, field: &mut MeshMetric, v: VertId, x: DVec3) {
+    let m = field.for_new_vertex(x, &[(v, 1.0)]);
+    mesh.set_coord(v, x);
+    field.set(v, m);
+}
+
+fn worst_around(mesh: &Mesh, field: &MeshMetric, v: VertId) -> f64 {
+    mesh.vert_tets(v)
+        .iter()
+        .map(|t| field.quality(mesh, mesh.tet(*t)))
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Move interior vertices around `v` to the centroid of their edge neighbours where that
+/// does not lower their worst quality. Returns how many moved.
+fn smooth_interior_neighbours(
+    mesh: &mut Mesh,
+    field: &mut MeshMetric,
+    v: VertId,
+    min_quality: f64,
+) -> usize {
+    let mut around: Vec<VertId> = mesh
+        .vert_tets(v)
+        .iter()
+        .flat_map(|t| mesh.tet(*t))
+        .filter(|w| *w != v && mesh.vert_class(*w).is_some_and(|e| e.dim == 3))
+        .collect();
+    around.sort();
+    around.dedup();
+    let mut moved = 0;
+    for w in around {
+        let mut nbrs: Vec<VertId> = mesh
+            .vert_tets(w)
+            .iter()
+            .flat_map(|t| mesh.tet(*t))
+            .filter(|u| *u != w)
+            .collect();
+        nbrs.sort();
+        nbrs.dedup();
+        let c = nbrs.iter().fold(DVec3::ZERO, |a, u| a + mesh.coord(*u)) / nbrs.len() as f64;
+        let before = worst_around(mesh, field, w);
+        if let Some(after) = worst_if_moved(mesh, field, w, c, min_quality) {
+            if after > before {
+                move_vertex(mesh, field, w, c);
+                moved += 1;
+            }
+        }
+    }
+    moved
+}
+
+/// Snap `verts` (those classified on model edges or faces; others are skipped) onto their
+/// entities. Deterministic: vertices are processed in the given order.
+pub fn snap_vertices(
+    mesh: &mut Mesh,
+    model: &dyn GeometricModel,
+    field: &mut MeshMetric,
+    verts: &[VertId],
+    opts: &SnapOptions,
+) -> Result<(SnapStats, Vec<VertId>), GeomError> {
+    let mut pending: Vec<VertId> = verts
+        .iter()
+        .copied()
+        .filter(|v| {
+            mesh.is_vert_alive(*v)
+                && mesh
+                    .vert_class(*v)
+                    .is_some_and(|e| e.dim == 1 || e.dim == 2)
+        })
+        .collect();
+    pending.sort();
+    pending.dedup();
+    let mut stats = SnapStats {
+        attempted: pending.len(),
+        ..Default::default()
+    };
+    for _round in 0..opts.rounds.max(1) {
+        let mut next = Vec::new();
+        let mut progress = false;
+        for &v in &pending {
+            let Some(e) = mesh.vert_class(v) else {
+                continue;
+            };
+            let x = mesh.coord(v);
+            let p0 = mesh.vert_params(v);
+            let hint = p0[0].is_finite().then_some(p0);
+            let (target, params) = model.closest_point(e, x, hint)?;
+            let d = target.distance(x);
+            let on = d <= 1e-14 * (1.0 + target.length());
+            if on || worst_if_moved(mesh, field, v, target, opts.min_quality).is_some() {
+                if !on {
+                    move_vertex(mesh, field, v, target);
+                }
+                mesh.set_vert_class(v, Some(e), params);
+                stats.snapped += 1;
+                stats.max_move = stats.max_move.max(d);
+                progress = true;
+                continue;
+            }
+            let smoothed = smooth_interior_neighbours(mesh, field, v, opts.min_quality);
+            stats.smoothed += smoothed;
+            if smoothed > 0 && worst_if_moved(mesh, field, v, target, opts.min_quality).is_some() {
+                move_vertex(mesh, field, v, target);
+                mesh.set_vert_class(v, Some(e), params);
+                stats.snapped += 1;
+                stats.max_move = stats.max_move.max(d);
+                progress = true;
+                continue;
+            }
+            for f in [0.5, 0.25, 0.125] {
+                let q = x + (target - x) * f;
+                if worst_if_moved(mesh, field, v, q, opts.min_quality).is_some() {
+                    move_vertex(mesh, field, v, q);
+                    stats.partial_moves += 1;
+                    progress = true;
+                    break;
+                }
+            }
+            next.push(v);
+        }
+        pending = next;
+        if pending.is_empty() || !progress {
+            break;
+        }
+    }
+    stats.failed = pending.len();
+    Ok((stats, pending))
+}

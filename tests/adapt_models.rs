@@ -1,0 +1,122 @@
+//! End-to-end adaptation on the CAD models: isotropic refinement with snapping converges to
+//! the CAD (volume error falling as H²), and the seed's shock case terminates valid.
+
+mod common;
+
+use cadapt::adapt::{adapt, Options, Report};
+use cadapt::classify::{classify, ClassifyOptions};
+use cadapt::geometry::{GeomEntity, GeometricModel};
+use cadapt::geometry_check::check_against_model;
+use cadapt::mesh::Mesh;
+use cadapt::metric::{parse_preset, MeshMetric};
+
+/// Adapt `models/NAME/MESH.msh` onto `models/NAME/NAME.step` to preset `spec`.
+fn run(
+    name: &str,
+    mesh: &str,
+    spec: &str,
+    threads: usize,
+) -> (Mesh, Report, Box<dyn GeometricModel>) {
+    let model =
+        cadapt::model::load_model(&common::repo(&format!("models/{name}/{name}.step"))).unwrap();
+    let mut m = common::read(&format!("models/{name}/{mesh}.msh")).mesh;
+    classify(&mut m, model.as_ref(), &ClassifyOptions::default()).unwrap();
+    let src = parse_preset(spec).unwrap().unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    let report = pool.install(|| {
+        let mut field = MeshMetric::new(src.as_ref(), &m).unwrap();
+        adapt(
+            &mut m,
+            model.as_ref(),
+            &mut field,
+            &Options::default(),
+            |_| {},
+        )
+        .unwrap()
+    });
+    (m, report, model)
+}
+
+fn model_size(model: &dyn GeometricModel) -> f64 {
+    let b = model.bbox(GeomEntity::region(1)).unwrap();
+    ((b[3] - b[0]).powi(2) + (b[4] - b[1]).powi(2) + (b[5] - b[2]).powi(2)).sqrt()
+}
+
+#[test]
+fn iso_refinement_snaps_onto_the_cad_and_volume_error_falls_as_h_squared() {
+    // From meshes coarser than every H, so that each halving refines the boundary.
+    println!("model      H      tets     snap fails  max dist/size  volume error");
+    for name in ["cube_hole", "sphere", "torus"] {
+        let mut errs = Vec::new();
+        for h in [0.2, 0.1, 0.05] {
+            let coarse = format!("{name}_coarse");
+            let (mut m, r, model) = run(name, &coarse, &format!("iso:{h}"), 2);
+            assert!(r.converged && r.l_max <= 2f64.sqrt(), "{name} H={h}");
+            assert_eq!(r.snap_failures, 0, "{name} H={h}");
+            assert_eq!(r.output.as_ref().unwrap().inverted_tets, 0);
+            let size = model_size(model.as_ref());
+            let c = check_against_model(&mut m, model.as_ref(), 1e-9 * size).unwrap();
+            assert!(
+                c.passes(),
+                "{name} H={h}: {:?}",
+                &c.violations[..c.violations.len().min(5)]
+            );
+            let e = c.volumes[0].relative_error.abs();
+            println!(
+                "{name:10} {h:<5} {:>8} {:>10} {:>14.2e} {:>13.3e}",
+                m.n_tets(),
+                r.snap_failures,
+                c.max_vertex_distance / size,
+                e
+            );
+            errs.push(e);
+        }
+        for w in errs.windows(2) {
+            let ratio = w[0] / w[1];
+            assert!(
+                (2.0..=8.0).contains(&ratio),
+                "{name}: volume error ratio {ratio:.2} per halving of H (expected about 4)"
+            );
+        }
+    }
+}
+
+#[test]
+fn shock_on_the_unit_cube_terminates_valid_and_on_the_cad() {
+    let (mut m, r, model) = run("cube", "cube", "shock:0.6", 2);
+    assert!(r.converged, "L'max {}", r.l_max);
+    let out = r.output.as_ref().unwrap();
+    assert_eq!(out.inverted_tets, 0);
+    assert!(out.length.max <= 2f64.sqrt());
+    let c = check_against_model(&mut m, model.as_ref(), 1e-9 * 3f64.sqrt()).unwrap();
+    assert!(
+        c.passes(),
+        "{:?}",
+        &c.violations[..c.violations.len().min(5)]
+    );
+    println!(
+        "shock:0.6: {} tets, {:.1} % edges in [0.7, 1.5], {:.1} % tets eta' > 0.1, worst {:.2e}, {} iterations",
+        out.tets,
+        100.0 * out.length.in_07_15,
+        100.0 * out.quality.above_01,
+        out.quality.min,
+        r.iterations.len()
+    );
+}
+
+#[test]
+fn the_result_does_not_depend_on_the_thread_count() {
+    let (a, _, _) = run("cube_hole", "cube_hole", "iso:0.1", 1);
+    let (b, _, _) = run("cube_hole", "cube_hole", "iso:0.1", 2);
+    assert_eq!(a.n_verts(), b.n_verts());
+    for v in a.verts() {
+        assert_eq!(a.coord(v).to_array(), b.coord(v).to_array());
+        assert_eq!(a.vert_class(v), b.vert_class(v));
+    }
+    let ta: Vec<_> = a.tets().map(|t| a.tet(t)).collect();
+    let tb: Vec<_> = b.tets().map(|t| b.tet(t)).collect();
+    assert_eq!(ta, tb);
+}
