@@ -376,6 +376,50 @@ impl fmt::Display for MeshStats {
     }
 }
 
+/// Per-tet and per-vertex fields that show where a mesh misses its metric, for VTU output:
+/// per tet `eta` (η', eq. 10), `len_min` and `len_max` (its shortest and longest edge in
+/// metric space); per vertex `h_min` and `h_max` (the metric's smallest and largest desired
+/// size, model units).
+pub fn metric_fields(mesh: &Mesh, metrics: &[Metric]) -> crate::io::vtu::Fields {
+    let eta = tet_qualities(mesh, metrics);
+    let lens: Vec<(f64, f64)> = (0..mesh.tet_capacity())
+        .into_par_iter()
+        .map(|i| {
+            let t = TetId::from_idx(i);
+            if !mesh.is_tet_alive(t) {
+                return (0.0, 0.0);
+            }
+            let tv = mesh.tet(t);
+            crate::mesh::TET_EDGES
+                .iter()
+                .map(|[a, b]| {
+                    let (x, y) = (tv[*a], tv[*b]);
+                    edge_length(
+                        mesh.coord(x),
+                        mesh.coord(y),
+                        &metrics[x.idx()],
+                        &metrics[y.idx()],
+                    )
+                })
+                .fold((f64::INFINITY, 0.0f64), |(lo, hi), l| {
+                    (lo.min(l), hi.max(l))
+                })
+        })
+        .collect();
+    let sizes: Vec<[f64; 3]> = metrics.par_iter().map(|m| m.eigen().sizes()).collect();
+    crate::io::vtu::Fields {
+        cell: vec![
+            ("eta".into(), eta),
+            ("len_min".into(), lens.iter().map(|l| l.0).collect()),
+            ("len_max".into(), lens.iter().map(|l| l.1).collect()),
+        ],
+        point: vec![
+            ("h_min".into(), sizes.iter().map(|s| s[2]).collect()),
+            ("h_max".into(), sizes.iter().map(|s| s[0]).collect()),
+        ],
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -418,49 +462,5 @@ mod tests {
         assert_eq!(s.boundary_faces, 12 * n * n);
         assert_eq!(s.inverted_tets, 0);
         assert!((s.min_volume - 1.0 / (6.0 * (n * n * n) as f64)).abs() < 1e-15);
-    }
-}
-
-/// Per-tet and per-vertex fields that show where a mesh misses its metric, for VTU output:
-/// per tet `eta` (η', eq. 10), `len_min` and `len_max` (its shortest and longest edge in
-/// metric space); per vertex `h_min` and `h_max` (the metric's smallest and largest desired
-/// size, model units).
-pub fn metric_fields(mesh: &Mesh, metrics: &[Metric]) -> crate::io::vtu::Fields {
-    let eta = tet_qualities(mesh, metrics);
-    let lens: Vec<(f64, f64)> = (0..mesh.tet_capacity())
-        .into_par_iter()
-        .map(|i| {
-            let t = TetId::from_idx(i);
-            if !mesh.is_tet_alive(t) {
-                return (0.0, 0.0);
-            }
-            let tv = mesh.tet(t);
-            crate::mesh::TET_EDGES
-                .iter()
-                .map(|[a, b]| {
-                    let (x, y) = (tv[*a], tv[*b]);
-                    edge_length(
-                        mesh.coord(x),
-                        mesh.coord(y),
-                        &metrics[x.idx()],
-                        &metrics[y.idx()],
-                    )
-                })
-                .fold((f64::INFINITY, 0.0f64), |(lo, hi), l| {
-                    (lo.min(l), hi.max(l))
-                })
-        })
-        .collect();
-    let sizes: Vec<[f64; 3]> = metrics.par_iter().map(|m| m.eigen().sizes()).collect();
-    crate::io::vtu::Fields {
-        cell: vec![
-            ("eta".into(), eta),
-            ("len_min".into(), lens.iter().map(|l| l.0).collect()),
-            ("len_max".into(), lens.iter().map(|l| l.1).collect()),
-        ],
-        point: vec![
-            ("h_min".into(), sizes.iter().map(|s| s[2]).collect()),
-            ("h_max".into(), sizes.iter().map(|s| s[0]).collect()),
-        ],
     }
 }
