@@ -9,7 +9,7 @@
 
 use crate::mesh::Mesh;
 use crate::metric::MeshMetric;
-use crate::refine::{mark_edges, refine_edges};
+use crate::refine::{measure_edges, refine_edges, select_longer};
 use crate::snap::{snap_vertices, SnapOptions, SnapStats};
 use crate::stats::{mesh_stats, MeshStats};
 use cadapt_geometry::{GeomError, GeometricModel};
@@ -186,11 +186,8 @@ pub enum AdaptError {
     Geom(#[from] GeomError),
 }
 
-fn max_length(mesh: &Mesh, field: &MeshMetric) -> f64 {
-    mesh.edges()
-        .par_iter()
-        .map(|[a, b]| field.length(mesh, *a, *b))
-        .reduce(|| 0.0, f64::max)
+fn max_length(measured: &[([crate::mesh::VertId; 2], f64)]) -> f64 {
+    measured.par_iter().map(|e| e.1).reduce(|| 0.0, f64::max)
 }
 
 /// Adapt `mesh` (classified on `model`) to the metric in `field` (Fig. 6). The mesh must pass
@@ -234,16 +231,17 @@ pub fn adapt(
 
     // Vertices that could not be placed in their iteration, retried at the end.
     let mut unsnapped: Vec<crate::mesh::VertId> = Vec::new();
-    // Line 7.
+    // Line 7 (and 15): one measurement of every edge gives both L'_max and the marks.
     let t = Instant::now();
-    let mut l_max = max_length(mesh, field);
+    let mut measured = measure_edges(mesh, field);
+    let mut l_max = max_length(&measured);
     report.times.mark += t.elapsed().as_secs_f64();
     // Lines 8-16.
     while l_max > opts.l_up && report.iterations.len() < opts.max_iterations {
         let it_start = Instant::now();
         let l_ref = (opts.alpha * l_max).max(opts.l_up);
         let t = Instant::now();
-        let marked = mark_edges(mesh, field, l_ref);
+        let marked = select_longer(&measured, l_ref);
         report.times.mark += t.elapsed().as_secs_f64();
         let t = Instant::now();
         let pass = refine_edges(mesh, field, &marked);
@@ -270,7 +268,8 @@ pub fn adapt(
         progress(&it);
         report.iterations.push(it);
         let t = Instant::now();
-        l_max = max_length(mesh, field);
+        measured = measure_edges(mesh, field);
+        l_max = max_length(&measured);
         report.times.mark += t.elapsed().as_secs_f64();
         if pass.splits == 0 {
             break;
@@ -285,7 +284,7 @@ pub fn adapt(
         report.operations.snap_smoothing_moves += last.smoothed;
         report.snap_failures = left.len();
         report.times.snap += t.elapsed().as_secs_f64();
-        l_max = max_length(mesh, field);
+        l_max = max_length(&measure_edges(mesh, field));
     }
     report.l_max = l_max;
     report.converged = l_max <= opts.l_up;

@@ -20,19 +20,31 @@ use crate::metric::MeshMetric;
 use crate::ops::{split_edge, split_parameter};
 use rayon::prelude::*;
 
-/// Edges of `mesh` longer than `l_ref` in metric space, in the order they are to be split:
-/// decreasing length, ties by vertex ids. Computed in parallel; deterministic.
-pub fn mark_edges(mesh: &Mesh, field: &MeshMetric, l_ref: f64) -> Vec<[VertId; 2]> {
-    let edges = mesh.edges();
-    let mut marked: Vec<(f64, [VertId; 2])> = edges
+/// Every edge of `mesh` with its metric length (eq. 6), edges sorted by vertex ids.
+/// Computed in parallel; deterministic. O(T log T).
+pub fn measure_edges(mesh: &Mesh, field: &MeshMetric) -> Vec<([VertId; 2], f64)> {
+    mesh.edges()
+        .into_par_iter()
+        .map(|[a, b]| ([a, b], field.length(mesh, a, b)))
+        .collect()
+}
+
+/// Of `measured` edges, those longer than `l_ref`, in the order they are to be split:
+/// decreasing length, ties by vertex ids.
+pub fn select_longer(measured: &[([VertId; 2], f64)], l_ref: f64) -> Vec<[VertId; 2]> {
+    let mut marked: Vec<([VertId; 2], f64)> = measured
         .par_iter()
-        .filter_map(|&[a, b]| {
-            let l = field.length(mesh, a, b);
-            (l > l_ref).then_some((l, [a, b]))
-        })
+        .filter(|(_, l)| *l > l_ref)
+        .copied()
         .collect();
-    marked.par_sort_unstable_by(|x, y| y.0.total_cmp(&x.0).then(x.1.cmp(&y.1)));
-    marked.into_iter().map(|(_, e)| e).collect()
+    marked.par_sort_unstable_by(|x, y| y.1.total_cmp(&x.1).then(x.0.cmp(&y.0)));
+    marked.into_iter().map(|(e, _)| e).collect()
+}
+
+/// Edges of `mesh` longer than `l_ref` in metric space, in split order
+/// ([`measure_edges`] then [`select_longer`]).
+pub fn mark_edges(mesh: &Mesh, field: &MeshMetric, l_ref: f64) -> Vec<[VertId; 2]> {
+    select_longer(&measure_edges(mesh, field), l_ref)
 }
 
 /// What one refinement pass did.

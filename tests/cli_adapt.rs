@@ -1,0 +1,181 @@
+//! `cadapt adapt` end to end: outputs, report, and refusals that leave nothing behind.
+
+mod common;
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn cadapt(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_cadapt"))
+        .args(args)
+        .output()
+        .expect("run cadapt")
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+fn repo(rel: &str) -> String {
+    common::repo(rel).display().to_string()
+}
+
+#[test]
+fn adapt_writes_mesh_vtu_and_report_and_the_mesh_passes_check() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out.msh");
+    let vtu = dir.path().join("out.vtu");
+    let rep = dir.path().join("r.json");
+    let o = cadapt(&[
+        "adapt",
+        "--model",
+        &repo("models/cube_hole/cube_hole.step"),
+        "--mesh",
+        &repo("models/cube_hole/cube_hole_coarse.msh"),
+        "--metric",
+        "iso:0.15",
+        "-o",
+        out.to_str().unwrap(),
+        "--vtu",
+        vtu.to_str().unwrap(),
+        "--report",
+        rep.to_str().unwrap(),
+        "--threads",
+        "2",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let t = text(&o);
+    assert!(t.contains("stages not implemented yet") && t.contains("coarsening"));
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&rep).unwrap()).unwrap();
+    assert_eq!(r["snap_failures"], 0);
+    assert_eq!(r["converged"], true);
+    assert!(r["output"]["length"]["max"].as_f64().unwrap() <= 2f64.sqrt());
+    assert!(r["input"]["tets"].as_u64().unwrap() < r["output"]["tets"].as_u64().unwrap());
+    let its = r["iterations"].as_array().unwrap();
+    assert!(!its.is_empty() && its[0]["l_max"].as_f64().unwrap() > 2f64.sqrt());
+    assert!(r["operations"]["edge_splits"].as_u64().unwrap() > 0);
+    let v = std::fs::read_to_string(&vtu).unwrap();
+    for f in ["eta", "len_min", "len_max", "h_min", "h_max"] {
+        assert!(v.contains(&format!("Name=\"{f}\"")), "{f}");
+    }
+    let o = cadapt(&[
+        "check",
+        "--model",
+        &repo("models/cube_hole/cube_hole.step"),
+        "--mesh",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+}
+
+#[test]
+fn adapt_with_a_discrete_metric_interpolates_at_new_vertices() {
+    let dir = tempfile::tempdir().unwrap();
+    let mesh = common::read("models/sphere/sphere_coarse.msh").mesh;
+    // A .sol of size 0.15 at every vertex, in the mesh's vertex order.
+    let l = 1.0 / (0.15f64 * 0.15);
+    let sol = vec![[l, 0.0, l, 0.0, 0.0, l]; mesh.n_verts()];
+    let solp = dir.path().join("m.sol");
+    cadapt::io::medit::write_sol(&solp, &sol).unwrap();
+    let out = dir.path().join("out.mesh");
+    let o = cadapt(&[
+        "adapt",
+        "--model",
+        &repo("models/sphere/sphere.step"),
+        "--mesh",
+        &repo("models/sphere/sphere_coarse.msh"),
+        "--metric",
+        solp.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let back = cadapt::io::read_mesh(&out).unwrap().mesh;
+    assert!(back.n_tets() > mesh.n_tets());
+}
+
+fn assert_refused(args: &[&str], want: &str, outputs: &[&Path]) {
+    let o = cadapt(args);
+    assert_eq!(o.status.code(), Some(1), "{args:?}: {}", text(&o));
+    let t = text(&o);
+    assert!(t.contains(want), "expected `{want}` in: {t}");
+    assert!(!t.contains("panicked"), "{t}");
+    for p in outputs {
+        assert!(!p.exists(), "{} was left behind", p.display());
+    }
+}
+
+#[test]
+fn bad_inputs_are_refused_and_leave_no_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out.msh");
+    let rep = dir.path().join("r.json");
+    let model = repo("models/cube/cube.step");
+    let mesh = repo("models/cube/cube.msh");
+    let outs = [out.as_path(), rep.as_path()];
+
+    // A non-SPD metric, named by file and vertex.
+    let n = common::read("models/cube/cube.msh").mesh.n_verts();
+    let mut sol = vec![[1.0, 0.0, 1.0, 0.0, 0.0, 1.0]; n];
+    sol[41] = [1.0, 0.0, -1.0, 0.0, 0.0, 1.0];
+    let solp = dir.path().join("bad.sol");
+    cadapt::io::medit::write_sol(&solp, &sol).unwrap();
+    let base = |metric: &str| {
+        vec![
+            "adapt".to_string(),
+            "--model".into(),
+            model.clone(),
+            "--mesh".into(),
+            mesh.clone(),
+            "--metric".into(),
+            metric.to_string(),
+            "-o".into(),
+            out.display().to_string(),
+            "--report".into(),
+            rep.display().to_string(),
+        ]
+    };
+    let args = base(solp.to_str().unwrap());
+    let a: Vec<&str> = args.iter().map(String::as_str).collect();
+    assert_refused(&a, "vertex 42", &outs);
+
+    // An inverted tet in the input.
+    let mut m = common::read("models/cube/cube.msh").mesh;
+    let t = cadapt::mesh::TetId(3);
+    let mut tv = m.tet(t);
+    let r = m.tet_region(t);
+    tv.swap(1, 2);
+    m.remove_tet(t);
+    m.add_tet(tv, r);
+    let bad_mesh = dir.path().join("inverted.msh");
+    cadapt::io::msh::write(&bad_mesh, &m, cadapt::io::msh::Encoding::Ascii).unwrap();
+    let mut args = base("iso:0.2");
+    args[4] = bad_mesh.display().to_string();
+    let a: Vec<&str> = args.iter().map(String::as_str).collect();
+    assert_refused(&a, "inverted or flat", &outs);
+
+    // Options outside their ranges.
+    let mut args = base("iso:0.2");
+    args.extend(["--alpha".to_string(), "0.5".to_string()]);
+    let a: Vec<&str> = args.iter().map(String::as_str).collect();
+    assert_refused(&a, "alpha = 0.5 is outside", &outs);
+    let mut args = base("iso:0.2");
+    args.push("--l-low=-1".to_string());
+    let a: Vec<&str> = args.iter().map(String::as_str).collect();
+    assert_refused(&a, "positive finite", &outs);
+    // The mesh does not match the CAD.
+    let mut args = base("iso:0.2");
+    args[2] = repo("models/sphere/sphere.step");
+    let a: Vec<&str> = args.iter().map(String::as_str).collect();
+    assert_refused(&a, "does the mesh match the model", &outs);
+    // Both ends of the band given: clap refuses (usage error, exit 2).
+    let mut args = base("iso:0.2");
+    args.extend(["--l-up".into(), "2".into(), "--l-low".into(), "1".into()]);
+    let a: Vec<&str> = args.iter().map(String::as_str).collect();
+    assert_eq!(cadapt(&a).status.code(), Some(2));
+}
