@@ -150,51 +150,38 @@ fn frac(n: usize, d: usize) -> f64 {
 pub fn mesh_stats(mesh: &Mesh, metrics: &[Metric], l_low: f64, l_up: f64) -> MeshStats {
     let edges = mesh.edges();
     let lens = edge_lengths(mesh, &edges, metrics);
+    // (min, max, sum, in band, in [0.7, 1.5], histogram)
+    let empty_lengths = || {
+        (
+            f64::INFINITY,
+            0.0f64,
+            0.0,
+            0usize,
+            0usize,
+            Histogram::new(LENGTH_BINS.to_vec()),
+        )
+    };
     let (lmin, lmax, lsum, band, b0715, lhist) = lens
         .par_iter()
-        .fold(
-            || {
-                (
-                    f64::INFINITY,
-                    0.0f64,
-                    0.0,
-                    0usize,
-                    0usize,
-                    Histogram::new(LENGTH_BINS.to_vec()),
-                )
-            },
-            |mut a, &l| {
-                a.0 = a.0.min(l);
-                a.1 = a.1.max(l);
-                a.2 += l;
-                a.3 += (l >= l_low && l <= l_up) as usize;
-                a.4 += (0.7..=1.5).contains(&l) as usize;
-                a.5.add(l);
-                a
-            },
-        )
-        .reduce(
-            || {
-                (
-                    f64::INFINITY,
-                    0.0f64,
-                    0.0,
-                    0usize,
-                    0usize,
-                    Histogram::new(LENGTH_BINS.to_vec()),
-                )
-            },
-            |a, b| {
-                (
-                    a.0.min(b.0),
-                    a.1.max(b.1),
-                    a.2 + b.2,
-                    a.3 + b.3,
-                    a.4 + b.4,
-                    a.5.merge(b.5),
-                )
-            },
-        );
+        .fold(empty_lengths, |mut a, &l| {
+            a.0 = a.0.min(l);
+            a.1 = a.1.max(l);
+            a.2 += l;
+            a.3 += (l >= l_low && l <= l_up) as usize;
+            a.4 += (0.7..=1.5).contains(&l) as usize;
+            a.5.add(l);
+            a
+        })
+        .reduce(empty_lengths, |a, b| {
+            (
+                a.0.min(b.0),
+                a.1.max(b.1),
+                a.2 + b.2,
+                a.3 + b.3,
+                a.4 + b.4,
+                a.5.merge(b.5),
+            )
+        });
     let ne = lens.len();
 
     let qual = tet_qualities(mesh, metrics);

@@ -17,18 +17,10 @@ const MODELS: [&str; 7] = [
     "baffle",
 ];
 
-fn cad_of(name: &str) -> std::path::PathBuf {
-    let man: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(common::repo("models/manifest.json")).unwrap(),
-    )
-    .unwrap();
-    common::repo(&format!("models/{}", man[name]["cad"].as_str().unwrap()))
-}
-
 #[test]
 fn classification_agrees_with_gmsh_on_every_entity_of_every_model() {
     for name in MODELS {
-        let model = load_model(&cad_of(name)).unwrap();
+        let model = load_model(&common::cad(name)).unwrap();
         let mut m = common::read(&format!("models/{name}/{name}.msh")).mesh;
         let (nt, nf, ns) = (m.n_tets(), m.n_tris(), m.n_segs());
         let r = classify(&mut m, model.as_ref(), &ClassifyOptions::default())
@@ -44,7 +36,7 @@ fn classification_agrees_with_gmsh_on_every_entity_of_every_model() {
 #[test]
 fn an_unclassified_mesh_gets_the_same_classification() {
     for name in ["cube_hole", "two_boxes", "baffle", "sphere"] {
-        let model = load_model(&cad_of(name)).unwrap();
+        let model = load_model(&common::cad(name)).unwrap();
         let gmsh = common::read(&format!("models/{name}/{name}.msh")).mesh;
         let mut bare = gmsh.clone();
         bare.clear_classification();

@@ -2,23 +2,8 @@
 
 mod common;
 
+use common::{cadapt, text};
 use std::path::Path;
-use std::process::{Command, Output};
-
-fn cadapt(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_cadapt"))
-        .args(args)
-        .output()
-        .expect("run cadapt")
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
 
 fn repo(rel: &str) -> String {
     common::repo(rel).display().to_string()

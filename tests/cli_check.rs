@@ -4,31 +4,10 @@
 mod common;
 
 use cadapt::mesh::{GeomEntity, TetId};
-use std::process::{Command, Output};
-
-fn cadapt(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_cadapt"))
-        .args(args)
-        .output()
-        .expect("run cadapt")
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
+use common::{cadapt, text};
 
 fn cad(name: &str) -> String {
-    let man: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(common::repo("models/manifest.json")).unwrap(),
-    )
-    .unwrap();
-    common::repo(&format!("models/{}", man[name]["cad"].as_str().unwrap()))
-        .display()
-        .to_string()
+    common::cad(name).display().to_string()
 }
 
 fn mesh(name: &str) -> String {

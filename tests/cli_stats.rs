@@ -2,18 +2,11 @@
 
 mod common;
 
+use common::cadapt;
 use glam::DVec3;
 use nalgebra::{Matrix3, Vector3};
 use serde_json::Value;
 use std::collections::HashSet;
-use std::process::Command;
-
-fn cadapt(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_cadapt"))
-        .args(args)
-        .output()
-        .expect("run cadapt")
-}
 
 /// The shock metric of eqs. 17-18 built from its explicit orthonormal frame.
 fn shock_frame(x: DVec3, t: f64) -> ([Vector3<f64>; 3], [f64; 3]) {

@@ -10,6 +10,32 @@ pub fn repo(rel: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
 }
 
+/// Run the `cadapt` binary with `args`.
+pub fn cadapt(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_cadapt"))
+        .args(args)
+        .output()
+        .expect("run cadapt")
+}
+
+/// Everything a run printed, stdout then stderr.
+pub fn text(o: &std::process::Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+/// The CAD file of model `name` as `models/manifest.json` names it (the file whose
+/// topology and tags match the committed mesh).
+pub fn cad(name: &str) -> PathBuf {
+    let man: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(repo("models/manifest.json")).unwrap())
+            .unwrap();
+    repo(&format!("models/{}", man[name]["cad"].as_str().unwrap()))
+}
+
 /// Read a mesh, panicking with the error (tests only).
 pub fn read(rel: &str) -> MeshFile {
     cadapt::io::read_mesh(&repo(rel)).unwrap_or_else(|e| panic!("{e}"))

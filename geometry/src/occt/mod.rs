@@ -47,6 +47,14 @@ fn p3(x: DVec3) -> OccPoint {
     }
 }
 
+/// A parameter hint as the facade takes it: a flag and the values.
+fn split_hint(hint: Option<Params>) -> (bool, Params) {
+    match hint {
+        Some(h) => (true, h),
+        None => (false, [0.0, 0.0]),
+    }
+}
+
 fn v3(p: OccPoint) -> DVec3 {
     DVec3::new(p.x, p.y, p.z)
 }
@@ -211,10 +219,7 @@ impl GeometricModel for OccModel {
         hint: Option<Params>,
     ) -> Result<(DVec3, Params), GeomError> {
         self.info(e)?;
-        let (has, h) = match hint {
-            Some(h) => (true, h),
-            None => (false, [0.0, 0.0]),
-        };
+        let (has, h) = split_hint(hint);
         let r = bridge::occ_project(self.raw(), e.dim as i32, e.tag, p3(x), has, h[0], h[1])
             .map_err(kernel)?;
         Ok((v3(r.p), [r.u, r.v]))
@@ -229,10 +234,7 @@ impl GeometricModel for OccModel {
     ) -> Result<Params, GeomError> {
         self.need_dim(from, &[1], Query::Reparam)?;
         self.need_dim(to, &[2], Query::Reparam)?;
-        let (has, h) = match hint {
-            Some(h) => (true, h),
-            None => (false, [0.0, 0.0]),
-        };
+        let (has, h) = split_hint(hint);
         let uv = bridge::occ_reparam(self.raw(), from.tag, t, to.tag, has, h[0], h[1])
             .map_err(kernel)?;
         Ok([uv[0], uv[1]])
