@@ -108,8 +108,11 @@ TopoDS_Shape read_shape(const std::string& path) {
     if (!BRepTools::Read(shape, path.c_str(), b))
       throw std::runtime_error("cannot read BREP file");
   } else if (ends_with(path, ".step") || ends_with(path, ".stp")) {
-    Interface_Static::SetIVal("read.step.nonmanifold", 1);
+    // The reader's constructor registers the STEP parameters; setting one before that is
+    // silently ignored, so a first non-manifold STEP would lose its solids.
     STEPControl_Reader r;
+    if (!Interface_Static::SetIVal("read.step.nonmanifold", 1))
+      throw std::runtime_error("cannot enable read.step.nonmanifold");
     if (r.ReadFile(path.c_str()) != IFSelect_RetDone)
       throw std::runtime_error("cannot read STEP file (missing or not STEP)");
     if (r.TransferRoots() == 0) throw std::runtime_error("the STEP file holds no shape");

@@ -206,3 +206,66 @@ pub fn snap_vertices(
     stats.failed = pending.len();
     Ok((stats, pending))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::{fixtures, GeomEntity};
+    use crate::metric::Isotropic;
+    use cadapt_geometry::analytic::AxisBox;
+
+    fn find(mesh: &Mesh, x: DVec3) -> VertId {
+        mesh.verts()
+            .find(|v| mesh.coord(*v).distance(x) < 1e-12)
+            .unwrap()
+    }
+
+    #[test]
+    fn an_interior_vertex_in_the_way_is_smoothed_aside() {
+        let model = AxisBox::unit();
+        let mut m = fixtures::kuhn_grid(2);
+        let src = Isotropic::new(0.5).unwrap();
+        let mut field = MeshMetric::new(&src, &m).unwrap();
+        // v belongs on face z = 0 but sits below it; interior w sits between v and the face,
+        // so moving v straight back would turn the tets on edge vw inside out.
+        let v = find(&m, DVec3::new(0.5, 0.5, 0.0));
+        let w = find(&m, DVec3::new(0.5, 0.5, 0.5));
+        m.set_coord(v, DVec3::new(0.5, 0.5, -0.2));
+        m.set_coord(w, DVec3::new(0.5, 0.5, -0.1));
+        assert!(m.tets().all(|t| m.tet_volume(t) > 0.0), "a valid start");
+        assert!(worst_if_moved(&m, &field, v, DVec3::new(0.5, 0.5, 0.0), 1e-10).is_none());
+        let (s, failed) =
+            snap_vertices(&mut m, &model, &mut field, &[v], &SnapOptions::default()).unwrap();
+        assert!(failed.is_empty(), "{s:?}");
+        assert_eq!((s.snapped, s.failed), (1, 0));
+        assert!(s.smoothed >= 1, "{s:?}");
+        assert!(m.coord(v).distance(DVec3::new(0.5, 0.5, 0.0)) < 1e-15);
+        assert!(m.coord(w).z > 0.0);
+        assert!(m.check().is_empty(), "{:?}", m.check());
+    }
+
+    #[test]
+    fn a_move_that_cannot_be_made_is_made_part_way_and_reported() {
+        let model = AxisBox::unit();
+        let mut m = fixtures::kuhn_grid(2);
+        let src = Isotropic::new(0.5).unwrap();
+        let mut field = MeshMetric::new(&src, &m).unwrap();
+        // A vertex of face z = 0 wrongly classified on face z = 1: its target lies across
+        // the whole mesh, so every round can only move it part of the way.
+        let v = find(&m, DVec3::new(0.5, 0.5, 0.0));
+        m.set_vert_class(v, Some(GeomEntity::face(6)), [0.5, 0.5]);
+        let opts = SnapOptions {
+            rounds: 3,
+            ..Default::default()
+        };
+        let (s, failed) = snap_vertices(&mut m, &model, &mut field, &[v], &opts).unwrap();
+        assert_eq!(failed, vec![v]);
+        assert_eq!((s.snapped, s.failed), (0, 1));
+        assert!(s.partial_moves >= 1, "{s:?}");
+        assert!(m.coord(v).z > 0.0 && m.coord(v).z < 1.0);
+        assert!(
+            m.tets().all(|t| m.tet_volume(t) > 0.0),
+            "no tet inverted on the way"
+        );
+    }
+}

@@ -17,8 +17,7 @@ fn run(
     spec: &str,
     threads: usize,
 ) -> (Mesh, Report, Box<dyn GeometricModel>) {
-    let model =
-        cadapt::model::load_model(&common::repo(&format!("models/{name}/{name}.step"))).unwrap();
+    let model = cadapt::model::load_model(&common::cad(name)).unwrap();
     let mut m = common::read(&format!("models/{name}/{mesh}.msh")).mesh;
     classify(&mut m, model.as_ref(), &ClassifyOptions::default()).unwrap();
     let src = parse_preset(spec).unwrap().unwrap();
@@ -119,4 +118,31 @@ fn the_result_does_not_depend_on_the_thread_count() {
     let ta: Vec<_> = a.tets().map(|t| a.tet(t)).collect();
     let tb: Vec<_> = b.tets().map(|t| b.tet(t)).collect();
     assert_eq!(ta, tb);
+}
+
+#[test]
+fn non_manifold_models_refine_on_both_sides_of_shared_and_embedded_faces() {
+    for name in ["two_boxes", "baffle"] {
+        let (mut m, r, model) = run(name, name, "iso:0.08", 2);
+        assert!(r.converged && r.snap_failures == 0, "{name}");
+        let c = check_against_model(&mut m, model.as_ref(), 1e-9).unwrap();
+        assert!(
+            c.passes(),
+            "{name}: {:?}",
+            &c.violations[..c.violations.len().min(5)]
+        );
+        for v in &c.volumes {
+            assert!(
+                v.relative_error.abs() < 1e-12,
+                "{name}: planar faces keep the volume"
+            );
+        }
+        // Every model face, the shared or embedded one included, was refined along.
+        let mut per_face = std::collections::BTreeMap::new();
+        for f in m.tris() {
+            *per_face.entry(m.tri_face(f)).or_insert(0usize) += 1;
+        }
+        assert_eq!(per_face.len(), model.entities(2).len(), "{name}");
+        assert!(per_face.values().all(|n| *n > 20), "{name}: {per_face:?}");
+    }
 }

@@ -235,3 +235,31 @@ fn model_errors_name_the_file_and_exit_1() {
     );
     assert!(!std::path::Path::new("/tmp/never-written.msh").exists());
 }
+
+#[test]
+fn a_non_manifold_step_read_first_in_a_process_keeps_its_solids() {
+    // Each run is a fresh process, so the STEP reader's settings start from scratch. The
+    // STEP numbers entities otherwise than the BREP the mesh was made from, so the mesh is
+    // classified onto it first.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("onto_step.msh");
+    let step = common::repo("models/two_boxes/two_boxes.step");
+    let step = step.to_str().unwrap();
+    let o = cadapt(&[
+        "classify",
+        "--model",
+        step,
+        "--mesh",
+        &mesh("two_boxes"),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let o = cadapt(&["check", "--model", step, "--mesh", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
+    let t = text(&o);
+    assert!(t.contains("region 1:") && t.contains("region 2:"), "{t}");
+    // With the BREP's numbering the mesh does not match the STEP's, and check says so.
+    let o = cadapt(&["check", "--model", step, "--mesh", &mesh("two_boxes")]);
+    assert_eq!(o.status.code(), Some(1));
+}

@@ -1,7 +1,8 @@
 //! Property tests over random operation sequences and random metrics.
 
 use cadapt::mesh::{fixtures, Mesh, TetId, VertId};
-use cadapt::metric::{edge_length, metric_midpoint, Metric};
+use cadapt::metric::{edge_length, metric_midpoint, Isotropic, MeshMetric, Metric};
+use cadapt::ops::split_edge;
 use cadapt::quality::mean_ratio_cubed;
 use glam::DVec3;
 use proptest::prelude::*;
@@ -106,6 +107,32 @@ proptest! {
             before.iter().map(|tv| tv.map(|v| c.verts[v.idx()].unwrap())).collect();
         prop_assert_eq!(after, mapped);
         prop_assert_eq!(m.n_tets() + removed.len(), original.len());
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    #[test]
+    fn random_split_sequences_keep_a_valid_classified_mesh(
+        picks in prop::collection::vec((any::<prop::sample::Index>(), 0.05f64..0.95), 1..40)
+    ) {
+        let mut m = fixtures::two_tets();
+        let src = Isotropic::new(0.3).unwrap();
+        let mut field = MeshMetric::new(&src, &m).unwrap();
+        let vol: f64 = m.tets().map(|t| m.tet_volume(t)).sum();
+        for (pick, s) in picks {
+            let edges = m.edges();
+            let [a, b] = edges[pick.index(edges.len())];
+            let c = split_edge(&m, a, b, s).unwrap();
+            prop_assert!(c.evaluate(&m, &field).is_valid());
+            c.apply(&mut m, &mut field);
+            let v = m.check();
+            prop_assert!(v.is_empty(), "{:?}", v);
+        }
+        let vol2: f64 = m.tets().map(|t| m.tet_volume(t)).sum();
+        prop_assert!((vol - vol2).abs() <= 1e-13);
+        prop_assert_eq!(field.len(), m.vert_capacity());
     }
 }
 
