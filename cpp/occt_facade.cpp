@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <fstream>
 #include <limits>
 #include <mutex>
 #include <stdexcept>
@@ -11,7 +12,10 @@
 #include <BRepAdaptor_Curve.hxx>
 #include <BRepAdaptor_Surface.hxx>
 #include <BRepBndLib.hxx>
+#include <BRepBuilderAPI_MakeSolid.hxx>
 #include <BRepBuilderAPI_MakeVertex.hxx>
+#include <BRepBuilderAPI_Sewing.hxx>
+#include <BRepLib.hxx>
 #include <BRepClass3d_SolidClassifier.hxx>
 #include <BRepClass_FaceClassifier.hxx>
 #include <BRepExtrema_DistShapeShape.hxx>
@@ -30,6 +34,10 @@
 #include <IFSelect_ReturnStatus.hxx>
 #include <IGESControl_Reader.hxx>
 #include <Interface_Static.hxx>
+#include <Message.hxx>
+#include <Message_Messenger.hxx>
+#include <TopoDS_Compound.hxx>
+#include <TopoDS_Shell.hxx>
 #include <STEPControl_Reader.hxx>
 #include <Standard_Failure.hxx>
 #include <TopAbs.hxx>
@@ -100,10 +108,61 @@ bool ends_with(const std::string& s, const std::string& suffix) {
   return tail == suffix;
 }
 
+// Whether the file starts (within its first lines) with OCCT's BREP header.
+bool has_brep_header(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error("cannot open the file");
+  std::string line;
+  for (int i = 0; i < 4 && std::getline(in, line); ++i)
+    if (line.find("CASCADE Topology") != std::string::npos) return true;
+  return false;
+}
+
+// IGES holds trimmed faces without shared topology: sew them, and make a solid of every
+// closed shell, so the model has edges shared between faces and regions to mesh.
+TopoDS_Shape sew_into_solids(const TopoDS_Shape& faces) {
+  Bnd_Box b;
+  BRepBndLib::Add(faces, b);
+  double x0, y0, z0, x1, y1, z1;
+  b.Get(x0, y0, z0, x1, y1, z1);
+  double size = std::sqrt((x1 - x0) * (x1 - x0) + (y1 - y0) * (y1 - y0) + (z1 - z0) * (z1 - z0));
+  BRepBuilderAPI_Sewing sew(1e-6 * size);
+  sew.Add(faces);
+  sew.Perform();
+  TopoDS_Shape sewn = sew.SewedShape();
+  if (sewn.IsNull()) return faces;
+  BRep_Builder builder;
+  TopoDS_Compound out;
+  builder.MakeCompound(out);
+  bool any_solid = false;
+  for (TopExp_Explorer x(sewn, TopAbs_SHELL); x.More(); x.Next()) {
+    const TopoDS_Shell& shell = TopoDS::Shell(x.Current());
+    if (!BRep_Tool::IsClosed(shell)) {
+      builder.Add(out, shell);
+      continue;
+    }
+    BRepBuilderAPI_MakeSolid mk(shell);
+    if (!mk.IsDone()) {
+      builder.Add(out, shell);
+      continue;
+    }
+    TopoDS_Solid solid = mk.Solid();
+    BRepLib::OrientClosedSolid(solid);
+    builder.Add(out, solid);
+    any_solid = true;
+  }
+  return any_solid ? TopoDS_Shape(out) : sewn;
+}
+
 TopoDS_Shape read_shape(const std::string& path) {
   std::lock_guard<std::mutex> lock(load_mutex());
+  // OCCT's default printers write its trace to stdout; cadapt reports failures itself.
+  Message::DefaultMessenger()->ChangePrinters().Clear();
   TopoDS_Shape shape;
   if (ends_with(path, ".brep")) {
+    // BRepTools::Read prints to std::cout on a foreign file; recognise the header first.
+    if (!has_brep_header(path))
+      throw std::runtime_error("not a BREP file (no \"CASCADE Topology\" header)");
     BRep_Builder b;
     if (!BRepTools::Read(shape, path.c_str(), b))
       throw std::runtime_error("cannot read BREP file");
@@ -122,7 +181,7 @@ TopoDS_Shape read_shape(const std::string& path) {
     if (r.ReadFile(path.c_str()) != IFSelect_RetDone)
       throw std::runtime_error("cannot read IGES file (missing or not IGES)");
     if (r.TransferRoots() == 0) throw std::runtime_error("the IGES file holds no shape");
-    shape = r.OneShape();
+    shape = sew_into_solids(r.OneShape());
   } else {
     throw std::runtime_error("unknown CAD format (expected .step, .stp, .brep, .igs, .iges)");
   }

@@ -192,6 +192,16 @@ def mesh_model(cad_path, msh_path, size, rewrite_brep, curvature=12):
         gmsh.finalize()
 
 
+def write_iges(shape, path):
+    """IGES of a model, to test the IGES reader (IGES keeps faces, not solids)."""
+    from OCP.IGESControl import IGESControl_Writer
+    w = IGESControl_Writer()
+    w.AddShape(shape.wrapped)
+    w.ComputeModel()
+    if not w.Write(path):
+        raise RuntimeError(f"cannot write {path}")
+
+
 def main():
     manifest = {}
     only = set(sys.argv[1:])
@@ -213,6 +223,8 @@ def main():
             BRepTools.Write_s(shape.wrapped, cad)
         msh = os.path.join(d, f"{name}.msh")
         ents, nodes, tets = mesh_model(cad, msh, size, rewrite_brep=brep)
+        if name == "cube":
+            write_iges(shape, os.path.join(d, "cube.igs"))
         if name in COARSE:
             mesh_model(cad, os.path.join(d, f"{name}_coarse.msh"), COARSE[name], False, 0)
         c = counts(shape)

@@ -156,6 +156,10 @@ struct StatsArgs {
     /// Also write the figures as JSON to this file.
     #[arg(long, value_name = "OUT")]
     json: Option<PathBuf>,
+    /// Also write the mesh as VTU with per-tet η' and shortest/longest metric edge and
+    /// per-vertex desired sizes, to see in ParaView where the mesh misses the metric.
+    #[arg(long, value_name = "V.vtu")]
+    vtu: Option<PathBuf>,
     #[command(flatten)]
     band: Band,
 }
@@ -174,6 +178,9 @@ fn stats(a: &StatsArgs) -> Result<ExitCode> {
     print!("{s}");
     if let Some(out) = &a.json {
         write_json(out, &s)?;
+    }
+    if let Some(v) = &a.vtu {
+        io::vtu::write(v, &file.mesh, &metric_fields(&file.mesh, &metrics))?;
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -316,3 +316,45 @@ fn threaded_projections_equal_serial_ones() {
     assert_eq!(inside, par);
     assert!(inside.iter().any(|x| *x) && inside.iter().any(|x| !*x));
 }
+
+#[test]
+fn iges_faces_are_sewn_into_a_solid() {
+    // IGES carries trimmed faces without shared edges (24 vertices, 24 edges, 6 faces for
+    // the cube); loading sews them and makes the closed shell a solid.
+    let m = load("cube/cube.igs");
+    let counts: Vec<usize> = (0..4).map(|d| m.entities(d).len()).collect();
+    assert_eq!(counts, vec![8, 12, 6, 1]);
+    let vol = m.volume(GeomEntity::region(1)).unwrap();
+    assert!((vol - 1.0).abs() < 1e-9, "{vol}");
+    assert!(m
+        .is_point_in_region(GeomEntity::region(1), DVec3::splat(0.5))
+        .unwrap());
+    let f = GeomEntity::face(1);
+    let (p, _) = m.closest_point(f, DVec3::splat(0.5), None).unwrap();
+    let on_a_side = (0..3).any(|k| p[k].abs() < 1e-9 || (p[k] - 1.0).abs() < 1e-9);
+    assert!(on_a_side, "{p}");
+}
+
+#[test]
+fn concurrent_loads_are_serialized_and_all_succeed() {
+    let files = [
+        "two_boxes/two_boxes.step",
+        "cube/cube.step",
+        "bracket/bracket.step",
+        "two_boxes/two_boxes.step",
+        "cube_hole/cube_hole.step",
+        "two_boxes/two_boxes.step",
+    ];
+    let counts: Vec<Vec<usize>> = std::thread::scope(|s| {
+        let handles: Vec<_> = files
+            .iter()
+            .map(|f| s.spawn(move || (0..4).map(|d| load(f).entities(d).len()).collect()))
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    for (f, c) in files.iter().zip(&counts) {
+        let serial: Vec<usize> = (0..4).map(|d| load(f).entities(d).len()).collect();
+        assert_eq!(c, &serial, "{f}");
+    }
+    assert_eq!(counts[0], vec![12, 20, 11, 2]);
+}
