@@ -63,6 +63,21 @@ fn stats_on_gmsh_cube_with_shock_matches_an_independent_computation() {
         String::from_utf8_lossy(&out.stderr)
     );
     let table = String::from_utf8_lossy(&out.stdout);
+    let vtu_path = dir.path().join("s.vtu");
+    let o = cadapt(&[
+        "stats",
+        "--mesh",
+        mesh.to_str().unwrap(),
+        "--metric",
+        "shock:0.6",
+        "--vtu",
+        vtu_path.to_str().unwrap(),
+    ]);
+    assert!(o.status.success());
+    let vtu = std::fs::read_to_string(&vtu_path).unwrap();
+    for f in ["eta", "len_min", "len_max", "h_min", "h_max"] {
+        assert!(vtu.contains(&format!("Name=\"{f}\"")), "{f}");
+    }
     assert!(table.contains("edge length in metric space") && table.contains("mean ratio"));
     let s: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
 
