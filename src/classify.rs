@@ -279,12 +279,11 @@ impl<'a> ModelIndex<'a> {
         if let Some((e, t, _)) = near_edges.iter().min_by(|a, b| nearest(a, b)) {
             return Ok(Some((*e, [t[0], f64::NAN])));
         }
-        let (f, uv, _) = near_faces
+        // `near_faces` is not empty here, so there is a nearest face.
+        Ok(near_faces
             .iter()
             .min_by(|a, b| nearest(a, b))
-            .copied()
-            .unwrap_or((GeomEntity::face(0), NO_PARAMS, 0.0));
-        Ok(Some((f, uv)))
+            .map(|(f, uv, _)| (*f, *uv)))
     }
 
     /// Model faces whose closure holds entity `e` (of dimension 0..2).

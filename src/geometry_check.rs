@@ -129,13 +129,13 @@ pub fn check_against_model(
         max_rel = max_rel.max(r);
     }
 
+    let mut by_region: std::collections::HashMap<i32, f64> = std::collections::HashMap::new();
+    for t in mesh.tets() {
+        *by_region.entry(mesh.tet_region(t)).or_insert(0.0) += mesh.tet_volume(t);
+    }
     let mut volumes = Vec::new();
     for r in model.entities(3) {
-        let mesh_vol: f64 = mesh
-            .tets()
-            .filter(|t| mesh.tet_region(*t) == r.tag)
-            .map(|t| mesh.tet_volume(t))
-            .sum();
+        let mesh_vol = by_region.get(&r.tag).copied().unwrap_or(0.0);
         let cad = model.volume(r)?;
         volumes.push(RegionVolume {
             region: r.tag,

@@ -146,14 +146,12 @@ impl Mesh {
     pub fn check(&self) -> Vec<Violation> {
         let mut out = Vec::new();
         self.check_tets(&mut out);
-        if !out.is_empty() {
-            // Face and classification checks assume tets with valid vertex references.
-            if out
-                .iter()
-                .any(|v| matches!(v, Violation::TetDeadVertex { .. }))
-            {
-                return out;
-            }
+        // Face and classification checks assume tets with valid vertex references.
+        if out
+            .iter()
+            .any(|v| matches!(v, Violation::TetDeadVertex { .. }))
+        {
+            return out;
         }
         let faces = self.faces();
         for f in &faces {
