@@ -274,3 +274,41 @@ fn every_prefix_of_a_real_file_fails_cleanly() {
         );
     }
 }
+
+#[test]
+fn vtu_faults_are_named() {
+    let good = "<VTKFile type=\"UnstructuredGrid\"><UnstructuredGrid><Piece>\n\
+<Points><DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">\n\
+0 0 0 1 0 0 0 1 0 0 0 1\n</DataArray></Points>\n<Cells>\n\
+<DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">0 1 2 3</DataArray>\n\
+<DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">4</DataArray>\n\
+<DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">10</DataArray>\n\
+</Cells></Piece></UnstructuredGrid></VTKFile>\n";
+    let dir = tempfile::tempdir().unwrap();
+    let p = write(dir.path(), "ok.vtu", good.as_bytes());
+    assert_eq!(io::read_mesh(&p).unwrap().mesh.n_tets(), 1);
+    expect_mesh_error(
+        "hex.vtu",
+        good.replace(">10<", ">12<").as_bytes(),
+        &["VTK type 12"],
+    );
+    expect_mesh_error(
+        "range.vtu",
+        good.replace(">0 1 2 3<", ">0 1 2 9<").as_bytes(),
+        &["uses point 9, but there are 4", ":6:"],
+    );
+    expect_mesh_error(
+        "bin.vtu",
+        good.replace(
+            "NumberOfComponents=\"3\" format=\"ascii\"",
+            "NumberOfComponents=\"3\" format=\"binary\"",
+        )
+        .as_bytes(),
+        &["only ASCII"],
+    );
+    expect_mesh_error(
+        "junk.vtu",
+        b"<html></html>",
+        &["not a VTK UnstructuredGrid"],
+    );
+}

@@ -45,3 +45,16 @@ fn an_unclassified_mesh_gets_the_same_classification() {
         common::assert_same_mesh_within(&gmsh, &bare, 0.0, 1e-9);
     }
 }
+
+#[test]
+fn a_bare_vtu_is_read_and_classified_from_scratch() {
+    let dir = tempfile::tempdir().unwrap();
+    let gmsh = common::read("models/cube_hole/cube_hole.msh").mesh;
+    let p = dir.path().join("bare.vtu");
+    cadapt::io::vtu::write(&p, &gmsh, &Default::default()).unwrap();
+    let mut bare = cadapt::io::read_mesh(&p).unwrap().mesh;
+    assert!(!bare.is_classified());
+    let model = load_model(&common::cad("cube_hole")).unwrap();
+    classify(&mut bare, model.as_ref(), &ClassifyOptions::default()).unwrap();
+    common::assert_same_mesh_within(&gmsh, &bare, 0.0, 1e-9);
+}

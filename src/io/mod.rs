@@ -1,5 +1,5 @@
 //! Mesh and field file formats: Gmsh MSH 4.1 (ASCII and binary, read and write) and 2.2
-//! (ASCII, read), Medit `.mesh`/`.sol` (ASCII, read and write), VTU (write).
+//! (ASCII, read), Medit `.mesh`/`.sol` (ASCII, read and write), VTU (ASCII, write and read).
 //!
 //! Readers never panic on user input: every fault is an [`IoError`] naming the file, the line
 //! (ASCII) or byte offset (binary) and what is wrong. Writers go through [`write_atomic`],
@@ -90,12 +90,14 @@ pub fn read_bytes(path: &Path) -> Result<Vec<u8>, IoError> {
 }
 
 /// Read a tet mesh, choosing the format by extension: `.msh` (MSH 4.1 or 2.2, ASCII or
-/// binary 4.1), `.mesh` (Medit ASCII). A mesh without tetrahedra is refused.
+/// binary 4.1), `.mesh` (Medit ASCII), `.vtu` (ASCII, unclassified). A mesh without
+/// tetrahedra is refused.
 pub fn read_mesh(path: &Path) -> Result<MeshFile, IoError> {
     let ext = extension(path);
     let file = match ext.as_str() {
         "msh" => msh::read(path)?,
         "mesh" => medit::read(path)?,
+        "vtu" => vtu::read(path)?,
         "meshb" => {
             return Err(IoError::new(
                 path,
@@ -105,7 +107,7 @@ pub fn read_mesh(path: &Path) -> Result<MeshFile, IoError> {
         _ => {
             return Err(IoError::new(
                 path,
-                format!("unknown mesh format `.{ext}` (expected .msh or .mesh)"),
+                format!("unknown mesh format `.{ext}` (expected .msh, .mesh or .vtu)"),
             ))
         }
     };

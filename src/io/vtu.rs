@@ -118,3 +118,135 @@ pub fn write(path: &Path, mesh: &Mesh, fields: &Fields) -> Result<(), IoError> {
         writeln!(w, "</Piece>\n</UnstructuredGrid>\n</VTKFile>")
     })
 }
+
+/// The text of the `<DataArray ... Name="name" ...>` element inside `section`, with the byte
+/// offset of its values, or None when there is none. `name` None takes the first array.
+fn data_array<'a>(
+    text: &'a str,
+    section: &str,
+    name: Option<&str>,
+) -> Option<(&'a str, &'a str, usize)> {
+    let start = text.find(&format!("<{section}"))?;
+    let end = start + text[start..].find(&format!("</{section}>"))?;
+    let mut at = start;
+    while let Some(k) = text[at..end].find("<DataArray") {
+        let open = at + k;
+        let close = open + text[open..end].find('>')?;
+        let head = &text[open..close];
+        let body_end = close + text[close..end].find("</DataArray>")?;
+        if name.is_none_or(|n| head.contains(&format!("Name=\"{n}\""))) {
+            return Some((head, &text[close + 1..body_end], close + 1));
+        }
+        at = body_end;
+    }
+    None
+}
+
+/// Read an ASCII VTU (`format="ascii"` data arrays) of linear tets (VTK type 10), as cadapt
+/// and ParaView write it. The mesh carries no classification; classify it onto a model.
+/// Binary, appended or compressed data and other cell types are refused, naming the fault.
+pub fn read(path: &Path) -> Result<crate::io::MeshFile, IoError> {
+    use crate::mesh::{VertId, NO_PARAMS};
+    let bytes = crate::io::read_bytes(path)?;
+    let text = std::str::from_utf8(&bytes)
+        .map_err(|_| IoError::new(path, "not a text file (binary VTU is not supported)"))?;
+    if !text.contains("<VTKFile") || !text.contains("UnstructuredGrid") {
+        return Err(IoError::new(path, "not a VTK UnstructuredGrid (.vtu) file"));
+    }
+    let line_of = |off: usize| 1 + text[..off].matches('\n').count();
+    let at = |off: usize, fault: String| IoError {
+        path: path.to_path_buf(),
+        location: Some(crate::io::Location::Line(line_of(off))),
+        fault,
+    };
+    let array = |section: &str, name: Option<&str>| -> Result<(Vec<&str>, usize), IoError> {
+        let (head, body, off) = data_array(text, section, name).ok_or_else(|| {
+            IoError::new(
+                path,
+                format!("no {} data array in <{section}>", name.unwrap_or("points")),
+            )
+        })?;
+        if !head.contains("format=\"ascii\"") {
+            return Err(at(
+                off,
+                "only ASCII data arrays are supported (format=\"ascii\")".into(),
+            ));
+        }
+        Ok((body.split_ascii_whitespace().collect(), off))
+    };
+    let num = |tok: &str, off: usize, what: &str| -> Result<f64, IoError> {
+        tok.parse()
+            .map_err(|_| at(off, format!("expected {what}, found `{tok}`")))
+    };
+    let (pts, poff) = array("Points", None)?;
+    if pts.len() % 3 != 0 {
+        return Err(at(
+            poff,
+            format!("{} point coordinates is not a multiple of 3", pts.len()),
+        ));
+    }
+    let (conn, coff) = array("Cells", Some("connectivity"))?;
+    let (offs, ooff) = array("Cells", Some("offsets"))?;
+    let (types, toff) = array("Cells", Some("types"))?;
+    let mut file = crate::io::MeshFile::default();
+    let n = pts.len() / 3;
+    file.mesh.reserve(n, types.len());
+    for i in 0..n {
+        let x = glam::DVec3::new(
+            num(pts[3 * i], poff, "a coordinate")?,
+            num(pts[3 * i + 1], poff, "a coordinate")?,
+            num(pts[3 * i + 2], poff, "a coordinate")?,
+        );
+        if !x.is_finite() {
+            return Err(at(poff, format!("point {i} has a non-finite coordinate")));
+        }
+        file.mesh.add_vertex(x, None, NO_PARAMS);
+        file.node_tags.push(i as u64 + 1);
+    }
+    if offs.len() != types.len() {
+        return Err(at(
+            ooff,
+            format!("{} offsets for {} cells", offs.len(), types.len()),
+        ));
+    }
+    let mut start = 0usize;
+    for (c, (o, ty)) in offs.iter().zip(&types).enumerate() {
+        if *ty != "10" {
+            return Err(at(
+                toff,
+                format!("cell {c} has VTK type {ty}: only linear tetrahedra (10) are supported"),
+            ));
+        }
+        let end: usize = o
+            .parse()
+            .map_err(|_| at(ooff, format!("expected an offset, found `{o}`")))?;
+        if end != start + 4 || end > conn.len() {
+            return Err(at(
+                ooff,
+                format!("cell {c}: offset {end} does not close 4 nodes"),
+            ));
+        }
+        let mut v = [VertId(0); 4];
+        for (k, slot) in v.iter_mut().enumerate() {
+            let i: usize = conn[start + k].parse().map_err(|_| {
+                at(
+                    coff,
+                    format!("expected a point index, found `{}`", conn[start + k]),
+                )
+            })?;
+            if i >= n {
+                return Err(at(
+                    coff,
+                    format!("cell {c} uses point {i}, but there are {n}"),
+                ));
+            }
+            *slot = VertId::from_idx(i);
+        }
+        if (0..4).any(|i| (0..i).any(|j| v[i] == v[j])) {
+            return Err(at(coff, format!("cell {c} repeats a point")));
+        }
+        file.mesh.add_tet(v, 0);
+        start = end;
+    }
+    Ok(file)
+}
