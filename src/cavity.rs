@@ -101,10 +101,17 @@ impl Cavity {
             .iter()
             .map(|n| field.for_new_vertex(n.pos, &n.parents))
             .collect();
+        let new_aspect: Vec<f64> = new_metrics.iter().map(Metric::aspect_ratio).collect();
         let metric = |v: V| -> Metric {
             match v {
                 V::Old(x) => *field.at(x),
                 V::New(i) => new_metrics[i],
+            }
+        };
+        let aspect = |v: V| -> f64 {
+            match v {
+                V::Old(x) => field.aspect(x),
+                V::New(i) => new_aspect[i],
             }
         };
         let mut e = Evaluation {
@@ -126,7 +133,7 @@ impl Cavity {
             let m = tv.map(metric);
             let vol = crate::mesh::signed_volume(p);
             e.min_volume = e.min_volume.min(vol);
-            let q = MeshMetric::quality_of(p, [&m[0], &m[1], &m[2], &m[3]]);
+            let q = MeshMetric::quality_of(p, [&m[0], &m[1], &m[2], &m[3]], tv.map(aspect));
             e.worst_quality = e.worst_quality.min(q);
             for v in tv {
                 if !closure(self.class(mesh, *v), GeomEntity::region(*region)) {

@@ -343,7 +343,7 @@ pub fn classify(
 
     // 1. Vertices.
     let faces = mesh.faces();
-    let open: Vec<([VertId; 3], TetId)> = mesh.open_faces();
+    let open: Vec<([VertId; 3], TetId)> = mesh.open_faces_of(&faces);
     let mut on_boundary = vec![false; mesh.vert_capacity()];
     for (f, _) in &open {
         for v in f {

@@ -256,21 +256,12 @@ fn classify_cmd(a: &ClassifyArgs) -> Result<ExitCode> {
     if let Some(r) = &report {
         print_classify_report(r);
     }
-    match io::extension(&a.output).as_str() {
-        "msh" => {
-            let enc = if a.binary {
-                io::msh::Encoding::Binary
-            } else {
-                io::msh::Encoding::Ascii
-            };
-            io::msh::write(&a.output, &file.mesh, enc)?
-        }
-        "mesh" => io::medit::write(&a.output, &file.mesh)?,
-        e => bail!(
-            "{}: unknown output format `.{e}` (expected .msh or .mesh)",
-            a.output.display()
-        ),
-    }
+    let enc = if a.binary {
+        io::msh::Encoding::Binary
+    } else {
+        io::msh::Encoding::Ascii
+    };
+    io::write_mesh(&a.output, &file.mesh, enc)?;
     println!("wrote {}", a.output.display());
     Ok(ExitCode::SUCCESS)
 }
@@ -377,14 +368,7 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
     // All outputs or none: a failure removes what this run already wrote.
     let mut written: Vec<&Path> = Vec::new();
     let result = (|| -> Result<()> {
-        match io::extension(&a.output).as_str() {
-            "msh" => io::msh::write(&a.output, &file.mesh, io::msh::Encoding::Ascii)?,
-            "mesh" => io::medit::write(&a.output, &file.mesh)?,
-            e => bail!(
-                "{}: unknown output format `.{e}` (expected .msh or .mesh)",
-                a.output.display()
-            ),
-        }
+        io::write_mesh(&a.output, &file.mesh, io::msh::Encoding::Ascii)?;
         written.push(&a.output);
         if let Some(v) = &a.vtu {
             let fields = metric_fields(&file.mesh, field.all());

@@ -61,6 +61,7 @@ fn worst_if_moved(
     min_quality: f64,
 ) -> Option<f64> {
     let m = field.for_new_vertex(x, &[(v, 1.0)]);
+    let m_aspect = m.aspect_ratio();
     let mut worst = f64::INFINITY;
     for t in mesh.vert_tets(v) {
         let tv = mesh.tet(*t);
@@ -69,7 +70,8 @@ fn worst_if_moved(
             return None;
         }
         let ms = tv.map(|w| if w == v { m } else { *field.at(w) });
-        let q = MeshMetric::quality_of(p, [&ms[0], &ms[1], &ms[2], &ms[3]]);
+        let asp = tv.map(|w| if w == v { m_aspect } else { field.aspect(w) });
+        let q = MeshMetric::quality_of(p, [&ms[0], &ms[1], &ms[2], &ms[3]], asp);
         if q < min_quality {
             return None;
         }

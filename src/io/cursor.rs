@@ -27,17 +27,6 @@ impl<'a> Cursor<'a> {
         }
     }
 
-    /// Current byte offset.
-    pub fn pos(&self) -> usize {
-        self.pos
-    }
-
-    /// Whether everything has been read (trailing whitespace ignored).
-    pub fn at_end(&mut self) -> bool {
-        self.skip_ws();
-        self.pos >= self.data.len()
-    }
-
     /// 1-based line number of the current position.
     pub fn line(&self) -> usize {
         1 + self.data[..self.pos.min(self.data.len())]

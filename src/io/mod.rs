@@ -120,16 +120,16 @@ pub fn read_mesh(path: &Path) -> Result<MeshFile, IoError> {
     Ok(file)
 }
 
-/// Write a mesh, choosing the format by extension: `.msh` (MSH 4.1 ASCII; [`msh::write`]
-/// also writes binary), `.mesh` (Medit), `.vtu` (geometry only; [`vtu::write`] adds fields).
-pub fn write_mesh(path: &Path, mesh: &Mesh) -> Result<(), IoError> {
+/// Write a mesh with its classification, choosing the format by extension: `.msh` (MSH 4.1
+/// in `encoding`, parameters kept) or `.mesh` (Medit). VTU, which keeps no classification,
+/// is written by [`vtu::write`] with its fields.
+pub fn write_mesh(path: &Path, mesh: &Mesh, encoding: msh::Encoding) -> Result<(), IoError> {
     match extension(path).as_str() {
-        "msh" => msh::write(path, mesh, msh::Encoding::Ascii),
+        "msh" => msh::write(path, mesh, encoding),
         "mesh" => medit::write(path, mesh),
-        "vtu" => vtu::write(path, mesh, &vtu::Fields::default()),
         e => Err(IoError::new(
             path,
-            format!("unknown output format `.{e}` (expected .msh, .mesh or .vtu)"),
+            format!("unknown output format `.{e}` (expected .msh or .mesh)"),
         )),
     }
 }

@@ -3,7 +3,7 @@
 //! fixture is fully classified on [`AxisBox`] (boundary triangles, segments, vertex entities
 //! with parameters, region 1 and the box's topology), so [`Mesh::check`] holds on each.
 
-use super::{EntityRecord, GeomEntity, Mesh, ModelTopology, VertId, NO_PARAMS, TET_EDGES};
+use super::{EntityRecord, GeomEntity, Mesh, ModelTopology, VertId, NO_PARAMS};
 use cadapt_geometry::analytic::AxisBox;
 use cadapt_geometry::GeometricModel;
 use glam::DVec3;
@@ -229,9 +229,4 @@ pub fn kuhn_grid_unclassified(n: usize) -> Mesh {
         }
     }
     m
-}
-
-/// Edge vertex pairs of a tet in [`TET_EDGES`] order, for tests that walk edges.
-pub fn tet_edge_pairs(t: [VertId; 4]) -> [[VertId; 2]; 6] {
-    TET_EDGES.map(|[a, b]| [t[a], t[b]])
 }

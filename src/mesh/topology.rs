@@ -114,8 +114,13 @@ impl Mesh {
     /// Faces used by exactly one tet (the boundary of the tet complex), oriented outward
     /// from their tet, with that tet. Cost as [`Mesh::faces`].
     pub fn open_faces(&self) -> Vec<([VertId; 3], TetId)> {
-        self.faces()
-            .into_iter()
+        self.open_faces_of(&self.faces())
+    }
+
+    /// [`Mesh::open_faces`] from a face list already computed by [`Mesh::faces`]. O(F).
+    pub fn open_faces_of(&self, faces: &[Face]) -> Vec<([VertId; 3], TetId)> {
+        faces
+            .iter()
             .filter(|f| f.uses == 1)
             .filter_map(|f| {
                 let t = f.tets[0]?;

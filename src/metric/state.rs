@@ -68,11 +68,15 @@ impl<'s> MeshMetric<'s> {
     pub fn length(&self, mesh: &Mesh, a: VertId, b: VertId) -> f64 {
         edge_length(mesh.coord(a), mesh.coord(b), self.at(a), self.at(b))
     }
-    /// η' (eq. 10, signed) of a tet over `verts` at positions `pos`, with the metric of the
-    /// highest aspect ratio among `metrics` (Remark 3).
-    pub fn quality_of(pos: [DVec3; 4], metrics: [&Metric; 4]) -> f64 {
-        let k = most_anisotropic(metrics.map(Metric::aspect_ratio));
-        mean_ratio_cubed(pos, metrics[k])
+    /// Cached aspect ratio of the metric at vertex `v`.
+    #[inline]
+    pub fn aspect(&self, v: VertId) -> f64 {
+        self.aspect[v.idx()]
+    }
+    /// η' (eq. 10, signed) of a tet at positions `pos` whose vertex metrics are `metrics`
+    /// with aspect ratios `aspect`, using the metric of the highest aspect ratio (Remark 3).
+    pub fn quality_of(pos: [DVec3; 4], metrics: [&Metric; 4], aspect: [f64; 4]) -> f64 {
+        mean_ratio_cubed(pos, metrics[most_anisotropic(aspect)])
     }
     /// η' (signed) of the tet `verts` of `mesh`.
     pub fn quality(&self, mesh: &Mesh, verts: [VertId; 4]) -> f64 {

@@ -23,10 +23,9 @@ use rayon::prelude::*;
 /// Every edge of `mesh` with its metric length (eq. 6), edges sorted by vertex ids.
 /// Computed in parallel; deterministic. O(T log T).
 pub fn measure_edges(mesh: &Mesh, field: &MeshMetric) -> Vec<([VertId; 2], f64)> {
-    mesh.edges()
-        .into_par_iter()
-        .map(|[a, b]| ([a, b], field.length(mesh, a, b)))
-        .collect()
+    let edges = mesh.edges();
+    let lens = crate::stats::edge_lengths(mesh, &edges, field.all());
+    edges.into_iter().zip(lens).collect()
 }
 
 /// Of `measured` edges, those longer than `l_ref`, in the order they are to be split:
