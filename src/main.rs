@@ -88,7 +88,7 @@ struct ModelMesh {
     /// The CAD model (.step/.stp, .brep, .igs/.iges).
     #[arg(long)]
     model: PathBuf,
-    /// The mesh (.msh 4.1/2.2 or .mesh).
+    /// The mesh (.msh 4.1/2.2, .mesh or ASCII .vtu).
     #[arg(long)]
     mesh: PathBuf,
     /// Distance within which a vertex is on a model entity, model units [default:
@@ -147,7 +147,7 @@ impl Band {
 
 #[derive(Args)]
 struct StatsArgs {
-    /// The mesh (.msh 4.1/2.2 or .mesh).
+    /// The mesh (.msh 4.1/2.2, .mesh or ASCII .vtu).
     #[arg(long)]
     mesh: PathBuf,
     /// The metric: shock:T, iso:H, a .sol or a .msh with $NodeData.
@@ -176,13 +176,40 @@ fn stats(a: &StatsArgs) -> Result<ExitCode> {
         source.describe()
     );
     print!("{s}");
+    let mut outputs: Vec<Output> = Vec::new();
     if let Some(out) = &a.json {
-        write_json(out, &s)?;
+        outputs.push((out, Box::new(|| write_json(out, &s))));
     }
     if let Some(v) = &a.vtu {
-        io::vtu::write(v, &file.mesh, &metric_fields(&file.mesh, &metrics))?;
+        outputs.push((
+            v,
+            Box::new(|| {
+                let fields = metric_fields(&file.mesh, &metrics);
+                Ok(io::vtu::write(v, &file.mesh, &fields)?)
+            }),
+        ));
     }
+    write_all_or_none(outputs)?;
     Ok(ExitCode::SUCCESS)
+}
+
+/// An output file and how to write it.
+type Output<'a> = (&'a Path, Box<dyn FnOnce() -> Result<()> + 'a>);
+
+/// Write `outputs` in order, all or none: on the first failure, remove what this run
+/// already wrote and return the error.
+fn write_all_or_none(outputs: Vec<Output>) -> Result<()> {
+    let mut written: Vec<&Path> = Vec::new();
+    for (path, write) in outputs {
+        if let Err(e) = write() {
+            for p in written {
+                let _ = std::fs::remove_file(p);
+            }
+            return Err(e);
+        }
+        written.push(path);
+    }
+    Ok(())
 }
 
 /// Write `value` as pretty JSON through an atomic write.
@@ -365,28 +392,29 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
     if let Some(out) = &r.output {
         println!("\n{out}");
     }
-    // All outputs or none: a failure removes what this run already wrote.
-    let mut written: Vec<&Path> = Vec::new();
-    let result = (|| -> Result<()> {
-        io::write_mesh(&a.output, &file.mesh, io::msh::Encoding::Ascii)?;
-        written.push(&a.output);
-        if let Some(v) = &a.vtu {
-            let fields = metric_fields(&file.mesh, field.all());
-            io::vtu::write(v, &file.mesh, &fields)?;
-            written.push(v);
-        }
-        if let Some(p) = &a.report {
-            write_json(p, &r)?;
-            written.push(p);
-        }
-        Ok(())
-    })();
-    if let Err(e) = result {
-        for p in written {
-            let _ = std::fs::remove_file(p);
-        }
-        return Err(e);
+    let mut outputs: Vec<Output> = vec![(
+        &a.output,
+        Box::new(|| {
+            Ok(io::write_mesh(
+                &a.output,
+                &file.mesh,
+                io::msh::Encoding::Ascii,
+            )?)
+        }),
+    )];
+    if let Some(v) = &a.vtu {
+        outputs.push((
+            v,
+            Box::new(|| {
+                let fields = metric_fields(&file.mesh, field.all());
+                Ok(io::vtu::write(v, &file.mesh, &fields)?)
+            }),
+        ));
     }
+    if let Some(p) = &a.report {
+        outputs.push((p, Box::new(|| write_json(p, &r))));
+    }
+    write_all_or_none(outputs)?;
     println!("wrote {}", a.output.display());
     Ok(if r.converged && r.snap_failures == 0 {
         ExitCode::SUCCESS

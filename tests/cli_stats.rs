@@ -266,6 +266,22 @@ fn stats_errors_exit_nonzero_name_the_file_and_leave_no_json() {
         "1",
     ]);
     assert_eq!(out.status.code(), Some(1));
+    // All outputs or none: a VTU that cannot be written takes the JSON with it.
+    let json = dir.path().join("kept.json");
+    let out = cadapt(&[
+        "stats",
+        "--mesh",
+        mesh.to_str().unwrap(),
+        "--metric",
+        "iso:0.1",
+        "--json",
+        json.to_str().unwrap(),
+        "--vtu",
+        "/no/such/dir/s.vtu",
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/no/such/dir/s.vtu"));
+    assert!(!json.exists(), "the JSON of a failed run was left behind");
     // A usage error is clap's exit 2.
     assert_eq!(cadapt(&["stats"]).status.code(), Some(2));
 }
