@@ -4,12 +4,15 @@
 //! snapping the new boundary vertices onto the model, and then coarsening and shape
 //! correction of what that created.
 //!
-//! Coarsening (§3.2) and shape correction (§3.3) are not implemented yet; the report lists
-//! them under `stages_pending` and the driver runs without them.
+//! Shape correction (§3.3) is not implemented yet; the report lists it under
+//! `stages_pending` and the driver runs without it.
 
-use crate::mesh::Mesh;
+use crate::cavity::{QualityRule, VetoCounts};
+use crate::coarsen::{coarsen, CoarsenRules, CoarsenStats};
+use crate::mesh::{Mesh, VertId};
 use crate::metric::MeshMetric;
 use crate::refine::{measure_edges, refine_edges, select_longer};
+use crate::shape::{correct_shapes, ShapeRules, ShapeStats};
 use crate::snap::{snap_vertices, SnapOptions, SnapStats};
 use crate::stats::{mesh_stats, MeshStats};
 use cadapt_geometry::{GeomError, GeometricModel};
@@ -47,6 +50,17 @@ pub struct Options {
     pub alpha: f64,
     /// Refinement iterations before the driver stops and reports.
     pub max_iterations: usize,
+    /// Fig. 6 lines 1-2 may lower shape, but not below this η' (unless a tet was already
+    /// worse): the first coarsening's floor. Default 0.1.
+    pub coarsen_floor: f64,
+    /// A tet with η' below this counts as flat and no modification creates one. Default
+    /// 1e-6.
+    pub flat: f64,
+    /// Shape correction works on the tets with η' below this (seed §3.3). Default 0.2.
+    pub sliver_threshold: f64,
+    /// Rounds of coarsening and shape correction in the first stage (Fig. 6 lines 1-5),
+    /// repeated while a round still collapses something. Default 3.
+    pub initial_rounds: usize,
     /// Snapping limits.
     #[serde(skip)]
     pub snap: SnapOptions,
@@ -82,8 +96,7 @@ impl Options {
             l_up,
             l_low,
             alpha,
-            max_iterations: 200,
-            snap: SnapOptions::default(),
+            ..Options::default()
         })
     }
 }
@@ -95,6 +108,10 @@ impl Default for Options {
             l_low: 0.5f64.sqrt(),
             alpha: 0.8,
             max_iterations: 200,
+            coarsen_floor: 0.02,
+            flat: 1e-6,
+            sliver_threshold: 0.2,
+            initial_rounds: 5,
             snap: SnapOptions::default(),
         }
     }
@@ -113,6 +130,10 @@ pub struct Iteration {
     pub splits: usize,
     /// Snapping of the new boundary vertices.
     pub snap: SnapStats,
+    /// New short edges given to coarsening (line 13).
+    pub new_short_edges: usize,
+    /// Collapses (plain and compound) of line 13.
+    pub collapses: usize,
     /// Tets after the iteration.
     pub tets: usize,
     /// Wall time, seconds.
@@ -125,6 +146,20 @@ pub struct Iteration {
 pub struct OperationCounts {
     /// Edge splits.
     pub edge_splits: usize,
+    /// Edge collapses (Fig. 12).
+    pub edge_collapses: usize,
+    /// Swap-then-collapse compounds (Fig. 13).
+    pub swap_collapses: usize,
+    /// Vertex relocations in coarsening.
+    pub relocations: usize,
+    /// Edge swaps of shape correction.
+    pub edge_swaps: usize,
+    /// Vertex relocations of shape correction.
+    pub shape_relocations: usize,
+    /// Collapses evaluated.
+    pub collapses_evaluated: usize,
+    /// Refused modifications by reason.
+    pub vetoes: VetoCounts,
     /// Boundary vertices snapped onto the model.
     pub snaps: usize,
     /// Part-way snapping moves.
@@ -138,12 +173,29 @@ pub struct OperationCounts {
 pub struct StageTimes {
     /// Measuring lengths and marking.
     pub mark: f64,
+    /// Coarsening (lines 1-2 and 13).
+    pub coarsen: f64,
+    /// Shape correction (lines 4-5).
+    pub shape: f64,
     /// Subdivision.
     pub refine: f64,
     /// Snapping.
     pub snap: f64,
     /// Whole run, statistics included.
     pub total: f64,
+}
+
+/// Why the refinement loop ended.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Stop {
+    /// `L'_max ≤ L_up` (Fig. 6 line 8).
+    #[default]
+    Converged,
+    /// An iteration could split no marked edge: nothing would change in the next one.
+    Stalled,
+    /// The iteration cap was reached with `L'_max > L_up`.
+    IterationCap,
 }
 
 /// What [`adapt`] did.
@@ -161,6 +213,14 @@ pub struct Report {
     pub input: Option<MeshStats>,
     /// Statistics of the output mesh.
     pub output: Option<MeshStats>,
+    /// The first coarsening (Fig. 6 lines 1-2).
+    pub initial_coarsening: CoarsenStats,
+    /// Tets after the first coarsening.
+    pub tets_after_initial_coarsening: usize,
+    /// The coarsening inside the loop (line 13), summed over iterations.
+    pub loop_coarsening: CoarsenStats,
+    /// Shape correction of the first stage (lines 4-5), summed over its rounds.
+    pub initial_shape: ShapeStats,
     /// Refinement iterations.
     pub iterations: Vec<Iteration>,
     /// Operation counts.
@@ -169,6 +229,8 @@ pub struct Report {
     pub snap_failures: usize,
     /// Whether `L'_max ≤ L_up` at the end.
     pub converged: bool,
+    /// Why the loop ended.
+    pub stop: Stop,
     /// Final `L'_max`.
     pub l_max: f64,
     /// Time per stage.
@@ -186,8 +248,47 @@ pub enum AdaptError {
     Geom(#[from] GeomError),
 }
 
-fn max_length(measured: &[([crate::mesh::VertId; 2], f64)]) -> f64 {
-    measured.par_iter().map(|e| e.1).reduce(|| 0.0, f64::max)
+/// The longest measured edge; NaN if any length is NaN (so a broken metric cannot read as
+/// converged).
+fn max_length(measured: &[([VertId; 2], f64)]) -> f64 {
+    measured.par_iter().map(|e| e.1).reduce(
+        || 0.0,
+        |a, b| {
+            if a.is_nan() || b.is_nan() {
+                f64::NAN
+            } else {
+                a.max(b)
+            }
+        },
+    )
+}
+
+/// Edges shorter than `l_low`, in measured (vertex id) order, those with an end accepted by
+/// `keep`.
+fn select_shorter(
+    measured: &[([VertId; 2], f64)],
+    l_low: f64,
+    keep: impl Fn(VertId) -> bool + Sync,
+) -> Vec<[VertId; 2]> {
+    measured
+        .par_iter()
+        .filter(|(e, l)| *l < l_low && (keep(e[0]) || keep(e[1])))
+        .map(|(e, _)| *e)
+        .collect()
+}
+
+fn count_shape(ops: &mut OperationCounts, s: &ShapeStats) {
+    ops.edge_swaps += s.edge_swaps;
+    ops.shape_relocations += s.relocations;
+    ops.vetoes.merge(&s.vetoes);
+}
+
+fn count_coarsening(ops: &mut OperationCounts, c: &CoarsenStats) {
+    ops.edge_collapses += c.collapses;
+    ops.swap_collapses += c.swap_collapses;
+    ops.relocations += c.relocations;
+    ops.collapses_evaluated += c.collapses_evaluated;
+    ops.vetoes.merge(&c.vetoes);
 }
 
 /// Adapt `mesh` (classified on `model`) to the metric in `field` (Fig. 6). The mesh must pass
@@ -217,63 +318,162 @@ pub fn adapt(
         metric: field.source().describe(),
         input: Some(mesh_stats(mesh, field.all(), opts.l_low, opts.l_up)),
         stages_run: vec![
+            "coarsening (lines 1-2, 13)".into(),
+            "shape correction by edge swap and relocation (lines 4-5)".into(),
             "refinement (lines 7-12, 15)".into(),
             "snapping (line 12)".into(),
         ],
         stages_pending: vec![
-            "coarsening (lines 1-2, 13)".into(),
-            "shape correction (lines 4-5, 14)".into(),
+            "shape correction's sliver analysis and compound operations (Tables 1-2)".into(),
+            "shape correction inside the loop (line 14)".into(),
         ],
         ..Default::default()
     };
 
-    // Lines 1-5: coarsening and shape correction of the input arrive with their issues.
+    // Lines 1-5: the first coarsening may lower shape (down to the floor) and lets new edges
+    // grow up to L'_max (at least L_up, so a fine mesh can come back to unit lengths); shape
+    // correction follows. Both repeat while coarsening still finds something to collapse,
+    // since corrected shapes free collapses that were refused.
+    let t = Instant::now();
+    let measured = measure_edges(mesh, field);
+    let l_cap = max_length(&measured).max(opts.l_up);
+    report.times.mark += t.elapsed().as_secs_f64();
+    let mut short = select_shorter(&measured, opts.l_low, |_| true);
+    for _round in 0..opts.initial_rounds.max(1) {
+        let t = Instant::now();
+        let stage = coarsen(
+            mesh,
+            field,
+            model,
+            &short,
+            &CoarsenRules {
+                l_low: opts.l_low,
+                l_cap,
+                quality: QualityRule::Floor(opts.coarsen_floor),
+                flat: opts.flat,
+            },
+        );
+        count_coarsening(&mut report.operations, &stage);
+        report.initial_coarsening.merge(&stage);
+        report.times.coarsen += t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let shape = correct_shapes(
+            mesh,
+            field,
+            model,
+            &ShapeRules {
+                threshold: opts.sliver_threshold,
+                l_cap,
+                flat: opts.flat,
+                since: 0,
+                l_sized: opts.l_up,
+            },
+        );
+        count_shape(&mut report.operations, &shape);
+        report.initial_shape.merge(&shape);
+        report.times.shape += t.elapsed().as_secs_f64();
+        if stage.collapses + stage.swap_collapses == 0 {
+            break;
+        }
+        short = select_shorter(&measure_edges(mesh, field), opts.l_low, |_| true);
+    }
+    report.tets_after_initial_coarsening = mesh.n_tets();
 
     // Vertices that could not be placed in their iteration, retried at the end.
-    let mut unsnapped: Vec<crate::mesh::VertId> = Vec::new();
+    let mut unsnapped: Vec<VertId> = Vec::new();
     // Line 7 (and 15): one measurement of every edge gives both L'_max and the marks.
     let t = Instant::now();
     let mut measured = measure_edges(mesh, field);
     let mut l_max = max_length(&measured);
     report.times.mark += t.elapsed().as_secs_f64();
+    report.stop = Stop::Converged;
     // Lines 8-16.
-    while l_max > opts.l_up && report.iterations.len() < opts.max_iterations {
+    while l_max > opts.l_up || l_max.is_nan() {
+        if l_max.is_nan() {
+            return Err(AdaptError::InvalidInput(
+                "an edge has a NaN metric length: the metric is not finite".into(),
+            ));
+        }
+        if report.iterations.len() >= opts.max_iterations {
+            report.stop = Stop::IterationCap;
+            break;
+        }
         let it_start = Instant::now();
+        // Line 9. With α = 1, L'_ref = L'_max, and the longest edges are marked themselves.
         let l_ref = (opts.alpha * l_max).max(opts.l_up);
         let t = Instant::now();
-        let marked = select_longer(&measured, l_ref);
+        let marked = select_longer(
+            &measured,
+            if l_ref >= l_max {
+                f64::from_bits(l_max.to_bits() - 1) // the next float below (l_max > 0)
+            } else {
+                l_ref
+            },
+        );
         report.times.mark += t.elapsed().as_secs_f64();
+        // Lines 10-11.
+        let clock = mesh.clock();
         let t = Instant::now();
         let pass = refine_edges(mesh, field, &marked);
         report.times.refine += t.elapsed().as_secs_f64();
+        // Line 12.
         let t = Instant::now();
         let (snap, failed) = snap_vertices(mesh, model, field, &pass.new_boundary, &opts.snap)?;
         unsnapped.extend(failed);
         report.times.snap += t.elapsed().as_secs_f64();
-        // Lines 13-14: coarsening of new short edges and shape correction of what snapping
-        // degraded arrive with their issues.
         report.operations.edge_splits += pass.splits;
         report.operations.snaps += snap.snapped;
         report.operations.snap_partial_moves += snap.partial_moves;
         report.operations.snap_smoothing_moves += snap.smoothed;
+        if pass.splits == 0 {
+            report.stop = Stop::Stalled;
+            break;
+        }
+        // Line 13: the short edges this iteration created, with no shape drop and no edge
+        // longer than the current L'_max.
+        let t = Instant::now();
+        measured = measure_edges(mesh, field);
+        l_max = max_length(&measured);
+        report.times.mark += t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let new_short = select_shorter(&measured, opts.l_low, |v| mesh.vert_birth(v) > clock);
+        let stage = coarsen(
+            mesh,
+            field,
+            model,
+            &new_short,
+            &CoarsenRules {
+                l_low: opts.l_low,
+                l_cap: opts.l_up,
+                quality: QualityRule::NoDrop,
+                flat: opts.flat,
+            },
+        );
+        count_coarsening(&mut report.operations, &stage);
+        report.loop_coarsening.merge(&stage);
+        report.times.coarsen += t.elapsed().as_secs_f64();
+        // Line 14 (slivers that snapping creates) needs the sliver analysis of Table 1 to be
+        // affordable on every iteration; it arrives with the shape-correction issue.
+        // Line 15.
+        if stage.collapses + stage.swap_collapses + stage.relocations > 0 {
+            let t = Instant::now();
+            measured = measure_edges(mesh, field);
+            l_max = max_length(&measured);
+            report.times.mark += t.elapsed().as_secs_f64();
+        }
         let it = Iteration {
             iteration: report.iterations.len() + 1,
             l_max,
             l_ref,
             splits: pass.splits,
             snap,
+            new_short_edges: new_short.len(),
+            collapses: stage.collapses + stage.swap_collapses,
             tets: mesh.n_tets(),
             seconds: it_start.elapsed().as_secs_f64(),
         };
         progress(&it);
         report.iterations.push(it);
-        let t = Instant::now();
-        measured = measure_edges(mesh, field);
-        l_max = max_length(&measured);
-        report.times.mark += t.elapsed().as_secs_f64();
-        if pass.splits == 0 {
-            break;
-        }
     }
     // A last repair attempt on what could not be placed, after the mesh around it changed.
     if !unsnapped.is_empty() {
@@ -288,6 +488,9 @@ pub fn adapt(
     }
     report.l_max = l_max;
     report.converged = l_max <= opts.l_up;
+    if report.converged {
+        report.stop = Stop::Converged;
+    }
     report.output = Some(mesh_stats(mesh, field.all(), opts.l_low, opts.l_up));
     report.times.total = start.elapsed().as_secs_f64();
     Ok(report)

@@ -1,14 +1,18 @@
 //! The one mechanism every modification goes through (DESIGN section 4): a set of tets to
-//! remove, new tets over the same cavity boundary, new vertices, and the boundary cells that
-//! change. A cavity is *evaluated* without touching the mesh, then *applied*; metric transfer
-//! to new vertices happens at apply and nowhere else.
+//! remove, new tets over the same cavity boundary, new, moved and removed vertices, and the
+//! boundary cells that change. A cavity is *evaluated* without touching the mesh (figures in
+//! metric space, then a typed [`Veto`] or acceptance under [`Rules`]), then *applied*;
+//! metric transfer to new and moved vertices happens at apply and nowhere else. An applied
+//! cavity can be undone ([`Cavity::apply_undoable`]), which is how compound operations
+//! (swap then collapse, split then collapse) try a second step and back out of the first.
 
-use crate::mesh::{GeomEntity, Mesh, Params, SegId, TetId, TriId, VertId};
+use crate::mesh::{GeomEntity, Mesh, Params, SegId, TetId, TriId, VertId, TET_EDGES};
 use crate::metric::{MeshMetric, Metric};
 use glam::DVec3;
+use serde::Serialize;
 
 /// A vertex of a new cell: an existing one, or the `i`-th new vertex of the cavity.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub enum V {
     /// An existing vertex.
     Old(VertId),
@@ -29,6 +33,18 @@ pub struct NewVertex {
     pub parents: Vec<(VertId, f64)>,
 }
 
+/// An existing vertex the cavity moves (relocation, snapping). It keeps its id and its model
+/// entity; every tet around it must be among [`Cavity::remove_tets`] and be added back.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MovedVertex {
+    /// The vertex.
+    pub vert: VertId,
+    /// New physical position.
+    pub pos: DVec3,
+    /// New parameters on its model entity.
+    pub params: Params,
+}
+
 /// A local modification, not yet applied.
 #[derive(Clone, Debug, Default)]
 pub struct Cavity {
@@ -46,6 +62,10 @@ pub struct Cavity {
     pub remove_segs: Vec<SegId>,
     /// Segments added, with their model edge tag.
     pub add_segs: Vec<([V; 2], i32)>,
+    /// Vertices moved.
+    pub move_verts: Vec<MovedVertex>,
+    /// Vertices removed (a collapse's): no cell may use them once the cavity is applied.
+    pub remove_verts: Vec<VertId>,
 }
 
 /// What a cavity would do, measured in metric space.
@@ -53,11 +73,14 @@ pub struct Cavity {
 pub struct Evaluation {
     /// Smallest signed physical volume of a new tet, model units³ (≤ 0: inverted or flat).
     pub min_volume: f64,
-    /// Worst η' of the new tets (signed).
+    /// Worst η' of the new tets (signed; eq. 10).
     pub worst_quality: f64,
-    /// Longest new edge in metric space.
+    /// Worst η' of the removed tets, for "improves" and "no shape drop" decisions.
+    pub worst_quality_before: f64,
+    /// Longest new edge in metric space: every edge of a new tet that is not an edge of a
+    /// removed tet, or that ends at a new or moved vertex (infinite-free: 0 if none).
     pub max_length: f64,
-    /// Shortest new edge in metric space.
+    /// Shortest new edge in metric space (∞ if none).
     pub min_length: f64,
     /// Whether every new cell's vertices lie in the closure of its entity (Fig. 14).
     pub classification_ok: bool,
@@ -70,6 +93,147 @@ impl Evaluation {
     }
 }
 
+/// Why a modification was refused: the named predicate that refused it (STYLE: refine's
+/// veto predicates). Counted by reason in the report.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Veto {
+    /// A new tet would have non-positive physical volume.
+    Inverted,
+    /// A new tet would have η' below the flat threshold.
+    Flat,
+    /// A new edge would be longer than allowed in metric space.
+    TooLong,
+    /// The worst η' would fall below what the rule allows.
+    QualityDrop,
+    /// A cell would leave its model entity, or a vertex would move off its own (Fig. 14).
+    Classification(&'static str),
+    /// The mesh topology would break: link condition, doubled or pinched cells, a model
+    /// entity left without mesh entities.
+    Topology(&'static str),
+    /// The boundary surface would deviate from the model (normals turning over).
+    Geometry(&'static str),
+}
+
+impl std::fmt::Display for Veto {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Veto::Inverted => write!(f, "inverted"),
+            Veto::Flat => write!(f, "flat"),
+            Veto::TooLong => write!(f, "too_long"),
+            Veto::QualityDrop => write!(f, "quality_drop"),
+            Veto::Classification(why) => write!(f, "classification: {why}"),
+            Veto::Topology(why) => write!(f, "topology: {why}"),
+            Veto::Geometry(why) => write!(f, "geometry: {why}"),
+        }
+    }
+}
+
+/// Refusals counted by reason.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct VetoCounts {
+    /// [`Veto::Inverted`].
+    pub inverted: usize,
+    /// [`Veto::Flat`].
+    pub flat: usize,
+    /// [`Veto::TooLong`].
+    pub too_long: usize,
+    /// [`Veto::QualityDrop`].
+    pub quality_drop: usize,
+    /// [`Veto::Classification`].
+    pub classification: usize,
+    /// [`Veto::Topology`].
+    pub topology: usize,
+    /// [`Veto::Geometry`].
+    pub geometry: usize,
+}
+
+impl VetoCounts {
+    /// Count one refusal.
+    pub fn add(&mut self, v: Veto) {
+        match v {
+            Veto::Inverted => self.inverted += 1,
+            Veto::Flat => self.flat += 1,
+            Veto::TooLong => self.too_long += 1,
+            Veto::QualityDrop => self.quality_drop += 1,
+            Veto::Classification(_) => self.classification += 1,
+            Veto::Topology(_) => self.topology += 1,
+            Veto::Geometry(_) => self.geometry += 1,
+        }
+    }
+    /// Add every count of `other`.
+    pub fn merge(&mut self, other: &VetoCounts) {
+        self.inverted += other.inverted;
+        self.flat += other.flat;
+        self.too_long += other.too_long;
+        self.quality_drop += other.quality_drop;
+        self.classification += other.classification;
+        self.topology += other.topology;
+        self.geometry += other.geometry;
+    }
+    /// All refusals.
+    pub fn total(&self) -> usize {
+        self.inverted
+            + self.flat
+            + self.too_long
+            + self.quality_drop
+            + self.classification
+            + self.topology
+            + self.geometry
+    }
+}
+
+/// What the new worst η' may be relative to the removed tets' worst.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum QualityRule {
+    /// No shape drop: new worst ≥ old worst (Fig. 6 line 13's coarsening).
+    NoDrop,
+    /// New worst ≥ min(floor, old worst): shape may drop, but not below `floor` unless it
+    /// was already lower (Fig. 6 lines 1-2).
+    Floor(f64),
+    /// Strict improvement: new worst > old worst (shape correction, relocation).
+    Improve,
+}
+
+/// Acceptance limits for a cavity, in metric space.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Rules {
+    /// A new tet with η' below this is flat.
+    pub flat: f64,
+    /// Longest new edge allowed.
+    pub max_length: f64,
+    /// Shape rule.
+    pub quality: QualityRule,
+}
+
+impl Evaluation {
+    /// Accept or refuse under `rules`, checking in the order classification, inversion,
+    /// flatness, length, shape.
+    pub fn judge(&self, rules: &Rules) -> Result<(), Veto> {
+        if !self.classification_ok {
+            return Err(Veto::Classification("a new cell leaves its model entity"));
+        }
+        if self.min_volume <= 0.0 || self.worst_quality <= 0.0 {
+            return Err(Veto::Inverted);
+        }
+        if self.worst_quality < rules.flat {
+            return Err(Veto::Flat);
+        }
+        if self.max_length > rules.max_length {
+            return Err(Veto::TooLong);
+        }
+        let ok = match rules.quality {
+            QualityRule::NoDrop => self.worst_quality >= self.worst_quality_before,
+            QualityRule::Floor(f) => self.worst_quality >= f.min(self.worst_quality_before),
+            QualityRule::Improve => self.worst_quality > self.worst_quality_before,
+        };
+        if ok {
+            Ok(())
+        } else {
+            Err(Veto::QualityDrop)
+        }
+    }
+}
+
 /// What an applied cavity created.
 #[derive(Clone, Debug, Default)]
 pub struct Applied {
@@ -79,10 +243,85 @@ pub struct Applied {
     pub tets: Vec<TetId>,
 }
 
+/// Everything needed to take an applied cavity back (see [`Undo::undo`]).
+#[derive(Clone, Debug, Default)]
+pub struct Undo {
+    created_verts: Vec<VertId>,
+    added_tets: Vec<TetId>,
+    added_tris: Vec<TriId>,
+    added_segs: Vec<SegId>,
+    removed_tets: Vec<([VertId; 4], i32)>,
+    removed_tris: Vec<([VertId; 3], i32)>,
+    removed_segs: Vec<([VertId; 2], i32)>,
+    moved: Vec<(VertId, DVec3, Params, Metric)>,
+    removed_verts: Vec<RemovedVertex>,
+}
+
+#[derive(Clone, Debug)]
+struct RemovedVertex {
+    id: VertId,
+    pos: DVec3,
+    class: Option<GeomEntity>,
+    params: Params,
+    birth: u64,
+    metric: Metric,
+}
+
+impl Undo {
+    /// Restore the mesh and metrics as they were before the cavity was applied. Must be
+    /// called last-in first-out (nothing else applied in between that is not undone first).
+    /// Vertices keep their ids and handles; the restored tets, triangles and segments are
+    /// the same cells in possibly other slots, with new tet handles.
+    pub fn undo(self, mesh: &mut Mesh, field: &mut MeshMetric) {
+        for t in &self.added_tets {
+            mesh.remove_tet(*t);
+        }
+        for f in &self.added_tris {
+            mesh.remove_tri(*f);
+        }
+        for s in &self.added_segs {
+            mesh.remove_seg(*s);
+        }
+        for v in self.created_verts.iter().rev() {
+            mesh.remove_vertex(*v);
+        }
+        for r in self.removed_verts.iter().rev() {
+            mesh.revive_vertex(r.id, r.pos, r.class, r.params, r.birth);
+            field.set(r.id, r.metric);
+        }
+        for (v, pos, params, m) in self.moved.iter().rev() {
+            mesh.set_coord(*v, *pos);
+            mesh.set_vert_class(*v, mesh.vert_class(*v), *params);
+            field.set(*v, *m);
+        }
+        for (tv, r) in &self.removed_tets {
+            mesh.add_tet(*tv, *r);
+        }
+        for (fv, face) in &self.removed_tris {
+            mesh.add_tri(*fv, *face);
+        }
+        for (sv, edge) in &self.removed_segs {
+            mesh.add_seg(*sv, *edge);
+        }
+    }
+}
+
+fn key(a: V, b: V) -> (V, V) {
+    if a < b {
+        (a, b)
+    } else {
+        (b, a)
+    }
+}
+
 impl Cavity {
+    fn moved(&self, x: VertId) -> Option<&MovedVertex> {
+        self.move_verts.iter().find(|m| m.vert == x)
+    }
+
     fn pos(&self, mesh: &Mesh, v: V) -> DVec3 {
         match v {
-            V::Old(x) => mesh.coord(x),
+            V::Old(x) => self.moved(x).map_or_else(|| mesh.coord(x), |m| m.pos),
             V::New(i) => self.new_verts[i].pos,
         }
     }
@@ -94,29 +333,46 @@ impl Cavity {
         }
     }
 
-    /// Measure the cavity without changing the mesh.
+    /// Measure the cavity without changing the mesh. Cost: O(cells of the cavity) metric
+    /// evaluations (new vertices' metrics come from the field's source).
     pub fn evaluate(&self, mesh: &Mesh, field: &MeshMetric) -> Evaluation {
         let new_metrics: Vec<Metric> = self
             .new_verts
             .iter()
             .map(|n| field.for_new_vertex(n.pos, &n.parents))
+            .chain(
+                self.move_verts
+                    .iter()
+                    .map(|m| field.for_new_vertex(m.pos, &[(m.vert, 1.0)])),
+            )
             .collect();
         let new_aspect: Vec<f64> = new_metrics.iter().map(Metric::aspect_ratio).collect();
+        let nn = self.new_verts.len();
+        let moved_index = |x: VertId| self.move_verts.iter().position(|m| m.vert == x);
         let metric = |v: V| -> Metric {
             match v {
-                V::Old(x) => *field.at(x),
+                V::Old(x) => moved_index(x).map_or(*field.at(x), |k| new_metrics[nn + k]),
                 V::New(i) => new_metrics[i],
             }
         };
         let aspect = |v: V| -> f64 {
             match v {
-                V::Old(x) => field.aspect(x),
+                V::Old(x) => moved_index(x).map_or(field.aspect(x), |k| new_aspect[nn + k]),
                 V::New(i) => new_aspect[i],
             }
+        };
+        let changed = |v: V| match v {
+            V::New(_) => true,
+            V::Old(x) => moved_index(x).is_some(),
         };
         let mut e = Evaluation {
             min_volume: f64::INFINITY,
             worst_quality: f64::INFINITY,
+            worst_quality_before: self
+                .remove_tets
+                .iter()
+                .map(|t| field.quality(mesh, mesh.tet(*t)))
+                .fold(f64::INFINITY, f64::min),
             max_length: 0.0,
             min_length: f64::INFINITY,
             classification_ok: true,
@@ -127,6 +383,16 @@ impl Cavity {
             Some(c) if topo.is_empty() => c.dim < cell.dim || c == cell,
             Some(c) => topo.is_in_closure_of(c, cell),
         };
+        let mut old_edges: Vec<(V, V)> = self
+            .remove_tets
+            .iter()
+            .flat_map(|t| {
+                let tv = mesh.tet(*t);
+                TET_EDGES.map(|[a, b]| key(V::Old(tv[a]), V::Old(tv[b])))
+            })
+            .collect();
+        old_edges.sort_unstable();
+        old_edges.dedup();
         let mut edges: Vec<(V, V)> = Vec::new();
         for (tv, region) in &self.add_tets {
             let p = tv.map(|v| self.pos(mesh, v));
@@ -140,10 +406,10 @@ impl Cavity {
                     e.classification_ok = false;
                 }
             }
-            for [a, b] in crate::mesh::TET_EDGES {
-                let (x, y) = (tv[a], tv[b]);
-                if matches!(x, V::New(_)) || matches!(y, V::New(_)) {
-                    edges.push((x, y));
+            for [a, b] in TET_EDGES {
+                let k = key(tv[a], tv[b]);
+                if changed(k.0) || changed(k.1) || old_edges.binary_search(&k).is_err() {
+                    edges.push(k);
                 }
             }
         }
@@ -161,6 +427,8 @@ impl Cavity {
                 }
             }
         }
+        edges.sort_unstable();
+        edges.dedup();
         for (x, y) in edges {
             let l = crate::metric::edge_length(
                 self.pos(mesh, x),
@@ -174,9 +442,37 @@ impl Cavity {
         e
     }
 
+    /// [`Cavity::evaluate`], then [`Evaluation::judge`] under `rules`.
+    pub fn assess(
+        &self,
+        mesh: &Mesh,
+        field: &MeshMetric,
+        rules: &Rules,
+    ) -> Result<Evaluation, Veto> {
+        let e = self.evaluate(mesh, field);
+        e.judge(rules).map(|()| e)
+    }
+
     /// Apply the cavity: create the vertices (with their metric from the field's source),
-    /// remove and add the cells. The caller has evaluated it.
+    /// move and remove vertices, remove and add the cells. The caller has evaluated it.
     pub fn apply(self, mesh: &mut Mesh, field: &mut MeshMetric) -> Applied {
+        self.apply_impl(mesh, field, None)
+    }
+
+    /// [`Cavity::apply`], also returning what [`Undo::undo`] needs to take it back. Costs a
+    /// copy of the removed cells.
+    pub fn apply_undoable(self, mesh: &mut Mesh, field: &mut MeshMetric) -> (Applied, Undo) {
+        let mut undo = Undo::default();
+        let applied = self.apply_impl(mesh, field, Some(&mut undo));
+        (applied, undo)
+    }
+
+    fn apply_impl(
+        self,
+        mesh: &mut Mesh,
+        field: &mut MeshMetric,
+        mut undo: Option<&mut Undo>,
+    ) -> Applied {
         let mut out = Applied::default();
         for n in &self.new_verts {
             let m = field.for_new_vertex(n.pos, &n.parents);
@@ -184,28 +480,73 @@ impl Cavity {
             field.set(v, m);
             out.verts.push(v);
         }
+        for mv in &self.move_verts {
+            let m = field.for_new_vertex(mv.pos, &[(mv.vert, 1.0)]);
+            if let Some(u) = undo.as_deref_mut() {
+                u.moved.push((
+                    mv.vert,
+                    mesh.coord(mv.vert),
+                    mesh.vert_params(mv.vert),
+                    *field.at(mv.vert),
+                ));
+            }
+            mesh.set_coord(mv.vert, mv.pos);
+            mesh.set_vert_class(mv.vert, mesh.vert_class(mv.vert), mv.params);
+            field.set(mv.vert, m);
+        }
         let id = |v: V| match v {
             V::Old(x) => x,
             V::New(i) => out.verts[i],
         };
         for t in &self.remove_tets {
+            if let Some(u) = undo.as_deref_mut() {
+                u.removed_tets.push((mesh.tet(*t), mesh.tet_region(*t)));
+            }
             mesh.remove_tet(*t);
         }
         for f in &self.remove_tris {
+            if let Some(u) = undo.as_deref_mut() {
+                u.removed_tris.push((mesh.tri(*f), mesh.tri_face(*f)));
+            }
             mesh.remove_tri(*f);
         }
         for s in &self.remove_segs {
+            if let Some(u) = undo.as_deref_mut() {
+                u.removed_segs.push((mesh.seg(*s), mesh.seg_edge(*s)));
+            }
             mesh.remove_seg(*s);
         }
         for (tv, r) in &self.add_tets {
             let t = mesh.add_tet(tv.map(id), *r);
             out.tets.push(t);
         }
+        let mut tris = Vec::new();
         for (fv, face) in &self.add_tris {
-            mesh.add_tri(fv.map(id), *face);
+            tris.push(mesh.add_tri(fv.map(id), *face));
         }
+        let mut segs = Vec::new();
         for (sv, edge) in &self.add_segs {
-            mesh.add_seg(sv.map(id), *edge);
+            segs.push(mesh.add_seg(sv.map(id), *edge));
+        }
+        // Vertices go last, so an immediate undo finds their slots at the free list's end.
+        for v in &self.remove_verts {
+            if let Some(u) = undo.as_deref_mut() {
+                u.removed_verts.push(RemovedVertex {
+                    id: *v,
+                    pos: mesh.coord(*v),
+                    class: mesh.vert_class(*v),
+                    params: mesh.vert_params(*v),
+                    birth: mesh.vert_birth(*v),
+                    metric: *field.at(*v),
+                });
+            }
+            mesh.remove_vertex(*v);
+        }
+        if let Some(u) = undo {
+            u.created_verts = out.verts.clone();
+            u.added_tets = out.tets.clone();
+            u.added_tris = tris;
+            u.added_segs = segs;
         }
         out
     }

@@ -368,24 +368,42 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
         "stages not implemented yet (skipped): {}",
         r.stages_pending.join(", ")
     );
-    println!(" iter    L'max    L'ref    splits  snapped  failed      tets");
+    let c0 = &r.initial_coarsening;
+    println!(
+        "initial coarsening: {} tets -> {} ({} collapses, {} swap-collapses, {} relocations; {} refused)",
+        r.input.as_ref().map_or(0, |s| s.tets),
+        r.tets_after_initial_coarsening,
+        c0.collapses,
+        c0.swap_collapses,
+        c0.relocations,
+        c0.vetoes.total()
+    );
+    println!(" iter    L'max    L'ref    splits  snapped  failed collapses      tets");
     for it in &r.iterations {
         println!(
-            " {:>4} {:>8.3} {:>8.3} {:>9} {:>8} {:>7} {:>9}",
-            it.iteration, it.l_max, it.l_ref, it.splits, it.snap.snapped, it.snap.failed, it.tets
+            " {:>4} {:>8.3} {:>8.3} {:>9} {:>8} {:>7} {:>9} {:>9}",
+            it.iteration,
+            it.l_max,
+            it.l_ref,
+            it.splits,
+            it.snap.snapped,
+            it.snap.failed,
+            it.collapses,
+            it.tets
         );
     }
     println!(
-        "final L'max {:.4} ({}), snap failures {}, {:.2} s (mark {:.2}, refine {:.2}, snap {:.2})",
+        "final L'max {:.4} ({}), snap failures {}, {:.2} s (mark {:.2}, coarsen {:.2}, refine {:.2}, snap {:.2})",
         r.l_max,
-        if r.converged {
-            "<= L_up"
-        } else {
-            "NOT converged: iteration cap"
+        match r.stop {
+            cadapt::adapt::Stop::Converged => "<= L_up",
+            cadapt::adapt::Stop::Stalled => "NOT converged: stalled, no marked edge could be split",
+            cadapt::adapt::Stop::IterationCap => "NOT converged: iteration cap",
         },
         r.snap_failures,
         r.times.total,
         r.times.mark,
+        r.times.coarsen,
         r.times.refine,
         r.times.snap
     );

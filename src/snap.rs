@@ -10,7 +10,8 @@
 //! after neighbours have changed. Vertices still off the model after the last round are
 //! reported; the target is none.
 
-use crate::mesh::{Mesh, VertId};
+use crate::cavity::{Cavity, MovedVertex, V};
+use crate::mesh::{Mesh, Params, VertId};
 use crate::metric::MeshMetric;
 use cadapt_geometry::{GeomError, GeometricModel};
 use glam::DVec3;
@@ -80,10 +81,24 @@ fn worst_if_moved(
     Some(worst)
 }
 
-fn move_vertex(mesh: &mut Mesh, field: &mut MeshMetric, v: VertId, x: DVec3) {
-    let m = field.for_new_vertex(x, &[(v, 1.0)]);
-    mesh.set_coord(v, x);
-    field.set(v, m);
+/// Move `v` to `x` (with parameters `params` on its entity) through the cavity, the one place
+/// where positions and metrics change.
+fn move_vertex(mesh: &mut Mesh, field: &mut MeshMetric, v: VertId, x: DVec3, params: Params) {
+    let star = mesh.vert_tets(v).to_vec();
+    Cavity {
+        add_tets: star
+            .iter()
+            .map(|t| (mesh.tet(*t).map(V::Old), mesh.tet_region(*t)))
+            .collect(),
+        remove_tets: star,
+        move_verts: vec![MovedVertex {
+            vert: v,
+            pos: x,
+            params,
+        }],
+        ..Default::default()
+    }
+    .apply(mesh, field);
 }
 
 fn worst_around(mesh: &Mesh, field: &MeshMetric, v: VertId) -> f64 {
@@ -123,7 +138,7 @@ fn smooth_interior_neighbours(
         let before = worst_around(mesh, field, w);
         if let Some(after) = worst_if_moved(mesh, field, w, c, min_quality) {
             if after > before {
-                move_vertex(mesh, field, w, c);
+                move_vertex(mesh, field, w, c, mesh.vert_params(w));
                 moved += 1;
             }
         }
@@ -170,10 +185,11 @@ pub fn snap_vertices(
             let d = target.distance(x);
             let on = d <= 1e-14 * (1.0 + target.length());
             if on || worst_if_moved(mesh, field, v, target, opts.min_quality).is_some() {
-                if !on {
-                    move_vertex(mesh, field, v, target);
+                if on {
+                    mesh.set_vert_class(v, Some(e), params);
+                } else {
+                    move_vertex(mesh, field, v, target, params);
                 }
-                mesh.set_vert_class(v, Some(e), params);
                 stats.snapped += 1;
                 stats.max_move = stats.max_move.max(d);
                 progress = true;
@@ -182,8 +198,7 @@ pub fn snap_vertices(
             let smoothed = smooth_interior_neighbours(mesh, field, v, opts.min_quality);
             stats.smoothed += smoothed;
             if smoothed > 0 && worst_if_moved(mesh, field, v, target, opts.min_quality).is_some() {
-                move_vertex(mesh, field, v, target);
-                mesh.set_vert_class(v, Some(e), params);
+                move_vertex(mesh, field, v, target, params);
                 stats.snapped += 1;
                 stats.max_move = stats.max_move.max(d);
                 progress = true;
@@ -192,7 +207,7 @@ pub fn snap_vertices(
             for f in [0.5, 0.25, 0.125] {
                 let q = x + (target - x) * f;
                 if worst_if_moved(mesh, field, v, q, opts.min_quality).is_some() {
-                    move_vertex(mesh, field, v, q);
+                    move_vertex(mesh, field, v, q, mesh.vert_params(v));
                     stats.partial_moves += 1;
                     progress = true;
                     break;

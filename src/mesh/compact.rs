@@ -47,9 +47,11 @@ impl Mesh {
         squeeze(&mut self.vert_tets, &va, VertId::from_idx);
         squeeze(&mut self.vert_tris, &va, VertId::from_idx);
         squeeze(&mut self.vert_segs, &va, VertId::from_idx);
+        squeeze(&mut self.vert_birth, &va, VertId::from_idx);
         squeeze(&mut self.vert_alive, &va, VertId::from_idx);
         let tets = squeeze(&mut self.tet_verts, &ta, TetId::from_idx);
         squeeze(&mut self.tet_region, &ta, TetId::from_idx);
+        squeeze(&mut self.tet_birth, &ta, TetId::from_idx);
         let tris = squeeze(&mut self.tri_verts, &fa, TriId::from_idx);
         squeeze(&mut self.tri_face, &fa, TriId::from_idx);
         let segs = squeeze(&mut self.seg_verts, &sa, SegId::from_idx);

@@ -46,11 +46,13 @@ pub struct Mesh {
     vert_tets: Vec<Vec<TetId>>,
     vert_tris: Vec<Vec<TriId>>,
     vert_segs: Vec<Vec<SegId>>,
+    vert_birth: Vec<u64>,
     free_verts: Vec<VertId>,
     n_verts: usize,
 
     tet_verts: Vec<[VertId; 4]>,
     tet_region: Vec<i32>,
+    tet_birth: Vec<u64>,
     free_tets: Vec<TetId>,
     n_tets: usize,
 
@@ -64,9 +66,32 @@ pub struct Mesh {
     free_segs: Vec<SegId>,
     n_segs: usize,
 
+    /// Monotone counter stamped on every vertex and tet at creation (see [`VertHandle`]).
+    clock: u64,
+
     /// The model topology the mesh is classified on, as read from a mesh file's `$Entities`
     /// or built from a geometric model; empty for an unclassified mesh.
     pub topology: ModelTopology,
+}
+
+/// A vertex id pinned to one life of its slot: after the vertex is removed and the free list
+/// gives the slot to a new vertex, [`Mesh::resolve_vert`] returns None for the old handle.
+/// Dynamic lists (coarsening, shape correction) hold handles, never bare ids.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct VertHandle {
+    /// The slot.
+    pub id: VertId,
+    /// The mesh clock when the vertex was created.
+    pub birth: u64,
+}
+
+/// A tet id pinned to one life of its slot (as [`VertHandle`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct TetHandle {
+    /// The slot.
+    pub id: TetId,
+    /// The mesh clock when the tet was created.
+    pub birth: u64,
 }
 
 /// Reuse a free slot or push a new one; returns the index.
@@ -95,6 +120,8 @@ impl Mesh {
         self.vert_params.reserve(verts);
         self.vert_alive.reserve(verts);
         self.vert_tets.reserve(verts);
+        self.vert_birth.reserve(verts);
+        self.tet_birth.reserve(tets);
         self.vert_tris.reserve(verts);
         self.vert_segs.reserve(verts);
         self.tet_verts.reserve(tets);
@@ -114,8 +141,123 @@ impl Mesh {
         put(&mut self.vert_tets, i, Vec::new());
         put(&mut self.vert_tris, i, Vec::new());
         put(&mut self.vert_segs, i, Vec::new());
+        self.clock += 1;
+        put(&mut self.vert_birth, i, self.clock);
         self.n_verts += 1;
         VertId::from_idx(i)
+    }
+
+    /// Bring the dead vertex `v` back to life in its own slot with its old `birth`, for
+    /// undoing a modification that removed it. Valid only while no vertex was added since
+    /// `v` was removed (undo is last-in first-out), so no handle to the slot's other life
+    /// can exist. O(1) when `v` is the most recently freed slot. Returns false if `v` is
+    /// alive or not free.
+    pub fn revive_vertex(
+        &mut self,
+        v: VertId,
+        x: DVec3,
+        class: Option<GeomEntity>,
+        params: Params,
+        birth: u64,
+    ) -> bool {
+        let Some(p) = self.free_verts.iter().rposition(|&f| f == v) else {
+            return false;
+        };
+        self.free_verts.remove(p);
+        let i = v.idx();
+        self.coords[i] = x;
+        self.vert_class[i] = class;
+        self.vert_params[i] = params;
+        self.vert_alive[i] = true;
+        self.vert_birth[i] = birth;
+        self.n_verts += 1;
+        true
+    }
+
+    /// The handle of live vertex `v`.
+    #[inline]
+    pub fn vert_handle(&self, v: VertId) -> VertHandle {
+        VertHandle {
+            id: v,
+            birth: self.vert_birth[v.idx()],
+        }
+    }
+    /// The vertex `h` names, if that life of the slot is still alive.
+    #[inline]
+    pub fn resolve_vert(&self, h: VertHandle) -> Option<VertId> {
+        (self.is_vert_alive(h.id) && self.vert_birth[h.id.idx()] == h.birth).then_some(h.id)
+    }
+    /// The clock stamp of `v`'s creation: vertices created after a reading of
+    /// [`Mesh::clock`] have a larger stamp.
+    #[inline]
+    pub fn vert_birth(&self, v: VertId) -> u64 {
+        self.vert_birth[v.idx()]
+    }
+    /// The mesh clock: the stamp of the last vertex or tet created.
+    pub fn clock(&self) -> u64 {
+        self.clock
+    }
+    /// Vertices sharing an edge with `v`, sorted by id. O(local): the tets around `v`.
+    pub fn vert_neighbours(&self, v: VertId) -> Vec<VertId> {
+        let mut out: Vec<VertId> = self
+            .vert_tets(v)
+            .iter()
+            .flat_map(|t| self.tet(*t))
+            .filter(|w| *w != v)
+            .collect();
+        out.sort_unstable();
+        out.dedup();
+        out
+    }
+    /// The tets around edge `ab` in cyclic order, with the ring vertex each consecutive pair
+    /// shares: for ring position `i`, tet `tets[i]` has vertices `a, b, ring[i], ring[i+1]`.
+    /// Closed rings (interior edges) have as many ring vertices as tets; open ones (edges on
+    /// the boundary of the tet complex) have one more and start at a boundary face. None if
+    /// `ab` is not an edge or its tets do not form one fan (a non-manifold edge).
+    /// O(k²) for k tets around the edge.
+    pub fn edge_ring(&self, a: VertId, b: VertId) -> Option<EdgeRing> {
+        let tets = self.edge_tets(a, b);
+        if tets.is_empty() {
+            return None;
+        }
+        // The two other vertices of each tet, ordered so that (a, b, c, d) is positive.
+        let others: Vec<[VertId; 2]> = tets
+            .iter()
+            .map(|t| {
+                let tv = self.tet(*t);
+                let rest: Vec<VertId> = tv.iter().copied().filter(|x| *x != a && *x != b).collect();
+                let (c, d) = (rest[0], rest[1]);
+                if parity_of(tv, [a, b, c, d]) {
+                    [c, d]
+                } else {
+                    [d, c]
+                }
+            })
+            .collect();
+        // Start at a tet whose first ring vertex ends no other tet (an open fan's start).
+        let start = (0..tets.len())
+            .find(|&i| !others.iter().any(|o| o[1] == others[i][0]))
+            .unwrap_or(0);
+        let mut order = vec![start];
+        let mut used = vec![false; tets.len()];
+        used[start] = true;
+        let mut ring = vec![others[start][0], others[start][1]];
+        while order.len() < tets.len() {
+            let last = *ring.last()?;
+            let next = (0..tets.len()).find(|&j| !used[j] && others[j][0] == last)?;
+            used[next] = true;
+            order.push(next);
+            ring.push(others[next][1]);
+        }
+        let closed = ring.first() == ring.last();
+        if closed {
+            ring.pop();
+        }
+        Some(EdgeRing {
+            tets: order.into_iter().map(|i| tets[i]).collect(),
+            ring,
+            closed,
+        })
     }
 
     /// Remove vertex `v`. Requires that no tet, triangle or segment uses it (cells are the
@@ -231,6 +373,8 @@ impl Mesh {
         let i = take_slot(&mut self.free_tets, self.tet_verts.len(), TetId::idx);
         put(&mut self.tet_verts, i, verts);
         put(&mut self.tet_region, i, region);
+        self.clock += 1;
+        put(&mut self.tet_birth, i, self.clock);
         let t = TetId::from_idx(i);
         for v in verts {
             self.vert_tets[v.idx()].push(t);
@@ -283,6 +427,19 @@ impl Mesh {
     /// Raw tet array indexed by tet id; dead slots have `u32::MAX` as their first vertex.
     pub fn tet_slots(&self) -> &[[VertId; 4]] {
         &self.tet_verts
+    }
+    /// The handle of live tet `t`.
+    #[inline]
+    pub fn tet_handle(&self, t: TetId) -> TetHandle {
+        TetHandle {
+            id: t,
+            birth: self.tet_birth[t.idx()],
+        }
+    }
+    /// The tet `h` names, if that life of the slot is still alive.
+    #[inline]
+    pub fn resolve_tet(&self, h: TetHandle) -> Option<TetId> {
+        (self.is_tet_alive(h.id) && self.tet_birth[h.id.idx()] == h.birth).then_some(h.id)
     }
     /// Region tag of `t` (0: not classified yet).
     #[inline]
@@ -473,11 +630,37 @@ impl Mesh {
             + adj
             + self.tet_verts.capacity() * size_of::<[VertId; 4]>()
             + self.tet_region.capacity() * size_of::<i32>()
+            + (self.vert_birth.capacity() + self.tet_birth.capacity()) * size_of::<u64>()
             + self.tri_verts.capacity() * size_of::<[VertId; 3]>()
             + self.tri_face.capacity() * size_of::<i32>()
             + self.seg_verts.capacity() * size_of::<[VertId; 2]>()
             + self.seg_edge.capacity() * size_of::<i32>()
     }
+}
+
+/// The ordered ring of tets around an edge: see [`Mesh::edge_ring`].
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct EdgeRing {
+    /// Tets in cyclic order around the edge.
+    pub tets: Vec<TetId>,
+    /// Ring vertices: tet `i` spans `ring[i]` and `ring[(i + 1) % ring.len()]`.
+    pub ring: Vec<VertId>,
+    /// Whether the ring closes (an edge interior to the tet complex).
+    pub closed: bool,
+}
+
+/// Whether `p` is an even permutation of `tv` (both hold the same four vertices).
+fn parity_of(tv: [VertId; 4], p: [VertId; 4]) -> bool {
+    let mut perm = p.map(|x| tv.iter().position(|y| *y == x).unwrap_or(0));
+    let mut even = true;
+    for i in 0..4 {
+        while perm[i] != i {
+            let j = perm[i];
+            perm.swap(i, j);
+            even = !even;
+        }
+    }
+    even
 }
 
 /// Signed volume of the tet `p` (physical, model units³): `det(p1-p0, p2-p0, p3-p0) / 6`.

@@ -1,6 +1,30 @@
-//! Local mesh modifications. Each builds a [`crate::cavity::Cavity`]; the caller evaluates
-//! and applies it.
+//! Local mesh modifications. Each builds a [`crate::cavity::Cavity`] (or says with a
+//! [`crate::cavity::Veto`] why it cannot); the caller evaluates and applies it.
 
+mod collapse;
+mod relocate;
 mod split;
+mod swap;
 
+pub use collapse::{collapse_edge, MAX_NORMAL_TURN_DEG};
+pub use relocate::{relocate_vertex, RelocateGoal};
 pub use split::{split_edge, split_parameter};
+pub use swap::{best_edge_swap, triangulations, EdgeSwap};
+
+use crate::mesh::{GeomEntity, Mesh, VertId};
+
+/// The model entity mesh edge `ab` is classified on: the lowest-dimension entity holding it,
+/// i.e. the model edge of its segment, else the model face of its triangles, else its tets'
+/// region. None if `ab` is not an edge of the mesh. O(local).
+pub fn edge_entity(mesh: &Mesh, a: VertId, b: VertId) -> Option<GeomEntity> {
+    if let Some(s) = mesh.edge_segs(a, b).first() {
+        return Some(GeomEntity::edge(mesh.seg_edge(*s)));
+    }
+    if let Some(f) = mesh.edge_tris(a, b).first() {
+        return Some(GeomEntity::face(mesh.tri_face(*f)));
+    }
+    mesh.vert_tets(a)
+        .iter()
+        .find(|t| mesh.tet(**t).contains(&b))
+        .map(|t| GeomEntity::region(mesh.tet_region(*t)))
+}

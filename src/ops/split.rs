@@ -1,5 +1,5 @@
 use crate::cavity::{Cavity, NewVertex, V};
-use crate::mesh::{GeomEntity, Mesh, VertId, NO_PARAMS};
+use crate::mesh::{Mesh, VertId, NO_PARAMS};
 use crate::metric::{midpoint_parameter, MeshMetric};
 
 /// The split parameter `s` of edge `ab` at its metric mid-point (eq. 16): the new vertex goes
@@ -27,13 +27,7 @@ pub fn split_edge(mesh: &Mesh, a: VertId, b: VertId, s: f64) -> Option<Cavity> {
     }
     let tris = mesh.edge_tris(a, b);
     let segs = mesh.edge_segs(a, b);
-    let class = if let Some(sg) = segs.first() {
-        GeomEntity::edge(mesh.seg_edge(*sg))
-    } else if let Some(f) = tris.first() {
-        GeomEntity::face(mesh.tri_face(*f))
-    } else {
-        GeomEntity::region(mesh.tet_region(tets[0]))
-    };
+    let class = super::edge_entity(mesh, a, b)?;
     let params = [a, b]
         .iter()
         .find(|v| mesh.vert_class(**v) == Some(class) && mesh.vert_params(**v)[0].is_finite())

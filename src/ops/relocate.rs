@@ -1,0 +1,153 @@
+//! Vertex relocation (seed §3.2's fallback when a collapse would make a long edge, and §3.3's
+//! shape-correction move). The vertex is moved to improve an objective measured in metric
+//! space over its star, by a compass search started from the better of its position and the
+//! centroid of its neighbours. A vertex on a model face or edge moves within its entity: every
+//! trial point is put back on the CAD by the model's closest point, seeded by the vertex's
+//! own parameters (so it stays on its branch of a periodic face), and the parameters found
+//! there are the ones stored. A model vertex never moves.
+
+use crate::cavity::{Cavity, MovedVertex, Veto, V};
+use crate::mesh::{Mesh, Params, VertId};
+use crate::metric::MeshMetric;
+use cadapt_geometry::GeometricModel;
+use glam::DVec3;
+
+/// What a relocation maximizes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RelocateGoal {
+    /// The worst η' of the star.
+    WorstQuality,
+    /// The shortest metric length of the vertex's edges (to lengthen a short edge that
+    /// cannot be collapsed), with the star kept valid.
+    ShortestEdge,
+}
+
+/// Compass-search step sizes (each half the last); a boundary vertex, whose every trial
+/// costs a CAD projection, gets fewer.
+const STEPS: usize = 4;
+const BOUNDARY_STEPS: usize = 1;
+/// Moves tried at one step size before it is halved.
+const MOVES_PER_STEP: usize = 4;
+
+fn objective(
+    mesh: &Mesh,
+    field: &MeshMetric,
+    v: VertId,
+    nbrs: &[VertId],
+    x: DVec3,
+    goal: RelocateGoal,
+) -> f64 {
+    let m = field.for_new_vertex(x, &[(v, 1.0)]);
+    let asp = m.aspect_ratio();
+    let mut worst = f64::INFINITY;
+    for t in mesh.vert_tets(v) {
+        let tv = mesh.tet(*t);
+        let p = tv.map(|w| if w == v { x } else { mesh.coord(w) });
+        let ms = tv.map(|w| if w == v { m } else { *field.at(w) });
+        let a = tv.map(|w| if w == v { asp } else { field.aspect(w) });
+        let q = MeshMetric::quality_of(p, [&ms[0], &ms[1], &ms[2], &ms[3]], a);
+        if q <= 0.0 {
+            return f64::NEG_INFINITY;
+        }
+        worst = worst.min(q);
+    }
+    match goal {
+        RelocateGoal::WorstQuality => worst,
+        RelocateGoal::ShortestEdge => nbrs
+            .iter()
+            .map(|w| crate::metric::edge_length(x, mesh.coord(*w), &m, field.at(*w)))
+            .fold(f64::INFINITY, f64::min),
+    }
+}
+
+/// The cavity moving `v` to a point that improves `goal` over its star, or why there is
+/// none: a model vertex, or no trial point better than where it is. The caller assesses the
+/// cavity (its rules decide whether the move is worth it). Cost: about 100 star evaluations,
+/// plus one closest-point query per trial for a boundary vertex.
+pub fn relocate_vertex(
+    mesh: &Mesh,
+    field: &MeshMetric,
+    model: &dyn GeometricModel,
+    v: VertId,
+    goal: RelocateGoal,
+) -> Result<Cavity, Veto> {
+    let Some(class) = mesh.vert_class(v) else {
+        return Err(Veto::Classification("unclassified vertex"));
+    };
+    if class.dim == 0 {
+        return Err(Veto::Classification("a model vertex does not move"));
+    }
+    let nbrs = mesh.vert_neighbours(v);
+    if nbrs.is_empty() {
+        return Err(Veto::Topology("isolated vertex"));
+    }
+    let on_model = class.dim < 3;
+    let place = |x: DVec3, hint: Params| -> Option<(DVec3, Params)> {
+        if on_model {
+            let h = hint[0].is_finite().then_some(hint);
+            model.closest_point(class, x, h).ok()
+        } else {
+            Some((x, hint))
+        }
+    };
+    let x0 = mesh.coord(v);
+    let p0 = mesh.vert_params(v);
+    let f0 = objective(mesh, field, v, &nbrs, x0, goal);
+    let centroid = nbrs.iter().fold(DVec3::ZERO, |s, w| s + mesh.coord(*w)) / nbrs.len() as f64;
+    let (mut x, mut params, mut fx) = (x0, p0, f0);
+    if let Some((c, pc)) = place(centroid, p0) {
+        let fc = objective(mesh, field, v, &nbrs, c, goal);
+        if fc > fx {
+            (x, params, fx) = (c, pc, fc);
+        }
+    }
+    let mut step = nbrs
+        .iter()
+        .map(|w| mesh.coord(*w).distance(x0))
+        .fold(f64::INFINITY, f64::min)
+        * 0.25;
+    let dirs = [
+        DVec3::X,
+        DVec3::NEG_X,
+        DVec3::Y,
+        DVec3::NEG_Y,
+        DVec3::Z,
+        DVec3::NEG_Z,
+    ];
+    for _ in 0..if on_model { BOUNDARY_STEPS } else { STEPS } {
+        for _ in 0..MOVES_PER_STEP {
+            let mut improved = false;
+            for d in dirs {
+                let Some((y, py)) = place(x + d * step, params) else {
+                    continue;
+                };
+                let fy = objective(mesh, field, v, &nbrs, y, goal);
+                if fy > fx * (1.0 + 1e-9) {
+                    (x, params, fx) = (y, py, fy);
+                    improved = true;
+                }
+            }
+            if !improved {
+                break;
+            }
+        }
+        step *= 0.5;
+    }
+    if fx <= f0 || x == x0 {
+        return Err(Veto::QualityDrop);
+    }
+    let star = mesh.vert_tets(v).to_vec();
+    Ok(Cavity {
+        add_tets: star
+            .iter()
+            .map(|t| (mesh.tet(*t).map(V::Old), mesh.tet_region(*t)))
+            .collect(),
+        remove_tets: star,
+        move_verts: vec![MovedVertex {
+            vert: v,
+            pos: x,
+            params,
+        }],
+        ..Default::default()
+    })
+}

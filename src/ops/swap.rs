@@ -1,0 +1,176 @@
+//! Edge swap (seed §3.2's swap-collapse, §3.3's shape correction): the n tets around an
+//! interior edge `ab` (n = 3..7) are replaced by 2(n − 2) tets over a triangulation of the
+//! ring polygon, one tet on each side of every triangle. Every triangulation is evaluated
+//! (1, 2, 5, 14 and 42 of them) and the one with the best worst η' is kept (Omega_h's choice,
+//! not SCOREC's first improving one).
+//!
+//! Only interior edges are swapped here: an edge with boundary triangles (on a model face or
+//! edge) has an open or constrained ring; the boundary swap is shape correction's.
+
+use crate::cavity::{Cavity, Veto, V};
+use crate::mesh::{Mesh, VertId};
+use crate::metric::MeshMetric;
+
+/// Largest ring swapped (7 ring vertices: 42 triangulations).
+pub const MAX_RING: usize = 7;
+
+/// Every triangulation of a convex polygon with vertices `0..n` (n ≥ 3), each as `n − 2`
+/// triangles `[i, j, k]` with `i < j < k`, in a fixed order. There are Catalan(n − 2) of them.
+pub fn triangulations(n: usize) -> Vec<Vec<[usize; 3]>> {
+    fn rec(lo: usize, hi: usize) -> Vec<Vec<[usize; 3]>> {
+        if hi < lo + 2 {
+            return vec![Vec::new()];
+        }
+        let mut out = Vec::new();
+        for k in lo + 1..hi {
+            for l in rec(lo, k) {
+                for r in rec(k, hi) {
+                    let mut t = vec![[lo, k, hi]];
+                    t.extend(l.iter().copied());
+                    t.extend(r.iter().copied());
+                    out.push(t);
+                }
+            }
+        }
+        out
+    }
+    if n < 3 {
+        return Vec::new();
+    }
+    rec(0, n - 1)
+}
+
+/// [`triangulations`] of rings of 0 to [`MAX_RING`] vertices, computed once per process (an
+/// immutable table).
+fn ring_triangulations() -> &'static [Vec<Vec<[usize; 3]>>] {
+    static TABLE: std::sync::OnceLock<Vec<Vec<Vec<[usize; 3]>>>> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| (0..=MAX_RING).map(triangulations).collect())
+}
+
+/// The best swap of one edge.
+#[derive(Clone, Debug)]
+pub struct EdgeSwap {
+    /// The modification (ring tets out, new tets in).
+    pub cavity: Cavity,
+    /// Worst η' of the ring before.
+    pub worst_before: f64,
+    /// Worst η' of the chosen configuration.
+    pub worst_after: f64,
+}
+
+/// The best triangulation of the ring of interior edge `ab`, or why it has none. A
+/// configuration is admissible when all its tets are positive and none of its new edges or
+/// faces already exists elsewhere in the mesh; among those the best worst η' wins, ties to
+/// the first in [`triangulations`] order (deterministic). Cost: O(35) tet qualities for a
+/// 7-ring plus O(local) existence queries.
+pub fn best_edge_swap(
+    mesh: &Mesh,
+    field: &MeshMetric,
+    a: VertId,
+    b: VertId,
+) -> Result<EdgeSwap, Veto> {
+    if !mesh.edge_tris(a, b).is_empty() || !mesh.edge_segs(a, b).is_empty() {
+        return Err(Veto::Classification("a boundary edge is not swapped here"));
+    }
+    let Some(ring) = mesh.edge_ring(a, b) else {
+        return Err(Veto::Topology("not a manifold edge"));
+    };
+    let n = ring.ring.len();
+    if !ring.closed || !(3..=MAX_RING).contains(&n) {
+        return Err(Veto::Topology("ring size outside 3..7"));
+    }
+    let region = mesh.tet_region(ring.tets[0]);
+    if ring.tets.iter().any(|t| mesh.tet_region(*t) != region) {
+        return Err(Veto::Classification("the ring spans two regions"));
+    }
+    let r = &ring.ring;
+    let worst_before = ring
+        .tets
+        .iter()
+        .map(|t| field.quality(mesh, mesh.tet(*t)))
+        .fold(f64::INFINITY, f64::min);
+    let exists_edge = |i: usize, j: usize| !mesh.edge_tets(r[i], r[j]).is_empty();
+    let exists_face = |[i, j, k]: [usize; 3]| {
+        mesh.vert_tets(r[i]).iter().any(|t| {
+            let tv = mesh.tet(*t);
+            tv.contains(&r[j]) && tv.contains(&r[k])
+        })
+    };
+    // Each triangle's two tets: the ring turns clockwise seen from `a` (tet `a b r_i r_i+1`
+    // is positive), so `r_i r_k r_j a` and `r_i r_j r_k b` are the positive orientations.
+    let tets_of = |[i, j, k]: [usize; 3]| [[r[i], r[k], r[j], a], [r[i], r[j], r[k], b]];
+    // Each ring triangle's quality, computed once (NaN: not yet).
+    let mut memo = [f64::NAN; MAX_RING * MAX_RING * MAX_RING];
+    let mut tri_quality = |t: [usize; 3]| -> f64 {
+        let slot = &mut memo[(t[0] * MAX_RING + t[1]) * MAX_RING + t[2]];
+        if slot.is_nan() {
+            *slot = {
+                let interior = [(t[0], t[1]), (t[1], t[2]), (t[0], t[2])]
+                    .iter()
+                    .any(|&(i, j)| (j - i) % n > 1 && (i + n - j) % n > 1 && exists_edge(i, j));
+                if interior || exists_face(t) {
+                    f64::NEG_INFINITY
+                } else {
+                    tets_of(t)
+                        .iter()
+                        .map(|tv| field.quality(mesh, *tv))
+                        .fold(f64::INFINITY, f64::min)
+                }
+            };
+        }
+        *slot
+    };
+    let mut best: Option<(f64, &[[usize; 3]])> = None;
+    for tri in &ring_triangulations()[n] {
+        let w = tri
+            .iter()
+            .map(|t| tri_quality(*t))
+            .fold(f64::INFINITY, f64::min);
+        if w > 0.0 && best.is_none_or(|(bw, _)| w > bw) {
+            best = Some((w, tri));
+        }
+    }
+    let Some((worst_after, tri)) = best else {
+        return Err(Veto::Inverted);
+    };
+    let mut cavity = Cavity {
+        remove_tets: ring.tets.clone(),
+        ..Default::default()
+    };
+    for t in tri {
+        for tv in tets_of(*t) {
+            cavity.add_tets.push((tv.map(V::Old), region));
+        }
+    }
+    Ok(EdgeSwap {
+        cavity,
+        worst_before,
+        worst_after,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn triangulation_counts_are_catalan_numbers() {
+        let counts: Vec<usize> = (3..=7).map(|n| triangulations(n).len()).collect();
+        assert_eq!(counts, vec![1, 2, 5, 14, 42]);
+        for n in 3..=7 {
+            for t in triangulations(n) {
+                assert_eq!(t.len(), n - 2);
+                // Each polygon side is used once, each diagonal twice: 3(n-2) = n + 2(n-3).
+                let mut sides = 0;
+                for tri in &t {
+                    for (i, j) in [(tri[0], tri[1]), (tri[1], tri[2]), (tri[0], tri[2])] {
+                        if j - i == 1 || (i == 0 && j == n - 1) {
+                            sides += 1;
+                        }
+                    }
+                }
+                assert_eq!(sides, n);
+            }
+        }
+    }
+}
