@@ -295,3 +295,145 @@ fn check_entities_keep_cells(mesh: &Mesh, c: &Cavity) -> Result<(), Veto> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cavity::{QualityRule, Rules};
+    use crate::mesh::{fixtures, GeomEntity, NO_PARAMS};
+    use crate::metric::{Isotropic, MeshMetric};
+
+    fn find(mesh: &Mesh, x: DVec3) -> VertId {
+        mesh.verts()
+            .find(|v| mesh.coord(*v).distance(x) < 1e-12)
+            .expect("a grid vertex")
+    }
+
+    #[test]
+    fn a_model_vertex_is_never_removed() {
+        let m = fixtures::kuhn_grid(2);
+        let corner = find(&m, DVec3::ZERO);
+        for w in m.vert_neighbours(corner) {
+            assert_eq!(
+                collapse_edge(&m, corner, w).unwrap_err(),
+                Veto::Classification("a model vertex is never removed")
+            );
+        }
+    }
+
+    #[test]
+    fn a_vertex_moves_only_along_its_own_entity() {
+        let m = fixtures::kuhn_grid(2);
+        // A vertex of face z = 0 pulled into the interior, and a vertex of a box edge pulled
+        // across a face: both would leave their model entity (Fig. 14).
+        let on_face = find(&m, DVec3::new(0.5, 0.5, 0.0));
+        let inside = find(&m, DVec3::new(0.5, 0.5, 0.5));
+        let on_edge = find(&m, DVec3::new(0.5, 0.0, 0.0));
+        let face_vertex = find(&m, DVec3::new(0.5, 0.5, 0.0));
+        let why = Veto::Classification("the edge is not classified on the removed vertex's model entity");
+        assert_eq!(collapse_edge(&m, on_face, inside).unwrap_err(), why);
+        assert_eq!(collapse_edge(&m, on_edge, face_vertex).unwrap_err(), why);
+        // Along its own face it may go.
+        let along = find(&m, DVec3::new(1.0, 0.5, 0.0));
+        assert!(collapse_edge(&m, on_face, along).is_ok() || m.edge_tets(on_face, along).is_empty());
+    }
+
+    #[test]
+    fn the_link_condition_refuses_a_pinch() {
+        // Tet abcd, plus two tets far away that share vertex x, one with a and one with b: a
+        // and b have the common neighbour x, which is not in the ring of edge ab.
+        let mut m = Mesh::new();
+        let r = Some(GeomEntity::region(1));
+        let p = |m: &mut Mesh, x: f64, y: f64, z: f64| m.add_vertex(DVec3::new(x, y, z), r, NO_PARAMS);
+        let a = p(&mut m, 0.0, 0.0, 0.0);
+        let b = p(&mut m, 1.0, 0.0, 0.0);
+        let c = p(&mut m, 0.0, 1.0, 0.0);
+        let d = p(&mut m, 0.0, 0.0, 1.0);
+        let x = p(&mut m, 0.5, -5.0, 0.0);
+        let y2 = p(&mut m, 2.0, -6.0, 0.0);
+        let z2 = p(&mut m, 0.5, -6.0, 2.0);
+        let y3 = p(&mut m, -1.0, -6.0, 0.0);
+        let z3 = p(&mut m, 0.5, -6.0, -2.0);
+        for mut tv in [[a, b, c, d], [b, x, y2, z2], [a, x, y3, z3]] {
+            if crate::mesh::signed_volume(tv.map(|v| m.coord(v))) < 0.0 {
+                tv.swap(2, 3);
+            }
+            m.add_tet(tv, 1);
+        }
+        assert_eq!(
+            collapse_edge(&m, b, a).unwrap_err(),
+            Veto::Topology("link condition (tets)")
+        );
+    }
+
+    #[test]
+    fn an_inverting_collapse_is_refused_before_anything_else() {
+        let m = fixtures::kuhn_grid(2);
+        let inside = find(&m, DVec3::new(0.5, 0.5, 0.5));
+        let vetoes: Vec<Veto> = m
+            .vert_neighbours(inside)
+            .into_iter()
+            .filter_map(|w| collapse_edge(&m, inside, w).err())
+            .collect();
+        assert!(vetoes.contains(&Veto::Inverted), "{vetoes:?}");
+    }
+
+    #[test]
+    fn a_model_entity_keeps_its_last_cells() {
+        let m = fixtures::kuhn_grid(1);
+        // A cavity that takes away every triangle of face z = 0 and adds none back.
+        let tag = m.tri_face(m.tris().find(|f| m.tri(*f).iter().all(|v| m.coord(*v).z == 0.0)).unwrap());
+        let c = Cavity {
+            remove_tris: m.tris().filter(|f| m.tri_face(*f) == tag).collect(),
+            ..Default::default()
+        };
+        assert_eq!(
+            check_entities_keep_cells(&m, &c).unwrap_err(),
+            Veto::Topology("a model face would lose its last triangle")
+        );
+        let tag = m.seg_edge(m.segs().next().unwrap());
+        let c = Cavity {
+            remove_segs: m.segs().filter(|s| m.seg_edge(*s) == tag).collect(),
+            ..Default::default()
+        };
+        assert_eq!(
+            check_entities_keep_cells(&m, &c).unwrap_err(),
+            Veto::Topology("a model edge would lose its last segment")
+        );
+    }
+
+    #[test]
+    fn every_allowed_collapse_leaves_a_valid_classified_mesh() {
+        // Every directed edge of a 3×3×3 grid: the refused ones say why, the accepted ones
+        // leave Mesh::check clean (conformity, classification closure, every model entity
+        // meshed), the volume unchanged and the kept vertex where it was.
+        let src = Isotropic::new(0.5).unwrap();
+        let base = fixtures::kuhn_grid(3);
+        let vol: f64 = base.tets().map(|t| base.tet_volume(t)).sum();
+        let rules = Rules {
+            flat: 1e-6,
+            max_length: f64::INFINITY,
+            quality: QualityRule::Floor(0.0),
+        };
+        let (mut applied, mut refused) = (0, 0);
+        for [a, b] in base.edges() {
+            for (remove, keep) in [(a, b), (b, a)] {
+                let mut m = base.clone();
+                let mut field = MeshMetric::new(&src, &m).unwrap();
+                let Ok(c) = collapse_edge(&m, remove, keep).and_then(|c| c.assess(&m, &field, &rules).map(|_| c)) else {
+                    refused += 1;
+                    continue;
+                };
+                let x = m.coord(keep);
+                c.apply(&mut m, &mut field);
+                applied += 1;
+                assert!(m.check().is_empty(), "collapse {remove}->{keep}: {:?}", m.check());
+                assert!(!m.is_vert_alive(remove));
+                assert_eq!(m.coord(keep), x, "the kept vertex does not move");
+                let v2: f64 = m.tets().map(|t| m.tet_volume(t)).sum();
+                assert!((vol - v2).abs() < 1e-12);
+            }
+        }
+        assert!(applied > 50 && refused > 50, "{applied} applied, {refused} refused");
+    }
+}
