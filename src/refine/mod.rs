@@ -1,49 +1,32 @@
-//! Refinement (seed §3.4, Fig. 25): mark the edges longer than `L'_ref` in metric space and
-//! subdivide every tet, triangle and segment they bound.
+//! Refinement (seed §3.4, Fig. 25): mark the edges longer than `L'_ref` in metric space
+//! ([`marking`]) and subdivide every tet, triangle and segment they bound, with new vertices
+//! at metric mid-points (eq. 16) classified as [`crate::ops::split_edge`] classifies them.
 //!
-//! The subdivision is realized as bisection of the marked edges one after another in one
-//! global order: decreasing metric length, ties by vertex ids. Each face's triangulation then
-//! depends only on the order of its own marked edges, so the two tets sharing a face always
-//! agree (conformity without communication, as Ruprecht-Müller's length rule, made total by
-//! the id tie-break), and all 2⁶ marking patterns are covered with no Steiner point: an
-//! acyclic order can never produce the twisted prisms that independent per-face choices can.
-//! A face with two marked edges gets the diagonal from the mid-point of the longer edge to
-//! the opposite vertex: the median to the longer side, which is the shorter median
-//! (`m_a = ½√(2b² + 2c² − a²)`), i.e. the shortest diagonal in metric space where the metric
-//! is constant over the face (§3.4.2). New vertices go at metric mid-points (eq. 16). Every
-//! marked edge of the pass still exists when its turn comes (a split removes only its own
-//! edge), and a split inside its edge never inverts a tet, so a pass always completes; its
-//! cost is linear in the number of tets touched.
+//! Two schemes ([`Scheme`]): the seed's subdivision templates (the default: each face split by
+//! itself, two-marked faces by their shortest diagonal in metric space, three-marked faces into
+//! the mid-point triangle, fully marked tets by the octahedron's shortest diagonal, an interior
+//! vertex in twisted prisms), and ordered bisection of the marked edges, kept for comparison.
+
+mod bisection;
+mod faces;
+mod marking;
+mod templates;
+mod tets;
+
+pub use marking::{mark_edges, measure_edges, select_longer};
 
 use crate::mesh::{Mesh, VertId};
 use crate::metric::MeshMetric;
-use crate::ops::{split_edge, split_parameter};
-use rayon::prelude::*;
 
-/// Every edge of `mesh` with its metric length (eq. 6), edges sorted by vertex ids.
-/// Computed in parallel; deterministic. O(T log T).
-pub fn measure_edges(mesh: &Mesh, field: &MeshMetric) -> Vec<([VertId; 2], f64)> {
-    let edges = mesh.edges();
-    let lens = crate::stats::edge_lengths(mesh, &edges, field.all());
-    edges.into_iter().zip(lens).collect()
-}
-
-/// Of `measured` edges, those longer than `l_ref`, in the order they are to be split:
-/// decreasing length, ties by vertex ids.
-pub fn select_longer(measured: &[([VertId; 2], f64)], l_ref: f64) -> Vec<[VertId; 2]> {
-    let mut marked: Vec<([VertId; 2], f64)> = measured
-        .par_iter()
-        .filter(|(_, l)| *l > l_ref)
-        .copied()
-        .collect();
-    marked.par_sort_unstable_by(|x, y| y.1.total_cmp(&x.1).then(x.0.cmp(&y.0)));
-    marked.into_iter().map(|(e, _)| e).collect()
-}
-
-/// Edges of `mesh` longer than `l_ref` in metric space, in split order
-/// ([`measure_edges`] then [`select_longer`]).
-pub fn mark_edges(mesh: &Mesh, field: &MeshMetric, l_ref: f64) -> Vec<[VertId; 2]> {
-    select_longer(&measure_edges(mesh, field), l_ref)
+/// How marked edges and the cells they bound are subdivided.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Scheme {
+    /// The seed's templates (Fig. 25, §3.4.2), applied as one cavity per pass. Order of the
+    /// marked edges does not matter.
+    #[default]
+    Templates,
+    /// Bisection of the marked edges one by one in the given order, one cavity each.
+    Bisection,
 }
 
 /// What one refinement pass did.
@@ -53,24 +36,27 @@ pub struct RefinePass {
     pub splits: usize,
     /// New vertices classified on model edges or faces, to be snapped onto the CAD.
     pub new_boundary: Vec<VertId>,
+    /// Interior vertices added inside twisted prisms ([`Scheme::Templates`] only).
+    pub interior_vertices: usize,
 }
 
-/// Split `edges` in the given order, each at its metric mid-point (eq. 16), with its tets,
-/// triangles and segments. An edge that no longer exists is skipped (it cannot happen for
-/// edges from [`mark_edges`] on the same mesh).
+/// Split `edges` (pairs of vertex ids, either orientation) at their metric mid-points with
+/// their tets, triangles and segments, by [`Scheme::Templates`]. Edges that are not edges of
+/// the mesh, or repeated, are skipped.
 pub fn refine_edges(mesh: &mut Mesh, field: &mut MeshMetric, edges: &[[VertId; 2]]) -> RefinePass {
-    let mut pass = RefinePass::default();
-    for &[a, b] in edges {
-        let s = split_parameter(mesh, field, a, b);
-        let Some(c) = split_edge(mesh, a, b, s) else {
-            continue;
-        };
-        let applied = c.apply(mesh, field);
-        pass.splits += 1;
-        let v = applied.verts[0];
-        if mesh.vert_class(v).is_some_and(|e| e.dim < 3) {
-            pass.new_boundary.push(v);
-        }
+    refine_edges_with(mesh, field, edges, Scheme::Templates)
+}
+
+/// [`refine_edges`] by the given scheme. For [`Scheme::Bisection`] the order of `edges` is the
+/// split order ([`select_longer`]'s: decreasing metric length).
+pub fn refine_edges_with(
+    mesh: &mut Mesh,
+    field: &mut MeshMetric,
+    edges: &[[VertId; 2]],
+    scheme: Scheme,
+) -> RefinePass {
+    match scheme {
+        Scheme::Templates => templates::subdivide(mesh, field, edges),
+        Scheme::Bisection => bisection::bisect_edges(mesh, field, edges),
     }
-    pass
 }
