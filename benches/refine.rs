@@ -1,12 +1,49 @@
-//! Refinement throughput, run by hand (`cargo bench --bench refine`), never in CI: the
-//! committed cube mesh (4,891 tets) refined onto models/cube/cube.step to iso:H (default
-//! H = 0.0135, ending above 1M tets), on 1 and 2 threads; tets created per second of
-//! refinement time and of the whole run. Set CADAPT_BENCH_H to change H.
+//! Refinement throughput and the templates-against-bisection comparison, run by hand
+//! (`cargo bench --bench refine`), never in CI. The committed cube mesh (4,891 tets) on
+//! models/cube/cube.step, refined by Fig. 6 lines 7-12 and 15 only (mark, subdivide, snap;
+//! no coarsening or shape correction) with each [`Scheme`], to `iso:H` (default H = 0.0135,
+//! ending above 1M tets; set CADAPT_BENCH_H) and to the seed's example 4.1 (`shock:0.6`).
+//! Prints tets, iterations, L'max, worst η', the share of edges in [0.7, 1.5] and of tets
+//! with η' > 0.1, interior vertices, and tets created per second of subdivision time; then
+//! checks that the templates give the same mesh on 1 and 2 threads.
 
-use cadapt::adapt::{adapt, Options};
+use cadapt::adapt::Options;
 use cadapt::classify::{classify, ClassifyOptions};
-use cadapt::metric::{parse_preset, MeshMetric};
+use cadapt::mesh::Mesh;
+use cadapt::metric::{parse_preset, MeshMetric, MetricSource};
+use cadapt::refine::{measure_edges, refine_edges_with, select_longer, Scheme};
+use cadapt_geometry::GeometricModel;
 use std::path::Path;
+use std::time::Instant;
+
+/// Fig. 6 lines 7-12 and 15 on `mesh`; returns (iterations, subdivision seconds, interior
+/// vertices).
+fn refine_only(
+    mesh: &mut Mesh,
+    model: &dyn GeometricModel,
+    field: &mut MeshMetric,
+    scheme: Scheme,
+) -> (usize, f64, usize) {
+    let opts = Options::default();
+    let (mut iterations, mut seconds, mut interior) = (0, 0.0, 0);
+    let mut measured = measure_edges(mesh, field);
+    let mut l_max = measured.iter().map(|e| e.1).fold(0.0, f64::max);
+    while l_max > opts.l_up && iterations < opts.max_iterations {
+        let marked = select_longer(&measured, (opts.alpha * l_max).max(opts.l_up));
+        let t = Instant::now();
+        let pass = refine_edges_with(mesh, field, &marked, scheme);
+        seconds += t.elapsed().as_secs_f64();
+        interior += pass.interior_vertices;
+        cadapt::snap::snap_vertices(mesh, model, field, &pass.new_boundary, &opts.snap).unwrap();
+        iterations += 1;
+        measured = measure_edges(mesh, field);
+        l_max = measured.iter().map(|e| e.1).fold(0.0, f64::max);
+        if pass.splits == 0 {
+            break;
+        }
+    }
+    (iterations, seconds, interior)
+}
 
 fn main() {
     let h: f64 = std::env::var("CADAPT_BENCH_H")
@@ -15,46 +52,48 @@ fn main() {
         .unwrap_or(0.0135);
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/cube");
     let model = cadapt::model::load_model(&root.join("cube.step")).unwrap();
-    let input = cadapt::io::read_mesh(&root.join("cube.msh")).unwrap().mesh;
-    let spec = format!("iso:{h}");
-    let src = parse_preset(&spec).unwrap().unwrap();
-    let mut first: Option<Vec<[cadapt::mesh::VertId; 4]>> = None;
-    for threads in [1, 2] {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
+    let mut input = cadapt::io::read_mesh(&root.join("cube.msh")).unwrap().mesh;
+    classify(&mut input, model.as_ref(), &ClassifyOptions::default()).unwrap();
+    let opts = Options::default();
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let run = |spec: &str, scheme: Scheme| {
+        let src: Box<dyn MetricSource> = parse_preset(spec).unwrap().unwrap();
         let mut m = input.clone();
-        let r = pool.install(|| {
-            classify(&mut m, model.as_ref(), &ClassifyOptions::default()).unwrap();
-            let mut field = MeshMetric::new(src.as_ref(), &m).unwrap();
-            adapt(
-                &mut m,
-                model.as_ref(),
-                &mut field,
-                &Options::default(),
-                |_| {},
-            )
-            .unwrap()
-        });
-        let created = m.n_tets() - input.n_tets();
+        let mut field = MeshMetric::new(src.as_ref(), &m).unwrap();
+        let (it, secs, interior) = refine_only(&mut m, model.as_ref(), &mut field, scheme);
+        let s = cadapt::stats::mesh_stats(&m, field.all(), opts.l_low, opts.l_up);
         println!(
-            "{spec}, {threads} thread(s): {} -> {} tets in {} iterations; refine {:.2} s \
-             ({:.2} M tets/s), mark {:.2} s, snap {:.2} s, total {:.2} s ({:.2} M tets/s)",
+            "{spec:>12} {scheme:>10?}: {} -> {} tets, {it} iterations, L'max {:.4}, worst η' \
+             {:.3e}, [0.7,1.5] {:.2} %, η'>0.1 {:.2} %, interior vertices {interior}; \
+             subdivision {secs:.2} s ({:.2} M tets/s)",
             input.n_tets(),
             m.n_tets(),
-            r.iterations.len(),
-            r.times.refine,
-            created as f64 / r.times.refine / 1e6,
-            r.times.mark,
-            r.times.snap,
-            r.times.total,
-            created as f64 / r.times.total / 1e6
+            s.length.max,
+            s.quality.min,
+            100.0 * s.length.in_07_15,
+            100.0 * s.quality.above_01,
+            (m.n_tets() - input.n_tets()) as f64 / secs / 1e6,
         );
-        let tets: Vec<_> = m.tets().map(|t| m.tet(t)).collect();
-        match &first {
-            None => first = Some(tets),
-            Some(f) => println!("same mesh as with 1 thread: {}", *f == tets),
+        m
+    };
+    let iso = format!("iso:{h}");
+    for spec in ["shock:0.6", iso.as_str()] {
+        for scheme in [Scheme::Templates, Scheme::Bisection] {
+            one.install(|| run(spec, scheme));
         }
     }
+    let serial = one.install(|| run(&iso, Scheme::Templates));
+    let two = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    let parallel = two.install(|| run(&iso, Scheme::Templates));
+    let tets = |m: &Mesh| m.tets().map(|t| m.tet(t)).collect::<Vec<_>>();
+    println!(
+        "templates, same mesh on 1 and 2 threads: {}",
+        tets(&serial) == tets(&parallel)
+    );
 }

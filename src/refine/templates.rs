@@ -14,6 +14,32 @@ use crate::ops::{split_edge, split_parameter};
 use glam::{DMat3, DVec3};
 use rayon::prelude::*;
 use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
+
+/// A multiplicative hasher for keys of a few vertex ids: the pass looks up every edge and
+/// face of every tet it touches, and the std hasher's DoS resistance is not needed for
+/// keys the mesh makes.
+#[derive(Default)]
+struct IdHasher(u64);
+
+impl Hasher for IdHasher {
+    fn write(&mut self, bytes: &[u8]) {
+        for b in bytes {
+            self.write_u64(u64::from(*b));
+        }
+    }
+    fn write_u32(&mut self, x: u32) {
+        self.write_u64(u64::from(x));
+    }
+    fn write_u64(&mut self, x: u64) {
+        self.0 = (self.0.rotate_left(5) ^ x).wrapping_mul(0x517c_c1b7_2722_0a95);
+    }
+    fn finish(&self) -> u64 {
+        self.0
+    }
+}
+
+type IdMap<K, T> = HashMap<K, T, BuildHasherDefault<IdHasher>>;
 
 fn edge_key(a: VertId, b: VertId) -> [VertId; 2] {
     if a < b {
@@ -30,7 +56,7 @@ fn face_key(mut f: [VertId; 3]) -> [VertId; 3] {
 
 /// The new vertices of a pass, one per marked edge, with their metrics.
 struct EdgePoints {
-    index: HashMap<[VertId; 2], usize>,
+    index: IdMap<[VertId; 2], usize>,
     verts: Vec<NewVertex>,
     metric: Vec<Metric>,
     aspect: Vec<f64>,
@@ -81,7 +107,7 @@ pub(super) fn subdivide(
 ) -> RefinePass {
     // Fig. 25 lines 2-15: the marked edges' new vertices, and the cells on them.
     let mut pts = EdgePoints {
-        index: HashMap::with_capacity(edges.len()),
+        index: IdMap::with_capacity_and_hasher(edges.len(), Default::default()),
         verts: Vec::with_capacity(edges.len()),
         metric: Vec::with_capacity(edges.len()),
         aspect: Vec::with_capacity(edges.len()),
@@ -114,7 +140,7 @@ pub(super) fn subdivide(
     tris.dedup();
 
     // Lines 17-30: each face decided once, by itself.
-    let mut diagonals: HashMap<[VertId; 3], VertId> = HashMap::new();
+    let mut diagonals: IdMap<[VertId; 3], VertId> = IdMap::default();
     for &t in &tets {
         let tv = mesh.tet(t);
         for f in TET_FACES {
@@ -209,7 +235,7 @@ fn fill(
     mesh: &Mesh,
     field: &MeshMetric,
     pts: &EdgePoints,
-    diagonals: &HashMap<[VertId; 3], VertId>,
+    diagonals: &IdMap<[VertId; 3], VertId>,
     t: TetId,
 ) -> (super::tets::Fill, [V; 10]) {
     let tv = mesh.tet(t);

@@ -207,9 +207,31 @@ pub(super) fn fill_tet(mask: u8, diagonal: [Option<u8>; 4], geo: &Local) -> Fill
     } else {
         (0..10).filter(|&p| present[usize::from(p)]).collect()
     };
+    // Different fan centres often give the same tets (a tet's four corners are all its
+    // apexes): each distinct fill once.
+    let mut cones: Vec<Vec<[u8; 4]>> = Vec::new();
+    let mut seen: Vec<Vec<[u8; 4]>> = Vec::new();
+    for c in candidates.into_iter().filter_map(|p| cone(&facets, p)) {
+        let mut key: Vec<[u8; 4]> = c
+            .iter()
+            .map(|t| {
+                let mut t = *t;
+                t.sort_unstable();
+                t
+            })
+            .collect();
+        key.sort_unstable();
+        if !seen.contains(&key) {
+            seen.push(key);
+            cones.push(c);
+        }
+    }
+    // Scored only when there is a choice.
     let mut best: Option<(f64, Vec<[u8; 4]>)> = None;
-    for p in candidates {
-        let Some(c) = cone(&facets, p) else { continue };
+    if cones.len() == 1 {
+        best = cones.pop().map(|c| (0.0, c));
+    }
+    for c in cones {
         let s = geo.score(&c);
         if best.as_ref().is_none_or(|(b, _)| s > *b) {
             best = Some((s, c));
