@@ -255,9 +255,9 @@ fn fill(
         (0..4u8).find(|&c| tv[usize::from(c)] == *d)
     });
     let mut geo = Local {
-        pos: [DVec3::ZERO; 10],
-        metric: [Metric::IDENTITY; 10],
-        aspect: [1.0; 10],
+        pos: [DVec3::ZERO; 11],
+        metric: [Metric::IDENTITY; 11],
+        aspect: [0.0; 11],
     };
     for (k, v) in local.iter().enumerate() {
         let (p, m) = point(mesh, field, pts, *v);

@@ -35,14 +35,17 @@ pub(super) const fn mid(i: usize, j: usize) -> u8 {
 }
 
 /// The corners, mid-points and metrics of one tet's subdivision, physical positions in model
-/// units. Entries of unmarked edges' mid-points are unused.
+/// units. Entries of unmarked edges' mid-points are unused; entry [`INTERIOR`] is the fill's
+/// own while it places an interior vertex, with aspect ratio 0 so that η' never takes its
+/// metric (not known before the cavity is applied) but that of the tet's other vertices.
+#[derive(Clone)]
 pub(super) struct Local {
     /// Positions, by local number.
-    pub pos: [DVec3; 10],
+    pub pos: [DVec3; 11],
     /// Metrics, by local number.
-    pub metric: [Metric; 10],
+    pub metric: [Metric; 11],
     /// Aspect ratios of `metric`, for Remark 3's choice of metric in η'.
-    pub aspect: [f64; 10],
+    pub aspect: [f64; 11],
 }
 
 impl Local {
@@ -247,17 +250,55 @@ pub(super) fn fill_tet(mask: u8, diagonal: [Option<u8>; 4], geo: &Local) -> Fill
             interior: None,
         };
     }
-    let (sum, n) = (0..10)
+    let pts: Vec<DVec3> = (0..10)
         .filter(|&p| present[p])
-        .fold((DVec3::ZERO, 0.0), |(s, n), p| (s + geo.pos[p], n + 1.0));
+        .map(|p| geo.pos[p])
+        .collect();
+    let centroid = pts.iter().sum::<DVec3>() / pts.len() as f64;
+    let scale = pts.iter().map(|p| p.distance(centroid)).sum::<f64>() / pts.len() as f64;
     let Some(c) = cone(&facets, INTERIOR) else {
         unreachable!("no facet uses the interior vertex")
     };
+    let x = place_interior(geo.clone(), &c, centroid, scale);
     tets.extend(c);
     Fill {
         tets,
-        interior: Some(sum / n),
+        interior: Some(x),
     }
+}
+
+/// Where to put the interior vertex of the cone `tets`: from `start` (the piece's centroid,
+/// inside the convex piece), a compass search over the axes with steps from `scale / 4`
+/// (model units) that keeps the best worst η', which keeps every volume positive.
+fn place_interior(mut geo: Local, tets: &[[u8; 4]], start: DVec3, scale: f64) -> DVec3 {
+    let i = usize::from(INTERIOR);
+    let mut score = |x: DVec3| {
+        geo.pos[i] = x;
+        geo.score(tets)
+    };
+    let mut best = (start, score(start));
+    let mut step = 0.25 * scale;
+    for _ in 0..24 {
+        let from = best.0;
+        for d in [
+            DVec3::X,
+            DVec3::NEG_X,
+            DVec3::Y,
+            DVec3::NEG_Y,
+            DVec3::Z,
+            DVec3::NEG_Z,
+        ] {
+            let x = from + d * step;
+            let s = score(x);
+            if s > best.1 {
+                best = (x, s);
+            }
+        }
+        if best.0 == from {
+            step *= 0.5;
+        }
+    }
+    best.0
 }
 
 #[cfg(test)]
@@ -268,15 +309,15 @@ mod tests {
 
     /// The tet `p` with the mid-point of edge `e` at parameter `s[e]` along it.
     fn local(p: [DVec3; 4], s: [f64; 6]) -> Local {
-        let mut pos = [DVec3::ZERO; 10];
+        let mut pos = [DVec3::ZERO; 11];
         pos[..4].copy_from_slice(&p);
         for (e, [i, j]) in TET_EDGES.into_iter().enumerate() {
             pos[4 + e] = p[i] + (p[j] - p[i]) * s[e];
         }
         Local {
             pos,
-            metric: [Metric::IDENTITY; 10],
-            aspect: [1.0; 10],
+            metric: [Metric::IDENTITY; 11],
+            aspect: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.0],
         }
     }
 
