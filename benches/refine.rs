@@ -2,7 +2,7 @@
 //! (`cargo bench --bench refine`), never in CI. The committed cube mesh (4,891 tets) on
 //! models/cube/cube.step, refined by Fig. 6 lines 7-12 and 15 only (mark, subdivide, snap;
 //! no coarsening or shape correction) with each [`Scheme`], to `iso:H` (default H = 0.0135,
-//! ending above 1M tets; set CADAPT_BENCH_H) and to the seed's example 4.1 (`shock:0.6`).
+//! ending at 6.6M tets, a few minutes; set CADAPT_BENCH_H) and to the seed's example 4.1 (`shock:0.6`).
 //! Prints tets, iterations, L'max, worst η', the share of edges in [0.7, 1.5] and of tets
 //! with η' > 0.1, interior vertices, and tets created per second of subdivision time; then
 //! checks that the templates give the same mesh on 1 and 2 threads.

@@ -269,6 +269,20 @@ fn the_regular_tet_at_iso_half_is_done_in_one_pass() {
         worst >= 0.62 && (worst - 0.630).abs() < 5e-4,
         "worst η' {worst}"
     );
+
+    // Bisection, for comparison, leaves the medians of the three-marked faces, √3 long, and
+    // needs a second pass.
+    let mut m = base.clone();
+    let mut field = MeshMetric::new(&src, &m).unwrap();
+    refine_edges_with(&mut m, &mut field, &marked, Scheme::Bisection);
+    let (lmax, _) = figures(&m, &field);
+    assert!((lmax - 3f64.sqrt()).abs() < 1e-9, "bisection L'max {lmax}");
+    let again = mark_edges(&m, &field, 2f64.sqrt());
+    refine_edges_with(&mut m, &mut field, &again, Scheme::Bisection);
+    let (lmax, worst) = figures(&m, &field);
+    assert!(lmax <= 2f64.sqrt() * (1.0 + 1e-12));
+    assert_eq!(m.n_tets(), 18);
+    assert!((worst - 0.1756).abs() < 1e-4, "bisection worst η' {worst}");
 }
 
 /// A deterministic generator of numbers in [0, 1) (xorshift64*).

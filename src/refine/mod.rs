@@ -5,7 +5,7 @@
 //! Two schemes ([`Scheme`]): the seed's subdivision templates (the default: each face split by
 //! itself, two-marked faces by their shortest diagonal in metric space, three-marked faces into
 //! the mid-point triangle, fully marked tets by the octahedron's shortest diagonal, an interior
-//! vertex in twisted prisms), and ordered bisection of the marked edges, kept for comparison.
+//! vertex in twisted pieces), and ordered bisection of the marked edges, kept for comparison.
 
 mod bisection;
 mod faces;
@@ -36,7 +36,8 @@ pub struct RefinePass {
     pub splits: usize,
     /// New vertices classified on model edges or faces, to be snapped onto the CAD.
     pub new_boundary: Vec<VertId>,
-    /// Interior vertices added inside twisted prisms ([`Scheme::Templates`] only).
+    /// Interior vertices added inside twisted pieces, which no tets on their own points fill
+    /// ([`Scheme::Templates`] only).
     pub interior_vertices: usize,
 }
 
