@@ -14,8 +14,9 @@
 //! - if there is none, the piece is twisted: a prism under three marked edges at a corner whose
 //!   quadrilaterals' diagonals all turn the same way (Schönhardt's polyhedron), or a tet with
 //!   a marked 4-cycle whose four faces' diagonals turn the same way (where its four mid-points
-//!   are nearly coplanar). It is coned from an interior vertex at its points' centroid, which
-//!   sees every face of the convex piece.
+//!   are nearly coplanar). It is coned from an interior vertex, which from anywhere inside the
+//!   convex piece sees every face: placed by a compass search for the best worst η' from its
+//!   points' centroid.
 
 use super::faces::{clearly_shorter, split_triangle};
 use crate::mesh::{signed_volume, TET_FACES};
