@@ -101,19 +101,34 @@ fn faces(mask: u8, diagonal: [Option<u8>; 4]) -> Vec<Vec<[u8; 3]>> {
         .collect()
 }
 
-/// The cone from `p` over the piece bounded by `facets` (each a list of coplanar outward
-/// triangles), if `p` is a fan centre.
-fn cone(facets: &[Vec<[u8; 3]>], p: u8) -> Option<Vec<[u8; 4]>> {
-    let mut tets = Vec::new();
-    for f in facets {
+/// Whether `p` is a fan centre of the piece bounded by `facets` (each a list of coplanar
+/// outward triangles): every facet through `p` is split into triangles that all use it.
+fn is_fan_centre(facets: &[Vec<[u8; 3]>], p: u8) -> bool {
+    facets.iter().all(|f| {
         let touching = f.iter().filter(|t| t.contains(&p)).count();
-        if touching == 0 {
-            tets.extend(f.iter().map(|&[x, y, z]| [x, z, y, p]));
-        } else if touching < f.len() {
-            return None;
-        }
+        touching == 0 || touching == f.len()
+    })
+}
+
+/// The cone from `p` over the triangles of `facets` that do not use it.
+fn cone(facets: &[Vec<[u8; 3]>], p: u8) -> Vec<[u8; 4]> {
+    facets
+        .iter()
+        .filter(|f| !f.iter().any(|t| t.contains(&p)))
+        .flatten()
+        .map(|&[x, y, z]| [x, z, y, p])
+        .collect()
+}
+
+/// A fill as a set: each tet as the bit set of its local numbers, sorted (a piece has at most
+/// 20 triangles, so a cone at most 20 tets).
+fn fill_key(tets: &[[u8; 4]]) -> [u16; 20] {
+    let mut key = [u16::MAX; 20];
+    for (k, t) in key.iter_mut().zip(tets) {
+        *k = t.iter().fold(0, |m, p| m | 1 << p);
     }
-    Some(tets)
+    key.sort_unstable();
+    key
 }
 
 /// A cyclic rotation of `t` starting at its smallest number: the same oriented triangle.
@@ -214,17 +229,13 @@ pub(super) fn fill_tet(mask: u8, diagonal: [Option<u8>; 4], geo: &Local) -> Fill
     // Different fan centres often give the same tets (a tet's four corners are all its
     // apexes): each distinct fill once.
     let mut cones: Vec<Vec<[u8; 4]>> = Vec::new();
-    let mut seen: Vec<Vec<[u8; 4]>> = Vec::new();
-    for c in candidates.into_iter().filter_map(|p| cone(&facets, p)) {
-        let mut key: Vec<[u8; 4]> = c
-            .iter()
-            .map(|t| {
-                let mut t = *t;
-                t.sort_unstable();
-                t
-            })
-            .collect();
-        key.sort_unstable();
+    let mut seen: Vec<[u16; 20]> = Vec::new();
+    for p in candidates {
+        if !is_fan_centre(&facets, p) {
+            continue;
+        }
+        let c = cone(&facets, p);
+        let key = fill_key(&c);
         if !seen.contains(&key) {
             seen.push(key);
             cones.push(c);
@@ -257,9 +268,7 @@ pub(super) fn fill_tet(mask: u8, diagonal: [Option<u8>; 4], geo: &Local) -> Fill
         .collect();
     let centroid = pts.iter().sum::<DVec3>() / pts.len() as f64;
     let scale = pts.iter().map(|p| p.distance(centroid)).sum::<f64>() / pts.len() as f64;
-    let Some(c) = cone(&facets, INTERIOR) else {
-        unreachable!("no facet uses the interior vertex")
-    };
+    let c = cone(&facets, INTERIOR);
     let x = place_interior(geo.clone(), &c, centroid, scale);
     tets.extend(c);
     Fill {
