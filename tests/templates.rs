@@ -33,6 +33,13 @@ fn refine_and_check(
         m.tets().all(|t| m.tet_volume(t) > 0.0),
         "{what}: inverted tet"
     );
+    // Every new edge ends at a vertex the pass reports as new.
+    assert_eq!(pass.new_verts.len(), pass.splits + pass.interior_vertices);
+    let old = base.edges();
+    assert!(m
+        .edges()
+        .iter()
+        .all(|e| old.binary_search(e).is_ok() || e.iter().any(|v| pass.new_verts.contains(v))));
     (m, pass)
 }
 

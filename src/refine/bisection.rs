@@ -31,6 +31,7 @@ pub(super) fn bisect_edges(
         if mesh.vert_class(v).is_some_and(|e| e.dim < 3) {
             pass.new_boundary.push(v);
         }
+        pass.new_verts.push(v);
     }
     pass
 }

@@ -36,6 +36,10 @@ pub struct RefinePass {
     pub splits: usize,
     /// New vertices classified on model edges or faces, to be snapped onto the CAD.
     pub new_boundary: Vec<VertId>,
+    /// Every vertex the pass created, edge mid-points first (in edge order), then interior
+    /// vertices. Every new edge has one of them at an end, so the short edges the pass made
+    /// (Fig. 6 line 13) are among their edges.
+    pub new_verts: Vec<VertId>,
     /// Interior vertices added inside twisted pieces, which no tets on their own points fill
     /// ([`Scheme::Templates`] only).
     pub interior_vertices: usize,

@@ -226,6 +226,7 @@ pub(super) fn subdivide(
             .copied()
             .filter(|v| mesh.vert_class(*v).is_some_and(|e| e.dim < 3))
             .collect(),
+        new_verts: applied.verts,
         interior_vertices,
     }
 }
