@@ -551,3 +551,161 @@ impl Cavity {
         out
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::fixtures;
+    use crate::metric::Isotropic;
+    use crate::ops::{best_edge_swap, collapse_edge};
+
+    /// The mesh as sets of cells by content, positions and classification by vertex id.
+    fn snapshot(
+        m: &Mesh,
+    ) -> (
+        Vec<[VertId; 4]>,
+        Vec<[VertId; 3]>,
+        Vec<[VertId; 2]>,
+        Vec<(VertId, DVec3, Option<GeomEntity>)>,
+    ) {
+        let mut tets: Vec<[VertId; 4]> = m.tets().map(|t| m.tet(t)).collect();
+        let mut tris: Vec<[VertId; 3]> = m.tris().map(|f| m.tri(f)).collect();
+        let mut segs: Vec<[VertId; 2]> = m.segs().map(|s| m.seg(s)).collect();
+        tets.sort();
+        tris.sort();
+        segs.sort();
+        let verts = m
+            .verts()
+            .map(|v| (v, m.coord(v), m.vert_class(v)))
+            .collect();
+        (tets, tris, segs, verts)
+    }
+
+    #[test]
+    fn a_handle_does_not_survive_the_reuse_of_its_slot() {
+        let mut m = fixtures::kuhn_grid(2);
+        let src = Isotropic::new(0.5).unwrap();
+        let mut field = MeshMetric::new(&src, &m).unwrap();
+        // Collapse a face vertex along its face; its slot is then reused by a split.
+        let v = m
+            .verts()
+            .find(|v| m.vert_class(*v).is_some_and(|e| e.dim == 2))
+            .unwrap();
+        let h = m.vert_handle(v);
+        let (remove, keep) = m
+            .vert_neighbours(v)
+            .into_iter()
+            .find_map(|w| {
+                collapse_edge(&m, v, w)
+                    .ok()
+                    .filter(|c| c.evaluate(&m, &field).is_valid())
+                    .map(|_| (v, w))
+            })
+            .expect("a valid collapse of a face vertex");
+        let t = m.tets().next().unwrap();
+        let th = m.tet_handle(t);
+        collapse_edge(&m, remove, keep)
+            .unwrap()
+            .apply(&mut m, &mut field);
+        assert_eq!(m.resolve_vert(h), None);
+        let [a, b] = m.edges()[0];
+        let split = crate::ops::split_edge(&m, a, b, 0.5)
+            .unwrap()
+            .apply(&mut m, &mut field);
+        assert_eq!(split.verts[0], v, "the free list gave the slot back");
+        assert_eq!(
+            m.resolve_vert(h),
+            None,
+            "the old handle does not name the new vertex"
+        );
+        assert_eq!(m.resolve_vert(m.vert_handle(v)), Some(v));
+        if m.is_tet_alive(t) && m.resolve_tet(th).is_none() {
+            assert_ne!(m.tet_handle(t), th);
+        }
+        assert!(m.check().is_empty(), "{:?}", m.check());
+    }
+
+    #[test]
+    fn undo_restores_the_mesh_after_a_swap_and_after_a_collapse() {
+        let mut m = fixtures::kuhn_grid(2);
+        let src = Isotropic::new(0.5).unwrap();
+        let mut field = MeshMetric::new(&src, &m).unwrap();
+        let before = snapshot(&m);
+        let metrics_before = field.all().to_vec();
+        let swaps: Vec<Cavity> = m
+            .edges()
+            .into_iter()
+            .filter_map(|[a, b]| best_edge_swap(&m, &field, a, b).ok())
+            .map(|s| s.cavity)
+            .collect();
+        assert!(!swaps.is_empty());
+        let (_, undo) = swaps
+            .into_iter()
+            .next()
+            .unwrap()
+            .apply_undoable(&mut m, &mut field);
+        assert!(m.check().is_empty());
+        assert_ne!(snapshot(&m).0, before.0);
+        undo.undo(&mut m, &mut field);
+        assert_eq!(snapshot(&m), before);
+        // A collapse removes a vertex; undo brings it back with its id, handle and metric.
+        let v = m
+            .verts()
+            .find(|v| m.vert_class(*v).is_some_and(|e| e.dim == 3))
+            .unwrap();
+        let h = m.vert_handle(v);
+        let c = m
+            .vert_neighbours(v)
+            .into_iter()
+            .find_map(|w| {
+                collapse_edge(&m, v, w)
+                    .ok()
+                    .filter(|c| c.evaluate(&m, &field).is_valid())
+            })
+            .expect("a valid collapse of the interior vertex");
+        let (_, undo) = c.apply_undoable(&mut m, &mut field);
+        assert!(m.resolve_vert(h).is_none());
+        undo.undo(&mut m, &mut field);
+        assert_eq!(snapshot(&m), before);
+        assert_eq!(m.resolve_vert(h), Some(v));
+        assert_eq!(&field.all()[..metrics_before.len()], &metrics_before[..]);
+        assert!(m.check().is_empty(), "{:?}", m.check());
+    }
+
+    #[test]
+    fn every_new_edge_is_measured_and_the_rules_name_their_veto() {
+        let m = fixtures::kuhn_grid(2);
+        let src = Isotropic::new(0.5).unwrap();
+        let field = MeshMetric::new(&src, &m).unwrap();
+        // A swap creates edges between old vertices only; they are measured all the same.
+        let s = m
+            .edges()
+            .into_iter()
+            .find_map(|[a, b]| best_edge_swap(&m, &field, a, b).ok())
+            .unwrap();
+        let e = s.cavity.evaluate(&m, &field);
+        assert!(e.max_length > 0.0 && e.min_length.is_finite(), "{e:?}");
+        assert_eq!(e.worst_quality_before, s.worst_before);
+        let strict = Rules {
+            flat: 1e-6,
+            max_length: e.max_length * 0.99,
+            quality: QualityRule::Floor(0.0),
+        };
+        assert_eq!(e.judge(&strict), Err(Veto::TooLong));
+        let no_drop = Rules {
+            max_length: f64::INFINITY,
+            quality: QualityRule::NoDrop,
+            ..strict
+        };
+        if e.worst_quality < e.worst_quality_before {
+            assert_eq!(e.judge(&no_drop), Err(Veto::QualityDrop));
+        } else {
+            assert_eq!(e.judge(&no_drop), Ok(()));
+        }
+        let flat = Rules {
+            flat: 2.0,
+            ..no_drop
+        };
+        assert_eq!(e.judge(&flat), Err(Veto::Flat));
+    }
+}

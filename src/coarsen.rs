@@ -363,3 +363,52 @@ impl Coarsener<'_, '_, '_> {
         Outcome::Refused
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::fixtures;
+    use crate::metric::Isotropic;
+    use cadapt_geometry::analytic::AxisBox;
+
+    #[test]
+    fn a_fine_grid_coarsens_to_a_valid_mesh_without_long_edges() {
+        let model = AxisBox::unit();
+        let mut m = fixtures::kuhn_grid(6);
+        let src = Isotropic::new(0.5).unwrap();
+        let mut field = MeshMetric::new(&src, &m).unwrap();
+        let edges = m.edges();
+        let short: Vec<[VertId; 2]> = edges
+            .iter()
+            .copied()
+            .filter(|[a, b]| field.length(&m, *a, *b) < 0.5f64.sqrt())
+            .collect();
+        assert!(!short.is_empty());
+        let rules = CoarsenRules {
+            l_low: 0.5f64.sqrt(),
+            l_cap: 2f64.sqrt(),
+            quality: QualityRule::Floor(0.02),
+            flat: 1e-6,
+        };
+        let (t0, v0) = (m.n_tets(), m.n_verts());
+        let s = coarsen(&mut m, &mut field, &model, &short, &rules);
+        assert!(m.check().is_empty(), "{:?}", m.check());
+        assert!(
+            s.collapses > 0 && m.n_verts() == v0 - s.collapses - s.swap_collapses,
+            "{s:?}"
+        );
+        assert!(m.n_tets() < t0 / 2, "{} of {t0} tets left", m.n_tets());
+        let longest = m
+            .edges()
+            .iter()
+            .map(|[a, b]| field.length(&m, *a, *b))
+            .fold(0.0, f64::max);
+        assert!(longest <= rules.l_cap, "{longest}");
+        // Deterministic: the same input gives the same mesh.
+        let mut m2 = fixtures::kuhn_grid(6);
+        let mut f2 = MeshMetric::new(&src, &m2).unwrap();
+        let s2 = coarsen(&mut m2, &mut f2, &model, &short, &rules);
+        assert_eq!(s, s2);
+        assert_eq!(m.tet_slots(), m2.tet_slots());
+    }
+}

@@ -147,3 +147,59 @@ fn assert_structure(m: &Mesh) {
     let total: usize = m.verts().map(|v| m.vert_tets(v).len()).sum();
     assert_eq!(total, 4 * m.n_tets());
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    /// Random sequences of splits, collapses, swaps and relocations, each applied only when
+    /// its builder and the cavity rules accept it (and sometimes undone), keep a valid,
+    /// conforming, classified mesh with the same volume, and every handle held to a removed
+    /// vertex stays dead.
+    #[test]
+    fn random_modification_sequences_keep_a_valid_classified_mesh(
+        ops in prop::collection::vec((0u8..5, any::<prop::sample::Index>(), any::<bool>()), 1..60)
+    ) {
+        use cadapt::cavity::{QualityRule, Rules};
+        use cadapt::geometry::analytic::AxisBox;
+        use cadapt::ops::{best_edge_swap, collapse_edge, relocate_vertex, RelocateGoal};
+        let model = AxisBox::unit();
+        let mut m = fixtures::kuhn_grid(2);
+        let src = Isotropic::new(0.3).unwrap();
+        let mut field = MeshMetric::new(&src, &m).unwrap();
+        let vol: f64 = m.tets().map(|t| m.tet_volume(t)).sum();
+        let rules = Rules { flat: 1e-6, max_length: f64::INFINITY, quality: QualityRule::Floor(0.0) };
+        let mut dead = Vec::new();
+        for (kind, pick, flip) in ops {
+            let edges = m.edges();
+            let [a, b] = edges[pick.index(edges.len())];
+            let (a, b) = if flip { (b, a) } else { (a, b) };
+            let cavity = match kind {
+                0 => split_edge(&m, a, b, 0.5).ok_or(cadapt::cavity::Veto::Topology("not an edge")),
+                1 | 4 => collapse_edge(&m, a, b),
+                2 => best_edge_swap(&m, &field, a, b).map(|s| s.cavity),
+                _ => relocate_vertex(&m, &field, &model, a, RelocateGoal::WorstQuality),
+            };
+            let Ok(c) = cavity.and_then(|c| c.assess(&m, &field, &rules).map(|_| c)) else {
+                continue;
+            };
+            let removed: Vec<_> = c.remove_verts.iter().map(|v| m.vert_handle(*v)).collect();
+            let before = m.n_tets();
+            let (_, undo) = c.apply_undoable(&mut m, &mut field);
+            let v = m.check();
+            prop_assert!(v.is_empty(), "kind {}: {:?}", kind, v);
+            if kind == 4 {
+                undo.undo(&mut m, &mut field);
+                prop_assert_eq!(m.n_tets(), before);
+                let v = m.check();
+                prop_assert!(v.is_empty(), "undo: {:?}", v);
+            } else {
+                dead.extend(removed);
+            }
+            for h in &dead {
+                prop_assert!(m.resolve_vert(*h).is_none());
+            }
+        }
+        let vol2: f64 = m.tets().map(|t| m.tet_volume(t)).sum();
+        prop_assert!((vol - vol2).abs() <= 1e-12);
+    }
+}

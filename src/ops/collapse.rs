@@ -330,12 +330,15 @@ mod tests {
         let inside = find(&m, DVec3::new(0.5, 0.5, 0.5));
         let on_edge = find(&m, DVec3::new(0.5, 0.0, 0.0));
         let face_vertex = find(&m, DVec3::new(0.5, 0.5, 0.0));
-        let why = Veto::Classification("the edge is not classified on the removed vertex's model entity");
+        let why =
+            Veto::Classification("the edge is not classified on the removed vertex's model entity");
         assert_eq!(collapse_edge(&m, on_face, inside).unwrap_err(), why);
         assert_eq!(collapse_edge(&m, on_edge, face_vertex).unwrap_err(), why);
         // Along its own face it may go.
         let along = find(&m, DVec3::new(1.0, 0.5, 0.0));
-        assert!(collapse_edge(&m, on_face, along).is_ok() || m.edge_tets(on_face, along).is_empty());
+        assert!(
+            collapse_edge(&m, on_face, along).is_ok() || m.edge_tets(on_face, along).is_empty()
+        );
     }
 
     #[test]
@@ -344,7 +347,8 @@ mod tests {
         // and b have the common neighbour x, which is not in the ring of edge ab.
         let mut m = Mesh::new();
         let r = Some(GeomEntity::region(1));
-        let p = |m: &mut Mesh, x: f64, y: f64, z: f64| m.add_vertex(DVec3::new(x, y, z), r, NO_PARAMS);
+        let p =
+            |m: &mut Mesh, x: f64, y: f64, z: f64| m.add_vertex(DVec3::new(x, y, z), r, NO_PARAMS);
         let a = p(&mut m, 0.0, 0.0, 0.0);
         let b = p(&mut m, 1.0, 0.0, 0.0);
         let c = p(&mut m, 0.0, 1.0, 0.0);
@@ -382,7 +386,11 @@ mod tests {
     fn a_model_entity_keeps_its_last_cells() {
         let m = fixtures::kuhn_grid(1);
         // A cavity that takes away every triangle of face z = 0 and adds none back.
-        let tag = m.tri_face(m.tris().find(|f| m.tri(*f).iter().all(|v| m.coord(*v).z == 0.0)).unwrap());
+        let tag = m.tri_face(
+            m.tris()
+                .find(|f| m.tri(*f).iter().all(|v| m.coord(*v).z == 0.0))
+                .unwrap(),
+        );
         let c = Cavity {
             remove_tris: m.tris().filter(|f| m.tri_face(*f) == tag).collect(),
             ..Default::default()
@@ -420,20 +428,29 @@ mod tests {
             for (remove, keep) in [(a, b), (b, a)] {
                 let mut m = base.clone();
                 let mut field = MeshMetric::new(&src, &m).unwrap();
-                let Ok(c) = collapse_edge(&m, remove, keep).and_then(|c| c.assess(&m, &field, &rules).map(|_| c)) else {
+                let Ok(c) = collapse_edge(&m, remove, keep)
+                    .and_then(|c| c.assess(&m, &field, &rules).map(|_| c))
+                else {
                     refused += 1;
                     continue;
                 };
                 let x = m.coord(keep);
                 c.apply(&mut m, &mut field);
                 applied += 1;
-                assert!(m.check().is_empty(), "collapse {remove}->{keep}: {:?}", m.check());
+                assert!(
+                    m.check().is_empty(),
+                    "collapse {remove}->{keep}: {:?}",
+                    m.check()
+                );
                 assert!(!m.is_vert_alive(remove));
                 assert_eq!(m.coord(keep), x, "the kept vertex does not move");
                 let v2: f64 = m.tets().map(|t| m.tet_volume(t)).sum();
                 assert!((vol - v2).abs() < 1e-12);
             }
         }
-        assert!(applied > 50 && refused > 50, "{applied} applied, {refused} refused");
+        assert!(
+            applied > 50 && refused > 50,
+            "{applied} applied, {refused} refused"
+        );
     }
 }

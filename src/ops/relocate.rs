@@ -151,3 +151,57 @@ pub fn relocate_vertex(
         ..Default::default()
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::fixtures;
+    use crate::metric::Isotropic;
+    use cadapt_geometry::analytic::AxisBox;
+
+    fn find(mesh: &Mesh, x: DVec3) -> VertId {
+        mesh.verts()
+            .find(|v| mesh.coord(*v).distance(x) < 1e-12)
+            .expect("a grid vertex")
+    }
+
+    #[test]
+    fn a_relocated_vertex_improves_its_star_and_stays_on_its_entity() {
+        let model = AxisBox::unit();
+        let src = Isotropic::new(0.5).unwrap();
+        for (x, off) in [
+            (DVec3::new(0.5, 0.5, 0.5), DVec3::new(0.2, 0.15, -0.1)),
+            (DVec3::new(0.5, 0.5, 0.0), DVec3::new(0.2, -0.15, 0.0)),
+            (DVec3::new(0.5, 0.0, 0.0), DVec3::new(0.2, 0.0, 0.0)),
+        ] {
+            let mut m = fixtures::kuhn_grid(2);
+            let v = find(&m, x);
+            let class = m.vert_class(v).unwrap();
+            m.set_coord(v, x + off);
+            let (_, p) = model.closest_point(class, x + off, None).unwrap();
+            m.set_vert_class(v, Some(class), p);
+            let mut field = MeshMetric::new(&src, &m).unwrap();
+            let c = relocate_vertex(&m, &field, &model, v, RelocateGoal::WorstQuality).unwrap();
+            let e = c.evaluate(&m, &field);
+            assert!(e.worst_quality > e.worst_quality_before, "{e:?}");
+            c.apply(&mut m, &mut field);
+            assert!(m.check().is_empty(), "{:?}", m.check());
+            let y = m.coord(v);
+            let (on, _) = model.closest_point(class, y, None).unwrap();
+            assert!(on.distance(y) < 1e-14, "{class:?} left: {y}");
+        }
+        let m = fixtures::kuhn_grid(2);
+        let field = MeshMetric::new(&src, &m).unwrap();
+        assert_eq!(
+            relocate_vertex(
+                &m,
+                &field,
+                &model,
+                find(&m, DVec3::ZERO),
+                RelocateGoal::WorstQuality
+            )
+            .unwrap_err(),
+            Veto::Classification("a model vertex does not move")
+        );
+    }
+}

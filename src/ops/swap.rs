@@ -173,4 +173,40 @@ mod tests {
             }
         }
     }
+
+    #[test]
+    fn every_interior_edge_swap_leaves_a_valid_mesh_with_the_best_worst_quality() {
+        use crate::mesh::fixtures;
+        use crate::metric::{Isotropic, MeshMetric};
+        let src = Isotropic::new(0.4).unwrap();
+        let base = fixtures::kuhn_grid(3);
+        let vol: f64 = base.tets().map(|t| base.tet_volume(t)).sum();
+        let mut swapped = 0;
+        for [a, b] in base.edges() {
+            let mut m = base.clone();
+            let mut field = MeshMetric::new(&src, &m).unwrap();
+            let Ok(s) = best_edge_swap(&m, &field, a, b) else {
+                continue;
+            };
+            let ring = m.edge_ring(a, b).unwrap();
+            assert_eq!(s.cavity.add_tets.len(), 2 * (ring.ring.len() - 2));
+            let e = s.cavity.evaluate(&m, &field);
+            assert!((e.worst_quality - s.worst_after).abs() < 1e-12 && e.is_valid());
+            s.cavity.apply(&mut m, &mut field);
+            swapped += 1;
+            assert!(m.check().is_empty(), "swap {a}-{b}: {:?}", m.check());
+            assert!(m.edge_tets(a, b).is_empty(), "the edge is gone");
+            let v2: f64 = m.tets().map(|t| m.tet_volume(t)).sum();
+            assert!((vol - v2).abs() < 1e-12);
+        }
+        assert!(swapped > 0);
+        // A boundary edge is refused with its reason.
+        let m = fixtures::kuhn_grid(1);
+        let field = MeshMetric::new(&src, &m).unwrap();
+        let [a, b] = m.segs().map(|s| m.seg(s)).next().unwrap();
+        assert!(matches!(
+            best_edge_swap(&m, &field, a, b),
+            Err(Veto::Classification(_))
+        ));
+    }
 }
