@@ -560,14 +560,14 @@ mod tests {
     use crate::ops::{best_edge_swap, collapse_edge};
 
     /// The mesh as sets of cells by content, positions and classification by vertex id.
-    fn snapshot(
-        m: &Mesh,
-    ) -> (
+    type Snapshot = (
         Vec<[VertId; 4]>,
         Vec<[VertId; 3]>,
         Vec<[VertId; 2]>,
         Vec<(VertId, DVec3, Option<GeomEntity>)>,
-    ) {
+    );
+
+    fn snapshot(m: &Mesh) -> Snapshot {
         let mut tets: Vec<[VertId; 4]> = m.tets().map(|t| m.tet(t)).collect();
         let mut tris: Vec<[VertId; 3]> = m.tris().map(|f| m.tri(f)).collect();
         let mut segs: Vec<[VertId; 2]> = m.segs().map(|s| m.seg(s)).collect();
