@@ -394,6 +394,7 @@ impl Cavity {
         old_edges.sort_unstable();
         old_edges.dedup();
         let mut edges: Vec<(V, V)> = Vec::new();
+        let mut pairs: Vec<(Option<GeomEntity>, GeomEntity)> = Vec::new();
         for (tv, region) in &self.add_tets {
             let p = tv.map(|v| self.pos(mesh, v));
             let m = tv.map(metric);
@@ -402,9 +403,7 @@ impl Cavity {
             let q = MeshMetric::quality_of(p, [&m[0], &m[1], &m[2], &m[3]], tv.map(aspect));
             e.worst_quality = e.worst_quality.min(q);
             for v in tv {
-                if !closure(self.class(mesh, *v), GeomEntity::region(*region)) {
-                    e.classification_ok = false;
-                }
+                pairs.push((self.class(mesh, *v), GeomEntity::region(*region)));
             }
             for [a, b] in TET_EDGES {
                 let k = key(tv[a], tv[b]);
@@ -415,18 +414,18 @@ impl Cavity {
         }
         for (fv, face) in &self.add_tris {
             for v in fv {
-                if !closure(self.class(mesh, *v), GeomEntity::face(*face)) {
-                    e.classification_ok = false;
-                }
+                pairs.push((self.class(mesh, *v), GeomEntity::face(*face)));
             }
         }
         for (sv, edge) in &self.add_segs {
             for v in sv {
-                if !closure(self.class(mesh, *v), GeomEntity::edge(*edge)) {
-                    e.classification_ok = false;
-                }
+                pairs.push((self.class(mesh, *v), GeomEntity::edge(*edge)));
             }
         }
+        // The closure walk is recursive over the model topology: each distinct pair once.
+        pairs.sort_unstable();
+        pairs.dedup();
+        e.classification_ok = pairs.iter().all(|(c, cell)| closure(*c, *cell));
         edges.sort_unstable();
         edges.dedup();
         for (x, y) in edges {

@@ -22,10 +22,19 @@ pub enum RelocateGoal {
     ShortestEdge,
 }
 
-/// Compass-search step sizes (each half the last); a boundary vertex, whose every trial
-/// costs a CAD projection, gets fewer.
+/// Compass-search step sizes (each half the last). A boundary vertex, whose every trial costs
+/// a CAD projection, gets one for its quality and none (its projected centroid only) when
+/// coarsening lengthens its short edge: there one step cost 12 % of the shock case's run for
+/// a handful of relocations.
 const STEPS: usize = 4;
-const BOUNDARY_STEPS: usize = 1;
+
+fn steps(on_model: bool, goal: RelocateGoal) -> usize {
+    match (on_model, goal) {
+        (false, _) => STEPS,
+        (true, RelocateGoal::WorstQuality) => 1,
+        (true, RelocateGoal::ShortestEdge) => 0,
+    }
+}
 /// Moves tried at one step size before it is halved.
 const MOVES_PER_STEP: usize = 4;
 
@@ -114,7 +123,7 @@ pub fn relocate_vertex(
         DVec3::Z,
         DVec3::NEG_Z,
     ];
-    for _ in 0..if on_model { BOUNDARY_STEPS } else { STEPS } {
+    for _ in 0..steps(on_model, goal) {
         for _ in 0..MOVES_PER_STEP {
             let mut improved = false;
             for d in dirs {
