@@ -315,6 +315,25 @@ fn key(a: V, b: V) -> (V, V) {
 }
 
 impl Cavity {
+    /// The cavity moving `v` to physical `pos` with parameters `params` on its entity: its
+    /// star is removed and added back over the same vertices (relocation, snapping).
+    pub fn move_vertex(mesh: &Mesh, v: VertId, pos: DVec3, params: Params) -> Cavity {
+        let star = mesh.vert_tets(v).to_vec();
+        Cavity {
+            add_tets: star
+                .iter()
+                .map(|t| (mesh.tet(*t).map(V::Old), mesh.tet_region(*t)))
+                .collect(),
+            remove_tets: star,
+            move_verts: vec![MovedVertex {
+                vert: v,
+                pos,
+                params,
+            }],
+            ..Default::default()
+        }
+    }
+
     fn moved(&self, x: VertId) -> Option<&MovedVertex> {
         self.move_verts.iter().find(|m| m.vert == x)
     }

@@ -10,7 +10,7 @@
 //! after neighbours have changed. Vertices still off the model after the last round are
 //! reported; the target is none.
 
-use crate::cavity::{Cavity, MovedVertex, V};
+use crate::cavity::Cavity;
 use crate::mesh::{Mesh, Params, VertId};
 use crate::metric::MeshMetric;
 use cadapt_geometry::{GeomError, GeometricModel};
@@ -84,21 +84,7 @@ fn worst_if_moved(
 /// Move `v` to `x` (with parameters `params` on its entity) through the cavity, the one place
 /// where positions and metrics change.
 fn move_vertex(mesh: &mut Mesh, field: &mut MeshMetric, v: VertId, x: DVec3, params: Params) {
-    let star = mesh.vert_tets(v).to_vec();
-    Cavity {
-        add_tets: star
-            .iter()
-            .map(|t| (mesh.tet(*t).map(V::Old), mesh.tet_region(*t)))
-            .collect(),
-        remove_tets: star,
-        move_verts: vec![MovedVertex {
-            vert: v,
-            pos: x,
-            params,
-        }],
-        ..Default::default()
-    }
-    .apply(mesh, field);
+    Cavity::move_vertex(mesh, v, x, params).apply(mesh, field);
 }
 
 fn worst_around(mesh: &Mesh, field: &MeshMetric, v: VertId) -> f64 {
@@ -231,11 +217,7 @@ mod tests {
     use crate::metric::Isotropic;
     use cadapt_geometry::analytic::AxisBox;
 
-    fn find(mesh: &Mesh, x: DVec3) -> VertId {
-        mesh.verts()
-            .find(|v| mesh.coord(*v).distance(x) < 1e-12)
-            .unwrap()
-    }
+    use crate::mesh::fixtures::vertex_at as find;
 
     #[test]
     fn an_interior_vertex_in_the_way_is_smoothed_aside() {

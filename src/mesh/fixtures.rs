@@ -168,6 +168,17 @@ fn classify_as_own_model(m: &mut Mesh) {
     m.topology = ModelTopology::from_records(records);
 }
 
+/// The live vertex of `mesh` at physical position `x` (within 1e-12), for tests that pick a
+/// vertex of a grid by where it is.
+///
+/// # Panics
+/// If there is none: fixtures are the tests' own data.
+pub fn vertex_at(mesh: &Mesh, x: DVec3) -> VertId {
+    mesh.verts()
+        .find(|v| mesh.coord(*v).distance(x) < 1e-12)
+        .unwrap_or_else(|| panic!("no vertex at {x}"))
+}
+
 /// The unit cube split into the six Kuhn tets around its main diagonal, classified on the
 /// unit box (seed Fig. 29's initial mesh).
 pub fn kuhn_cube() -> Mesh {

@@ -303,11 +303,7 @@ mod tests {
     use crate::mesh::{fixtures, GeomEntity, NO_PARAMS};
     use crate::metric::{Isotropic, MeshMetric};
 
-    fn find(mesh: &Mesh, x: DVec3) -> VertId {
-        mesh.verts()
-            .find(|v| mesh.coord(*v).distance(x) < 1e-12)
-            .expect("a grid vertex")
-    }
+    use crate::mesh::fixtures::vertex_at as find;
 
     #[test]
     fn a_model_vertex_is_never_removed() {

@@ -6,7 +6,7 @@
 //! own parameters (so it stays on its branch of a periodic face), and the parameters found
 //! there are the ones stored. A model vertex never moves.
 
-use crate::cavity::{Cavity, MovedVertex, Veto, V};
+use crate::cavity::{Cavity, Veto};
 use crate::mesh::{Mesh, Params, VertId};
 use crate::metric::MeshMetric;
 use cadapt_geometry::GeometricModel;
@@ -145,20 +145,7 @@ pub fn relocate_vertex(
     if fx <= f0 || x == x0 {
         return Err(Veto::QualityDrop);
     }
-    let star = mesh.vert_tets(v).to_vec();
-    Ok(Cavity {
-        add_tets: star
-            .iter()
-            .map(|t| (mesh.tet(*t).map(V::Old), mesh.tet_region(*t)))
-            .collect(),
-        remove_tets: star,
-        move_verts: vec![MovedVertex {
-            vert: v,
-            pos: x,
-            params,
-        }],
-        ..Default::default()
-    })
+    Ok(Cavity::move_vertex(mesh, v, x, params))
 }
 
 #[cfg(test)]
@@ -168,11 +155,7 @@ mod tests {
     use crate::metric::Isotropic;
     use cadapt_geometry::analytic::AxisBox;
 
-    fn find(mesh: &Mesh, x: DVec3) -> VertId {
-        mesh.verts()
-            .find(|v| mesh.coord(*v).distance(x) < 1e-12)
-            .expect("a grid vertex")
-    }
+    use crate::mesh::fixtures::vertex_at as find;
 
     #[test]
     fn a_relocated_vertex_improves_its_star_and_stays_on_its_entity() {
