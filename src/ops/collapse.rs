@@ -367,6 +367,27 @@ mod tests {
     }
 
     #[test]
+    fn a_collapse_that_would_double_a_triangle_is_refused() {
+        // One tet whose four faces are all triangles of one model face (a closed surface, as
+        // a sphere meshed by a single tet): every link holds, but pulling d onto a turns
+        // triangle bcd into a second copy of abc.
+        let mut m = Mesh::new();
+        let f = Some(GeomEntity::face(1));
+        let a = m.add_vertex(DVec3::new(0.0, 0.0, 0.0), f, NO_PARAMS);
+        let b = m.add_vertex(DVec3::new(1.0, 0.0, 0.0), f, NO_PARAMS);
+        let c = m.add_vertex(DVec3::new(0.0, 1.0, 0.0), f, NO_PARAMS);
+        let d = m.add_vertex(DVec3::new(0.0, 0.0, 1.0), f, NO_PARAMS);
+        m.add_tet([a, b, c, d], 1);
+        for tri in [[b, c, d], [a, d, c], [a, b, d], [a, c, b]] {
+            m.add_tri(tri, 1);
+        }
+        assert_eq!(
+            collapse_edge(&m, d, a).unwrap_err(),
+            Veto::Topology("a triangle would be doubled")
+        );
+    }
+
+    #[test]
     fn an_inverting_collapse_is_refused_before_anything_else() {
         let m = fixtures::kuhn_grid(2);
         let inside = find(&m, DVec3::new(0.5, 0.5, 0.5));
