@@ -146,6 +146,8 @@ pub struct Iteration {
 pub struct OperationCounts {
     /// Edge splits.
     pub edge_splits: usize,
+    /// Interior vertices the templates added inside twisted pieces (§3.4).
+    pub template_interior_vertices: usize,
     /// Edge collapses (Fig. 12).
     pub edge_collapses: usize,
     /// Swap-then-collapse compounds (Fig. 13).
@@ -422,6 +424,7 @@ pub fn adapt(
         unsnapped.extend(failed);
         report.times.snap += t.elapsed().as_secs_f64();
         report.operations.edge_splits += pass.splits;
+        report.operations.template_interior_vertices += pass.interior_vertices;
         report.operations.snaps += snap.snapped;
         report.operations.snap_partial_moves += snap.partial_moves;
         report.operations.snap_smoothing_moves += snap.smoothed;
