@@ -16,6 +16,7 @@
 #include <BRepBuilderAPI_MakeVertex.hxx>
 #include <BRepBuilderAPI_Sewing.hxx>
 #include <BRepLib.hxx>
+#include <GeomAbs_SurfaceType.hxx>
 #include <BRepClass3d_SolidClassifier.hxx>
 #include <BRepClass_FaceClassifier.hxx>
 #include <BRepExtrema_DistShapeShape.hxx>
@@ -59,6 +60,15 @@
 struct OccModel::Impl {
   TopoDS_Shape shape;
   TopTools_IndexedMapOfShape maps[4];
+  // Per face (index tag - 1): the tags of its non-degenerate boundary edges, where a
+  // closest point outside the surface's trim must lie. Built once at load, read-only after.
+  std::vector<std::vector<int32_t>> face_edges;
+  // Per edge (index tag - 1): its bounding box enlarged by its tolerance, to skip edges
+  // that cannot hold a closer boundary point.
+  std::vector<Bnd_Box> edge_boxes;
+  // Per face: the diagonal of its bounding box, model units, the length scale of its
+  // Newton tolerances.
+  std::vector<double> face_size;
 
   const TopoDS_Shape& get(int32_t dim, int32_t tag) const {
     if (dim < 0 || dim > 3) throw std::runtime_error("entity dimension must be 0..3");
@@ -199,88 +209,280 @@ double near_branch(double x, bool periodic, double period, bool has_hint, double
   return x + std::round((hint - x) / period) * period;
 }
 
+constexpr double kNan = std::numeric_limits<double>::quiet_NaN();
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// Newton iterations stop when a step moves the point by less than this many face or edge
+// sizes, and a foot counts as found when the distance vector's tangential part is below
+// it: well under the 1e-9 x model size that boundary vertices are held to.
+constexpr double kNewtonRel = 1e-12;
+
+// Move a periodic parameter into the face's parameter box [lo, hi] (or just below it, if
+// that is nearer), where the face classifier expects it.
+double into_box(double x, bool periodic, double period, double lo, double hi) {
+  if (!periodic || !std::isfinite(x) || !(period > 0)) return x;
+  double y = x - std::floor((x - lo) / period) * period;
+  if (y > hi && (lo + period - y) < (y - hi)) y -= period;
+  return y;
+}
+
 bool inside_trim(const TopoDS_Face& face, double u, double v, double tol) {
   BRepClass_FaceClassifier c(face, gp_Pnt2d(u, v), tol);
   TopAbs_State s = c.State();
   return s == TopAbs_IN || s == TopAbs_ON;
 }
 
-OccProjection project_edge(const TopoDS_Edge& edge, const gp_Pnt& p, bool has_hint, double hu) {
+double clamp(double x, double lo, double hi) { return std::min(std::max(x, lo), hi); }
+
+// Distance from p to box b (0 inside), model units; infinite for a void box.
+double box_distance(const Bnd_Box& b, const gp_Pnt& p) {
+  if (b.IsVoid()) return kInf;
+  double x0, y0, z0, x1, y1, z1;
+  b.Get(x0, y0, z0, x1, y1, z1);
+  double dx = std::max({x0 - p.X(), 0.0, p.X() - x1});
+  double dy = std::max({y0 - p.Y(), 0.0, p.Y() - y1});
+  double dz = std::max({z0 - p.Z(), 0.0, p.Z() - z1});
+  return std::sqrt(dx * dx + dy * dy + dz * dz);
+}
+
+// A closest-point candidate: point, parameters, distance.
+struct Foot {
+  gp_Pnt q;
+  double u = kNan, v = kNan;
+  double d = kInf;
+};
+
+// Newton's method for a foot of p on the untrimmed surface, from (u, v): minimizes |S - p|²
+// with the full Hessian where it is positive definite, Gauss-Newton elsewhere, and step
+// halving so the distance never grows. Non-periodic parameters stay in the surface's
+// domain. Returns a foot only at a critical point (tangential residual ~0), never where it
+// stopped against the domain or failed (a degenerate point): the caller then searches
+// globally. About 3-6 second-derivative evaluations from a nearby start.
+bool newton_surface(const BRepAdaptor_Surface& s, const gp_Pnt& p, double u, double v,
+                    double scale, Foot& out) {
+  double ulo = s.IsUPeriodic() ? -kInf : s.FirstUParameter();
+  double uhi = s.IsUPeriodic() ? kInf : s.LastUParameter();
+  double vlo = s.IsVPeriodic() ? -kInf : s.FirstVParameter();
+  double vhi = s.IsVPeriodic() ? kInf : s.LastVParameter();
+  u = clamp(u, ulo, uhi);
+  v = clamp(v, vlo, vhi);
+  gp_Pnt P;
+  gp_Vec su, sv, suu, svv, suv;
+  for (int it = 0; it < 30; ++it) {
+    s.D2(u, v, P, su, sv, suu, svv, suv);
+    gp_Vec r(p, P);
+    double g0 = r.Dot(su), g1 = r.Dot(sv);
+    double a = su.Dot(su), b = su.Dot(sv), c = sv.Dot(sv);
+    double h00 = a + r.Dot(suu), h01 = b + r.Dot(suv), h11 = c + r.Dot(svv);
+    double det = h00 * h11 - h01 * h01;
+    if (!(h00 > 0 && det > 1e-12 * a * c)) {
+      h00 = a;
+      h01 = b;
+      h11 = c;
+      det = a * c - b * b;
+    }
+    if (!(det > 1e-14 * a * c) || !std::isfinite(det)) return false;
+    double du = -(h11 * g0 - h01 * g1) / det;
+    double dv = -(h00 * g1 - h01 * g0) / det;
+    double d0 = r.Magnitude();
+    double step = 1.0;
+    bool moved = false;
+    double un = u, vn = v;
+    gp_Pnt Pn;
+    for (int k = 0; k < 12; ++k, step *= 0.5) {
+      un = clamp(u + step * du, ulo, uhi);
+      vn = clamp(v + step * dv, vlo, vhi);
+      Pn = s.Value(un, vn);
+      if (Pn.Distance(p) <= d0) {
+        moved = true;
+        break;
+      }
+    }
+    if (!moved) break;
+    double move = Pn.Distance(P);
+    u = un;
+    v = vn;
+    if (move <= kNewtonRel * scale) break;
+  }
+  gp_Vec du1, dv1;
+  s.D1(u, v, P, du1, dv1);
+  gp_Vec r(p, P);
+  double nu = du1.Magnitude(), nv = dv1.Magnitude();
+  if (!(nu > 0 && nv > 0)) return false;
+  double tangential = std::max(std::abs(r.Dot(du1)) / nu, std::abs(r.Dot(dv1)) / nv);
+  if (!(tangential <= 1e3 * kNewtonRel * scale)) return false;
+  out.q = P;
+  out.u = u;
+  out.v = v;
+  out.d = p.Distance(P);
+  return true;
+}
+
+// Newton's method for the foot of p on curve c within [t0, t1], from t; the same rules as
+// newton_surface. Returns false unless it reached an interior critical point.
+bool newton_curve(const Handle(Geom_Curve) & c, const gp_Pnt& p, double t, double t0, double t1,
+                  double scale, Foot& out) {
+  t = clamp(t, t0, t1);
+  gp_Pnt P;
+  gp_Vec d1, d2;
+  for (int it = 0; it < 30; ++it) {
+    c->D2(t, P, d1, d2);
+    gp_Vec r(p, P);
+    double g = r.Dot(d1);
+    double h = d1.Dot(d1) + r.Dot(d2);
+    if (!(h > 0)) h = d1.Dot(d1);
+    if (!(h > 0) || !std::isfinite(h)) return false;
+    double dt = -g / h, step = 1.0, d0 = r.Magnitude(), tn = t;
+    bool moved = false;
+    gp_Pnt Pn;
+    for (int k = 0; k < 12; ++k, step *= 0.5) {
+      tn = clamp(t + step * dt, t0, t1);
+      Pn = c->Value(tn);
+      if (Pn.Distance(p) <= d0) {
+        moved = true;
+        break;
+      }
+    }
+    if (!moved) break;
+    double move = Pn.Distance(P);
+    t = tn;
+    if (move <= kNewtonRel * scale) break;
+  }
+  c->D1(t, P, d1);
+  double n = d1.Magnitude();
+  if (!(n > 0) || t <= t0 || t >= t1) return false;
+  if (!(std::abs(gp_Vec(p, P).Dot(d1)) / n <= 1e3 * kNewtonRel * scale)) return false;
+  out.q = P;
+  out.u = t;
+  out.d = p.Distance(P);
+  return true;
+}
+
+// The closest point of edge `edge` (its 3D curve within its range) to p: Newton from the
+// hint when there is one, else every extremum OCCT finds, and always both ends.
+Foot closest_on_edge(const TopoDS_Edge& edge, const gp_Pnt& p, bool has_hint, double ht) {
+  Foot best;
   if (BRep_Tool::Degenerated(edge)) {
     TopoDS_Vertex a, b;
     TopExp::Vertices(edge, a, b);
-    gp_Pnt q = BRep_Tool::Pnt(a);
     double t0, t1;
     BRep_Tool::Range(edge, t0, t1);
-    return OccProjection{opt(q), t0, std::numeric_limits<double>::quiet_NaN(), p.Distance(q)};
+    best.q = BRep_Tool::Pnt(a);
+    best.u = t0;
+    best.d = p.Distance(best.q);
+    return best;
   }
   double t0, t1;
   Handle(Geom_Curve) c = BRep_Tool::Curve(edge, t0, t1);
   if (c.IsNull()) throw std::runtime_error("edge has no 3D curve");
-  double best_t = t0, best_d = p.Distance(c->Value(t0));
-  double d1 = p.Distance(c->Value(t1));
-  if (d1 < best_d) {
-    best_d = d1;
-    best_t = t1;
+  for (double t : {t0, t1}) {
+    gp_Pnt q = c->Value(t);
+    if (p.Distance(q) < best.d) best = Foot{q, t, kNan, p.Distance(q)};
+  }
+  double scale = c->Value(t0).Distance(c->Value(0.5 * (t0 + t1))) +
+                 c->Value(t1).Distance(c->Value(0.5 * (t0 + t1)));
+  scale = std::max(scale, 1e-300);
+  Foot f;
+  if (has_hint && std::isfinite(ht) && newton_curve(c, p, ht, t0, t1, scale, f)) {
+    if (f.d < best.d) best = f;
+    return best;
   }
   GeomAPI_ProjectPointOnCurve proj(p, c, t0, t1);
   for (int i = 1; i <= proj.NbPoints(); ++i) {
     double d = proj.Distance(i);
-    if (d < best_d) {
-      best_d = d;
-      best_t = proj.Parameter(i);
-    }
+    if (d < best.d) best = Foot{proj.Point(i), proj.Parameter(i), kNan, d};
   }
-  // On a closed curve the parameter branch follows the hint (the seam point has both ends).
-  BRepAdaptor_Curve ac(edge);
-  double t = ac.IsPeriodic() ? near_branch(best_t, true, ac.Period(), has_hint, hu) : best_t;
-  gp_Pnt q = c->Value(best_t);
-  return OccProjection{opt(q), t, std::numeric_limits<double>::quiet_NaN(), best_d};
+  return best;
 }
 
-OccProjection project_face(const TopoDS_Face& face, const gp_Pnt& p, bool has_hint, double hu,
-                           double hv) {
-  Handle(Geom_Surface) s = BRep_Tool::Surface(face);
-  if (s.IsNull()) throw std::runtime_error("face has no surface");
+OccProjection project_edge(const TopoDS_Edge& edge, const gp_Pnt& p, bool has_hint, double hu) {
+  Foot f = closest_on_edge(edge, p, has_hint, hu);
+  // On a closed curve the parameter branch follows the hint (the seam point has both ends).
+  double t = f.u;
+  if (!BRep_Tool::Degenerated(edge)) {
+    BRepAdaptor_Curve ac(edge);
+    if (ac.IsPeriodic()) t = near_branch(t, true, ac.Period(), has_hint, hu);
+  }
+  return OccProjection{opt(f.q), t, kNan, f.d};
+}
+
+// The (u, v) on `face` of parameter t of its boundary edge: the edge's curve on the face. A
+// seam has two; take the one nearer the reference (u, v) when there is one.
+bool pcurve_uv(const TopoDS_Edge& edge, const TopoDS_Face& face, double t, bool has_ref,
+               double ru, double rv, double& u, double& v) {
+  bool found = false;
+  double best = kInf;
+  for (TopAbs_Orientation o : {TopAbs_FORWARD, TopAbs_REVERSED}) {
+    double a, b;
+    Handle(Geom2d_Curve) c = BRep_Tool::CurveOnSurface(TopoDS::Edge(edge.Oriented(o)), face, a, b);
+    if (c.IsNull()) continue;
+    gp_Pnt2d q = c->Value(t);
+    double d = has_ref ? q.Distance(gp_Pnt2d(ru, rv)) : 0.0;
+    if (!found || d < best) {
+      u = q.X();
+      v = q.Y();
+      best = d;
+      found = true;
+    }
+  }
+  return found;
+}
+
+// The closest point of the trimmed face `tag` to p (see occ_project in the header).
+OccProjection project_face(const OccModel::Impl& m, int32_t tag, const gp_Pnt& p, bool has_hint,
+                           double hu, double hv) {
+  const TopoDS_Face& face = TopoDS::Face(m.get(2, tag));
   double u0, u1, v0, v1;
   BRepTools::UVBounds(face, u0, u1, v0, v1);
   double tol = BRep_Tool::Tolerance(face);
   BRepAdaptor_Surface as(face, false);
   bool up = as.IsUPeriodic(), vp = as.IsVPeriodic();
   double uper = up ? as.UPeriod() : 0.0, vper = vp ? as.VPeriod() : 0.0;
-  GeomAPI_ProjectPointOnSurf proj(p, s, u0, u1, v0, v1);
-  double best_d = std::numeric_limits<double>::infinity();
-  double bu = 0, bv = 0;
-  gp_Pnt bq;
-  for (int i = 1; i <= proj.NbPoints(); ++i) {
+  double scale = m.face_size[tag - 1];
+  has_hint = has_hint && std::isfinite(hu) && std::isfinite(hv);
+  Foot best;
+  // A foot of the untrimmed surface counts if it lies in the trim (or on its boundary).
+  auto consider = [&](const Foot& f) {
+    if (!(f.d < best.d)) return;
+    double u = into_box(f.u, up, uper, u0, u1), v = into_box(f.v, vp, vper, v0, v1);
+    if (inside_trim(face, u, v, tol)) best = Foot{f.q, u, v, f.d};
+  };
+  // 1. Newton from the hint: the usual case when snapping, one local foot.
+  Foot f;
+  if (has_hint && newton_surface(as, p, hu, hv, scale, f)) consider(f);
+  bool local_inside = std::isfinite(best.d);
+  // 2. Without a hint, or when Newton's foot left the trim: every extremum of the untrimmed
+  // surface in the face's parameter box, kept if inside the trim. The costly step (OCCT
+  // samples the surface on a grid), hence last resort when there is a hint.
+  if (!local_inside) {
+    Handle(Geom_Surface) s = BRep_Tool::Surface(face);
+    if (s.IsNull()) throw std::runtime_error("face has no surface");
+    GeomAPI_ProjectPointOnSurf proj(p, s, u0, u1, v0, v1);
+    for (int i = 1; i <= proj.NbPoints(); ++i) {
+      Foot g;
+      proj.Parameters(i, g.u, g.v);
+      g.q = proj.Point(i);
+      g.d = proj.Distance(i);
+      consider(g);
+    }
+  }
+  // 3. The boundary: where the closest point is when the surface's foot is outside the trim
+  // or in a hole. Edges whose box is farther than the best distance so far are skipped.
+  for (int32_t e : m.face_edges[tag - 1]) {
+    if (box_distance(m.edge_boxes[e - 1], p) >= best.d) continue;
+    const TopoDS_Edge& edge = TopoDS::Edge(m.maps[1].FindKey(e));
+    Foot b = closest_on_edge(edge, p, false, 0.0);
+    if (!(b.d < best.d)) continue;
     double u, v;
-    proj.Parameters(i, u, v);
-    double d = proj.Distance(i);
-    if (d < best_d && inside_trim(face, u, v, tol)) {
-      best_d = d;
-      bu = u;
-      bv = v;
-      bq = proj.Point(i);
-    }
+    bool has_ref = has_hint || std::isfinite(best.u);
+    double ru = has_hint ? hu : best.u, rv = has_hint ? hv : best.v;
+    if (!pcurve_uv(edge, face, b.u, has_ref, ru, rv, u, v)) continue;
+    best = Foot{b.q, u, v, b.d};
   }
-  if (!std::isfinite(best_d)) {
-    // The foot is outside the trim (or no extremum): the exact distance to the face.
-    BRepExtrema_DistShapeShape dss(BRepBuilderAPI_MakeVertex(p).Vertex(), face);
-    if (!dss.IsDone() || dss.NbSolution() < 1)
-      throw std::runtime_error("projection onto the face failed");
-    best_d = dss.Value();
-    bq = dss.PointOnShape2(1);
-    if (dss.SupportTypeShape2(1) == BRepExtrema_IsInFace) {
-      dss.ParOnFaceS2(1, bu, bv);
-    } else {
-      // On an edge or vertex of the face: parameters by projecting the foot on the surface.
-      GeomAPI_ProjectPointOnSurf back(bq, s, u0, u1, v0, v1);
-      if (back.NbPoints() > 0) back.LowerDistanceParameters(bu, bv);
-    }
-  }
-  bu = near_branch(bu, up, uper, has_hint, hu);
-  bv = near_branch(bv, vp, vper, has_hint, hv);
-  return OccProjection{opt(bq), bu, bv, best_d};
+  if (!std::isfinite(best.d)) throw std::runtime_error("projection onto the face failed");
+  double bu = near_branch(best.u, up, uper, has_hint, hu);
+  double bv = near_branch(best.v, vp, vper, has_hint, hv);
+  return OccProjection{opt(best.q), bu, bv, best.d};
 }
 
 }  // namespace
@@ -290,6 +492,28 @@ std::unique_ptr<OccModel> occ_load(rust::Str path) {
     auto m = std::make_unique<OccModel::Impl>();
     m->shape = read_shape(std::string(path));
     for (int d = 0; d < 4; ++d) TopExp::MapShapes(m->shape, kKinds[d], m->maps[d]);
+    for (int e = 1; e <= m->maps[1].Extent(); ++e) {
+      Bnd_Box b;
+      const TopoDS_Edge& edge = TopoDS::Edge(m->maps[1].FindKey(e));
+      if (!BRep_Tool::Degenerated(edge)) BRepBndLib::Add(edge, b);
+      m->edge_boxes.push_back(b);
+    }
+    for (int f = 1; f <= m->maps[2].Extent(); ++f) {
+      const TopoDS_Shape& face = m->maps[2].FindKey(f);
+      std::vector<int32_t> edges;
+      for (TopExp_Explorer x(face, TopAbs_EDGE); x.More(); x.Next()) {
+        int e = m->maps[1].FindIndex(x.Current());
+        if (e > 0 && !BRep_Tool::Degenerated(TopoDS::Edge(x.Current())) &&
+            std::find(edges.begin(), edges.end(), e) == edges.end())
+          edges.push_back(e);
+      }
+      m->face_edges.push_back(edges);
+      Bnd_Box b;
+      BRepBndLib::Add(face, b);
+      double size = 0.0;
+      if (!b.IsVoid()) size = std::sqrt(b.SquareExtent());
+      m->face_size.push_back(size > 0 ? size : 1.0);
+    }
     return std::make_unique<OccModel>(std::move(m));
   });
 }
@@ -474,7 +698,7 @@ OccProjection occ_project(const OccModel& model, int32_t dim, int32_t tag, OccPo
       return OccProjection{opt(q), nan, nan, p.Distance(q)};
     }
     if (dim == 1) return project_edge(TopoDS::Edge(s), p, has_hint, hu);
-    if (dim == 2) return project_face(TopoDS::Face(s), p, has_hint, hu, hv);
+    if (dim == 2) return project_face(m, tag, p, has_hint, hu, hv);
     BRepClass3d_SolidClassifier c(s, p, 1e-9);
     if (c.State() == TopAbs_IN || c.State() == TopAbs_ON) return OccProjection{x, nan, nan, 0.0};
     BRepExtrema_DistShapeShape dss(BRepBuilderAPI_MakeVertex(p).Vertex(), s);
@@ -582,5 +806,44 @@ rust::Vec<int32_t> occ_internal(const OccModel& model, int32_t dim, int32_t tag)
     }
     std::sort(out.begin(), out.end());
     return out;
+  });
+}
+
+double occ_reference_distance(const OccModel& model, int32_t dim, int32_t tag, OccPoint x) {
+  return guard([&] {
+    const OccModel::Impl& m = model.impl();
+    const TopoDS_Shape& s = m.get(dim, tag);
+    if (!std::isfinite(x.x) || !std::isfinite(x.y) || !std::isfinite(x.z))
+      throw std::runtime_error("cannot measure the distance of a non-finite point");
+    // OCCT's general shape-to-shape distance: a route independent of occ_project's Newton,
+    // classifier and boundary search, for tests that check occ_project.
+    BRepExtrema_DistShapeShape dss(BRepBuilderAPI_MakeVertex(pnt(x)).Vertex(), s);
+    if (!dss.IsDone() || dss.NbSolution() < 1)
+      throw std::runtime_error("BRepExtrema_DistShapeShape failed");
+    return (double)dss.Value();
+  });
+}
+
+rust::String occ_surface_kind(const OccModel& model, int32_t face) {
+  return guard([&] {
+    const OccModel::Impl& m = model.impl();
+    BRepAdaptor_Surface a(TopoDS::Face(m.get(2, face)), false);
+    const char* name = "other";
+    switch (a.GetType()) {
+      case GeomAbs_Plane: name = "plane"; break;
+      case GeomAbs_Cylinder: name = "cylinder"; break;
+      case GeomAbs_Cone: name = "cone"; break;
+      case GeomAbs_Sphere: name = "sphere"; break;
+      case GeomAbs_Torus: name = "torus"; break;
+      case GeomAbs_BezierSurface: name = "bezier"; break;
+      case GeomAbs_BSplineSurface:
+        name = (a.IsUPeriodic() || a.IsVPeriodic()) ? "periodic bspline" : "bspline";
+        break;
+      case GeomAbs_SurfaceOfRevolution: name = "revolution"; break;
+      case GeomAbs_SurfaceOfExtrusion: name = "extrusion"; break;
+      case GeomAbs_OffsetSurface: name = "offset"; break;
+      default: break;
+    }
+    return rust::String(name);
   });
 }

@@ -37,6 +37,13 @@ rust::Vec<double> occ_range(const OccModel& m, int32_t dim, int32_t tag);
 rust::Vec<double> occ_period(const OccModel& m, int32_t dim, int32_t tag);
 OccEval occ_eval(const OccModel& m, int32_t dim, int32_t tag, double u, double v);
 OccPoint occ_normal(const OccModel& m, int32_t face, double u, double v, int32_t solid);
+// The closest point of entity (dim, tag) to x, with its parameters and distance. An edge:
+// within its range (Newton from the hint t, else OCCT's extrema; both ends compared). A face:
+// on the face as trimmed: Newton on the surface from the hint (u, v), kept if the face
+// classifier puts it in the trim; without a hint or when that foot is outside the trim,
+// OCCT's extrema of the untrimmed surface in the trim; then the boundary edges (those whose
+// box is nearer than the best so far), parameters from the edge's curve on the face. On a
+// periodic entity the parameters take the branch nearest the hint.
 OccProjection occ_project(const OccModel& m, int32_t dim, int32_t tag, OccPoint x,
                           bool has_hint, double hu, double hv);
 rust::Vec<double> occ_reparam(const OccModel& m, int32_t edge, double t, int32_t face,
@@ -46,3 +53,9 @@ double occ_tolerance(const OccModel& m, int32_t dim, int32_t tag);
 rust::Vec<double> occ_curvature(const OccModel& m, int32_t face, double u, double v);
 double occ_volume(const OccModel& m, int32_t solid);
 rust::Vec<int32_t> occ_internal(const OccModel& m, int32_t dim, int32_t tag);
+// Distance of x to entity (dim, tag) by BRepExtrema_DistShapeShape: for tests that check
+// occ_project by an independent route.
+double occ_reference_distance(const OccModel& m, int32_t dim, int32_t tag, OccPoint x);
+// The kind of face's surface: "plane", "cylinder", "cone", "sphere", "torus", "bezier",
+// "bspline", "periodic bspline", "revolution", "extrusion", "offset" or "other".
+rust::String occ_surface_kind(const OccModel& m, int32_t face);

@@ -65,6 +65,8 @@ pub(crate) mod bridge {
         fn occ_curvature(m: &OccModel, face: i32, u: f64, v: f64) -> Result<Vec<f64>>;
         fn occ_volume(m: &OccModel, solid: i32) -> Result<f64>;
         fn occ_internal(m: &OccModel, dim: i32, tag: i32) -> Result<Vec<i32>>;
+        fn occ_reference_distance(m: &OccModel, dim: i32, tag: i32, x: OccPoint) -> Result<f64>;
+        fn occ_surface_kind(m: &OccModel, face: i32) -> Result<String>;
     }
 }
 

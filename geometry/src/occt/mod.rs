@@ -127,6 +127,24 @@ impl OccModel {
         &self.path
     }
 
+    /// Distance (model units) from `x` to entity `e` as OCCT's `BRepExtrema_DistShapeShape`
+    /// measures it: an independent check of [`GeometricModel::closest_point`], for tests.
+    /// Much slower than a projection (it builds the whole distance problem per call).
+    pub fn reference_distance(&self, e: GeomEntity, x: DVec3) -> Result<f64, GeomError> {
+        self.info(e)?;
+        bridge::occ_reference_distance(self.raw(), e.dim as i32, e.tag, p3(x)).map_err(kernel)
+    }
+
+    /// The kind of face `e`'s surface: `"plane"`, `"cylinder"`, `"cone"`, `"sphere"`,
+    /// `"torus"`, `"bezier"`, `"bspline"`, `"periodic bspline"`, `"revolution"`,
+    /// `"extrusion"`, `"offset"` or `"other"`.
+    pub fn surface_kind(&self, e: GeomEntity) -> Result<String, GeomError> {
+        self.need_dim(e, &[2], Query::ClosestPoint)?;
+        Ok(bridge::occ_surface_kind(self.raw(), e.tag)
+            .map_err(kernel)?
+            .to_string())
+    }
+
     fn raw(&self) -> &bridge::OccModel {
         &self.handle.0
     }
