@@ -57,8 +57,11 @@ pub enum ClassifyError {
 /// Options of [`classify`].
 #[derive(Clone, Copy, Debug, Default)]
 pub struct ClassifyOptions {
-    /// Distance (model units) within which a vertex is on an entity; default
-    /// `max(1e-6 × model size, 10 × the largest entity tolerance)`.
+    /// Distance (model units) within which a vertex is on an entity, the same for every
+    /// entity. By default each entity has its own: `max(1e-6 × model size, 2 × OCCT's
+    /// tolerance)` of it (a face's and an edge's also cover their boundary's, where a vertex
+    /// on a loose edge sits off the face's surface), bounded for edges, vertices and the final
+    /// face choice by a quarter of the vertex's shortest mesh edge.
     pub tolerance: Option<f64>,
 }
 
@@ -87,7 +90,7 @@ impl Agreement {
 /// What [`classify`] did.
 #[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct ClassifyReport {
-    /// The distance tolerance used, model units.
+    /// The largest per-entity distance tolerance, model units (the user's one if given).
     pub tolerance: f64,
     /// Vertices classified on model vertices, edges, faces and regions.
     pub vertices_by_dim: [usize; 4],
@@ -134,15 +137,37 @@ fn in_box(b: &[f64; 6], x: DVec3) -> bool {
 }
 
 /// The default distance tolerance for `model`: `max(1e-6 × model size, 10 × the largest
-/// entity tolerance)`, model units.
+/// entity tolerance)`, model units. It is what `check` holds vertices to; classification
+/// itself uses per-entity tolerances ([`ClassifyOptions::tolerance`]).
 pub fn default_tolerance(model: &dyn GeometricModel) -> Result<f64, GeomError> {
-    Ok(ModelIndex::new(model, &ClassifyOptions::default())?.tol)
+    let index = ModelIndex::new(model, &ClassifyOptions::default())?;
+    Ok((1e-6 * index.size).max(10.0 * index.max_occ_tol))
 }
+
+/// A vertex is on a lower-dimension entity only within this fraction of its shortest mesh
+/// edge: the nearest other mesh vertex is at least that edge away, so a tolerance of a
+/// quarter of it cannot pull a vertex onto an entity another vertex of the mesh holds (a
+/// short model curve's end vertex, on a file with loose tolerances).
+const LOCAL_SIZE_FRACTION: f64 = 0.25;
+
+/// How many times OCCT's own tolerance of an entity a mesh vertex may be from it: OCCT
+/// guarantees its tolerance, a mesher's node placement adds round-off.
+const OCC_TOL_FACTOR: f64 = 2.0;
 
 /// The model's entities with the lookups classification needs, computed once.
 struct ModelIndex<'a> {
     model: &'a dyn GeometricModel,
-    tol: f64,
+    /// Bounding-box diagonal of the model, model units.
+    size: f64,
+    /// The largest OCCT tolerance of a vertex, edge or face, model units.
+    max_occ_tol: f64,
+    /// The user's tolerance, which replaces every per-entity one.
+    user_tol: Option<f64>,
+    /// Per vertex, edge and face: the distance within which a mesh vertex may be on it
+    /// (before the local-size bound), model units. A face's covers its boundary's, since a
+    /// vertex on a loose edge is that edge's tolerance off the face's surface.
+    tol: HashMap<GeomEntity, f64>,
+    /// Faces with their boxes inflated by their tolerance.
     faces: Vec<(GeomEntity, [f64; 6])>,
     /// Faces inside the model: shared by two solids, bounding none, or embedded in one.
     inner_faces: HashSet<GeomEntity>,
@@ -151,13 +176,15 @@ struct ModelIndex<'a> {
     closure_verts: HashMap<GeomEntity, Vec<GeomEntity>>,
     up_faces: HashMap<GeomEntity, Vec<GeomEntity>>,
     up_edges: HashMap<GeomEntity, Vec<GeomEntity>>,
+    /// Regions whose closure holds each face, edge and vertex (empty for a free face).
+    up_regions: HashMap<GeomEntity, Vec<GeomEntity>>,
 }
 
 impl<'a> ModelIndex<'a> {
     fn new(model: &'a dyn GeometricModel, opts: &ClassifyOptions) -> Result<Self, GeomError> {
         let mut lo = DVec3::INFINITY;
         let mut hi = DVec3::NEG_INFINITY;
-        let mut max_tol: f64 = 0.0;
+        let mut max_occ_tol: f64 = 0.0;
         let mut boxes = HashMap::new();
         for d in 0..4 {
             for e in model.entities(d) {
@@ -165,30 +192,49 @@ impl<'a> ModelIndex<'a> {
                 lo = lo.min(DVec3::new(b[0], b[1], b[2]));
                 hi = hi.max(DVec3::new(b[3], b[4], b[5]));
                 if d < 3 {
-                    max_tol = max_tol.max(model.tolerance(e));
+                    max_occ_tol = max_occ_tol.max(model.tolerance(e));
                 }
                 boxes.insert(e, b);
             }
         }
         let size = (hi - lo).length().max(f64::MIN_POSITIVE);
-        let tol = opts
-            .tolerance
-            .unwrap_or_else(|| (1e-6 * size).max(10.0 * max_tol));
+        let floor = 1e-6 * size;
+        let own = |e: GeomEntity| -> f64 {
+            opts.tolerance
+                .unwrap_or_else(|| floor.max(OCC_TOL_FACTOR * model.tolerance(e)))
+        };
+        let mut tol = HashMap::new();
         let mut embedded = HashSet::new();
         for r in model.entities(3) {
             embedded.extend(model.embedded(r));
         }
-        let mut faces = Vec::new();
-        let mut inner_faces = HashSet::new();
         let mut closure_edges = HashMap::new();
         let mut closure_verts = HashMap::new();
+        let mut up_regions = HashMap::new();
+        for v in model.entities(0) {
+            tol.insert(v, own(v));
+            up_regions.insert(v, model.adjacent(v, 3)?);
+        }
+        for e in model.entities(1) {
+            let verts = model.adjacent(e, 0)?;
+            let t = verts.iter().map(|v| tol[v]).fold(own(e), f64::max);
+            tol.insert(e, t);
+            closure_verts.insert(e, verts);
+            up_regions.insert(e, model.adjacent(e, 3)?);
+        }
+        let mut faces = Vec::new();
+        let mut inner_faces = HashSet::new();
         for f in model.entities(2) {
-            faces.push((f, inflate(boxes[&f], tol)));
-            if model.adjacent(f, 3)?.len() != 1 || embedded.contains(&f) {
+            let regions = model.adjacent(f, 3)?;
+            if regions.len() != 1 || embedded.contains(&f) {
                 inner_faces.insert(f);
             }
-            let edges: Vec<GeomEntity> = model
-                .adjacent(f, 1)?
+            up_regions.insert(f, regions);
+            let all_edges = model.adjacent(f, 1)?;
+            let t = all_edges.iter().map(|e| tol[e]).fold(own(f), f64::max);
+            tol.insert(f, t);
+            faces.push((f, inflate(boxes[&f], t)));
+            let edges: Vec<GeomEntity> = all_edges
                 .into_iter()
                 .filter(|e| !model.is_degenerate(*e))
                 .collect();
@@ -198,7 +244,6 @@ impl<'a> ModelIndex<'a> {
         let mut up_faces = HashMap::new();
         let mut up_edges = HashMap::new();
         for e in model.entities(1) {
-            closure_verts.insert(e, model.adjacent(e, 0)?);
             up_faces.insert(e, model.adjacent(e, 2)?);
         }
         for v in model.entities(0) {
@@ -212,6 +257,9 @@ impl<'a> ModelIndex<'a> {
         }
         Ok(ModelIndex {
             model,
+            size,
+            max_occ_tol,
+            user_tol: opts.tolerance,
             tol,
             faces,
             inner_faces,
@@ -220,19 +268,49 @@ impl<'a> ModelIndex<'a> {
             closure_verts,
             up_faces,
             up_edges,
+            up_regions,
         })
     }
 
-    /// The lowest-dimension entity within tolerance of `x`, with its parameters, or None
-    /// when no model face is within tolerance.
-    fn locate(&self, x: DVec3) -> Result<Option<(GeomEntity, Params)>, GeomError> {
+    /// The tolerance of entity `e` for a vertex whose shortest mesh edge is `local` long:
+    /// the entity's own, bounded by a fraction of the local size (unless the user gave one).
+    fn tol_at(&self, e: GeomEntity, local: f64) -> f64 {
+        let t = self.tol.get(&e).copied().unwrap_or(0.0);
+        match self.user_tol {
+            Some(_) => t,
+            None => t.min(LOCAL_SIZE_FRACTION * local),
+        }
+    }
+
+    /// Whether some region's closure holds every one of `faces` (then the faces cannot be
+    /// coincident faces of different solids).
+    fn share_a_region(&self, faces: &[GeomEntity]) -> bool {
+        let Some(first) = faces.first() else {
+            return true;
+        };
+        self.up_regions[first]
+            .iter()
+            .any(|r| faces.iter().all(|f| self.up_regions[f].contains(r)))
+    }
+
+    /// The lowest-dimension entity near `x` with its parameters, or None when no model
+    /// face is within tolerance. `local` is the vertex's shortest mesh edge (model units);
+    /// `region` finds the region its tets are in, asked only when the faces near `x` belong
+    /// to different solids (an assembly's coincident faces): only entities in that region's
+    /// closure are then candidates, since a vertex's entity bounds every region of its tets.
+    fn locate(
+        &self,
+        x: DVec3,
+        local: f64,
+        region: impl Fn() -> Result<Option<GeomEntity>, GeomError>,
+    ) -> Result<Option<(GeomEntity, Params)>, GeomError> {
         let m = self.model;
         let mut near_faces = Vec::new();
         for (f, b) in &self.faces {
             if in_box(b, x) {
                 let (p, uv) = m.closest_point(*f, x, None)?;
                 let d = p.distance(x);
-                if d <= self.tol {
+                if d <= self.tol[f] {
                     near_faces.push((*f, uv, d));
                 }
             }
@@ -240,25 +318,40 @@ impl<'a> ModelIndex<'a> {
         if near_faces.is_empty() {
             return Ok(None);
         }
+        let face_list: Vec<GeomEntity> = near_faces.iter().map(|f| f.0).collect();
+        let mut allowed: Option<GeomEntity> = None;
+        if !self.share_a_region(&face_list) {
+            allowed = region()?;
+            if let Some(r) = allowed {
+                near_faces.retain(|(f, _, _)| self.up_regions[f].contains(&r));
+                if near_faces.is_empty() {
+                    return Ok(None);
+                }
+            }
+        }
+        let in_allowed = |e: &GeomEntity| allowed.is_none_or(|r| self.up_regions[e].contains(&r));
         let mut edges: Vec<GeomEntity> = near_faces
             .iter()
             .flat_map(|(f, _, _)| self.closure_edges[f].iter().copied())
+            .filter(in_allowed)
             .collect();
         edges.sort();
         edges.dedup();
         let mut near_edges = Vec::new();
         for e in edges {
-            if in_box(&inflate(self.boxes[&e], self.tol), x) {
-                let (p, t) = m.closest_point(e, x, None)?;
+            let t = self.tol_at(e, local);
+            if in_box(&inflate(self.boxes[&e], t), x) {
+                let (p, par) = m.closest_point(e, x, None)?;
                 let d = p.distance(x);
-                if d <= self.tol {
-                    near_edges.push((e, t, d));
+                if d <= t {
+                    near_edges.push((e, par, d));
                 }
             }
         }
         let mut verts: Vec<GeomEntity> = near_faces
             .iter()
             .flat_map(|(f, _, _)| self.closure_verts[f].iter().copied())
+            .filter(in_allowed)
             .collect();
         verts.sort();
         verts.dedup();
@@ -266,7 +359,7 @@ impl<'a> ModelIndex<'a> {
         for v in verts {
             let b = self.boxes[&v];
             let d = DVec3::new(b[0], b[1], b[2]).distance(x);
-            if d <= self.tol && best_vertex.is_none_or(|(_, bd)| d < bd) {
+            if d <= self.tol_at(v, local) && best_vertex.is_none_or(|(_, bd)| d < bd) {
                 best_vertex = Some((v, d));
             }
         }
@@ -279,9 +372,10 @@ impl<'a> ModelIndex<'a> {
         if let Some((e, t, _)) = near_edges.iter().min_by(|a, b| nearest(a, b)) {
             return Ok(Some((*e, [t[0], f64::NAN])));
         }
-        // `near_faces` is not empty here, so there is a nearest face.
+        // A vertex is on a face within the face's own tolerance, bounded by the local size.
         Ok(near_faces
             .iter()
+            .filter(|(f, _, d)| *d <= self.tol_at(*f, local))
             .min_by(|a, b| nearest(a, b))
             .map(|(f, uv, _)| (*f, *uv)))
     }
@@ -319,7 +413,9 @@ pub fn classify(
     opts: &ClassifyOptions,
 ) -> Result<ClassifyReport, ClassifyError> {
     let index = ModelIndex::new(model, opts)?;
-    let tol = index.tol;
+    // The largest per-entity tolerance: for box tests and messages, never for deciding
+    // which entity a vertex is on.
+    let tol = index.tol.values().copied().fold(0.0, f64::max);
     let before = mesh.is_classified().then(|| Before {
         verts: (0..mesh.vert_capacity())
             .map(|i| mesh.vert_class(VertId::from_idx(i)))
@@ -359,9 +455,48 @@ pub fn classify(
         .verts()
         .filter(|v| on_boundary[v.idx()] || inner_boxes.iter().any(|b| in_box(b, mesh.coord(*v))))
         .collect();
+    let local = shortest_edges(mesh);
+    let regions = model.entities(3);
+    let region_boxes: Vec<[f64; 6]> = regions
+        .iter()
+        .map(|r| inflate(index.boxes[r], tol))
+        .collect();
+    let region_at = |c: DVec3| -> Result<Option<GeomEntity>, GeomError> {
+        for (r, b) in regions.iter().zip(&region_boxes) {
+            if in_box(b, c) && model.is_point_in_region(*r, c)? {
+                return Ok(Some(*r));
+            }
+        }
+        Ok(None)
+    };
+    // Where faces of different solids meet (an assembly's coincident faces), a vertex goes
+    // to the entities of its tets' region: the region of its connected piece of mesh.
+    let (piece_of_tet, piece_region) = if regions.len() > 1 {
+        let mut uf = UnionFind::new(mesh.tet_capacity());
+        for f in &faces {
+            if let [Some(a), Some(b)] = f.tets {
+                uf.union(a.idx(), b.idx());
+            }
+        }
+        let roots: Vec<usize> = (0..mesh.tet_capacity()).map(|i| uf.find(i)).collect();
+        let by_root = component_regions(mesh, &roots, &region_at)?;
+        (roots, by_root)
+    } else {
+        (Vec::new(), HashMap::new())
+    };
+    let region_of_vertex = |v: VertId| -> Result<Option<GeomEntity>, GeomError> {
+        if regions.len() <= 1 {
+            return Ok(regions.first().copied());
+        }
+        Ok(mesh
+            .vert_tets(v)
+            .first()
+            .and_then(|t| piece_region.get(&piece_of_tet[t.idx()]))
+            .and_then(|(r, _)| *r))
+    };
     let located: Vec<Result<Option<(GeomEntity, Params)>, GeomError>> = candidates
         .par_iter()
-        .map(|v| index.locate(mesh.coord(*v)))
+        .map(|v| index.locate(mesh.coord(*v), local[v.idx()], || region_of_vertex(*v)))
         .collect();
     for (v, r) in candidates.iter().zip(located) {
         match r? {
@@ -489,8 +624,10 @@ pub fn classify(
             .any(|t| face_tags.iter().filter(|x| *x == t).count() == 1);
         let cands = intersect(&edges_at(mesh, key[0]), &edges_at(mesh, key[1]));
         let mid = 0.5 * (mesh.coord(key[0]) + mesh.coord(key[1]));
-        let needed = distinct.len() > 1 || ends;
-        let chosen = if needed {
+        // A segment where some face's triangles end at this edge. Where several faces' all
+        // pass over it (each uses it twice), it is a chord of each and they meet elsewhere:
+        // a coarse mesh of a cylinder split in halves has its diameter on both halves.
+        let chosen = if ends {
             let on_all: Vec<GeomEntity> = cands
                 .iter()
                 .filter(|e| {
@@ -509,6 +646,8 @@ pub fn classify(
                 });
             }
             Some(nearest_edge(model, mid, pool)?)
+        } else if distinct.len() > 1 {
+            None
         } else {
             // One face on both sides: a segment only where the edge is a seam of the face
             // and the two triangles lie on opposite sides of it in parameter space.
@@ -531,7 +670,8 @@ pub fn classify(
         }
     }
 
-    // 4. Regions, one point-in-solid query per component of tets between triangles.
+    // 4. Regions, a vote of a few point-in-solid queries per component of tets between
+    // triangles.
     let tri_keys: HashSet<[VertId; 3]> = new_tris.iter().map(|(v, _)| sorted3(*v)).collect();
     let mut uf = UnionFind::new(mesh.tet_capacity());
     for f in &faces {
@@ -541,33 +681,18 @@ pub fn classify(
             }
         }
     }
-    let regions = model.entities(3);
-    let region_boxes: Vec<[f64; 6]> = regions
-        .iter()
-        .map(|r| inflate(index.boxes[r], tol))
-        .collect();
-    let mut component_region: HashMap<usize, i32> = HashMap::new();
-    let tets: Vec<TetId> = mesh.tets().collect();
-    for t in &tets {
-        let root = uf.find(t.idx());
-        if component_region.contains_key(&root) {
-            continue;
-        }
-        let p = mesh.tet_points(*t);
-        let c = (p[0] + p[1] + p[2] + p[3]) / 4.0;
-        let mut found = None;
-        for (r, b) in regions.iter().zip(&region_boxes) {
-            if in_box(b, c) && model.is_point_in_region(*r, c)? {
-                found = Some(r.tag);
-                break;
+    let roots: Vec<usize> = (0..mesh.tet_capacity()).map(|i| uf.find(i)).collect();
+    let component_region = component_regions(mesh, &roots, &region_at)?;
+    for t in mesh.tets().collect::<Vec<_>>() {
+        let (r, first) = component_region[&roots[t.idx()]];
+        let r = r.ok_or_else(|| {
+            let p = mesh.tet_points(first);
+            ClassifyError::TetInNoRegion {
+                tet: first,
+                pos: (p[0] + p[1] + p[2] + p[3]) / 4.0,
             }
-        }
-        let tag = found.ok_or(ClassifyError::TetInNoRegion { tet: *t, pos: c })?;
-        component_region.insert(root, tag);
-    }
-    for t in &tets {
-        let r = component_region[&uf.find(t.idx())];
-        mesh.set_tet_region(*t, r);
+        })?;
+        mesh.set_tet_region(t, r.tag);
     }
 
     // 5. Interior vertices and the topology.
@@ -598,6 +723,64 @@ pub fn classify(
     }
     report.agreement = before.map(|b| agreement(mesh, &b));
     Ok(report)
+}
+
+/// Tets sampled per component when voting for its region.
+const REGION_VOTES: usize = 25;
+
+/// The region of each component of tets (keyed by the component's root in `roots`, indexed
+/// by tet), with the component's first tet: a vote of up to [`REGION_VOTES`] tets spread
+/// evenly over it, each weighted by its volume, for the region holding its centroid (ties
+/// to the lowest tag; None when no centroid is in any region). One centroid is not enough:
+/// on a coarse mesh of a concave curved face a tet cuts the chord and its centroid can lie
+/// in the solid beyond (as1's rod in its hole).
+fn component_regions(
+    mesh: &Mesh,
+    roots: &[usize],
+    region_at: &dyn Fn(DVec3) -> Result<Option<GeomEntity>, GeomError>,
+) -> Result<HashMap<usize, (Option<GeomEntity>, TetId)>, GeomError> {
+    let mut members: HashMap<usize, Vec<TetId>> = HashMap::new();
+    for t in mesh.tets() {
+        members.entry(roots[t.idx()]).or_default().push(t);
+    }
+    let mut out = HashMap::new();
+    for (root, tets) in members {
+        let k = tets.len().min(REGION_VOTES);
+        let mut votes: Vec<(GeomEntity, f64)> = Vec::new();
+        for i in 0..k {
+            let t = tets[i * tets.len() / k];
+            let p = mesh.tet_points(t);
+            if let Some(r) = region_at((p[0] + p[1] + p[2] + p[3]) / 4.0)? {
+                let w = mesh.tet_volume(t).abs();
+                match votes.iter_mut().find(|(e, _)| *e == r) {
+                    Some((_, total)) => *total += w,
+                    None => votes.push((r, w)),
+                }
+            }
+        }
+        let winner = votes
+            .iter()
+            .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)))
+            .map(|(r, _)| *r);
+        out.insert(root, (winner, tets[0]));
+    }
+    Ok(out)
+}
+
+/// The shortest mesh edge at each vertex (by vertex index), model units; infinite for a
+/// vertex without tets.
+fn shortest_edges(mesh: &Mesh) -> Vec<f64> {
+    let mut out = vec![f64::INFINITY; mesh.vert_capacity()];
+    for t in mesh.tets() {
+        let v = mesh.tet(t);
+        for [a, b] in crate::mesh::TET_EDGES {
+            let d = mesh.coord(v[a]).distance(mesh.coord(v[b]));
+            for w in [v[a], v[b]] {
+                out[w.idx()] = out[w.idx()].min(d);
+            }
+        }
+    }
+    out
 }
 
 fn nearest_edge(
