@@ -23,6 +23,7 @@
 #include <BRepGProp.hxx>
 #include <BRepLProp_SLProps.hxx>
 #include <BRepTools.hxx>
+#include <BRepTopAdaptor_FClass2d.hxx>
 #include <BRep_Builder.hxx>
 #include <BRep_Tool.hxx>
 #include <Bnd_Box.hxx>
@@ -42,6 +43,8 @@
 #include <STEPControl_Reader.hxx>
 #include <Standard_Failure.hxx>
 #include <TopAbs.hxx>
+#include <TopLoc_Location.hxx>
+#include <gp_Trsf.hxx>
 #include <TopExp.hxx>
 #include <TopExp_Explorer.hxx>
 #include <TopTools_IndexedMapOfShape.hxx>
@@ -66,6 +69,13 @@ struct OccModel::Impl {
   // Per edge (index tag - 1): its bounding box enlarged by its tolerance, to skip edges
   // that cannot hold a closer boundary point.
   std::vector<Bnd_Box> edge_boxes;
+  // Per face: OCCT's classifier of (u, v) points against its trim, built once (it
+  // discretizes the wires' curves on the face) and only read after; points within its
+  // polygons' deflection of a wire go to an exact BRepClass_FaceClassifier of their own.
+  // Its Perform is const but not safe to call from two threads at once on one instance
+  // (a stress test crashed inside it): each face's classifier has its own lock.
+  std::vector<std::unique_ptr<BRepTopAdaptor_FClass2d>> face_class;
+  std::vector<std::unique_ptr<std::mutex>> face_class_lock;
   // Per face: the diagonal of its bounding box, model units, the length scale of its
   // Newton tolerances.
   std::vector<double> face_size;
@@ -226,9 +236,12 @@ double into_box(double x, bool periodic, double period, double lo, double hi) {
   return y;
 }
 
-bool inside_trim(const TopoDS_Face& face, double u, double v, double tol) {
-  BRepClass_FaceClassifier c(face, gp_Pnt2d(u, v), tol);
-  TopAbs_State s = c.State();
+// Whether (u, v) lies in face `tag`'s trim or on its boundary. The cached classifier is
+// about 10x faster than a BRepClass_FaceClassifier per call on faces with many holes
+// (measured on the pump's planes), and as exact: it defers to one near the wires.
+bool inside_trim(const OccModel::Impl& m, int32_t tag, double u, double v) {
+  std::lock_guard<std::mutex> lock(*m.face_class_lock[tag - 1]);
+  TopAbs_State s = m.face_class[tag - 1]->Perform(gp_Pnt2d(u, v));
   return s == TopAbs_IN || s == TopAbs_ON;
 }
 
@@ -258,12 +271,15 @@ struct Foot {
 // domain. Returns a foot only at a critical point (tangential residual ~0), never where it
 // stopped against the domain or failed (a degenerate point): the caller then searches
 // globally. About 3-6 second-derivative evaluations from a nearby start.
-bool newton_surface(const BRepAdaptor_Surface& s, const gp_Pnt& p, double u, double v,
+// `S` evaluates the surface: a Geom_Surface directly in its own frame (no adaptor, whose
+// B-spline cache each new adaptor rebuilds: twice as slow per query), or an adaptor.
+template <typename S>
+bool newton_surface(const S& s, bool uper, bool vper, const gp_Pnt& p, double u, double v,
                     double scale, Foot& out) {
-  double ulo = s.IsUPeriodic() ? -kInf : s.FirstUParameter();
-  double uhi = s.IsUPeriodic() ? kInf : s.LastUParameter();
-  double vlo = s.IsVPeriodic() ? -kInf : s.FirstVParameter();
-  double vhi = s.IsVPeriodic() ? kInf : s.LastVParameter();
+  double u1, u2, v1, v2;
+  s.Bounds(u1, u2, v1, v2);
+  double ulo = uper ? -kInf : u1, uhi = uper ? kInf : u2;
+  double vlo = vper ? -kInf : v1, vhi = vper ? kInf : v2;
   u = clamp(u, ulo, uhi);
   v = clamp(v, vlo, vhi);
   gp_Pnt P;
@@ -317,6 +333,23 @@ bool newton_surface(const BRepAdaptor_Surface& s, const gp_Pnt& p, double u, dou
   out.d = p.Distance(P);
   return true;
 }
+
+// A face's surface for newton_surface through its adaptor (a scaled location).
+struct AdaptorEval {
+  const BRepAdaptor_Surface& a;
+  void Bounds(double& u1, double& u2, double& v1, double& v2) const {
+    u1 = a.FirstUParameter();
+    u2 = a.LastUParameter();
+    v1 = a.FirstVParameter();
+    v2 = a.LastVParameter();
+  }
+  void D2(double u, double v, gp_Pnt& P, gp_Vec& su, gp_Vec& sv, gp_Vec& suu, gp_Vec& svv,
+          gp_Vec& suv) const {
+    a.D2(u, v, P, su, sv, suu, svv, suv);
+  }
+  void D1(double u, double v, gp_Pnt& P, gp_Vec& su, gp_Vec& sv) const { a.D1(u, v, P, su, sv); }
+  gp_Pnt Value(double u, double v) const { return a.Value(u, v); }
+};
 
 // Newton's method for the foot of p on curve c within [t0, t1], from t; the same rules as
 // newton_surface. Returns false unless it reached an interior critical point.
@@ -434,7 +467,6 @@ OccProjection project_face(const OccModel::Impl& m, int32_t tag, const gp_Pnt& p
   const TopoDS_Face& face = TopoDS::Face(m.get(2, tag));
   double u0, u1, v0, v1;
   BRepTools::UVBounds(face, u0, u1, v0, v1);
-  double tol = BRep_Tool::Tolerance(face);
   BRepAdaptor_Surface as(face, false);
   bool up = as.IsUPeriodic(), vp = as.IsVPeriodic();
   double uper = up ? as.UPeriod() : 0.0, vper = vp ? as.VPeriod() : 0.0;
@@ -445,11 +477,25 @@ OccProjection project_face(const OccModel::Impl& m, int32_t tag, const gp_Pnt& p
   auto consider = [&](const Foot& f) {
     if (!(f.d < best.d)) return;
     double u = into_box(f.u, up, uper, u0, u1), v = into_box(f.v, vp, vper, v0, v1);
-    if (inside_trim(face, u, v, tol)) best = Foot{f.q, u, v, f.d};
+    if (inside_trim(m, tag, u, v)) best = Foot{f.q, u, v, f.d};
   };
   // 1. Newton from the hint: the usual case when snapping, one local foot.
   Foot f;
-  if (has_hint && newton_surface(as, p, hu, hv, scale, f)) consider(f);
+  if (has_hint) {
+    // In the surface's own frame when its location is rigid (distances unchanged).
+    TopLoc_Location loc;
+    Handle(Geom_Surface) gs = BRep_Tool::Surface(face, loc);
+    gp_Trsf t = loc.Transformation();
+    if (!gs.IsNull() && std::abs(t.ScaleFactor() - 1.0) < 1e-12) {
+      gp_Pnt local = p.Transformed(t.Inverted());
+      if (newton_surface(*gs, up, vp, local, hu, hv, scale, f)) {
+        f.q.Transform(t);
+        consider(f);
+      }
+    } else if (newton_surface(AdaptorEval{as}, up, vp, p, hu, hv, scale, f)) {
+      consider(f);
+    }
+  }
   bool local_inside = std::isfinite(best.d);
   // 2. Without a hint, or when Newton's foot left the trim: every extremum of the untrimmed
   // surface in the face's parameter box, kept if inside the trim. The costly step (OCCT
@@ -513,6 +559,9 @@ std::unique_ptr<OccModel> occ_load(rust::Str path) {
       double size = 0.0;
       if (!b.IsVoid()) size = std::sqrt(b.SquareExtent());
       m->face_size.push_back(size > 0 ? size : 1.0);
+      m->face_class.push_back(std::make_unique<BRepTopAdaptor_FClass2d>(
+          TopoDS::Face(face), BRep_Tool::Tolerance(TopoDS::Face(face))));
+      m->face_class_lock.push_back(std::make_unique<std::mutex>());
     }
     return std::make_unique<OccModel>(std::move(m));
   });

@@ -318,6 +318,53 @@ fn threaded_projections_equal_serial_ones() {
 }
 
 #[test]
+fn threaded_hinted_projections_on_real_cad_equal_serial_ones() {
+    // Points near as1's B-spline and planar faces, half with parameter hints (Newton, the
+    // cached trim classifier), half without (OCCT's global extrema), on 8 threads. The
+    // trim classifier once shared unlocked between threads crashed here about one run in
+    // four.
+    use rayon::prelude::*;
+    let m = load("realcad/as1-tu-203.stp");
+    let faces = m.entities(2);
+    let mut s: u64 = 7;
+    let mut next = || {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (s >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let queries: Vec<(GeomEntity, DVec3, Option<[f64; 2]>)> = (0..6000)
+        .map(|i| {
+            let f = faces[i % faces.len()];
+            let r = m.range(f).unwrap();
+            let uv = [
+                r[0][0] + next() * (r[0][1] - r[0][0]),
+                r[1][0] + next() * (r[1][1] - r[1][0]),
+            ];
+            let off = DVec3::new(next() - 0.5, next() - 0.5, next() - 0.5);
+            let x = m.eval(f, uv).unwrap() + off;
+            (f, x, (i % 2 == 0).then_some(uv))
+        })
+        .collect();
+    let job = |q: &(GeomEntity, DVec3, Option<[f64; 2]>)| {
+        m.closest_point(q.0, q.1, q.2)
+            .unwrap()
+            .0
+            .to_array()
+            .map(f64::to_bits)
+    };
+    let serial: Vec<_> = queries.iter().map(job).collect();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(8)
+        .build()
+        .unwrap();
+    for _ in 0..2 {
+        let threaded: Vec<_> = pool.install(|| queries.par_iter().map(job).collect());
+        assert_eq!(serial, threaded);
+    }
+}
+
+#[test]
 fn iges_faces_are_sewn_into_a_solid() {
     // IGES carries trimmed faces without shared edges (24 vertices, 24 edges, 6 faces for
     // the cube); loading sews them and makes the closed shell a solid.
