@@ -38,6 +38,12 @@ pub struct ModelCheckReport {
     pub max_chord_error: f64,
     /// The same relative to that triangle's longest edge.
     pub max_chord_error_relative: f64,
+    /// The largest ratio, over the same samples, of the distance to the trimmed face to the
+    /// distance to the triangle's nearest vertex (plus the tolerance). The vertices lie on the
+    /// face, so the closest point of the face is never farther than they are: at most 1 (at
+    /// a mid-point, at most half its edge); above 1 is a violation, a projection that missed
+    /// the closest point.
+    pub max_chord_over_bound: f64,
     /// Per-region volumes.
     pub volumes: Vec<RegionVolume>,
 }
@@ -100,33 +106,54 @@ pub fn check_against_model(
         .tris()
         .filter(|f| model.find(GeomEntity::face(mesh.tri_face(*f))))
         .collect();
-    let chords: Vec<Result<(f64, f64), GeomError>> = tris
+    let chords: Vec<Result<(f64, f64, f64), GeomError>> = tris
         .par_iter()
         .map(|f| {
-            let p = mesh.tri(*f).map(|v| mesh.coord(v));
+            let verts = mesh.tri(*f);
+            let p = verts.map(|v| mesh.coord(v));
             let face = GeomEntity::face(mesh.tri_face(*f));
             let longest = [(0, 1), (1, 2), (0, 2)]
                 .iter()
                 .map(|&(a, b)| p[a].distance(p[b]))
                 .fold(0.0, f64::max);
+            // Newton starts from a vertex's parameters on this face where one has them; the
+            // projection still returns the closest point of the trimmed face.
+            let hint = verts.iter().find_map(|v| {
+                let uv = mesh.vert_params(*v);
+                (mesh.vert_class(*v) == Some(face) && uv.iter().all(|x| x.is_finite()))
+                    .then_some(uv)
+            });
             let samples: [DVec3; 4] = [
                 (p[0] + p[1] + p[2]) / 3.0,
                 0.5 * (p[0] + p[1]),
                 0.5 * (p[1] + p[2]),
                 0.5 * (p[0] + p[2]),
             ];
-            let mut worst: f64 = 0.0;
+            let (mut worst, mut over): (f64, f64) = (0.0, 0.0);
             for s in samples {
-                worst = worst.max(model.closest_point(face, s, None)?.0.distance(s));
+                let d = model.closest_point(face, s, hint)?.0.distance(s);
+                let bound = p
+                    .iter()
+                    .map(|q| q.distance(s))
+                    .fold(f64::INFINITY, f64::min);
+                worst = worst.max(d);
+                over = over.max(d / (bound + tol));
             }
-            Ok((worst, worst / longest.max(f64::MIN_POSITIVE)))
+            Ok((worst, worst / longest.max(f64::MIN_POSITIVE), over))
         })
         .collect();
-    let (mut max_chord, mut max_rel) = (0.0f64, 0.0f64);
+    let (mut max_chord, mut max_rel, mut max_over) = (0.0f64, 0.0f64, 0.0f64);
     for c in chords {
-        let (a, r) = c?;
+        let (a, r, o) = c?;
         max_chord = max_chord.max(a);
         max_rel = max_rel.max(r);
+        max_over = max_over.max(o);
+    }
+    if max_over > 1.0 {
+        violations.push(format!(
+            "a boundary triangle is {max_over:.3} times farther from its model face than from \
+             its nearest vertex: the face projection missed the closest point"
+        ));
     }
 
     let mut by_region: std::collections::HashMap<i32, f64> = std::collections::HashMap::new();
@@ -151,6 +178,7 @@ pub fn check_against_model(
         max_vertex_distance,
         max_chord_error: max_chord,
         max_chord_error_relative: max_rel,
+        max_chord_over_bound: max_over,
         volumes,
     })
 }
