@@ -6,6 +6,10 @@ the manifest of expected entity counts.
     /tmp/venv-models/bin/pip install cadquery gmsh      # about 1.8 GB; never in CI
     /tmp/venv-models/bin/python models/regenerate.py
 
+    /tmp/venv-models/bin/python models/regenerate.py realcad   # only the meshes of
+                                                              # models/realcad/ (gmsh alone:
+                                                              # models/realcad/mesh_realcad.py)
+
 Writes, for each model NAME, into models/NAME/: NAME.step (and NAME.brep where the STEP
 alone would lose topology), NAME.msh (Gmsh MSH 4.1 ASCII with parametric coordinates), and
 models/manifest.json. Gmsh's entity tags equal OCCT's TopExp::MapShapes indices for an
@@ -202,9 +206,23 @@ def write_iges(shape, path):
         raise RuntimeError(f"cannot write {path}")
 
 
+def realcad():
+    """The meshes of the real-world STEP files in models/realcad/ (written by other CAD
+    systems, not built here): its own script, which needs Gmsh only."""
+    sys.path.insert(0, os.path.join(HERE, "realcad"))
+    import mesh_realcad
+
+    mesh_realcad.main(set())
+
+
 def main():
     manifest = {}
     only = set(sys.argv[1:])
+    if not only or "realcad" in only:
+        realcad()
+        only.discard("realcad")
+        if not only and len(sys.argv) > 1:
+            return
     old = os.path.join(HERE, "manifest.json")
     if only and os.path.exists(old):
         with open(old) as f:
