@@ -155,6 +155,32 @@ fn projection_respects_the_trim() {
         .closest_point(top, DVec3::new(0.55, 0.5, 1.3), None)
         .unwrap();
     assert!((p - DVec3::new(0.75, 0.5, 1.0)).length() < 1e-7, "{p}");
+    // The same with a hint inside the hole (as a chord mid-point across it gets): Newton's
+    // foot lands in the hole, the answer is still on the rim, with the rim's (u, v), and
+    // BRepExtrema agrees on the distance.
+    let x = DVec3::new(0.55, 0.5, 1.0);
+    let foot = m.closest_point(top, x, None).unwrap();
+    let a = m
+        .closest_point(top, DVec3::new(0.8, 0.5, 1.0), None)
+        .unwrap()
+        .1;
+    let b = m
+        .closest_point(top, DVec3::new(0.2, 0.5, 1.0), None)
+        .unwrap()
+        .1;
+    let inside = [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])];
+    assert!(
+        m.eval(top, inside)
+            .unwrap()
+            .distance(DVec3::new(0.5, 0.5, 1.0))
+            < 1e-12
+    );
+    let (q, uv) = m.closest_point(top, x, Some(inside)).unwrap();
+    assert!((q - DVec3::new(0.75, 0.5, 1.0)).length() < 1e-7, "{q}");
+    assert!((q - foot.0).length() < 1e-12);
+    assert!(m.eval(top, uv).unwrap().distance(q) < 1e-9);
+    let d = m.reference_distance(top, x).unwrap();
+    assert!((d - q.distance(x)).abs() < 1e-9, "{d}");
 }
 
 #[test]
