@@ -1,6 +1,7 @@
 //! Geometric classification of a tet mesh onto a geometric model (DESIGN section 5).
 //!
-//! From scratch, whatever the mesh file said (its tags are only compared with the result):
+//! From scratch, whatever the mesh file said (its tags are only compared with the result,
+//! and its parameters only seed the projection onto the entity they belong to):
 //! 1. vertices on the boundary of the tet complex, and vertices near faces that lie inside the
 //!    model (faces shared by two solids, embedded faces), go onto the lowest-dimension entity
 //!    within tolerance: the faces within tolerance, then the edges and vertices of those faces;
@@ -107,6 +108,8 @@ pub struct ClassifyReport {
 /// The previous classification, for [`Agreement`].
 struct Before {
     verts: Vec<Option<GeomEntity>>,
+    /// Each vertex's parameters on its entity, which seed the projections onto it.
+    params: Vec<Params>,
     tris: HashMap<[VertId; 3], i32>,
     segs: HashMap<[VertId; 2], i32>,
     regions: Vec<i32>,
@@ -302,13 +305,27 @@ impl<'a> ModelIndex<'a> {
         &self,
         x: DVec3,
         local: f64,
+        seed: Option<(GeomEntity, Params)>,
         region: impl Fn() -> Result<Option<GeomEntity>, GeomError>,
     ) -> Result<Option<(GeomEntity, Params)>, GeomError> {
         let m = self.model;
+        // The mesh file's entity and parameters seed Newton on that one entity: the closest
+        // point is the same (a vertex on the entity is its own foot), found without OCCT's
+        // global search, which costs 10 ms on a periodic B-spline face.
+        // Parameters that lead elsewhere (a file from another tool) fall back to the search.
+        let closest = |e: GeomEntity, tol: f64| -> Result<(DVec3, Params), GeomError> {
+            if let Some((_, p)) = seed.filter(|(s, _)| *s == e) {
+                let r = m.closest_point(e, x, Some(p))?;
+                if r.0.distance(x) <= tol {
+                    return Ok(r);
+                }
+            }
+            m.closest_point(e, x, None)
+        };
         let mut near_faces = Vec::new();
         for (f, b) in &self.faces {
             if in_box(b, x) {
-                let (p, uv) = m.closest_point(*f, x, None)?;
+                let (p, uv) = closest(*f, self.tol[f])?;
                 let d = p.distance(x);
                 if d <= self.tol[f] {
                     near_faces.push((*f, uv, d));
@@ -341,7 +358,7 @@ impl<'a> ModelIndex<'a> {
         for e in edges {
             let t = self.tol_at(e, local);
             if in_box(&inflate(self.boxes[&e], t), x) {
-                let (p, par) = m.closest_point(e, x, None)?;
+                let (p, par) = closest(e, t)?;
                 let d = p.distance(x);
                 if d <= t {
                     near_edges.push((e, par, d));
@@ -420,6 +437,9 @@ pub fn classify(
         verts: (0..mesh.vert_capacity())
             .map(|i| mesh.vert_class(VertId::from_idx(i)))
             .collect(),
+        params: (0..mesh.vert_capacity())
+            .map(|i| mesh.vert_params(VertId::from_idx(i)))
+            .collect(),
         tris: mesh
             .tris()
             .map(|f| (sorted3(mesh.tri(f)), mesh.tri_face(f)))
@@ -496,7 +516,17 @@ pub fn classify(
     };
     let located: Vec<Result<Option<(GeomEntity, Params)>, GeomError>> = candidates
         .par_iter()
-        .map(|v| index.locate(mesh.coord(*v), local[v.idx()], || region_of_vertex(*v)))
+        .map(|v| {
+            let seed = before.as_ref().and_then(|b| {
+                let e = b.verts.get(v.idx()).copied().flatten()?;
+                let p = b.params[v.idx()];
+                let n = e.dim as usize;
+                (n > 0 && n < 3 && p[..n].iter().all(|x| x.is_finite())).then_some((e, p))
+            });
+            index.locate(mesh.coord(*v), local[v.idx()], seed, || {
+                region_of_vertex(*v)
+            })
+        })
         .collect();
     for (v, r) in candidates.iter().zip(located) {
         match r? {
