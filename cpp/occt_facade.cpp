@@ -282,10 +282,12 @@ bool newton_surface(const S& s, bool uper, bool vper, const gp_Pnt& p, double u,
   double vlo = vper ? -kInf : v1, vhi = vper ? kInf : v2;
   u = clamp(u, ulo, uhi);
   v = clamp(v, vlo, vhi);
+  // Each trial point's derivatives are evaluated at once, so an accepted step costs one
+  // D2 and the final residual test none (a third fewer evaluations than Value then D2).
   gp_Pnt P;
   gp_Vec su, sv, suu, svv, suv;
+  s.D2(u, v, P, su, sv, suu, svv, suv);
   for (int it = 0; it < 30; ++it) {
-    s.D2(u, v, P, su, sv, suu, svv, suv);
     gp_Vec r(p, P);
     double g0 = r.Dot(su), g1 = r.Dot(sv);
     double a = su.Dot(su), b = su.Dot(sv), c = sv.Dot(sv);
@@ -305,10 +307,11 @@ bool newton_surface(const S& s, bool uper, bool vper, const gp_Pnt& p, double u,
     bool moved = false;
     double un = u, vn = v;
     gp_Pnt Pn;
+    gp_Vec sun, svn, suun, svvn, suvn;
     for (int k = 0; k < 12; ++k, step *= 0.5) {
       un = clamp(u + step * du, ulo, uhi);
       vn = clamp(v + step * dv, vlo, vhi);
-      Pn = s.Value(un, vn);
+      s.D2(un, vn, Pn, sun, svn, suun, svvn, suvn);
       if (Pn.Distance(p) <= d0) {
         moved = true;
         break;
@@ -318,14 +321,18 @@ bool newton_surface(const S& s, bool uper, bool vper, const gp_Pnt& p, double u,
     double move = Pn.Distance(P);
     u = un;
     v = vn;
+    P = Pn;
+    su = sun;
+    sv = svn;
+    suu = suun;
+    svv = svvn;
+    suv = suvn;
     if (move <= kNewtonRel * scale) break;
   }
-  gp_Vec du1, dv1;
-  s.D1(u, v, P, du1, dv1);
   gp_Vec r(p, P);
-  double nu = du1.Magnitude(), nv = dv1.Magnitude();
+  double nu = su.Magnitude(), nv = sv.Magnitude();
   if (!(nu > 0 && nv > 0)) return false;
-  double tangential = std::max(std::abs(r.Dot(du1)) / nu, std::abs(r.Dot(dv1)) / nv);
+  double tangential = std::max(std::abs(r.Dot(su)) / nu, std::abs(r.Dot(sv)) / nv);
   if (!(tangential <= 1e3 * kNewtonRel * scale)) return false;
   out.q = P;
   out.u = u;
@@ -347,8 +354,6 @@ struct AdaptorEval {
           gp_Vec& suv) const {
     a.D2(u, v, P, su, sv, suu, svv, suv);
   }
-  void D1(double u, double v, gp_Pnt& P, gp_Vec& su, gp_Vec& sv) const { a.D1(u, v, P, su, sv); }
-  gp_Pnt Value(double u, double v) const { return a.Value(u, v); }
 };
 
 // Newton's method for the foot of p on curve c within [t0, t1], from t; the same rules as
