@@ -920,6 +920,68 @@ mod tests {
         assert!(m.check().is_empty(), "{:?}", m.check());
     }
 
+    /// The unit box as a file with loose tolerances would describe it: every entity's
+    /// tolerance is `tol`.
+    struct LooseBox {
+        inner: AxisBox,
+        tol: f64,
+    }
+
+    impl GeometricModel for LooseBox {
+        fn entities(&self, dim: u8) -> Vec<GeomEntity> {
+            self.inner.entities(dim)
+        }
+        fn adjacent(&self, e: GeomEntity, dim: u8) -> Result<Vec<GeomEntity>, GeomError> {
+            self.inner.adjacent(e, dim)
+        }
+        fn supports(&self, q: cadapt_geometry::Query) -> bool {
+            self.inner.supports(q)
+        }
+        fn eval(&self, e: GeomEntity, p: Params) -> Result<DVec3, GeomError> {
+            self.inner.eval(e, p)
+        }
+        fn closest_point(
+            &self,
+            e: GeomEntity,
+            x: DVec3,
+            hint: Option<Params>,
+        ) -> Result<(DVec3, Params), GeomError> {
+            self.inner.closest_point(e, x, hint)
+        }
+        fn range(&self, e: GeomEntity) -> Result<[[f64; 2]; 2], GeomError> {
+            self.inner.range(e)
+        }
+        fn bbox(&self, e: GeomEntity) -> Result<[f64; 6], GeomError> {
+            self.inner.bbox(e)
+        }
+        fn is_point_in_region(&self, e: GeomEntity, x: DVec3) -> Result<bool, GeomError> {
+            self.inner.is_point_in_region(e, x)
+        }
+        fn volume(&self, e: GeomEntity) -> Result<f64, GeomError> {
+            self.inner.volume(e)
+        }
+        fn tolerance(&self, _e: GeomEntity) -> f64 {
+            self.tol
+        }
+    }
+
+    #[test]
+    fn loose_cad_tolerances_are_bounded_by_the_local_mesh_size() {
+        // Tolerance 0.2 on a grid of edge 1/3: twice (or ten times) the CAD's tolerance would
+        // put the vertices at 1/3 along each box edge onto its end vertices. A quarter of the
+        // shortest mesh edge (1/12) keeps them on their edges, as the fixture has them.
+        let model = LooseBox {
+            inner: AxisBox::unit(),
+            tol: 0.2,
+        };
+        let mut m = fixtures::kuhn_grid(3);
+        let r = classify(&mut m, &model, &ClassifyOptions::default()).unwrap();
+        let a = r.agreement.unwrap();
+        assert!(a.is_total(), "{a:?}");
+        assert_eq!(r.vertices_by_dim, [8, 12 * 2, 6 * 4, 8]);
+        assert!(r.tolerance >= 0.4, "{}", r.tolerance);
+    }
+
     #[test]
     fn a_mesh_off_the_model_is_refused_naming_the_vertex() {
         let mut m = fixtures::kuhn_grid_unclassified(2);
