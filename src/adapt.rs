@@ -9,7 +9,7 @@
 
 use crate::cavity::{QualityRule, VetoCounts};
 use crate::coarsen::{coarsen, CoarsenRules, CoarsenStats};
-use crate::mesh::{Mesh, VertId};
+use crate::mesh::{Mesh, VertHandle, VertId};
 use crate::metric::MeshMetric;
 use crate::refine::{measure_edges, refine_edges, select_longer};
 use crate::shape::{correct_shapes, ShapeRules, ShapeStats};
@@ -382,7 +382,9 @@ pub fn adapt(
     report.tets_after_initial_coarsening = mesh.n_tets();
 
     // Vertices that could not be placed in their iteration, retried at the end.
-    let mut unsnapped: Vec<VertId> = Vec::new();
+    // Held as handles: coarsening may remove such a vertex and its slot be reused.
+    let mut unsnapped: Vec<VertHandle> = Vec::new();
+    let mut retried = false;
     // Line 7 (and 15): one measurement of every edge gives both L'_max and the marks.
     let t = Instant::now();
     let mut measured = measure_edges(mesh, field);
@@ -390,7 +392,28 @@ pub fn adapt(
     report.times.mark += t.elapsed().as_secs_f64();
     report.stop = Stop::Converged;
     // Lines 8-16.
-    while l_max > opts.l_up || l_max.is_nan() {
+    loop {
+        if l_max <= opts.l_up {
+            // A last repair attempt on what could not be placed, after the mesh around it
+            // changed; if the moves lengthened edges beyond L_up, the loop goes on.
+            let pending: Vec<VertId> = unsnapped.iter().filter_map(|h| mesh.resolve_vert(*h)).collect();
+            if pending.is_empty() || retried {
+                break;
+            }
+            retried = true;
+            let t = Instant::now();
+            let (last, left) = snap_vertices(mesh, model, field, &pending, &opts.snap)?;
+            report.operations.snaps += last.snapped;
+            report.operations.snap_partial_moves += last.partial_moves;
+            report.operations.snap_smoothing_moves += last.smoothed;
+            unsnapped = left.iter().map(|v| mesh.vert_handle(*v)).collect();
+            report.times.snap += t.elapsed().as_secs_f64();
+            let t = Instant::now();
+            measured = measure_edges(mesh, field);
+            l_max = max_length(&measured);
+            report.times.mark += t.elapsed().as_secs_f64();
+            continue;
+        }
         if l_max.is_nan() {
             return Err(AdaptError::InvalidInput(
                 "an edge has a NaN metric length: the metric is not finite".into(),
@@ -421,7 +444,7 @@ pub fn adapt(
         // Line 12.
         let t = Instant::now();
         let (snap, failed) = snap_vertices(mesh, model, field, &pass.new_boundary, &opts.snap)?;
-        unsnapped.extend(failed);
+        unsnapped.extend(failed.iter().map(|v| mesh.vert_handle(*v)));
         report.times.snap += t.elapsed().as_secs_f64();
         report.operations.edge_splits += pass.splits;
         report.operations.template_interior_vertices += pass.interior_vertices;
@@ -478,17 +501,12 @@ pub fn adapt(
         progress(&it);
         report.iterations.push(it);
     }
-    // A last repair attempt on what could not be placed, after the mesh around it changed.
-    if !unsnapped.is_empty() {
-        let t = Instant::now();
-        let (last, left) = snap_vertices(mesh, model, field, &unsnapped, &opts.snap)?;
-        report.operations.snaps += last.snapped;
-        report.operations.snap_partial_moves += last.partial_moves;
-        report.operations.snap_smoothing_moves += last.smoothed;
-        report.snap_failures = left.len();
-        report.times.snap += t.elapsed().as_secs_f64();
-        l_max = max_length(&measure_edges(mesh, field));
-    }
+    // A vertex left off its entity and then removed by coarsening is no failure.
+    report.snap_failures = unsnapped
+        .iter()
+        .filter_map(|h| mesh.resolve_vert(*h))
+        .filter(|v| mesh.vert_class(*v).is_some_and(|e| e.dim == 1 || e.dim == 2))
+        .count();
     report.l_max = l_max;
     report.converged = l_max <= opts.l_up;
     if report.converged {
