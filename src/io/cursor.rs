@@ -13,6 +13,9 @@ pub struct Cursor<'a> {
     pub binary: bool,
     /// Bytes of a binary `size_t` (MSH header's data-size field).
     pub size_t: usize,
+    /// A byte that starts a comment running to the end of its line (Medit's `#`), skipped
+    /// like whitespace between tokens.
+    pub comment: Option<u8>,
 }
 
 impl<'a> Cursor<'a> {
@@ -24,6 +27,7 @@ impl<'a> Cursor<'a> {
             pos: 0,
             binary: false,
             size_t: 8,
+            comment: None,
         }
     }
 
@@ -49,35 +53,50 @@ impl<'a> Cursor<'a> {
     }
 
     fn skip_ws(&mut self) {
-        while self.pos < self.data.len() && self.data[self.pos].is_ascii_whitespace() {
-            self.pos += 1;
+        while let Some(&b) = self.data.get(self.pos) {
+            if b.is_ascii_whitespace() {
+                self.pos += 1;
+            } else if Some(b) == self.comment {
+                while self.data.get(self.pos).is_some_and(|&b| b != b'\n') {
+                    self.pos += 1;
+                }
+            } else {
+                break;
+            }
         }
     }
 
-    /// Skip whitespace and return the next ASCII token, or None at the end of the data.
-    pub fn try_token(&mut self) -> Option<&'a str> {
+    /// Skip whitespace (and comments) and return the next ASCII token, or None at the end of
+    /// the data. A token that is not UTF-8 is an error, not an end: bytes a text reader cannot
+    /// read must not silently cut the file short.
+    pub fn try_token(&mut self) -> Result<Option<&'a str>, IoError> {
         self.skip_ws();
         let start = self.pos;
         while self.pos < self.data.len() && !self.data[self.pos].is_ascii_whitespace() {
             self.pos += 1;
         }
         if start == self.pos {
-            return None;
+            return Ok(None);
         }
-        std::str::from_utf8(&self.data[start..self.pos]).ok()
+        match std::str::from_utf8(&self.data[start..self.pos]) {
+            Ok(t) => Ok(Some(t)),
+            Err(e) => {
+                let bad = self.data[start + e.valid_up_to()];
+                self.pos = start;
+                Err(self.err(format!(
+                    "byte 0x{bad:02x} is not text (UTF-8) where a token was expected"
+                )))
+            }
+        }
     }
 
     /// The next ASCII token; `what` names what was expected, for the error.
     pub fn token(&mut self, what: &str) -> Result<&'a str, IoError> {
-        let save = self.pos;
-        match self.try_token() {
+        match self.try_token()? {
             Some(t) => Ok(t),
-            None => {
-                self.pos = save.max(self.pos);
-                Err(self.err(format!(
-                    "unexpected end of file, expected {what} (truncated file?)"
-                )))
-            }
+            None => Err(self.err(format!(
+                "unexpected end of file, expected {what} (truncated file?)"
+            ))),
         }
     }
 
@@ -88,22 +107,29 @@ impl<'a> Cursor<'a> {
             .map_err(|_| self.err(format!("expected {what}, found `{t}`")))
     }
 
-    /// The rest of the current line (without the newline), and move past it.
-    pub fn rest_of_line(&mut self) -> &'a str {
+    /// The rest of the current line (without the newline), and move past it; an error if
+    /// it is not UTF-8.
+    pub fn rest_of_line(&mut self) -> Result<&'a str, IoError> {
         let start = self.pos;
-        while self.pos < self.data.len() && self.data[self.pos] != b'\n' {
-            self.pos += 1;
-        }
-        let s = std::str::from_utf8(&self.data[start..self.pos]).unwrap_or("");
-        if self.pos < self.data.len() {
-            self.pos += 1;
-        }
-        s.trim_end_matches('\r')
+        self.next_line();
+        let end = if self.data[..self.pos].ends_with(b"\n") {
+            self.pos - 1
+        } else {
+            self.pos
+        };
+        std::str::from_utf8(&self.data[start..end])
+            .map(|s| s.trim_end_matches('\r'))
+            .map_err(|_| self.err("a line that is not text (UTF-8)"))
     }
 
     /// Skip to the start of the next line.
     pub fn next_line(&mut self) {
-        self.rest_of_line();
+        while self.pos < self.data.len() && self.data[self.pos] != b'\n' {
+            self.pos += 1;
+        }
+        if self.pos < self.data.len() {
+            self.pos += 1;
+        }
     }
 
     /// Expect the next token to be `word` (a section end marker, say).
@@ -172,6 +198,13 @@ impl<'a> Cursor<'a> {
     /// Bytes left after the current position.
     pub fn remaining(&self) -> usize {
         self.data.len().saturating_sub(self.pos)
+    }
+
+    /// How many of `n` announced records, each taking at least `min_bytes` in the file, the
+    /// bytes left can hold: the capacity to reserve for them. A header may claim anything;
+    /// memory is committed only for what the file could really contain.
+    pub fn capacity_for(&self, n: usize, min_bytes: usize) -> usize {
+        n.min(self.remaining() / min_bytes.max(1))
     }
 
     /// Move to the first line starting with `marker` at or after the current position.

@@ -8,7 +8,7 @@
 //! model vertex tagged by its reference. A file without triangles carries no boundary
 //! classification and is read as an unclassified mesh.
 
-use super::{read_bytes, write_atomic, Cursor, IoError, MeshFile};
+use super::{coord_fault, read_bytes, write_atomic, Cursor, IoError, MeshFile};
 use crate::mesh::{GeomEntity, Mesh, VertId, NO_PARAMS};
 use glam::DVec3;
 use std::path::Path;
@@ -24,10 +24,15 @@ fn skipped_width(kw: &str) -> Option<usize> {
     })
 }
 
-/// Read a Medit ASCII `.mesh` file.
+/// Read a Medit ASCII `.mesh` file. `#` starts a comment that runs to the end of its line.
 pub fn read(path: &Path) -> Result<MeshFile, IoError> {
-    let data = read_bytes(path)?;
-    let mut c = Cursor::new(path, &data);
+    parse(path, &read_bytes(path)?)
+}
+
+/// Parse the bytes of a Medit ASCII `.mesh` file; `path` names it in errors.
+pub fn parse(path: &Path, data: &[u8]) -> Result<MeshFile, IoError> {
+    let mut c = Cursor::new(path, data);
+    c.comment = Some(b'#');
     let mut file = MeshFile::default();
     let mut corners: Vec<usize> = Vec::new();
     let mut vert_ref: Vec<i32> = Vec::new();
@@ -40,7 +45,7 @@ pub fn read(path: &Path) -> Result<MeshFile, IoError> {
         }
         Ok(VertId::from_idx(i as usize - 1))
     };
-    while let Some(kw) = c.try_token() {
+    while let Some(kw) = c.try_token()? {
         let limit = c.remaining() as u64;
         match kw {
             "MeshVersionFormatted" => {
@@ -59,13 +64,18 @@ pub fn read(path: &Path) -> Result<MeshFile, IoError> {
                 }
             }
             "Vertices" => {
+                if nv > 0 {
+                    return Err(c.err("a second `Vertices` section (only one is allowed)"));
+                }
                 nv = c.count("the number of vertices", limit)?;
-                file.mesh.reserve(nv, 6 * nv);
+                // A vertex line takes at least 8 bytes ("0 0 0 0\n").
+                let cap = c.capacity_for(nv, 8);
+                file.mesh.reserve(cap, 6 * cap);
                 for i in 0..nv {
                     let x = DVec3::new(c.parse("x")?, c.parse("y")?, c.parse("z")?);
                     let r: i32 = c.parse("a vertex reference")?;
-                    if !x.is_finite() {
-                        return Err(c.err(format!("vertex {} has a non-finite coordinate", i + 1)));
+                    if let Some(fault) = coord_fault(x) {
+                        return Err(c.err(format!("vertex {} {fault}", i + 1)));
                     }
                     file.mesh.add_vertex(x, None, NO_PARAMS);
                     file.node_tags.push(i as u64 + 1);
@@ -208,11 +218,16 @@ fn derive_vertex_classification(mesh: &mut Mesh, vert_ref: &[i32], corners: &[us
 /// vertices on model vertices and all segments, so MMG keeps them. Live entities are
 /// renumbered densely in id order. Atomic.
 pub fn write(path: &Path, mesh: &Mesh) -> Result<(), IoError> {
+    write_atomic(path, |w| write_to(w, mesh))
+}
+
+/// [`write()`] to a writer.
+pub fn write_to(w: &mut dyn std::io::Write, mesh: &Mesh) -> std::io::Result<()> {
     let mut index = vec![0usize; mesh.vert_capacity()];
     for (i, v) in mesh.verts().enumerate() {
         index[v.idx()] = i + 1;
     }
-    write_atomic(path, |w| {
+    {
         writeln!(w, "MeshVersionFormatted 2\n\nDimension 3\n")?;
         writeln!(w, "Vertices\n{}", mesh.n_verts())?;
         for v in mesh.verts() {
@@ -261,7 +276,7 @@ pub fn write(path: &Path, mesh: &Mesh) -> Result<(), IoError> {
             writeln!(w, "{a} {b} {c} {d} {}", mesh.tet_region(t))?;
         }
         writeln!(w, "\nEnd")
-    })
+    }
 }
 
 /// Values of a `.sol` file: per vertex, one size (`SolAtVertices` type 1) or a symmetric
@@ -274,13 +289,19 @@ pub enum Sol {
     Tensor(Vec<[f64; 6]>),
 }
 
-/// Read the first solution of an ASCII `.sol` file (`SolAtVertices`, type 1 or 3).
+/// Read the first solution of an ASCII `.sol` file (`SolAtVertices`, type 1 or 3). `#` starts
+/// a comment that runs to the end of its line.
 pub fn read_sol(path: &Path) -> Result<Sol, IoError> {
-    let data = read_bytes(path)?;
-    let mut c = Cursor::new(path, &data);
+    parse_sol(path, &read_bytes(path)?)
+}
+
+/// Parse the bytes of an ASCII `.sol` file; `path` names it in errors.
+pub fn parse_sol(path: &Path, data: &[u8]) -> Result<Sol, IoError> {
+    let mut c = Cursor::new(path, data);
+    c.comment = Some(b'#');
     let mut out = None;
     let mut saw_version = false;
-    while let Some(kw) = c.try_token() {
+    while let Some(kw) = c.try_token()? {
         match kw {
             "MeshVersionFormatted" => {
                 c.parse::<i32>("the format version")?;
@@ -293,12 +314,13 @@ pub fn read_sol(path: &Path) -> Result<Sol, IoError> {
                 }
             }
             "SolAtVertices" => {
-                let n = c.count("the number of vertices", c.remaining() as u64)?;
-                let k: usize = c.parse("the number of solutions")?;
+                let limit = c.remaining() as u64;
+                let n = c.count("the number of vertices", limit)?;
+                let k = c.count("the number of solutions", limit)?;
                 if k == 0 {
                     return Err(c.err("SolAtVertices holds no solution"));
                 }
-                let mut types = Vec::with_capacity(k);
+                let mut types = Vec::with_capacity(c.capacity_for(k, 2));
                 for _ in 0..k {
                     types.push(c.parse::<i32>("a solution type")?);
                 }

@@ -2,15 +2,17 @@
 //! (ASCII, read), Medit `.mesh`/`.sol` (ASCII, read and write), VTU (ASCII, write and read).
 //!
 //! Readers never panic on user input: every fault is an [`IoError`] naming the file, the line
-//! (ASCII) or byte offset (binary) and what is wrong. Writers go through [`write_atomic`],
-//! so a failed write leaves no partial file behind.
+//! (ASCII) or byte offset (binary) and what is wrong. Writers go through [`Outputs`]
+//! or [`write_atomic`], so a failed or interrupted write leaves no partial file behind.
 
 mod cursor;
 pub mod medit;
 pub mod msh;
+mod output;
 pub mod vtu;
 
 pub use cursor::Cursor;
+pub use output::{install_signal_cleanup, write_atomic, OutputId, Outputs};
 
 use crate::mesh::Mesh;
 use std::fmt;
@@ -84,6 +86,25 @@ pub struct NodeData {
     pub values: Vec<(u64, Vec<f64>)>,
 }
 
+/// Largest coordinate magnitude a reader accepts, model units. Volumes are cubes of lengths
+/// and metric lengths squares of them: beyond about 1e100 these overflow double precision
+/// and every later figure is inf or NaN, so such a file is refused where it is read.
+pub const MAX_COORD: f64 = 1e100;
+
+/// What is wrong with a vertex position read from a file, if anything ("has a non-finite
+/// coordinate", ...), to follow the vertex's name in an error.
+pub fn coord_fault(x: glam::DVec3) -> Option<String> {
+    if !x.is_finite() {
+        Some("has a non-finite coordinate".into())
+    } else if x.abs().max_element() > MAX_COORD {
+        Some(format!(
+            "has a coordinate beyond ±{MAX_COORD:e} ({x}): volumes would overflow"
+        ))
+    } else {
+        None
+    }
+}
+
 /// Read a whole file, naming it in the error.
 pub fn read_bytes(path: &Path) -> Result<Vec<u8>, IoError> {
     std::fs::read(path).map_err(|e| IoError::new(path, format!("cannot read: {e}")))
@@ -124,13 +145,33 @@ pub fn read_mesh(path: &Path) -> Result<MeshFile, IoError> {
 /// in `encoding`, parameters kept) or `.mesh` (Medit). VTU, which keeps no classification,
 /// is written by [`vtu::write`] with its fields.
 pub fn write_mesh(path: &Path, mesh: &Mesh, encoding: msh::Encoding) -> Result<(), IoError> {
+    check_mesh_output(path)?;
+    write_atomic(path, |w| write_mesh_to(w, path, mesh, encoding))
+}
+
+/// Refuse an output path whose extension names no mesh format cadapt writes, so that a
+/// command can say so before its work rather than after.
+pub fn check_mesh_output(path: &Path) -> Result<(), IoError> {
     match extension(path).as_str() {
-        "msh" => msh::write(path, mesh, encoding),
-        "mesh" => medit::write(path, mesh),
+        "msh" | "mesh" => Ok(()),
         e => Err(IoError::new(
             path,
             format!("unknown output format `.{e}` (expected .msh or .mesh)"),
         )),
+    }
+}
+
+/// [`write_mesh`] to a writer, the format chosen by `path`'s extension (checked by
+/// [`check_mesh_output`]; anything but `.mesh` is written as MSH).
+pub fn write_mesh_to(
+    w: &mut dyn Write,
+    path: &Path,
+    mesh: &Mesh,
+    encoding: msh::Encoding,
+) -> std::io::Result<()> {
+    match extension(path).as_str() {
+        "mesh" => medit::write_to(w, mesh),
+        _ => msh::write_with_data_to(w, mesh, encoding, &[]),
     }
 }
 
@@ -140,31 +181,4 @@ pub fn extension(path: &Path) -> String {
         .and_then(|e| e.to_str())
         .unwrap_or("")
         .to_ascii_lowercase()
-}
-
-/// Write `path` through a temporary sibling that is renamed into place only when `body`
-/// succeeds, so no partial file is ever left behind. `body` writes to a buffered writer.
-pub fn write_atomic(
-    path: &Path,
-    body: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
-) -> Result<(), IoError> {
-    let name = path
-        .file_name()
-        .ok_or_else(|| IoError::new(path, "not a file name"))?;
-    let mut tmp_name = std::ffi::OsString::from(".");
-    tmp_name.push(name);
-    tmp_name.push(format!(".{}.tmp", std::process::id()));
-    let tmp = path.with_file_name(tmp_name);
-    let result = (|| {
-        let f = std::fs::File::create(&tmp)?;
-        let mut w = std::io::BufWriter::with_capacity(1 << 20, f);
-        body(&mut w)?;
-        w.flush()?;
-        w.into_inner().map_err(|e| e.into_error())?.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    result.map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        IoError::new(path, format!("cannot write: {e}"))
-    })
 }

@@ -5,7 +5,7 @@
 //! each element's block names its entity; `$Entities` gives the model topology. Only linear
 //! tetrahedra, triangles, lines and points are accepted; any other element type is an error.
 
-use super::{read_bytes, write_atomic, Cursor, IoError, MeshFile, NodeData};
+use super::{coord_fault, read_bytes, write_atomic, Cursor, IoError, MeshFile, NodeData};
 use crate::mesh::{EntityRecord, GeomEntity, Mesh, ModelTopology, VertId, NO_PARAMS};
 use glam::DVec3;
 use std::collections::{BTreeMap, HashMap};
@@ -67,9 +67,13 @@ impl NodeIndex {
 
 /// Read an MSH file (4.1 ASCII or binary, 2.2 ASCII).
 pub fn read(path: &Path) -> Result<MeshFile, IoError> {
-    let data = read_bytes(path)?;
-    let mut c = Cursor::new(path, &data);
-    match c.try_token() {
+    parse(path, &read_bytes(path)?)
+}
+
+/// Parse the bytes of an MSH file (4.1 ASCII or binary, 2.2 ASCII); `path` names it in errors.
+pub fn parse(path: &Path, data: &[u8]) -> Result<MeshFile, IoError> {
+    let mut c = Cursor::new(path, data);
+    match c.try_token()? {
         Some("$MeshFormat") => {}
         _ => {
             return Err(IoError::new(
@@ -121,7 +125,7 @@ fn read_v4(c: &mut Cursor, binary: bool) -> Result<MeshFile, IoError> {
     let mut seen_nodes = false;
     let mut records = Vec::new();
     // Element counts are bounded by the bytes left: each element takes at least one byte.
-    while let Some(section) = c.try_token() {
+    while let Some(section) = c.try_token()? {
         match section {
             "$PhysicalNames" => {
                 skip_to_end(c, "$EndPhysicalNames")?;
@@ -141,6 +145,9 @@ fn read_v4(c: &mut Cursor, binary: bool) -> Result<MeshFile, IoError> {
                 ))
             }
             "$Nodes" => {
+                if seen_nodes {
+                    return Err(c.err("a second $Nodes section (only one is allowed)"));
+                }
                 c.binary = binary;
                 if binary {
                     c.next_line();
@@ -298,7 +305,8 @@ fn read_entities(c: &mut Cursor) -> Result<Vec<EntityRecord>, IoError> {
         c.count("the number of surfaces", limit)?,
         c.count("the number of volumes", limit)?,
     ];
-    let mut out = Vec::with_capacity(counts.iter().sum());
+    // Each record takes at least a tag and three coordinates.
+    let mut out = Vec::with_capacity(c.capacity_for(counts.iter().sum(), 4));
     for (dim, &n) in counts.iter().enumerate() {
         for _ in 0..n {
             let tag = c.int("an entity tag")?;
@@ -345,9 +353,12 @@ fn read_nodes(c: &mut Cursor, file: &mut MeshFile, index: &mut NodeIndex) -> Res
     let n = c.count("the number of nodes", limit)?;
     c.size("the minimum node tag")?;
     c.size("the maximum node tag")?;
-    file.mesh.reserve(n, 6 * n);
-    file.node_tags.reserve(n);
-    index.map.reserve(n);
+    // A node takes at least a tag and three coordinates: 8 bytes of text ("1\n0 0 0\n"),
+    // `size_t` + 24 in binary.
+    let cap = c.capacity_for(n, if c.binary { c.size_t + 24 } else { 8 });
+    file.mesh.reserve(cap, 6 * cap);
+    file.node_tags.reserve(cap);
+    index.map.reserve(cap);
     let mut total = 0usize;
     for _ in 0..blocks {
         let dim = c.int("an entity dimension")?;
@@ -361,7 +372,7 @@ fn read_nodes(c: &mut Cursor, file: &mut MeshFile, index: &mut NodeIndex) -> Res
                 "node blocks hold more nodes than the {n} the header announces"
             )));
         }
-        let mut tags = Vec::with_capacity(k);
+        let mut tags = Vec::with_capacity(c.capacity_for(k, 2));
         for _ in 0..k {
             tags.push(c.size("a node tag")?);
         }
@@ -375,8 +386,8 @@ fn read_nodes(c: &mut Cursor, file: &mut MeshFile, index: &mut NodeIndex) -> Res
                 *slot = c.real("a parametric coordinate")?;
             }
             let params = [uvw[0], uvw[1]];
-            if !x.is_finite() {
-                return Err(c.err(format!("node {t} has a non-finite coordinate")));
+            if let Some(fault) = coord_fault(x) {
+                return Err(c.err(format!("node {t} {fault}")));
             }
             let v = file.mesh.add_vertex(x, class, params);
             if index.map.insert(t, v).is_some() {
@@ -453,21 +464,26 @@ fn read_elements(c: &mut Cursor, mesh: &mut Mesh, index: &NodeIndex) -> Result<(
 }
 
 fn read_node_data_section(c: &mut Cursor, binary: bool) -> Result<NodeData, IoError> {
-    let ns: usize = c.parse("the number of string tags")?;
+    // Tag counts are bounded by the bytes left: each tag takes a line or a token.
+    let limit = c.remaining() as u64;
+    let ns = c.count("the number of string tags", limit)?;
     let mut name = String::new();
     for i in 0..ns {
         c.next_line();
-        let s = c.rest_of_line().trim().trim_matches('"').to_string();
+        if c.remaining() == 0 {
+            return Err(c.err("unexpected end of file, expected a string tag (truncated file?)"));
+        }
+        let s = c.rest_of_line()?.trim().trim_matches('"').to_string();
         if i == 0 {
             name = s;
         }
     }
-    let nr: usize = c.parse("the number of real tags")?;
+    let nr = c.count("the number of real tags", limit)?;
     for _ in 0..nr {
         c.parse::<f64>("a real tag")?;
     }
-    let ni: usize = c.parse("the number of integer tags")?;
-    let mut ints = Vec::with_capacity(ni);
+    let ni = c.count("the number of integer tags", limit)?;
+    let mut ints = Vec::with_capacity(c.capacity_for(ni, 2));
     for _ in 0..ni {
         ints.push(c.parse::<i64>("an integer tag")?);
     }
@@ -486,7 +502,8 @@ fn read_node_data_section(c: &mut Cursor, binary: bool) -> Result<NodeData, IoEr
     if binary {
         c.next_line();
     }
-    let mut values = Vec::with_capacity(entries);
+    // An entry takes at least a tag and one value: 4 bytes of text, 12 in binary.
+    let mut values = Vec::with_capacity(c.capacity_for(entries, if binary { 12 } else { 4 }));
     for _ in 0..entries {
         let tag = if binary {
             c.int("a node tag")? as u64
@@ -513,17 +530,22 @@ fn read_v2(c: &mut Cursor) -> Result<MeshFile, IoError> {
     let mut seen_nodes = false;
     // Lowest element dimension seen at each vertex and that element's entity tag.
     let mut lowest: Vec<(u8, i32)> = Vec::new();
-    while let Some(section) = c.try_token() {
+    while let Some(section) = c.try_token()? {
         match section {
             "$Nodes" => {
+                if seen_nodes {
+                    return Err(c.err("a second $Nodes section (only one is allowed)"));
+                }
                 let limit = c.remaining() as u64;
                 let n = c.count("the number of nodes", limit)?;
-                file.mesh.reserve(n, 6 * n);
+                // A node line takes at least 8 bytes ("1 0 0 0\n").
+                let cap = c.capacity_for(n, 8);
+                file.mesh.reserve(cap, 6 * cap);
                 for _ in 0..n {
                     let t: u64 = c.parse("a node tag")?;
                     let x = DVec3::new(c.parse("x")?, c.parse("y")?, c.parse("z")?);
-                    if !x.is_finite() {
-                        return Err(c.err(format!("node {t} has a non-finite coordinate")));
+                    if let Some(fault) = coord_fault(x) {
+                        return Err(c.err(format!("node {t} {fault}")));
                     }
                     let v = file.mesh.add_vertex(x, None, NO_PARAMS);
                     if index.map.insert(t, v).is_some() {
@@ -544,8 +566,8 @@ fn read_v2(c: &mut Cursor) -> Result<MeshFile, IoError> {
                 for _ in 0..n {
                     let etag: u64 = c.parse("an element tag")?;
                     let ty: i32 = c.parse("an element type")?;
-                    let nt: usize = c.parse("the number of tags")?;
-                    let mut tags = Vec::with_capacity(nt);
+                    let nt = c.count("the number of tags", limit)?;
+                    let mut tags = Vec::with_capacity(c.capacity_for(nt, 2));
                     for _ in 0..nt {
                         tags.push(c.parse::<i32>("an element tag value")?);
                     }
@@ -748,6 +770,16 @@ pub fn write_with_data(
     encoding: Encoding,
     data: &[NodeData],
 ) -> Result<(), IoError> {
+    write_atomic(path, |w| write_with_data_to(w, mesh, encoding, data))
+}
+
+/// [`write_with_data`] to a writer.
+pub fn write_with_data_to(
+    w: &mut dyn Write,
+    mesh: &Mesh,
+    encoding: Encoding,
+    data: &[NodeData],
+) -> std::io::Result<()> {
     let binary = encoding == Encoding::Binary;
     let mut node_tag = vec![0u64; mesh.vert_capacity()];
     for (i, v) in mesh.verts().enumerate() {
@@ -755,7 +787,7 @@ pub fn write_with_data(
     }
     let vent = vertex_entities(mesh);
     let entities = entities_for_output(mesh, &vent);
-    write_atomic(path, |w| {
+    {
         let mut o = Out { w, binary };
         o.section_start("MeshFormat")?;
         writeln!(o.w, "4.1 {} 8", binary as i32)?;
@@ -903,15 +935,19 @@ pub fn write_with_data(
             o.section_end("NodeData")?;
         }
         Ok(())
-    })
+    }
 }
 
 /// Read only the `$NodeData` sections of an MSH file (4.1 or 2.2, ASCII or binary 4.1),
 /// for a metric stored apart from its mesh. Node tags refer to the mesh's nodes.
 pub fn read_node_data(path: &Path) -> Result<Vec<NodeData>, IoError> {
-    let data = read_bytes(path)?;
-    let mut c = Cursor::new(path, &data);
-    if c.try_token() != Some("$MeshFormat") {
+    parse_node_data(path, &read_bytes(path)?)
+}
+
+/// [`read_node_data`] on the bytes of the file; `path` names it in errors.
+pub fn parse_node_data(path: &Path, data: &[u8]) -> Result<Vec<NodeData>, IoError> {
+    let mut c = Cursor::new(path, data);
+    if c.try_token()? != Some("$MeshFormat") {
         return Err(IoError::new(
             path,
             "not a Gmsh MSH file (it does not start with $MeshFormat)",
@@ -925,7 +961,7 @@ pub fn read_node_data(path: &Path) -> Result<Vec<NodeData>, IoError> {
     }
     c.expect("$EndMeshFormat")?;
     let mut out = Vec::new();
-    while let Some(section) = c.try_token() {
+    while let Some(section) = c.try_token()? {
         if section == "$NodeData" {
             out.push(read_node_data_section(&mut c, binary)?);
             c.expect("$EndNodeData")?;

@@ -17,27 +17,32 @@ pub struct Fields {
 
 /// Write the tets of `mesh` with their region tag and `fields` as ASCII VTU. Atomic.
 pub fn write(path: &Path, mesh: &Mesh, fields: &Fields) -> Result<(), IoError> {
+    write_atomic(path, |w| write_to(w, mesh, fields))
+}
+
+/// [`write()`] to a writer. A field shorter than the mesh's capacity is an error.
+pub fn write_to(w: &mut dyn std::io::Write, mesh: &Mesh, fields: &Fields) -> std::io::Result<()> {
+    let short = |kind: &str, name: &str| {
+        std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            format!("{kind} field `{name}` is too short"),
+        )
+    };
     for (name, v) in &fields.cell {
         if v.len() < mesh.tet_capacity() {
-            return Err(IoError::new(
-                path,
-                format!("cell field `{name}` is too short"),
-            ));
+            return Err(short("cell", name));
         }
     }
     for (name, v) in &fields.point {
         if v.len() < mesh.vert_capacity() {
-            return Err(IoError::new(
-                path,
-                format!("point field `{name}` is too short"),
-            ));
+            return Err(short("point", name));
         }
     }
     let mut index = vec![0usize; mesh.vert_capacity()];
     for (i, v) in mesh.verts().enumerate() {
         index[v.idx()] = i;
     }
-    write_atomic(path, |w| {
+    {
         writeln!(w, r#"<?xml version="1.0"?>"#)?;
         writeln!(
             w,
@@ -116,7 +121,7 @@ pub fn write(path: &Path, mesh: &Mesh, fields: &Fields) -> Result<(), IoError> {
         }
         writeln!(w, "</PointData>")?;
         writeln!(w, "</Piece>\n</UnstructuredGrid>\n</VTKFile>")
-    })
+    }
 }
 
 /// The text of the `<DataArray ... Name="name" ...>` element inside `section`, with the byte
@@ -146,10 +151,21 @@ fn data_array<'a>(
 /// and ParaView write it. The mesh carries no classification; classify it onto a model.
 /// Binary, appended or compressed data and other cell types are refused, naming the fault.
 pub fn read(path: &Path) -> Result<crate::io::MeshFile, IoError> {
+    parse(path, &crate::io::read_bytes(path)?)
+}
+
+/// Parse the bytes of an ASCII VTU file; `path` names it in errors.
+pub fn parse(path: &Path, bytes: &[u8]) -> Result<crate::io::MeshFile, IoError> {
     use crate::mesh::{VertId, NO_PARAMS};
-    let bytes = crate::io::read_bytes(path)?;
-    let text = std::str::from_utf8(&bytes)
-        .map_err(|_| IoError::new(path, "not a text file (binary VTU is not supported)"))?;
+    let text = std::str::from_utf8(bytes).map_err(|e| {
+        IoError::new(
+            path,
+            format!(
+                "byte {} is not text (UTF-8); binary VTU is not supported",
+                e.valid_up_to()
+            ),
+        )
+    })?;
     if !text.contains("<VTKFile") || !text.contains("UnstructuredGrid") {
         return Err(IoError::new(path, "not a VTK UnstructuredGrid (.vtu) file"));
     }
@@ -197,8 +213,8 @@ pub fn read(path: &Path) -> Result<crate::io::MeshFile, IoError> {
             num(pts[3 * i + 1], poff, "a coordinate")?,
             num(pts[3 * i + 2], poff, "a coordinate")?,
         );
-        if !x.is_finite() {
-            return Err(at(poff, format!("point {i} has a non-finite coordinate")));
+        if let Some(fault) = crate::io::coord_fault(x) {
+            return Err(at(poff, format!("point {i} {fault}")));
         }
         file.mesh.add_vertex(x, None, NO_PARAMS);
         file.node_tags.push(i as u64 + 1);
