@@ -144,6 +144,27 @@ pub fn check_against_model(
             relative_error: (mesh_vol - cad) / cad,
         });
     }
+    // A mesh's volume misses the CAD's by what the chords of its boundary triangles cut off,
+    // at most about their area times the chord error; beyond twice that the mesh holds too
+    // much or too little (overlapping copies, a missing part).
+    let area: f64 = mesh
+        .tris()
+        .map(|f| {
+            let p = mesh.tri(f).map(|v| mesh.coord(v));
+            0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length()
+        })
+        .sum();
+    let allowed = 2.0 * (max_chord + tol) * area;
+    for v in &volumes {
+        let off = (v.mesh - v.cad).abs();
+        if off.is_nan() || off > allowed + 1e-9 * v.cad.abs() {
+            violations.push(format!(
+                "region {}: mesh volume {:.6e} is off the CAD volume {:.6e} by more than the \
+                 boundary's chord error and tolerance allow ({allowed:.1e})",
+                v.region, v.mesh, v.cad
+            ));
+        }
+    }
     Ok(ModelCheckReport {
         tolerance: tol,
         violations,

@@ -4,8 +4,12 @@
 
 use super::topology::{edge_key, sort3};
 use super::{GeomEntity, Mesh, SegId, TetId, TriId, VertId};
+use glam::DVec3;
 use std::collections::HashSet;
 use std::fmt;
+
+/// Grid cells a tet's box may span for the overlap search (see [`Mesh::check_cells`]).
+const MAX_CELLS_PER_TET: u64 = 4096;
 
 /// One broken invariant.
 #[derive(Clone, Debug, PartialEq)]
@@ -22,6 +26,12 @@ pub enum Violation {
     AdjacencyMismatch { vert: VertId },
     /// A live vertex is used by no tet.
     OrphanVertex { vert: VertId },
+    /// Two tets have the same four vertices.
+    TetDuplicate { tet: TetId, other: TetId },
+    /// Two live vertices have the same coordinates (a mesh given twice, or glued badly).
+    CoincidentVertices { vert: VertId, other: VertId },
+    /// A vertex lies strictly inside a tet it does not belong to: the tets overlap.
+    VertexInsideTet { vert: VertId, tet: TetId },
     /// A face is used by more than two tets (non-conforming or overlapping mesh).
     FaceOverused { face: [VertId; 3], uses: u32 },
     /// Two tets lie on the same side of their shared face (they overlap).
@@ -80,6 +90,16 @@ impl fmt::Display for Violation {
                 write!(f, "tet {tet}: inverted or flat (signed volume {volume:e})")
             }
             AdjacencyMismatch { vert } => write!(f, "vertex {vert}: adjacency out of date"),
+            TetDuplicate { tet, other } => {
+                write!(f, "tet {tet}: duplicates tet {other} (same four vertices)")
+            }
+            CoincidentVertices { vert, other } => write!(
+                f,
+                "vertex {vert}: at the same position as vertex {other} (overlapping copies?)"
+            ),
+            VertexInsideTet { vert, tet } => {
+                write!(f, "vertex {vert}: strictly inside tet {tet} (tets overlap)")
+            }
             OrphanVertex { vert } => write!(f, "vertex {vert}: used by no tet"),
             FaceOverused { face, uses } => {
                 write!(f, "face {}: used by {uses} tets (at most 2)", v3(face))
@@ -145,14 +165,39 @@ impl Mesh {
     /// Cost: O(T log T) time, O(T) memory.
     pub fn check(&self) -> Vec<Violation> {
         let mut out = Vec::new();
-        self.check_tets(&mut out);
+        let faces = self.check_cells_into(&mut out);
+        if let (Some(faces), true) = (faces, self.is_classified()) {
+            self.check_classification(&faces, &mut out);
+        }
+        out
+    }
+
+    /// The invariants of [`Mesh::check`] that do not involve classification: those of the
+    /// tet complex alone. This is what an unclassified mesh must pass before it is
+    /// classified. Also: no two tets on the same four vertices, no two vertices at the same
+    /// position, and no vertex strictly inside a tet it does not belong to (an overlap; an
+    /// overlap where no vertex is inside another tet, such as two tets crossing edge through
+    /// face, is not found).
+    ///
+    /// Cost: O(T log T) time, O(T) memory, plus the overlap search over a uniform grid of
+    /// about one vertex per cell.
+    pub fn check_cells(&self) -> Vec<Violation> {
+        let mut out = Vec::new();
+        self.check_cells_into(&mut out);
+        out
+    }
+
+    /// [`Mesh::check_cells`] into `out`; the faces, unless the tets are too broken for them.
+    fn check_cells_into(&self, out: &mut Vec<Violation>) -> Option<Vec<super::Face>> {
+        self.check_tets(out);
         // Face and classification checks assume tets with valid vertex references.
         if out
             .iter()
             .any(|v| matches!(v, Violation::TetDeadVertex { .. }))
         {
-            return out;
+            return None;
         }
+        self.check_duplicates(out);
         let faces = self.faces();
         for f in &faces {
             if f.uses > 2 {
@@ -164,10 +209,132 @@ impl Mesh {
                 out.push(Violation::FaceSameSide { face: f.verts });
             }
         }
-        if self.is_classified() {
-            self.check_classification(&faces, &mut out);
+        if out.iter().all(|v| {
+            !matches!(
+                v,
+                Violation::NonFiniteCoordinate { .. } | Violation::TetRepeatedVertex { .. }
+            )
+        }) {
+            self.check_overlap(out);
         }
-        out
+        Some(faces)
+    }
+
+    /// Tets on the same vertex set, and vertices at the same position.
+    fn check_duplicates(&self, out: &mut Vec<Violation>) {
+        let mut tets: Vec<([VertId; 4], TetId)> = self
+            .tets()
+            .map(|t| {
+                let mut k = self.tet(t);
+                k.sort();
+                (k, t)
+            })
+            .collect();
+        tets.sort_unstable();
+        for w in tets.windows(2) {
+            if w[0].0 == w[1].0 {
+                out.push(Violation::TetDuplicate {
+                    tet: w[1].1,
+                    other: w[0].1,
+                });
+            }
+        }
+        let mut at: Vec<([u64; 3], VertId)> = self
+            .verts()
+            .map(|v| (self.coord(v).to_array().map(|x| (x + 0.0).to_bits()), v))
+            .collect();
+        at.sort_unstable();
+        for w in at.windows(2) {
+            if w[0].0 == w[1].0 {
+                out.push(Violation::CoincidentVertices {
+                    vert: w[1].1,
+                    other: w[0].1,
+                });
+            }
+        }
+    }
+
+    /// Vertices strictly inside tets they do not belong to, found through a uniform grid
+    /// of the vertices. A tet whose box spans more than [`MAX_CELLS_PER_TET`] cells is not
+    /// searched (a far larger tet than its neighbours; the cost would be quadratic).
+    fn check_overlap(&self, out: &mut Vec<Violation>) {
+        use rayon::prelude::*;
+        let verts: Vec<VertId> = self.verts().collect();
+        if verts.len() < 5 {
+            return;
+        }
+        let (mut lo, mut hi) = (DVec3::INFINITY, DVec3::NEG_INFINITY);
+        for v in &verts {
+            lo = lo.min(self.coord(*v));
+            hi = hi.max(self.coord(*v));
+        }
+        let extent = (hi - lo).max(DVec3::splat(f64::MIN_POSITIVE));
+        let n = verts.len() as f64;
+        // About one vertex per cell; flat directions get one layer.
+        let cell = (extent.x * extent.y * extent.z / n)
+            .cbrt()
+            .max(extent.max_element() / 1024.0);
+        let dims = ((extent / cell).ceil().max(DVec3::ONE)).min(DVec3::splat(1024.0));
+        let cell_of = |x: DVec3| -> [u64; 3] {
+            let c = ((x - lo) / extent * dims).floor();
+            [0, 1, 2].map(|k| (c[k].max(0.0) as u64).min(dims[k] as u64 - 1))
+        };
+        let key = |c: [u64; 3]| (c[2] * dims.y as u64 + c[1]) * dims.x as u64 + c[0];
+        let mut grid: Vec<(u64, VertId)> = verts
+            .iter()
+            .map(|&v| (key(cell_of(self.coord(v))), v))
+            .collect();
+        grid.sort_unstable();
+        let tets: Vec<TetId> = self.tets().collect();
+        let found: Vec<(VertId, TetId)> = tets
+            .par_iter()
+            .filter_map(|&t| {
+                let tv = self.tet(t);
+                let p = tv.map(|v| self.coord(v));
+                let vol = self.tet_volume(t);
+                if vol.is_nan() || vol <= 0.0 {
+                    return None;
+                }
+                let (a, b) = (
+                    cell_of(p[0].min(p[1]).min(p[2]).min(p[3])),
+                    cell_of(p[0].max(p[1]).max(p[2]).max(p[3])),
+                );
+                let span = (0..3).map(|k| b[k] - a[k] + 1).product::<u64>();
+                if span > MAX_CELLS_PER_TET {
+                    return None;
+                }
+                let six = |a: DVec3, b: DVec3, c: DVec3, d: DVec3| (b - a).cross(c - a).dot(d - a);
+                let eps = 1e-9 * 6.0 * vol;
+                for z in a[2]..=b[2] {
+                    for y in a[1]..=b[1] {
+                        let row = key([a[0], y, z])..=key([b[0], y, z]);
+                        let start = grid.partition_point(|e| e.0 < *row.start());
+                        for &(k, v) in &grid[start..] {
+                            if k > *row.end() {
+                                break;
+                            }
+                            if tv.contains(&v) {
+                                continue;
+                            }
+                            let x = self.coord(v);
+                            if six(x, p[1], p[2], p[3]) > eps
+                                && six(p[0], x, p[2], p[3]) > eps
+                                && six(p[0], p[1], x, p[3]) > eps
+                                && six(p[0], p[1], p[2], x) > eps
+                            {
+                                return Some((v, t));
+                            }
+                        }
+                    }
+                }
+                None
+            })
+            .collect();
+        out.extend(
+            found
+                .into_iter()
+                .map(|(vert, tet)| Violation::VertexInsideTet { vert, tet }),
+        );
     }
 
     fn check_tets(&self, out: &mut Vec<Violation>) {
