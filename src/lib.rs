@@ -10,6 +10,7 @@ pub mod mesh;
 
 pub use cadapt_geometry as geometry;
 pub mod adapt;
+pub mod budget;
 pub mod cavity;
 pub mod classify;
 pub mod geometry_check;

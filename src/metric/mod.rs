@@ -11,7 +11,8 @@ mod tensor;
 pub use length::{edge_length, edge_length_quadrature, metric_midpoint, midpoint_parameter};
 pub use load::{load_metric, LoadError};
 pub use source::{
-    parse_preset, AnalyticMetric, Isotropic, MetricSource, Shock, SourceError, VertexField,
+    check_vertex_metrics, parse_preset, AnalyticMetric, Isotropic, MetricSource, Shock,
+    SourceError, VertexField, SIZE_RANGE,
 };
 pub use state::MeshMetric;
 pub use tensor::{Metric, MetricEigen, MetricError};

@@ -26,6 +26,60 @@ pub enum SourceError {
     /// The preset specification could not be parsed.
     #[error("metric `{spec}`: {why}")]
     BadSpec { spec: String, why: String },
+    /// A metric's desired sizes leave [`SIZE_RANGE`] (or are not numbers).
+    #[error(
+        "{origin}: vertex {vertex}: desired sizes {h_min:e} to {h_max:e} are outside \
+         {:e}..{:e} model units (the tensor or its determinant would overflow or underflow)",
+        SIZE_RANGE.0,
+        SIZE_RANGE.1
+    )]
+    SizeOutOfRange {
+        origin: String,
+        vertex: usize,
+        h_min: f64,
+        h_max: f64,
+    },
+}
+
+/// Desired sizes a metric may ask for, model units. A size `h` gives eigenvalue `1/h²` and
+/// determinant down to `1/h⁶` (the metric volume scale): outside `1e-50..1e50` the latter
+/// leaves double precision, and lengths and volumes become 0, inf or NaN.
+pub const SIZE_RANGE: (f64, f64) = (1e-50, 1e50);
+
+/// The smallest and largest desired size of `m`, model units: `1/√λ_max`, `1/√λ_min`.
+fn size_span(m: &Metric) -> (f64, f64) {
+    let v = m.eigen().values;
+    (1.0 / v[2].sqrt(), 1.0 / v[0].sqrt())
+}
+
+/// Whether sizes `h_min..h_max` are inside [`SIZE_RANGE`] (false for NaN).
+fn in_range(h_min: f64, h_max: f64) -> bool {
+    h_min >= SIZE_RANGE.0 && h_max <= SIZE_RANGE.1
+}
+
+/// Check metrics evaluated at a mesh's vertices (`metrics` indexed by vertex id): each live
+/// vertex's desired sizes must lie in [`SIZE_RANGE`]. `origin` names the source (a preset or
+/// file) in the error, which names the first vertex at fault (1-based, in file order).
+pub fn check_vertex_metrics(
+    origin: &str,
+    mesh: &Mesh,
+    metrics: &[Metric],
+) -> Result<(), SourceError> {
+    use rayon::prelude::*;
+    let bad = (0..mesh.vert_capacity())
+        .into_par_iter()
+        .filter(|&i| mesh.is_vert_alive(VertId::from_idx(i)))
+        .map(|i| (i, size_span(&metrics[i])))
+        .find_first(|(_, (lo, hi))| !in_range(*lo, *hi));
+    match bad {
+        Some((i, (h_min, h_max))) => Err(SourceError::SizeOutOfRange {
+            origin: origin.to_string(),
+            vertex: i + 1,
+            h_min,
+            h_max,
+        }),
+        None => Ok(()),
+    }
 }
 
 /// A metric field over the domain.
@@ -88,12 +142,23 @@ pub struct Isotropic {
 }
 
 impl Isotropic {
-    /// Size `h > 0`, finite.
-    pub fn new(h: f64) -> Result<Self, MetricError> {
-        Ok(Isotropic {
-            h,
-            metric: Metric::isotropic(h)?,
-        })
+    /// Size `h` in [`SIZE_RANGE`], model units.
+    pub fn new(h: f64) -> Result<Self, SourceError> {
+        let metric = Metric::isotropic(h).map_err(|fault| SourceError::BadSpec {
+            spec: format!("iso:{h}"),
+            why: fault.to_string(),
+        })?;
+        if !in_range(h, h) {
+            return Err(SourceError::BadSpec {
+                spec: format!("iso:{h}"),
+                why: format!(
+                    "size {h:e} is outside {:e}..{:e} model units (the tensor 1/h² or its \
+                     determinant would overflow or underflow)",
+                    SIZE_RANGE.0, SIZE_RANGE.1
+                ),
+            });
+        }
+        Ok(Isotropic { h, metric })
     }
 }
 
@@ -160,37 +225,52 @@ pub struct VertexField {
 }
 
 impl VertexField {
-    /// A field from raw values in vertex order, each checked SPD; `origin` names the file
-    /// for messages. Raw values are `[m11, m12, m22, m13, m23, m33]`.
+    /// A field from raw values in vertex order, each checked SPD with desired sizes in
+    /// [`SIZE_RANGE`]; `origin` names the file for messages. Raw values are
+    /// `[m11, m12, m22, m13, m23, m33]`.
     pub fn new(origin: impl Into<String>, raw: Vec<[f64; 6]>) -> Result<Self, SourceError> {
         let origin = origin.into();
         let mut values = Vec::with_capacity(raw.len());
         for (i, m) in raw.into_iter().enumerate() {
-            values.push(
-                Metric::from_components(m).map_err(|fault| SourceError::BadValue {
-                    origin: origin.clone(),
+            let m = Metric::from_components(m).map_err(|fault| SourceError::BadValue {
+                origin: origin.clone(),
+                vertex: i + 1,
+                fault,
+            })?;
+            let (h_min, h_max) = size_span(&m);
+            if !in_range(h_min, h_max) {
+                return Err(SourceError::SizeOutOfRange {
+                    origin,
                     vertex: i + 1,
-                    fault,
-                })?,
-            );
+                    h_min,
+                    h_max,
+                });
+            }
+            values.push(m);
         }
         Ok(VertexField { origin, values })
     }
-    /// A field of isotropic sizes `h` (model units) in vertex order, each checked positive
-    /// and finite.
+    /// A field of isotropic sizes `h` (model units) in vertex order, each checked in
+    /// [`SIZE_RANGE`].
     pub fn from_sizes(origin: impl Into<String>, sizes: &[f64]) -> Result<Self, SourceError> {
         let origin = origin.into();
-        let values = sizes
-            .iter()
-            .enumerate()
-            .map(|(i, &h)| {
-                Metric::isotropic(h).map_err(|fault| SourceError::BadValue {
-                    origin: origin.clone(),
+        let mut values = Vec::with_capacity(sizes.len());
+        for (i, &h) in sizes.iter().enumerate() {
+            let m = Metric::isotropic(h).map_err(|fault| SourceError::BadValue {
+                origin: origin.clone(),
+                vertex: i + 1,
+                fault,
+            })?;
+            if !in_range(h, h) {
+                return Err(SourceError::SizeOutOfRange {
+                    origin,
                     vertex: i + 1,
-                    fault,
-                })
-            })
-            .collect::<Result<_, _>>()?;
+                    h_min: h,
+                    h_max: h,
+                });
+            }
+            values.push(m);
+        }
         Ok(VertexField { origin, values })
     }
     /// Number of values.
@@ -248,7 +328,10 @@ pub fn parse_preset(spec: &str) -> Option<Result<Box<dyn MetricSource>, SourceEr
         "iso" => value().and_then(|h| {
             Isotropic::new(h)
                 .map(|m| Box::new(m) as Box<dyn MetricSource>)
-                .map_err(|e| bad(e.to_string()))
+                .map_err(|e| match e {
+                    SourceError::BadSpec { why, .. } => bad(why),
+                    e => e,
+                })
         }),
         _ => Err(bad(format!(
             "unknown preset `{name}` (known: shock:T, iso:H)"
@@ -285,6 +368,10 @@ mod tests {
         assert!(parse_preset("iso:0").unwrap().is_err());
         assert!(parse_preset("iso:abc").unwrap().is_err());
         assert!(parse_preset("shock:nan").unwrap().is_err());
+        for spec in ["iso:1e-200", "iso:1e300"] {
+            let e = parse_preset(spec).unwrap().err().unwrap().to_string();
+            assert!(e.contains(spec) && e.contains("outside"), "{e}");
+        }
         let e = parse_preset("wave:1").unwrap().err().unwrap().to_string();
         assert!(e.contains("unknown preset"), "{e}");
     }

@@ -1,0 +1,91 @@
+//! How big an adaptation's output will be, estimated before it runs, so that a metric asking
+//! for more tets than the machine can hold is refused with a message instead of growing
+//! until memory runs out.
+//!
+//! A mesh that satisfies a metric has edges of about unit length in metric space, so its
+//! tets have about the volume of the unit regular tet there; their number is the domain's
+//! volume in metric space, `∫ √det M dV`, over that volume.
+
+use crate::mesh::Mesh;
+use crate::metric::Metric;
+use rayon::prelude::*;
+
+/// Volume of the regular tet of unit edge, `√2 / 12`.
+pub const UNIT_TET_VOLUME: f64 = std::f64::consts::SQRT_2 / 12.0;
+
+/// Memory one output tet costs an adaptation, bytes, for the default limit: the mesh with
+/// its adjacency, the per-vertex metric and the edge and face sorts of the statistics
+/// (measured: about 0.8 KiB at peak RSS on the cube refined to `iso:0.025`), rounded up.
+pub const BYTES_PER_TET: u64 = 1024;
+
+/// The limit used when the machine's memory cannot be read.
+pub const FALLBACK_MAX_TETS: u64 = 10_000_000;
+
+/// Estimated number of tets after adapting `mesh` to `metrics` (indexed by vertex id) with
+/// the edge-length band `[l_low, l_up]` (metric space): the metric volume `Σ vol(t) · mean
+/// over t's vertices of √det M` over the volume of the regular tet of edge `√(l_low l_up)`,
+/// the band's centre (1 for the default band `[1/√2, √2]`). Dimensionless; +inf when the
+/// metric volume overflows.
+pub fn estimated_tets(mesh: &Mesh, metrics: &[Metric], l_low: f64, l_up: f64) -> f64 {
+    let tets: Vec<_> = mesh.tets().collect();
+    let metric_volume: f64 = tets
+        .par_iter()
+        .map(|&t| {
+            let scale = mesh
+                .tet(t)
+                .iter()
+                .map(|v| metrics[v.idx()].det().max(0.0).sqrt())
+                .sum::<f64>()
+                / 4.0;
+            mesh.tet_volume(t).abs() * scale
+        })
+        .sum();
+    let edge = (l_low * l_up).sqrt();
+    metric_volume / (UNIT_TET_VOLUME * edge * edge * edge)
+}
+
+/// The default `--max-tets`: half of the machine's physical memory (`/proc/meminfo`) at
+/// [`BYTES_PER_TET`] each, or [`FALLBACK_MAX_TETS`] when it cannot be read.
+pub fn default_max_tets() -> u64 {
+    physical_memory()
+        .map(|bytes| bytes / 2 / BYTES_PER_TET)
+        .unwrap_or(FALLBACK_MAX_TETS)
+}
+
+/// Physical memory, bytes, from `/proc/meminfo`'s `MemTotal`.
+pub fn physical_memory() -> Option<u64> {
+    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = info.lines().find(|l| l.starts_with("MemTotal:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::fixtures;
+
+    #[test]
+    fn the_estimate_scales_with_the_metric_volume() {
+        let m = fixtures::kuhn_grid(2);
+        let at = |h: f64| {
+            let metric = Metric::isotropic(h).unwrap();
+            estimated_tets(
+                &m,
+                &vec![metric; m.vert_capacity()],
+                0.5f64.sqrt(),
+                2f64.sqrt(),
+            )
+        };
+        // The unit cube at size h holds 1/(h³ √2/12) unit tets.
+        assert!((at(0.1) - 1e3 / UNIT_TET_VOLUME).abs() < 1e-6 * at(0.1));
+        assert!((at(0.05) / at(0.1) - 8.0).abs() < 1e-9);
+        assert!(at(1e-9) > 1e27);
+    }
+
+    #[test]
+    fn the_default_limit_follows_memory() {
+        let mem = physical_memory().expect("/proc/meminfo on Linux");
+        assert_eq!(default_max_tets(), mem / 2 / BYTES_PER_TET);
+    }
+}
