@@ -1,22 +1,60 @@
 //! The `cadapt` command line. Parsing, progress and exit codes only; the work is the
-//! library's. Exit status: 0 success, 1 a failure or a check that found violations, 2 a usage
-//! error (from clap).
+//! library's. Exit status: 0 success; 1 a failure (bad input, a failed write, a check that
+//! found violations, an adaptation that did not converge); 2 a usage error: what clap
+//! refuses, and option values out of their range, which are refused the same way; 128 + N
+//! when killed by signal N (SIGINT, SIGTERM, SIGHUP), after removing unfinished outputs.
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use cadapt::adapt::{adapt, Options};
+use cadapt::budget::{default_max_tets, estimated_tets};
 use cadapt::classify::{classify, ClassifyOptions, ClassifyReport};
 use cadapt::geometry::GeometricModel;
-use cadapt::geometry_check::check_against_model;
-use cadapt::io::{self, write_atomic};
-use cadapt::metric::load_metric;
+use cadapt::geometry_check::{check_against_model, ModelCheckReport};
+use cadapt::io::{self, OutputId, Outputs};
+use cadapt::mesh::Mesh;
 use cadapt::metric::MeshMetric;
+use cadapt::metric::{check_vertex_metrics, load_metric};
 use cadapt::model::load_model;
 use cadapt::stats::mesh_stats;
 use cadapt::stats::metric_fields;
 use clap::{Args, Parser, Subcommand};
-use std::io::IsTerminal;
+use std::fmt;
+use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+
+/// An option value out of its range: a usage error, exit status 2 as for what clap refuses.
+#[derive(Debug)]
+struct UsageError(String);
+
+impl fmt::Display for UsageError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for UsageError {}
+
+/// Fail with a usage error.
+macro_rules! usage {
+    ($($t:tt)*) => { return Err(UsageError(format!($($t)*)).into()) };
+}
+
+/// Print a line to standard output. A reader that went away (`cadapt stats | head -1`) is
+/// not a failure: the rest is dropped. Any other failure to print (a full disk) is an error.
+macro_rules! say {
+    ($($t:tt)*) => { emit(format_args!("{}\n", format_args!($($t)*)))? };
+}
+
+fn emit(args: fmt::Arguments) -> Result<()> {
+    let mut out = std::io::stdout().lock();
+    match out.write_fmt(args).and_then(|()| out.flush()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+            Err(e).context("writing to standard output")
+        }
+        _ => Ok(()),
+    }
+}
 
 #[derive(Parser)]
 #[command(
@@ -81,6 +119,11 @@ struct AdaptArgs {
     /// Worker threads [default: all cores]. The result does not depend on it.
     #[arg(long)]
     threads: Option<usize>,
+    /// Refuse to start when the metric asks for more tets than this, estimated as the
+    /// metric volume ∫√det M dV over the volume of the unit regular tet [default: half of
+    /// the machine's memory at 1 KiB per tet].
+    #[arg(long, value_name = "N")]
+    max_tets: Option<u64>,
 }
 
 #[derive(Args)]
@@ -139,7 +182,7 @@ impl Band {
             (Some(lo), Some(up)) => (lo, up),
         };
         if !(lo.is_finite() && up.is_finite() && lo > 0.0 && lo < up) {
-            bail!("the length band [{lo}, {up}] must satisfy 0 < l_low < l_up");
+            usage!("the length band [{lo}, {up}] must satisfy 0 < l_low < l_up");
         }
         Ok((lo, up))
     }
@@ -166,63 +209,85 @@ struct StatsArgs {
 
 fn stats(a: &StatsArgs) -> Result<ExitCode> {
     let (l_low, l_up) = a.band.resolve()?;
+    let mut outputs = Outputs::new();
+    let json = stage(&mut outputs, a.json.as_deref())?;
+    let vtu = stage(&mut outputs, a.vtu.as_deref())?;
     let file = io::read_mesh(&a.mesh)?;
     let source = load_metric(&a.metric, &a.mesh, &file)?;
     let metrics = source.vertex_metrics(&file.mesh)?;
+    check_vertex_metrics(&source.describe(), &file.mesh, &metrics)?;
     let s = mesh_stats(&file.mesh, &metrics, l_low, l_up);
-    println!(
+    say!(
         "mesh   {}\nmetric {}\n",
         a.mesh.display(),
         source.describe()
     );
-    print!("{s}");
-    let mut outputs: Vec<Output> = Vec::new();
-    if let Some(out) = &a.json {
-        outputs.push((out, Box::new(|| write_json(out, &s))));
+    say!("{}", s.to_string().trim_end());
+    if let Some(id) = json {
+        write_json(&mut outputs, id, &s)?;
     }
-    if let Some(v) = &a.vtu {
-        outputs.push((
-            v,
-            Box::new(|| {
-                let fields = metric_fields(&file.mesh, &metrics);
-                Ok(io::vtu::write(v, &file.mesh, &fields)?)
-            }),
-        ));
+    if let Some(id) = vtu {
+        let fields = metric_fields(&file.mesh, &metrics);
+        outputs.write(id, |w| io::vtu::write_to(w, &file.mesh, &fields))?;
     }
-    write_all_or_none(outputs)?;
+    outputs.commit()?;
     Ok(ExitCode::SUCCESS)
 }
 
-/// An output file and how to write it.
-type Output<'a> = (&'a Path, Box<dyn FnOnce() -> Result<()> + 'a>);
-
-/// Write `outputs` in order, all or none: on the first failure, remove what this run
-/// already wrote and return the error.
-fn write_all_or_none(outputs: Vec<Output>) -> Result<()> {
-    let mut written: Vec<&Path> = Vec::new();
-    for (path, write) in outputs {
-        if let Err(e) = write() {
-            for p in written {
-                let _ = std::fs::remove_file(p);
-            }
-            return Err(e);
-        }
-        written.push(path);
-    }
-    Ok(())
+/// Stage an optional output (see [`Outputs::add`]).
+fn stage(outputs: &mut Outputs, path: Option<&Path>) -> Result<Option<OutputId>> {
+    Ok(match path {
+        Some(p) => Some(outputs.add(p)?),
+        None => None,
+    })
 }
 
-/// Write `value` as pretty JSON through an atomic write.
-fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<()> {
+/// Write `value` as pretty JSON to staged output `id`.
+fn write_json(outputs: &mut Outputs, id: OutputId, value: &impl serde::Serialize) -> Result<()> {
     let text = serde_json::to_string_pretty(value).context("serializing the report")?;
-    write_atomic(path, |w| {
+    outputs.write(id, |w| {
         w.write_all(text.as_bytes())?;
         w.write_all(b"\n")
     })?;
     Ok(())
 }
 
-/// Read the model and the mesh and classify the mesh from scratch.
+/// The diagonal of the model's bounding box, model units (0 if it has no entities).
+fn model_size(model: &dyn GeometricModel) -> Result<f64> {
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for dim in 0..4 {
+        for e in model.entities(dim) {
+            let b = model.bbox(e)?;
+            for k in 0..3 {
+                lo[k] = lo[k].min(b[k]);
+                hi[k] = hi[k].max(b[k + 3]);
+            }
+        }
+    }
+    let d2: f64 = (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum();
+    Ok(if d2.is_finite() { d2.sqrt() } else { 0.0 })
+}
+
+/// The largest `--tol` accepted, as a fraction of the model's size: a tolerance near the
+/// model's size puts every boundary vertex on a model vertex.
+const MAX_RELATIVE_TOL: f64 = 1e-2;
+
+/// Refuse a mesh whose tet complex is broken (inverted, duplicated or overlapping tets...)
+/// before classifying it, which would otherwise fail in ways that do not name the fault.
+fn validate_cells(path: &Path, mesh: &Mesh) -> Result<()> {
+    let violations = mesh.check_cells();
+    if let Some(v) = violations.first() {
+        let more = match violations.len() {
+            1 => String::new(),
+            n => format!(" (and {} more)", n - 1),
+        };
+        anyhow::bail!("{}: invalid mesh: {v}{more}", path.display());
+    }
+    Ok(())
+}
+
+/// Read the model and the mesh, check the mesh's tets and classify it from scratch
+/// (`always`) or when it carries no classification.
 fn load_and_classify(
     a: &ModelMesh,
     always: bool,
@@ -233,12 +298,25 @@ fn load_and_classify(
 )> {
     if let Some(t) = a.tol {
         if !(t.is_finite() && t > 0.0) {
-            bail!("--tol {t} must be a positive number");
+            usage!("--tol {t} must be a positive number");
         }
     }
     let model = load_model(&a.model)?;
+    if let Some(t) = a.tol {
+        let size = model_size(model.as_ref())?;
+        if t > MAX_RELATIVE_TOL * size {
+            usage!(
+                "--tol {t} is not small against the model {} (size {size:.3e}): at most \
+                 {MAX_RELATIVE_TOL:e} of it",
+                a.model.display()
+            );
+        }
+    }
     let mut file = io::read_mesh(&a.mesh)?;
+    // A classified mesh that is not reclassified goes to the check whole, which lists
+    // every violation.
     let report = if always || !file.mesh.is_classified() {
+        validate_cells(&a.mesh, &file.mesh)?;
         let opts = ClassifyOptions { tolerance: a.tol };
         Some(
             classify(&mut file.mesh, model.as_ref(), &opts).with_context(|| {
@@ -255,19 +333,25 @@ fn load_and_classify(
     Ok((model, file, report))
 }
 
-fn print_classify_report(r: &ClassifyReport) {
+fn print_classify_report(r: &ClassifyReport) -> Result<()> {
     let d = r.vertices_by_dim;
-    println!(
+    say!(
         "classified: {} vertices on model vertices, {} on edges, {} on faces, {} in regions",
-        d[0], d[1], d[2], d[3]
+        d[0],
+        d[1],
+        d[2],
+        d[3]
     );
-    println!(
+    say!(
         "            {} triangles, {} segments, {} tet components (tolerance {:.2e})",
-        r.triangles, r.segments, r.tet_components, r.tolerance
+        r.triangles,
+        r.segments,
+        r.tet_components,
+        r.tolerance
     );
     if let Some(a) = r.agreement {
         let pct = |x: [usize; 2]| 100.0 * x[0] as f64 / x[1].max(1) as f64;
-        println!(
+        say!(
             "agreement with the mesh file's tags: vertices {:.2} %, triangles {:.2} %, \
              segments {:.2} %, tets {:.2} %",
             pct(a.vertices),
@@ -276,28 +360,86 @@ fn print_classify_report(r: &ClassifyReport) {
             pct(a.tets)
         );
     }
+    Ok(())
+}
+
+/// Print the figures of a model check and its violations (at most 50).
+fn print_check_report(r: &ModelCheckReport) -> Result<()> {
+    say!(
+        "boundary vertices: {}, max distance from their entity {:.3e} (tolerance {:.1e})",
+        r.boundary_vertices,
+        r.max_vertex_distance,
+        r.tolerance
+    );
+    say!(
+        "chord error of boundary triangles: max {:.3e} ({:.3e} of the triangle's longest edge)",
+        r.max_chord_error,
+        r.max_chord_error_relative
+    );
+    for v in &r.volumes {
+        say!(
+            "region {}: mesh volume {:.6e}, CAD volume {:.6e}, relative error {:+.3e}",
+            v.region,
+            v.mesh,
+            v.cad,
+            v.relative_error
+        );
+    }
+    if r.passes() {
+        say!("check passed");
+    } else {
+        say!("{} violations:", r.violations.len());
+        for v in r.violations.iter().take(50) {
+            say!("  {v}");
+        }
+        if r.violations.len() > 50 {
+            say!("  ... and {} more", r.violations.len() - 50);
+        }
+    }
+    Ok(())
 }
 
 fn classify_cmd(a: &ClassifyArgs) -> Result<ExitCode> {
-    let (_, file, report) = load_and_classify(&a.input, true)?;
-    if let Some(r) = &report {
-        print_classify_report(r);
+    io::check_mesh_output(&a.output)?;
+    let mut outputs = Outputs::new();
+    let out = outputs.add(&a.output)?;
+    let (model, mut file, report) = load_and_classify(&a.input, true)?;
+    let Some(report) = report else {
+        anyhow::bail!("classification did not run (a cadapt bug)");
+    };
+    print_classify_report(&report)?;
+    // What classify writes must pass the check `check` would run on it.
+    let mut checked = file.mesh.clone();
+    let r = check_against_model(&mut checked, model.as_ref(), report.tolerance)?;
+    if !r.passes() {
+        print_check_report(&r)?;
+        anyhow::bail!(
+            "{}: the classified mesh fails the check ({} violations, listed above; the first: \
+             {}); nothing written",
+            a.input.mesh.display(),
+            r.violations.len(),
+            r.violations[0]
+        );
     }
+    file.mesh.topology = checked.topology;
     let enc = if a.binary {
         io::msh::Encoding::Binary
     } else {
         io::msh::Encoding::Ascii
     };
-    io::write_mesh(&a.output, &file.mesh, enc)?;
-    println!("wrote {}", a.output.display());
+    outputs.write(out, |w| io::write_mesh_to(w, &a.output, &file.mesh, enc))?;
+    outputs.commit()?;
+    say!("wrote {}", a.output.display());
     Ok(ExitCode::SUCCESS)
 }
 
 fn check_cmd(a: &CheckArgs) -> Result<ExitCode> {
+    let mut outputs = Outputs::new();
+    let json = stage(&mut outputs, a.json.as_deref())?;
     let (model, mut file, report) = load_and_classify(&a.input, false)?;
     if let Some(r) = &report {
-        println!("the mesh carried no classification; classified it first");
-        print_classify_report(r);
+        say!("the mesh carried no classification; classified it first");
+        print_classify_report(r)?;
     }
     let tol = match (a.input.tol, &report) {
         (Some(t), _) => t,
@@ -305,52 +447,59 @@ fn check_cmd(a: &CheckArgs) -> Result<ExitCode> {
         (None, None) => cadapt::classify::default_tolerance(model.as_ref())?,
     };
     let r = check_against_model(&mut file.mesh, model.as_ref(), tol)?;
-    println!(
-        "boundary vertices: {}, max distance from their entity {:.3e} (tolerance {:.1e})",
-        r.boundary_vertices, r.max_vertex_distance, r.tolerance
-    );
-    println!(
-        "chord error of boundary triangles: max {:.3e} ({:.3e} of the triangle's longest edge)",
-        r.max_chord_error, r.max_chord_error_relative
-    );
-    for v in &r.volumes {
-        println!(
-            "region {}: mesh volume {:.6e}, CAD volume {:.6e}, relative error {:+.3e}",
-            v.region, v.mesh, v.cad, v.relative_error
-        );
+    print_check_report(&r)?;
+    if let Some(id) = json {
+        write_json(&mut outputs, id, &r)?;
     }
-    if let Some(out) = &a.json {
-        write_json(out, &r)?;
-    }
-    if r.passes() {
-        println!("check passed");
-        Ok(ExitCode::SUCCESS)
+    outputs.commit()?;
+    Ok(if r.passes() {
+        ExitCode::SUCCESS
     } else {
-        println!("{} violations:", r.violations.len());
-        for v in r.violations.iter().take(50) {
-            println!("  {v}");
-        }
-        if r.violations.len() > 50 {
-            println!("  ... and {} more", r.violations.len() - 50);
-        }
-        Ok(ExitCode::FAILURE)
-    }
+        ExitCode::FAILURE
+    })
 }
 
 fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
-    let mut opts = Options::new(a.l_up, a.l_low, a.alpha)?;
+    let mut opts = Options::new(a.l_up, a.l_low, a.alpha).map_err(|e| UsageError(e.to_string()))?;
     if let Some(n) = a.max_iterations {
         if n == 0 {
-            bail!("--max-iterations must be at least 1");
+            usage!("--max-iterations must be at least 1");
         }
         opts.max_iterations = n;
     }
+    let max_tets = match a.max_tets {
+        Some(0) => usage!("--max-tets must be at least 1"),
+        Some(n) => n,
+        None => default_max_tets(),
+    };
+    io::check_mesh_output(&a.output)?;
+    let mut outputs = Outputs::new();
+    let out = outputs.add(&a.output)?;
+    let vtu = stage(&mut outputs, a.vtu.as_deref())?;
+    let report_out = stage(&mut outputs, a.report.as_deref())?;
+
     let (model, mut file, report) = load_and_classify(&a.input, true)?;
     if let Some(r) = &report {
-        print_classify_report(r);
+        print_classify_report(r)?;
     }
     let source = load_metric(&a.metric, &a.input.mesh, &file)?;
     let mut field = MeshMetric::new(source.as_ref(), &file.mesh)?;
+    check_vertex_metrics(&source.describe(), &file.mesh, field.all())?;
+    let estimate = estimated_tets(&file.mesh, field.all(), opts.l_low, opts.l_up)
+        .max(file.mesh.n_tets() as f64);
+    if estimate.is_nan() || estimate > max_tets as f64 {
+        anyhow::bail!(
+            "metric {}: the adapted mesh would have about {estimate:.2e} tets (its volume in \
+             metric space over that of a unit tet), more than --max-tets {max_tets}{}; \
+             coarsen the metric or raise --max-tets",
+            source.describe(),
+            if a.max_tets.is_none() {
+                " (the default: half of this machine's memory at 1 KiB per tet)"
+            } else {
+                ""
+            }
+        );
+    }
     let tty = std::io::stderr().is_terminal();
     let r = adapt(&mut file.mesh, model.as_ref(), &mut field, &opts, |it| {
         if tty {
@@ -363,19 +512,25 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
     if tty {
         eprintln!();
     }
-    println!("stages run: {}", r.stages_run.join(", "));
-    println!(
+    say!("stages run: {}", r.stages_run.join(", "));
+    say!(
         "stages not implemented yet (skipped): {}",
         r.stages_pending.join(", ")
     );
-    println!(" iter    L'max    L'ref    splits  snapped  failed      tets");
+    say!(" iter    L'max    L'ref    splits  snapped  failed      tets");
     for it in &r.iterations {
-        println!(
+        say!(
             " {:>4} {:>8.3} {:>8.3} {:>9} {:>8} {:>7} {:>9}",
-            it.iteration, it.l_max, it.l_ref, it.splits, it.snap.snapped, it.snap.failed, it.tets
+            it.iteration,
+            it.l_max,
+            it.l_ref,
+            it.splits,
+            it.snap.snapped,
+            it.snap.failed,
+            it.tets
         );
     }
-    println!(
+    say!(
         "final L'max {:.4} ({}), snap failures {}, {:.2} s (mark {:.2}, refine {:.2}, snap {:.2})",
         r.l_max,
         if r.converged {
@@ -389,33 +544,21 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
         r.times.refine,
         r.times.snap
     );
-    if let Some(out) = &r.output {
-        println!("\n{out}");
+    if let Some(o) = &r.output {
+        say!("\n{o}");
     }
-    let mut outputs: Vec<Output> = vec![(
-        &a.output,
-        Box::new(|| {
-            Ok(io::write_mesh(
-                &a.output,
-                &file.mesh,
-                io::msh::Encoding::Ascii,
-            )?)
-        }),
-    )];
-    if let Some(v) = &a.vtu {
-        outputs.push((
-            v,
-            Box::new(|| {
-                let fields = metric_fields(&file.mesh, field.all());
-                Ok(io::vtu::write(v, &file.mesh, &fields)?)
-            }),
-        ));
+    outputs.write(out, |w| {
+        io::write_mesh_to(w, &a.output, &file.mesh, io::msh::Encoding::Ascii)
+    })?;
+    if let Some(id) = vtu {
+        let fields = metric_fields(&file.mesh, field.all());
+        outputs.write(id, |w| io::vtu::write_to(w, &file.mesh, &fields))?;
     }
-    if let Some(p) = &a.report {
-        outputs.push((p, Box::new(|| write_json(p, &r))));
+    if let Some(id) = report_out {
+        write_json(&mut outputs, id, &r)?;
     }
-    write_all_or_none(outputs)?;
-    println!("wrote {}", a.output.display());
+    outputs.commit()?;
+    say!("wrote {}", a.output.display());
     Ok(if r.converged && r.snap_failures == 0 {
         ExitCode::SUCCESS
     } else {
@@ -424,12 +567,12 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
     })
 }
 
-fn run() -> Result<ExitCode> {
-    let cli = Cli::parse();
+fn run(cli: &Cli) -> Result<ExitCode> {
+    io::install_signal_cleanup().context("installing the signal handlers")?;
     if let Command::Adapt(a) = &cli.command {
         if let Some(n) = a.threads {
             if n == 0 {
-                bail!("--threads must be at least 1");
+                usage!("--threads must be at least 1");
             }
             rayon::ThreadPoolBuilder::new()
                 .num_threads(n)
@@ -446,16 +589,21 @@ fn run() -> Result<ExitCode> {
 }
 
 fn main() -> ExitCode {
+    let cli = Cli::parse();
     // A panic is a bug in cadapt, never the user's fault: report it as such, without the
     // default hook's backtrace noise, and exit non-zero.
     std::panic::set_hook(Box::new(|info| {
         eprintln!("cadapt: internal error: {info}\nplease report this with the input files");
     }));
-    match std::panic::catch_unwind(run) {
+    match std::panic::catch_unwind(|| run(&cli)) {
         Ok(Ok(code)) => code,
         Ok(Err(e)) => {
-            eprintln!("cadapt: error: {e:#}");
-            ExitCode::FAILURE
+            let _ = writeln!(std::io::stderr(), "cadapt: error: {e:#}");
+            if e.downcast_ref::<UsageError>().is_some() {
+                ExitCode::from(2)
+            } else {
+                ExitCode::FAILURE
+            }
         }
         Err(_) => ExitCode::FAILURE,
     }

@@ -84,9 +84,9 @@ fn adapt_with_a_discrete_metric_interpolates_at_new_vertices() {
     assert!(back.n_tets() > mesh.n_tets());
 }
 
-fn assert_refused(args: &[&str], want: &str, outputs: &[&Path]) {
+fn assert_refused(args: &[&str], status: i32, want: &str, outputs: &[&Path]) {
     let o = cadapt(args);
-    assert_eq!(o.status.code(), Some(1), "{args:?}: {}", text(&o));
+    assert_eq!(o.status.code(), Some(status), "{args:?}: {}", text(&o));
     let t = text(&o);
     assert!(t.contains(want), "expected `{want}` in: {t}");
     assert!(!t.contains("panicked"), "{t}");
@@ -127,7 +127,7 @@ fn bad_inputs_are_refused_and_leave_no_output() {
     };
     let args = base(solp.to_str().unwrap());
     let a: Vec<&str> = args.iter().map(String::as_str).collect();
-    assert_refused(&a, "vertex 42", &outs);
+    assert_refused(&a, 1, "vertex 42", &outs);
 
     // An inverted tet in the input.
     let mut m = common::read("models/cube/cube.msh").mesh;
@@ -142,22 +142,22 @@ fn bad_inputs_are_refused_and_leave_no_output() {
     let mut args = base("iso:0.2");
     args[4] = bad_mesh.display().to_string();
     let a: Vec<&str> = args.iter().map(String::as_str).collect();
-    assert_refused(&a, "inverted or flat", &outs);
+    assert_refused(&a, 1, "inverted or flat", &outs);
 
-    // Options outside their ranges.
+    // Options outside their ranges: usage errors, exit 2.
     let mut args = base("iso:0.2");
     args.extend(["--alpha".to_string(), "0.5".to_string()]);
     let a: Vec<&str> = args.iter().map(String::as_str).collect();
-    assert_refused(&a, "alpha = 0.5 is outside", &outs);
+    assert_refused(&a, 2, "alpha = 0.5 is outside", &outs);
     let mut args = base("iso:0.2");
     args.push("--l-low=-1".to_string());
     let a: Vec<&str> = args.iter().map(String::as_str).collect();
-    assert_refused(&a, "positive finite", &outs);
+    assert_refused(&a, 2, "positive finite", &outs);
     // The mesh does not match the CAD.
     let mut args = base("iso:0.2");
     args[2] = repo("models/sphere/sphere.step");
     let a: Vec<&str> = args.iter().map(String::as_str).collect();
-    assert_refused(&a, "does the mesh match the model", &outs);
+    assert_refused(&a, 1, "does the mesh match the model", &outs);
     // Both ends of the band given: clap refuses (usage error, exit 2).
     let mut args = base("iso:0.2");
     args.extend(["--l-up".into(), "2".into(), "--l-low".into(), "1".into()]);

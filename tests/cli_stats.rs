@@ -265,7 +265,11 @@ fn stats_errors_exit_nonzero_name_the_file_and_leave_no_json() {
         "--l-up",
         "1",
     ]);
-    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "an option out of range is a usage error"
+    );
     // All outputs or none: a VTU that cannot be written takes the JSON with it.
     let json = dir.path().join("kept.json");
     let out = cadapt(&[
