@@ -13,9 +13,10 @@ use rayon::prelude::*;
 /// Volume of the regular tet of unit edge, `√2 / 12`.
 pub const UNIT_TET_VOLUME: f64 = std::f64::consts::SQRT_2 / 12.0;
 
-/// Memory one output tet costs an adaptation, bytes, for the default limit: the mesh with
-/// its adjacency, the per-vertex metric and the edge and face sorts of the statistics
-/// (measured: about 0.8 KiB at peak RSS on the cube refined to `iso:0.025`), rounded up.
+/// Memory one *estimated* tet costs an adaptation, bytes, for the default limit. Measured on
+/// the cube adapted to `iso:0.04` (one thread): 144 MB peak RSS for 262,092 output tets, 550 B
+/// each, where [`estimated_tets`] said 1.33e5 (without coarsening, refinement overshoots the
+/// estimate about twice): 1.1 KiB per estimated tet.
 pub const BYTES_PER_TET: u64 = 1024;
 
 /// The limit used when the machine's memory cannot be read.

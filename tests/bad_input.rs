@@ -312,3 +312,99 @@ fn vtu_faults_are_named() {
         &["not a VTK UnstructuredGrid"],
     );
 }
+
+// ---------------------------------------------------------------- issue 10's reader faults
+
+#[test]
+fn msh41_second_nodes_section() {
+    let body = TINY41.replace(
+        "$Elements",
+        "$Nodes\n1 1 9 9\n3 1 0 1\n9\n0 0 2\n$EndNodes\n$Elements",
+    );
+    expect_mesh_error("two.msh", body.as_bytes(), &["a second $Nodes section"]);
+}
+
+#[test]
+fn medit_second_vertices_section() {
+    let body = TINY_MEDIT.replace("Tetrahedra", "Vertices\n1\n0 0 2 0\nTetrahedra");
+    expect_mesh_error(
+        "two.mesh",
+        body.as_bytes(),
+        &["a second `Vertices` section"],
+    );
+}
+
+#[test]
+fn non_utf8_section_name_is_an_error_not_an_end() {
+    let mut body = TINY41.as_bytes().to_vec();
+    let at = TINY41.find("$Elements").unwrap();
+    body[at + 3] = 0xfe;
+    let e = expect_mesh_error("cut.msh", &body, &["byte 0xfe is not text (UTF-8)"]);
+    assert_eq!(e.location, Some(Location::Line(16)));
+}
+
+#[test]
+fn medit_comments_are_skipped() {
+    let dir = tempfile::tempdir().unwrap();
+    let body = format!("# by hand\n{TINY_MEDIT}").replace("Tetrahedra\n", "Tetrahedra # one\n");
+    let p = write(dir.path(), "c.mesh", body.as_bytes());
+    assert_eq!(io::read_mesh(&p).unwrap().mesh.n_tets(), 1);
+}
+
+#[test]
+fn node_data_file_with_huge_tag_counts_fails_fast() {
+    let dir = tempfile::tempdir().unwrap();
+    for (strings, ints, want) in [
+        ("1000000000000", "3", "string tags 1000000000000"),
+        ("1", "1000000000000", "integer tags 1000000000000"),
+    ] {
+        let body = format!(
+            "$MeshFormat\n4.1 0 8\n$EndMeshFormat\n$NodeData\n{strings}\n\"m\"\n1\n0.0\n{ints}\n\
+             0\n1\n1\n1 0.5\n$EndNodeData\n"
+        );
+        let p = write(dir.path(), "field.msh", body.as_bytes());
+        let e = io::msh::read_node_data(&p).unwrap_err().to_string();
+        assert!(e.contains("field.msh") && e.contains(want), "{e}");
+        assert!(e.contains("larger than the file can hold"), "{e}");
+    }
+}
+
+#[test]
+fn reservations_are_bounded_by_the_bytes_left() {
+    let data = vec![b' '; 1000];
+    let c = io::Cursor::new(Path::new("x.msh"), &data);
+    assert_eq!(c.capacity_for(20_000_000, 8), 125);
+    assert_eq!(c.capacity_for(3, 8), 3);
+}
+
+#[test]
+fn huge_coordinates_are_refused_by_every_reader() {
+    let body = TINY41.replace("0 0 1\n$EndNodes", "0 0 -1e300\n$EndNodes");
+    expect_mesh_error(
+        "far.msh",
+        body.as_bytes(),
+        &["node 4 has a coordinate beyond"],
+    );
+    let body = TINY_MEDIT.replace("0 0 1 0\n", "0 0 1e101 0\n");
+    expect_mesh_error(
+        "far.mesh",
+        body.as_bytes(),
+        &["vertex 4 has a coordinate beyond"],
+    );
+}
+
+#[test]
+fn sol_with_tiny_sizes_names_the_vertex() {
+    let e = metric_error(
+        "MeshVersionFormatted 2\nDimension 3\nSolAtVertices\n4\n1 1\n0.1\n0.1\n1e-200\n0.1\nEnd\n",
+    );
+    assert!(
+        e.contains("vertex 3") && e.contains("outside 1e-50..1e50"),
+        "{e}"
+    );
+    let e = metric_error(
+        "MeshVersionFormatted 2\nDimension 3\nSolAtVertices\n4\n1 3\n\
+1 0 1 0 0 1\n1 0 1 0 0 1\n1e-200 0 1e-200 0 0 1e-200\n1 0 1 0 0 1\nEnd\n",
+    );
+    assert!(e.contains("vertex 3") && e.contains("outside"), "{e}");
+}

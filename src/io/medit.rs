@@ -70,7 +70,7 @@ pub fn parse(path: &Path, data: &[u8]) -> Result<MeshFile, IoError> {
                 nv = c.count("the number of vertices", limit)?;
                 // A vertex line takes at least 8 bytes ("0 0 0 0\n").
                 let cap = c.capacity_for(nv, 8);
-                file.mesh.reserve(cap, 6 * cap);
+                file.mesh.reserve(cap, 0);
                 for i in 0..nv {
                     let x = DVec3::new(c.parse("x")?, c.parse("y")?, c.parse("z")?);
                     let r: i32 = c.parse("a vertex reference")?;
@@ -106,6 +106,8 @@ pub fn parse(path: &Path, data: &[u8]) -> Result<MeshFile, IoError> {
             }
             "Tetrahedra" => {
                 let n = c.count("the number of tetrahedra", limit)?;
+                // A tetrahedron line takes at least 10 bytes ("1 2 3 4 0\n").
+                file.mesh.reserve(0, c.capacity_for(n, 10));
                 for _ in 0..n {
                     let mut v = [VertId(0); 4];
                     for s in &mut v {

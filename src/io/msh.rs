@@ -356,7 +356,7 @@ fn read_nodes(c: &mut Cursor, file: &mut MeshFile, index: &mut NodeIndex) -> Res
     // A node takes at least a tag and three coordinates: 8 bytes of text ("1\n0 0 0\n"),
     // `size_t` + 24 in binary.
     let cap = c.capacity_for(n, if c.binary { c.size_t + 24 } else { 8 });
-    file.mesh.reserve(cap, 6 * cap);
+    file.mesh.reserve(cap, 0);
     file.node_tags.reserve(cap);
     index.map.reserve(cap);
     let mut total = 0usize;
@@ -408,6 +408,11 @@ fn read_elements(c: &mut Cursor, mesh: &mut Mesh, index: &NodeIndex) -> Result<(
     let limit = c.remaining() as u64;
     let blocks = c.count("the number of element blocks", limit)?;
     let n = c.count("the number of elements", limit)?;
+    // An element takes at least a tag and a node: 4 bytes of text, 2 `size_t` in binary.
+    mesh.reserve(
+        0,
+        c.capacity_for(n, if c.binary { 2 * c.size_t } else { 4 }),
+    );
     c.size("the minimum element tag")?;
     c.size("the maximum element tag")?;
     let mut total = 0usize;
@@ -540,7 +545,7 @@ fn read_v2(c: &mut Cursor) -> Result<MeshFile, IoError> {
                 let n = c.count("the number of nodes", limit)?;
                 // A node line takes at least 8 bytes ("1 0 0 0\n").
                 let cap = c.capacity_for(n, 8);
-                file.mesh.reserve(cap, 6 * cap);
+                file.mesh.reserve(cap, 0);
                 for _ in 0..n {
                     let t: u64 = c.parse("a node tag")?;
                     let x = DVec3::new(c.parse("x")?, c.parse("y")?, c.parse("z")?);
@@ -563,6 +568,8 @@ fn read_v2(c: &mut Cursor) -> Result<MeshFile, IoError> {
                 }
                 let limit = c.remaining() as u64;
                 let n = c.count("the number of elements", limit)?;
+                // An element line takes at least 10 bytes ("1 15 0 1\n").
+                file.mesh.reserve(0, c.capacity_for(n, 10));
                 for _ in 0..n {
                     let etag: u64 = c.parse("an element tag")?;
                     let ty: i32 = c.parse("an element type")?;
