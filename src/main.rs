@@ -408,9 +408,9 @@ fn classify_cmd(a: &ClassifyArgs) -> Result<ExitCode> {
         anyhow::bail!("classification did not run (a cadapt bug)");
     };
     print_classify_report(&report)?;
-    // What classify writes must pass the check `check` would run on it.
-    let mut checked = file.mesh.clone();
-    let r = check_against_model(&mut checked, model.as_ref(), report.tolerance)?;
+    // What classify writes must pass the check `check` would run on it (which sets the
+    // topology from the model, as classification already did).
+    let r = check_against_model(&mut file.mesh, model.as_ref(), report.tolerance)?;
     if !r.passes() {
         print_check_report(&r)?;
         anyhow::bail!(
@@ -421,7 +421,6 @@ fn classify_cmd(a: &ClassifyArgs) -> Result<ExitCode> {
             r.violations[0]
         );
     }
-    file.mesh.topology = checked.topology;
     let enc = if a.binary {
         io::msh::Encoding::Binary
     } else {
