@@ -28,4 +28,22 @@ printf '$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n4\n1 0 0 0\n2 1 0 0\n3 0 1
 printf 'MeshVersionFormatted 2\nDimension 3\n# a comment\nVertices\n4\n0 0 0 0\n1 0 0 0\n0 1 0 0\n0 0 1 0\nTriangles\n1\n1 2 3 1\nTetrahedra\n1\n1 2 3 4 1\nEnd\n' > $c/medit_mesh/tiny.mesh
 printf 'MeshVersionFormatted 2\nDimension 3\nSolAtVertices\n4\n1 1\n0.1\n0.2\n0.3\n0.4\nEnd\n' > $c/medit_sol/scalar.sol
 printf 'MeshVersionFormatted 2\nDimension 3\nSolAtVertices\n2\n2 3 1\n1 0 1 0 0 1 0.5\n4 1 4 0 0 4 0.5\nEnd\n' > $c/medit_sol/tensor.sol
+# Longer .sol files of both types, with several solutions per vertex and comments.
+python3 - "$c/medit_sol" <<'PY'
+import sys, random
+random.seed(1)
+d = sys.argv[1]
+n = 60
+with open(f"{d}/many.sol", "w") as f:
+    f.write(f"MeshVersionFormatted 2\n# sizes and tensors\nDimension 3\nSolAtVertices\n{n}\n3 1 3 2\n")
+    for _ in range(n):
+        h = random.uniform(0.01, 1)
+        f.write(f"{h} {1/h/h} 0 {1/h/h} 0 0 {1/h/h} 1 2 3\n")
+    f.write("End\n")
+with open(f"{d}/tensors.sol", "w") as f:
+    f.write(f"MeshVersionFormatted 2\nDimension 3\nSolAtVertices\n{n}\n1 3\n")
+    for _ in range(n):
+        f.write(f"{random.uniform(1,100):.17g} 0.5 {random.uniform(1,100):.17g} 0 0.25 {random.uniform(1,100):.17g}\n")
+    f.write("End\n")
+PY
 echo "seeded: $(find $c -type f | wc -l) files"
