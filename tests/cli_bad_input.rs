@@ -620,6 +620,14 @@ fn character_device_output_is_written_in_place() {
 }
 
 #[test]
+fn stdout_as_an_output_on_a_pipe() {
+    let c = Case::new();
+    let a = stats(&mesh("cube"), "iso:0.3", &["--json", "/dev/stdout"]);
+    let o = expect(&c, &a, 0, "\"in_band\"");
+    assert!(String::from_utf8_lossy(&o.stdout).contains("tetrahedra"));
+}
+
+#[test]
 fn output_name_at_the_length_limit() {
     let c = Case::new();
     let name = format!("{}.msh", "n".repeat(251));

@@ -98,14 +98,15 @@ impl Outputs {
     /// missing directory, a directory in the way, a read-only place or the same file named
     /// twice is reported before any long work.
     pub fn add(&mut self, path: &Path) -> Result<OutputId, IoError> {
-        let target = resolve_symlinks(path)?;
-        let (key, sink) = match fs::metadata(&target) {
+        // Asked of `path` itself, so that the kernel follows links as open() would, including
+        // /proc's (`/dev/stdout` on a pipe leads to no path at all).
+        let (key, sink) = match fs::metadata(path) {
             Ok(m) if m.is_dir() => return Err(IoError::new(path, "is a directory")),
             Ok(m) if m.file_type().is_char_device() || m.file_type().is_fifo() => {
-                let key = fs::canonicalize(&target).unwrap_or_else(|_| target.clone());
+                let key = fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
                 let file = OpenOptions::new()
                     .write(true)
-                    .open(&target)
+                    .open(path)
                     .map_err(|e| io_err(path, "cannot open for writing", e))?;
                 (key, Sink::Direct { file: Some(file) })
             }
@@ -115,7 +116,7 @@ impl Outputs {
                     "is neither a regular file nor a character device; refusing to write it",
                 ))
             }
-            _ => self.stage_file(path, &target)?,
+            _ => self.stage_file(path, &resolve_symlinks(path)?)?,
         };
         if let Some(other) = self.staged.iter().find(|s| s.key == key) {
             let _ = Self::discard(sink);
