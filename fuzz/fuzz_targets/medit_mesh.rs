@@ -1,10 +1,11 @@
-//! Medit `.mesh`: any bytes give a mesh or an error; a mesh that reads is then checked.
+//! Medit `.mesh`: any bytes give a mesh or an error; a mesh that reads then goes through
+//! `cadapt_fuzz::exercise`.
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
     if let Ok(file) = cadapt::io::medit::parse(std::path::Path::new("fuzz.mesh"), data) {
-        let _ = file.mesh.check();
+        cadapt_fuzz::exercise(&file);
     }
 });
