@@ -613,6 +613,11 @@ fn character_device_output_is_written_in_place() {
         "/dev/null",
     ]);
     expect(&c, &a, 0, "check passed");
+    // A mesh output's format comes from its extension: `-o /dev/null` is refused, and the
+    // device is left as it is.
+    let mut a = adapt(&c, "iso:0.5", &[]);
+    a[8] = "/dev/null".into();
+    expect(&c, &a, 1, "unknown output format");
     assert!(std::fs::metadata("/dev/null")
         .unwrap()
         .file_type()
