@@ -396,7 +396,10 @@ pub fn adapt(
         if l_max <= opts.l_up {
             // A last repair attempt on what could not be placed, after the mesh around it
             // changed; if the moves lengthened edges beyond L_up, the loop goes on.
-            let pending: Vec<VertId> = unsnapped.iter().filter_map(|h| mesh.resolve_vert(*h)).collect();
+            let pending: Vec<VertId> = unsnapped
+                .iter()
+                .filter_map(|h| mesh.resolve_vert(*h))
+                .collect();
             if pending.is_empty() || retried {
                 break;
             }
@@ -505,7 +508,10 @@ pub fn adapt(
     report.snap_failures = unsnapped
         .iter()
         .filter_map(|h| mesh.resolve_vert(*h))
-        .filter(|v| mesh.vert_class(*v).is_some_and(|e| e.dim == 1 || e.dim == 2))
+        .filter(|v| {
+            mesh.vert_class(*v)
+                .is_some_and(|e| e.dim == 1 || e.dim == 2)
+        })
         .count();
     report.l_max = l_max;
     report.converged = l_max <= opts.l_up;
