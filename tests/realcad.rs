@@ -150,13 +150,10 @@ fn write_anisotropic_sol(path: &std::path::Path, n: usize, h: f64) {
 /// them the test requires that each vertex off the CAD is one the report counts as a snap
 /// failure, and that the projection agrees with the independent distance everywhere, but
 /// not that the failures are 0.
-const SNAP_BLOCKED: [(&str, &str); 6] = [
-    ("zylkopf", "iso"),
-    ("as1", "iso"),
-    ("as1", "aniso"),
+const SNAP_BLOCKED: [(&str, &str); 3] = [
+    ("pump", "iso"),
     ("angled", "iso"),
-    ("angled", "aniso"),
-    ("periodic_u_cst", "iso"),
+    ("periodic_u_cst", "aniso"),
 ];
 
 /// Classify, check, adapt to `spec` (`iso:H` or `aniso`) and check again; print the figures
