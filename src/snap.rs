@@ -102,24 +102,11 @@ fn smooth_interior_neighbours(
     v: VertId,
     min_quality: f64,
 ) -> usize {
-    let mut around: Vec<VertId> = mesh
-        .vert_tets(v)
-        .iter()
-        .flat_map(|t| mesh.tet(*t))
-        .filter(|w| *w != v && mesh.vert_class(*w).is_some_and(|e| e.dim == 3))
-        .collect();
-    around.sort();
-    around.dedup();
+    let mut around = mesh.vert_neighbours(v);
+    around.retain(|w| mesh.vert_class(*w).is_some_and(|e| e.dim == 3));
     let mut moved = 0;
     for w in around {
-        let mut nbrs: Vec<VertId> = mesh
-            .vert_tets(w)
-            .iter()
-            .flat_map(|t| mesh.tet(*t))
-            .filter(|u| *u != w)
-            .collect();
-        nbrs.sort();
-        nbrs.dedup();
+        let nbrs = mesh.vert_neighbours(w);
         let c = nbrs.iter().fold(DVec3::ZERO, |a, u| a + mesh.coord(*u)) / nbrs.len() as f64;
         let before = worst_around(mesh, field, w);
         if let Some(after) = worst_if_moved(mesh, field, w, c, min_quality) {

@@ -28,9 +28,11 @@ pub enum Violation {
     OrphanVertex { vert: VertId },
     /// Two tets have the same four vertices.
     TetDuplicate { tet: TetId, other: TetId },
-    /// Two live vertices have the same coordinates (a mesh given twice, or glued badly).
+    /// Two live vertices used by tets of one region have the same coordinates (a mesh given
+    /// twice, or glued badly); touching parts of an assembly, in different regions, may.
     CoincidentVertices { vert: VertId, other: VertId },
-    /// A vertex lies strictly inside a tet it does not belong to: the tets overlap.
+    /// A vertex lies strictly inside a tet of its own region that it does not belong to: the
+    /// tets overlap.
     VertexInsideTet { vert: VertId, tet: TetId },
     /// A face is used by more than two tets (non-conforming or overlapping mesh).
     FaceOverused { face: [VertId; 3], uses: u32 },
@@ -244,8 +246,16 @@ impl Mesh {
             .map(|v| (self.coord(v).to_array().map(|x| (x + 0.0).to_bits()), v))
             .collect();
         at.sort_unstable();
+        // Parts of an assembly may touch without sharing vertices: only coincident vertices
+        // used by tets of one region are copies.
+        let share_region = |a: VertId, b: VertId| {
+            self.vert_tets(a).iter().any(|t| {
+                let r = self.tet_region(*t);
+                self.vert_tets(b).iter().any(|u| self.tet_region(*u) == r)
+            })
+        };
         for w in at.windows(2) {
-            if w[0].0 == w[1].0 {
+            if w[0].0 == w[1].0 && share_region(w[0].1, w[1].1) {
                 out.push(Violation::CoincidentVertices {
                     vert: w[1].1,
                     other: w[0].1,
@@ -290,6 +300,7 @@ impl Mesh {
             .par_iter()
             .filter_map(|&t| {
                 let tv = self.tet(t);
+                let region = self.tet_region(t);
                 let p = tv.map(|v| self.coord(v));
                 let vol = self.tet_volume(t);
                 if vol.is_nan() || vol <= 0.0 {
@@ -313,7 +324,14 @@ impl Mesh {
                             if k > *row.end() {
                                 break;
                             }
-                            if tv.contains(&v) {
+                            // Touching parts of an assembly (other regions) may cross
+                            // where both approximate one curved face by chords.
+                            if tv.contains(&v)
+                                || !self
+                                    .vert_tets(v)
+                                    .iter()
+                                    .any(|u| self.tet_region(*u) == region)
+                            {
                                 continue;
                             }
                             let x = self.coord(v);
