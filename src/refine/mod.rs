@@ -1,5 +1,5 @@
 //! Refinement (seed §3.4, Fig. 25): mark the edges longer than `L'_ref` in metric space
-//! ([`marking`]) and subdivide every tet, triangle and segment they bound, with new vertices
+//! ([`mark_edges`]) and subdivide every tet, triangle and segment they bound, with new vertices
 //! at metric mid-points (eq. 16) classified as [`crate::ops::split_edge`] classifies them.
 //!
 //! Two schemes ([`Scheme`]): the seed's subdivision templates (the default: each face split by
