@@ -181,7 +181,7 @@ impl Coarsener<'_, '_, '_> {
                 }
                 // Fig. 19.
                 let nbrs = self.mesh.vert_neighbours(v);
-                match self.process(v) {
+                match self.process(v, &nbrs) {
                     Outcome::NotShort => self.tags[v.idx()] &= !IN_LIST,
                     Outcome::Refused => self.tags[v.idx()] |= PROCESSED,
                     Outcome::Collapsed { keep } => {
@@ -226,14 +226,12 @@ impl Coarsener<'_, '_, '_> {
         }
     }
 
-    /// The edges at `v` shorter than `L_low` in metric space, shortest first (ties to the
-    /// lower id).
-    fn short_edges(&self, v: VertId) -> Vec<(VertId, f64)> {
-        let mut out: Vec<(VertId, f64)> = self
-            .mesh
-            .vert_neighbours(v)
-            .into_iter()
-            .map(|w| (w, self.field.length(self.mesh, v, w)))
+    /// The edges from `v` to its neighbours `nbrs` shorter than `L_low` in metric space,
+    /// shortest first (ties to the lower id).
+    fn short_edges(&self, v: VertId, nbrs: &[VertId]) -> Vec<(VertId, f64)> {
+        let mut out: Vec<(VertId, f64)> = nbrs
+            .iter()
+            .map(|&w| (w, self.field.length(self.mesh, v, w)))
             .filter(|(_, l)| *l < self.rules.l_low)
             .collect();
         out.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
@@ -254,9 +252,10 @@ impl Coarsener<'_, '_, '_> {
     /// (relocation for a long edge, swap-collapse for a flat or inverted tet). Where those
     /// fail too, the vertex's other short edges are tried in increasing length, as refine
     /// does: the seed's argument for the shortest edge (Fig. 16) says it succeeds most
-    /// often, not that the others cannot.
-    fn process(&mut self, v: VertId) -> Outcome {
-        let short = self.short_edges(v);
+    /// often, not that the others cannot. `nbrs` are `v`'s neighbours, found once by the
+    /// caller, which also tags them after a change.
+    fn process(&mut self, v: VertId, nbrs: &[VertId]) -> Outcome {
+        let short = self.short_edges(v, nbrs);
         let Some(&(w, l)) = short.first() else {
             return Outcome::NotShort;
         };
