@@ -599,6 +599,15 @@ mod tests {
         (tets, tris, segs, verts)
     }
 
+    /// The first collapse of `v` into a neighbour that leaves no tet inverted.
+    fn valid_collapse(m: &Mesh, field: &MeshMetric, v: VertId) -> Option<Cavity> {
+        m.vert_neighbours(v).into_iter().find_map(|w| {
+            collapse_edge(m, v, w)
+                .ok()
+                .filter(|c| c.evaluate(m, field).is_valid())
+        })
+    }
+
     #[test]
     fn a_handle_does_not_survive_the_reuse_of_its_slot() {
         let mut m = fixtures::kuhn_grid(2);
@@ -610,21 +619,10 @@ mod tests {
             .find(|v| m.vert_class(*v).is_some_and(|e| e.dim == 2))
             .unwrap();
         let h = m.vert_handle(v);
-        let (remove, keep) = m
-            .vert_neighbours(v)
-            .into_iter()
-            .find_map(|w| {
-                collapse_edge(&m, v, w)
-                    .ok()
-                    .filter(|c| c.evaluate(&m, &field).is_valid())
-                    .map(|_| (v, w))
-            })
-            .expect("a valid collapse of a face vertex");
+        let c = valid_collapse(&m, &field, v).expect("a valid collapse of a face vertex");
         let t = m.tets().next().unwrap();
         let th = m.tet_handle(t);
-        collapse_edge(&m, remove, keep)
-            .unwrap()
-            .apply(&mut m, &mut field);
+        c.apply(&mut m, &mut field);
         assert_eq!(m.resolve_vert(h), None);
         let [a, b] = m.edges()[0];
         let split = crate::ops::split_edge(&m, a, b, 0.5)
@@ -672,15 +670,7 @@ mod tests {
             .find(|v| m.vert_class(*v).is_some_and(|e| e.dim == 3))
             .unwrap();
         let h = m.vert_handle(v);
-        let c = m
-            .vert_neighbours(v)
-            .into_iter()
-            .find_map(|w| {
-                collapse_edge(&m, v, w)
-                    .ok()
-                    .filter(|c| c.evaluate(&m, &field).is_valid())
-            })
-            .expect("a valid collapse of the interior vertex");
+        let c = valid_collapse(&m, &field, v).expect("a valid collapse of the interior vertex");
         let (_, undo) = c.apply_undoable(&mut m, &mut field);
         assert!(m.resolve_vert(h).is_none());
         undo.undo(&mut m, &mut field);
