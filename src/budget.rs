@@ -3,8 +3,11 @@
 //! until memory runs out.
 //!
 //! A mesh that satisfies a metric has edges of about unit length in metric space, so its
-//! tets have about the volume of the unit regular tet there; their number is the domain's
-//! volume in metric space, `∫ √det M dV`, over that volume.
+//! number of tets is the domain's volume in metric space, `∫ √det M dV`, over the mean
+//! metric volume of one of its tets. That mean is not the regular unit tet's volume: regular
+//! tets do not tile space, so an adapted mesh's tets have η' spread over (0, 1] and edges
+//! spread over the band, and a tet's metric volume is `V_reg √η' (l_rms)³`. The mean over
+//! cadapt's conforming outputs is [`ADAPTED_TET_VOLUME_FRACTION`] of the regular tet's.
 
 use crate::mesh::Mesh;
 use crate::metric::Metric;
@@ -13,10 +16,20 @@ use rayon::prelude::*;
 /// Volume of the regular tet of unit edge, `√2 / 12`.
 pub const UNIT_TET_VOLUME: f64 = std::f64::consts::SQRT_2 / 12.0;
 
+/// Mean metric volume of a tet of an adapted mesh over that of the regular tet of unit edge
+/// (dimensionless). Measured on cadapt's outputs that meet their metric (`L'max <= L_up`,
+/// about 86 % of edges in `[0.7, 1.5]`): the cube at `iso:0.08` 0.636 (26,044 tets); the
+/// cube at a `cadapt metric` L2 metric of `tanh(20 (x+y+z-1.5)) + x²/2` for 20,000 and
+/// 80,000 tets 0.607 and 0.610 (32,641 and 129,268 tets); the mean of their √η' is 0.62-0.70.
+/// The bifurcation loop's four cycles, not used to set it, made 1.58-1.86 times the regular
+/// tet's estimate (0.54-0.63). A mesh far from its metric (the seed's shock at 4.1, with a
+/// third of its edges short) has smaller tets still (0.27).
+pub const ADAPTED_TET_VOLUME_FRACTION: f64 = 0.62;
+
 /// Memory one *estimated* tet costs an adaptation, bytes, for the default limit. Measured on
 /// the cube adapted to `iso:0.04` (one thread): 144 MB peak RSS for 262,092 output tets, 550 B
-/// each, where [`estimated_tets`] said 1.33e5 (without coarsening, refinement overshoots the
-/// estimate about twice): 1.1 KiB per estimated tet.
+/// each, where [`estimated_tets`] says 2.1e5: 690 B per estimated tet, rounded up for the
+/// adaptations that overshoot their estimate.
 pub const BYTES_PER_TET: u64 = 1024;
 
 /// The limit used when the machine's memory cannot be read.
@@ -24,9 +37,9 @@ pub const FALLBACK_MAX_TETS: u64 = 10_000_000;
 
 /// Estimated number of tets after adapting `mesh` to `metrics` (indexed by vertex id) with
 /// the edge-length band `[l_low, l_up]` (metric space): the metric volume `Σ vol(t) · mean
-/// over t's vertices of √det M` over the volume of the regular tet of edge `√(l_low l_up)`,
-/// the band's centre (1 for the default band `[1/√2, √2]`). Dimensionless; +inf when the
-/// metric volume overflows.
+/// over t's vertices of √det M` over [`ADAPTED_TET_VOLUME_FRACTION`] of the volume of the
+/// regular tet of edge `√(l_low l_up)`, the band's centre (1 for the default band
+/// `[1/√2, √2]`). Dimensionless; +inf when the metric volume overflows.
 pub fn estimated_tets(mesh: &Mesh, metrics: &[Metric], l_low: f64, l_up: f64) -> f64 {
     let tets: Vec<_> = mesh.tets().collect();
     let metric_volume: f64 = tets
@@ -42,7 +55,7 @@ pub fn estimated_tets(mesh: &Mesh, metrics: &[Metric], l_low: f64, l_up: f64) ->
         })
         .sum();
     let edge = (l_low * l_up).sqrt();
-    metric_volume / (UNIT_TET_VOLUME * edge * edge * edge)
+    metric_volume / (ADAPTED_TET_VOLUME_FRACTION * UNIT_TET_VOLUME * edge * edge * edge)
 }
 
 /// The default `--max-tets`: half of the machine's physical memory (`/proc/meminfo`) at
@@ -78,8 +91,9 @@ mod tests {
                 2f64.sqrt(),
             )
         };
-        // The unit cube at size h holds 1/(h³ √2/12) unit tets.
-        assert!((at(0.1) - 1e3 / UNIT_TET_VOLUME).abs() < 1e-6 * at(0.1));
+        // The unit cube at size h has metric volume 1/h³.
+        let expected = 1e3 / (ADAPTED_TET_VOLUME_FRACTION * UNIT_TET_VOLUME);
+        assert!((at(0.1) - expected).abs() < 1e-6 * at(0.1));
         assert!((at(0.05) / at(0.1) - 8.0).abs() < 1e-9);
         assert!(at(1e-9) > 1e27);
     }

@@ -206,3 +206,49 @@ fn bad_field_input_is_refused_with_nothing_written() {
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("--gradation 0.5"));
 }
+
+/// `--target-tets N` gives an adapted mesh within ±30 % of N (issue 11). The field is smooth
+/// and not polynomial, and was not among the cases that set
+/// `budget::ADAPTED_TET_VOLUME_FRACTION`; its sizes stay well below the cube's side.
+#[test]
+fn target_tets_gives_an_adapted_mesh_within_30_percent() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = common::read("models/cube/cube.msh");
+    let u = Field::sample("u", 1, &file.mesh, |x, o| {
+        o[0] = (4.0 * x.x).sin() * (3.0 * x.y).cos() + x.z * x.z
+    });
+    let sol = dir.path().join("u.sol");
+    write_sol(&sol, &file.mesh, &[u]);
+    for n in [5000usize, 12000] {
+        let metric = dir.path().join(format!("m{n}.sol"));
+        let o = cadapt(&[
+            "metric",
+            "--mesh",
+            &repo("models/cube/cube.msh"),
+            "--field",
+            sol.to_str().unwrap(),
+            "--target-tets",
+            &n.to_string(),
+            "-o",
+            metric.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", text(&o));
+        let out = dir.path().join(format!("a{n}.msh"));
+        let o = cadapt(&[
+            "adapt",
+            "--model",
+            &repo("models/cube/cube.step"),
+            "--mesh",
+            &repo("models/cube/cube.msh"),
+            "--metric",
+            metric.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", text(&o));
+        let tets = cadapt::io::read_mesh(&out).unwrap().mesh.n_tets();
+        let ratio = tets as f64 / n as f64;
+        eprintln!("target {n}: {tets} tets ({ratio:.3})");
+        assert!((0.7..=1.3).contains(&ratio), "target {n}: {tets} tets");
+    }
+}
