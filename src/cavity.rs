@@ -84,12 +84,16 @@ pub struct Evaluation {
     pub min_length: f64,
     /// Whether every new cell's vertices lie in the closure of its entity (Fig. 14).
     pub classification_ok: bool,
+    /// Whether the two sides of every slit face stay apart (see [`Cavity::keeps_slits`]);
+    /// true on a mesh without slit faces.
+    pub slit_ok: bool,
 }
 
 impl Evaluation {
-    /// Whether applying leaves no inverted or flat tet and a valid classification.
+    /// Whether applying leaves no inverted or flat tet, a valid classification and every
+    /// slit open.
     pub fn is_valid(&self) -> bool {
-        self.min_volume > 0.0 && self.classification_ok
+        self.min_volume > 0.0 && self.classification_ok && self.slit_ok
     }
 }
 
@@ -127,6 +131,9 @@ impl std::fmt::Display for Veto {
         }
     }
 }
+
+/// The reason [`Evaluation::judge`] gives for a cavity that fails [`Cavity::keeps_slits`].
+pub const SEWS_SLIT: &str = "a new cell would join the two sides of a slit face";
 
 /// Refusals counted by reason.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
@@ -211,6 +218,9 @@ impl Evaluation {
     pub fn judge(&self, rules: &Rules) -> Result<(), Veto> {
         if !self.classification_ok {
             return Err(Veto::Classification("a new cell leaves its model entity"));
+        }
+        if !self.slit_ok {
+            return Err(Veto::Topology(SEWS_SLIT));
         }
         if self.min_volume <= 0.0 || self.worst_quality <= 0.0 {
             return Err(Veto::Inverted);
@@ -415,6 +425,7 @@ impl Cavity {
             max_length: 0.0,
             min_length: f64::INFINITY,
             classification_ok: true,
+            slit_ok: self.keeps_slits(mesh),
         };
         let topo = &mesh.topology;
         let closure = |c: Option<GeomEntity>, cell: GeomEntity| match c {
@@ -478,6 +489,85 @@ impl Cavity {
             e.min_length = e.min_length.min(l);
         }
         e
+    }
+
+    /// Whether the cavity keeps every slit face of `mesh` open (see `mesh::slit`): each new
+    /// tet lies on the side of every vertex of it inside a slit face (for an existing vertex
+    /// its away normal now; for a new one, that of a parent inside the same face), and each
+    /// new triangle on a slit face has a vertex inside the face and no edge between two
+    /// rim vertices that is not a segment. Always true without slit faces. O(cells of the
+    /// cavity × local).
+    pub fn keeps_slits(&self, mesh: &Mesh) -> bool {
+        if mesh.slit_faces().is_empty() {
+            return true;
+        }
+        let mut normals: Vec<(VertId, Option<DVec3>)> = Vec::new();
+        let mut away_of = |x: VertId| -> Option<DVec3> {
+            mesh.slit_face_of(x)?;
+            if let Some((_, n)) = normals.iter().find(|(y, _)| *y == x) {
+                return *n;
+            }
+            let n = mesh.slit_away_normal(x);
+            normals.push((x, n));
+            n
+        };
+        // A vertex's side: its own away normal, or a new vertex's parent's on the same face.
+        let mut side = |v: V| -> Option<(DVec3, DVec3)> {
+            match v {
+                V::Old(x) => away_of(x).map(|n| (self.pos(mesh, v), n)),
+                V::New(i) => {
+                    let nv = &self.new_verts[i];
+                    if nv.class.dim != 2 || !mesh.is_slit_face(nv.class.tag) {
+                        return None;
+                    }
+                    nv.parents
+                        .iter()
+                        .filter(|(p, _)| mesh.vert_class(*p) == Some(nv.class))
+                        .find_map(|(p, _)| away_of(*p))
+                        .map(|n| (nv.pos, n))
+                }
+            }
+        };
+        for (tv, _) in &self.add_tets {
+            let p = tv.map(|v| self.pos(mesh, v));
+            for v in tv {
+                if let Some((x, n)) = side(*v) {
+                    if !Mesh::on_side_of(x, n, p) {
+                        return false;
+                    }
+                }
+            }
+        }
+        let segment = |a: V, b: V| -> bool {
+            let added = self
+                .add_segs
+                .iter()
+                .any(|(sv, _)| key(sv[0], sv[1]) == key(a, b));
+            added
+                || match (a, b) {
+                    (V::Old(x), V::Old(y)) => mesh
+                        .edge_segs(x, y)
+                        .iter()
+                        .any(|s| !self.remove_segs.contains(s)),
+                    _ => false,
+                }
+        };
+        for (fv, tag) in &self.add_tris {
+            if !mesh.is_slit_face(*tag) {
+                continue;
+            }
+            let face = GeomEntity::face(*tag);
+            let inside = |v: V| self.class(mesh, v) == Some(face);
+            if !fv.iter().any(|v| inside(*v)) {
+                return false;
+            }
+            for (a, b) in [(0, 1), (0, 2), (1, 2)] {
+                if !inside(fv[a]) && !inside(fv[b]) && !segment(fv[a], fv[b]) {
+                    return false;
+                }
+            }
+        }
+        true
     }
 
     /// [`Cavity::evaluate`], then [`Evaluation::judge`] under `rules`.

@@ -567,7 +567,12 @@ pub fn classify(
         Ok(best)
     };
     let mut new_tris: Vec<([VertId; 3], i32)> = Vec::with_capacity(open.len());
+    // The normal of each open-face triangle pointing away from its tet (faces come oriented
+    // outward), to tell the two sides of a slit face apart at its rim (step 3).
+    let mut away: HashMap<[VertId; 3], DVec3> = HashMap::new();
     for (f, _) in &open {
+        let p = f.map(|v| mesh.coord(v));
+        away.insert(sorted3(*f), (p[1] - p[0]).cross(p[2] - p[0]));
         let cands = common_faces(mesh, f);
         let face = match cands.len() {
             0 => {
@@ -678,6 +683,23 @@ pub fn classify(
             Some(nearest_edge(model, mid, pool)?)
         } else if distinct.len() > 1 {
             None
+        } else if uses.len() == 2
+            && index.inner_faces.contains(&GeomEntity::face(distinct[0]))
+            && opposite_sides(&away, key, uses[0].1, uses[1].1)
+        {
+            // The rim of a slit face: its two triangles there, one per side, are faces of
+            // tets on opposite sides, so the face ends here on each side.
+            let face = GeomEntity::face(distinct[0]);
+            let rim: Vec<GeomEntity> = cands
+                .iter()
+                .filter(|e| index.faces_of(**e).contains(&face))
+                .copied()
+                .collect();
+            if rim.is_empty() {
+                None
+            } else {
+                Some(nearest_edge(model, mid, &rim)?)
+            }
         } else {
             // One face on both sides: a segment only where the edge is a seam of the face
             // and the two triangles lie on opposite sides of it in parameter space.
@@ -738,6 +760,7 @@ pub fn classify(
         }
     }
     mesh.topology = ModelTopology::from_model(model);
+    mesh.update_slit_faces();
 
     let mut report = ClassifyReport {
         tolerance: tol,
@@ -829,6 +852,24 @@ fn nearest_edge(
         }
     }
     Ok(best.0)
+}
+
+/// Whether the open-face triangles on edge `key` with third vertices `c` and `d` lie on
+/// opposite sides of their face: their normals away from their tets are opposed. False when
+/// either is not an open face (an interface triangle has tets on both sides).
+fn opposite_sides(
+    away: &HashMap<[VertId; 3], DVec3>,
+    key: [VertId; 2],
+    c: VertId,
+    d: VertId,
+) -> bool {
+    let (Some(n1), Some(n2)) = (
+        away.get(&sorted3([key[0], key[1], c])),
+        away.get(&sorted3([key[0], key[1], d])),
+    ) else {
+        return false;
+    };
+    n1.dot(*n2) < 0.0
 }
 
 /// Whether points `a` and `b` of periodic face `f` lie on opposite sides of its seam: their

@@ -64,6 +64,7 @@ pub fn check_against_model(
     tol: f64,
 ) -> Result<ModelCheckReport, GeomError> {
     mesh.topology = ModelTopology::from_model(model);
+    mesh.update_slit_faces();
     let mut violations: Vec<String> = mesh.check().iter().map(|v| v.to_string()).collect();
 
     let on_model: Vec<(VertId, GeomEntity)> = mesh

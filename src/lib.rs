@@ -22,6 +22,7 @@ pub mod ops;
 pub mod quality;
 pub mod refine;
 pub mod shape;
+pub mod slit;
 pub mod sliver;
 pub mod snap;
 pub mod solution;

@@ -252,10 +252,12 @@ impl Corrector<'_, '_, '_> {
     fn step(&mut self, c: Cavity, log: &mut Steps) -> Result<Vec<VertId>, Veto> {
         let e = c.evaluate(self.mesh, self.field);
         if !e.is_valid() || e.worst_quality < self.rules.flat {
-            return Err(if e.classification_ok {
-                Veto::Inverted
-            } else {
+            return Err(if !e.classification_ok {
                 Veto::Classification("a new cell leaves its model entity")
+            } else if !e.slit_ok {
+                Veto::Topology(crate::cavity::SEWS_SLIT)
+            } else {
+                Veto::Inverted
             });
         }
         if e.max_length > self.rules.l_cap {

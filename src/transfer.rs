@@ -14,6 +14,12 @@
 //! (by up to the input's chord error). It gets the interpolation at the closest point of
 //! the nearest input tet, and is counted in [`TransferReport::outside`] with its distance.
 //!
+//! Across a slit face (seed §4.3; see `mesh::slit`) the field may be discontinuous: an
+//! output vertex inside a slit face takes its values from its own side only — the input
+//! copy on that side, or an input tet on that side (one whose vertices inside the face have
+//! away normals turned as the output vertex's). Every other vertex is off the face, inside
+//! tets of one side, and needs no such care.
+//!
 //! Location uses a uniform grid over the input tets' bounding boxes (about one tet per
 //! cell): O(1) expected per query inside the mesh; outside, rings of cells are searched
 //! until no nearer tet can exist.
@@ -68,7 +74,29 @@ pub struct Locator<'a> {
     /// Tets per cell in compressed rows: `tets[start[c]..start[c + 1]]`.
     start: Vec<usize>,
     tets: Vec<TetId>,
-    vertex_at: HashMap<[u64; 3], VertId>,
+    /// Input vertices at each exact position: one, or a slit's copies.
+    vertex_at: HashMap<[u64; 3], Vec<VertId>>,
+    /// Per tet touching a slit face: that face and the away normal of its vertex there.
+    tet_sides: HashMap<TetId, Vec<(i32, DVec3)>>,
+}
+
+/// The side of a slit face a query point belongs to: the face's tag and the away normal
+/// (unit, see `Mesh::slit_away_normal`) of the vertex being located.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SlitSide {
+    /// The slit face.
+    pub face: i32,
+    /// Unit away normal of the vertex on it.
+    pub away: DVec3,
+}
+
+impl SlitSide {
+    /// The side of vertex `v` of `mesh`, if it lies inside a slit face.
+    pub fn of(mesh: &Mesh, v: VertId) -> Option<SlitSide> {
+        let face = mesh.slit_face_of(v)?;
+        let away = mesh.slit_away_normal(v)?;
+        Some(SlitSide { face, away })
+    }
 }
 
 fn key(x: DVec3) -> [u64; 3] {
@@ -96,8 +124,20 @@ impl<'a> Locator<'a> {
             dims,
             start: Vec::new(),
             tets: Vec::new(),
-            vertex_at: mesh.verts().map(|v| (key(mesh.coord(v)), v)).collect(),
+            vertex_at: HashMap::new(),
+            tet_sides: HashMap::new(),
         };
+        for v in mesh.verts() {
+            loc.vertex_at.entry(key(mesh.coord(v))).or_default().push(v);
+            if let Some(side) = SlitSide::of(mesh, v) {
+                for t in mesh.vert_tets(v) {
+                    loc.tet_sides
+                        .entry(*t)
+                        .or_default()
+                        .push((side.face, side.away));
+                }
+            }
+        }
         let ncells = dims[0] * dims[1] * dims[2];
         let ranges: Vec<(TetId, [usize; 3], [usize; 3])> = mesh
             .tets()
@@ -157,12 +197,41 @@ impl<'a> Locator<'a> {
     /// Where `x` (physical) is in the mesh: an input vertex at exactly `x`, else a tet
     /// holding it, else the nearest tet.
     pub fn locate(&self, x: DVec3) -> Location {
-        if let Some(v) = self.vertex_at.get(&key(x)) {
-            return Location::Vertex(*v);
+        self.locate_on_side(x, None)
+    }
+
+    /// Whether tet `t` may hold a point on `side`: it touches that slit face only from the
+    /// same side (away normals turned alike), or not at all.
+    fn tet_allowed(&self, t: TetId, side: Option<SlitSide>) -> bool {
+        let Some(s) = side else { return true };
+        self.tet_sides.get(&t).is_none_or(|list| {
+            list.iter()
+                .filter(|(f, _)| *f == s.face)
+                .all(|(_, n)| n.dot(s.away) > 0.0)
+        })
+    }
+
+    /// [`Locator::locate`] for a point on one side of a slit face: only the input copy and
+    /// the input tets of that side are candidates (`None`: every one).
+    pub fn locate_on_side(&self, x: DVec3, side: Option<SlitSide>) -> Location {
+        if let Some(vs) = self.vertex_at.get(&key(x)) {
+            let same = vs
+                .iter()
+                .find(|v| match (side, SlitSide::of(self.mesh, **v)) {
+                    (Some(s), Some(o)) => s.face == o.face && s.away.dot(o.away) > 0.0,
+                    (Some(_), None) => false,
+                    (None, _) => true,
+                });
+            if let Some(v) = same {
+                return Location::Vertex(*v);
+            }
         }
         let home = self.cell_of(x);
         let c = home[0] + self.dims[0] * (home[1] + self.dims[1] * home[2]);
         for t in self.cell_tets(c) {
+            if !self.tet_allowed(*t, side) {
+                continue;
+            }
             let w = barycentric(self.mesh.tet_points(*t), x);
             if w.iter().all(|l| *l >= -INSIDE_TOL) {
                 return Location::Tet {
@@ -172,11 +241,12 @@ impl<'a> Locator<'a> {
                 };
             }
         }
-        self.nearest(x, home)
+        self.nearest(x, home, side)
     }
 
-    /// The nearest tet to `x` by rings of cells around `home`.
-    fn nearest(&self, x: DVec3, home: [usize; 3]) -> Location {
+    /// The nearest tet to `x` by rings of cells around `home`, among those allowed on
+    /// `side`.
+    fn nearest(&self, x: DVec3, home: [usize; 3], side: Option<SlitSide>) -> Location {
         let mut best: Option<(f64, TetId, DVec3)> = None;
         let max_ring = self.dims.iter().copied().max().unwrap_or(1);
         for ring in 0..=max_ring {
@@ -202,6 +272,9 @@ impl<'a> Locator<'a> {
                     return;
                 }
                 for t in self.cell_tets(c) {
+                    if !self.tet_allowed(*t, side) {
+                        continue;
+                    }
                     let p = closest_point_tet(self.mesh.tet_points(*t), x);
                     let d = (p - x).length();
                     if best.is_none_or(|(bd, bt, _)| d < bd || (d == bd && t.0 < bt.0)) {
@@ -292,7 +365,7 @@ pub fn transfer(before: &Mesh, fields: &[Field], after: &Mesh) -> (Vec<Field>, T
     let verts: Vec<VertId> = after.verts().collect();
     let places: Vec<Location> = verts
         .par_iter()
-        .map(|v| loc.locate(after.coord(*v)))
+        .map(|v| loc.locate_on_side(after.coord(*v), SlitSide::of(after, *v)))
         .collect();
     let mut report = TransferReport::default();
     for p in &places {

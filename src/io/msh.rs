@@ -189,6 +189,9 @@ fn read_v4(c: &mut Cursor, binary: bool) -> Result<MeshFile, IoError> {
     }
     file.mesh.topology = ModelTopology::from_records(records);
     infer_embedded_and_degenerate(&mut file.mesh);
+    // A mesh split along an embedded face (duplicated nodes) is recognised from its
+    // triangles: each is then a face of one tet.
+    file.mesh.update_slit_faces();
     Ok(file)
 }
 

@@ -78,6 +78,22 @@ pub enum Violation {
     UnknownEntity { entity: GeomEntity },
     /// A model entity has no mesh entity classified on it.
     EntityWithoutMesh { entity: GeomEntity },
+    /// An embedded face's triangles say it is slit (or not) but the mesh's set of slit
+    /// faces says otherwise, so operations would not keep its sides apart.
+    SlitFaceNotRecorded { face: i32, recorded: bool },
+    /// A triangle on a slit face is a face of two tets: the slit is sewn there.
+    SlitTriangleShared { tri: TriId },
+    /// A triangle on a slit face has no vertex inside the face (all on its rim): it cannot
+    /// have a copy on each side.
+    SlitTriangleOnRim { tri: TriId },
+    /// An edge of a slit face's triangles joins two rim vertices across the face without
+    /// being a model-edge segment: the two sides would meet along it.
+    SlitChord { edge: [VertId; 2] },
+    /// A vertex inside a slit face has triangles on both sides of it.
+    SlitVertexSides { vert: VertId },
+    /// A tet uses a vertex inside a slit face but lies on the other side: it joins the
+    /// copies of the two sides.
+    SlitTetOnOtherSide { vert: VertId, tet: TetId },
 }
 
 impl fmt::Display for Violation {
@@ -147,6 +163,37 @@ impl fmt::Display for Violation {
             ),
             UnknownEntity { entity } => write!(f, "{entity}: used by cells, not in the model"),
             EntityWithoutMesh { entity } => write!(f, "{entity}: no mesh entity on it"),
+            SlitFaceNotRecorded { face, recorded } => write!(
+                f,
+                "model face {face}: its triangles say it is {}slit but the mesh records it \
+                 {}as slit",
+                if *recorded { "not " } else { "" },
+                if *recorded { "" } else { "not " }
+            ),
+            SlitTriangleShared { tri } => {
+                write!(
+                    f,
+                    "triangle {tri}: on a slit face but a face of two tets (sewn)"
+                )
+            }
+            SlitTriangleOnRim { tri } => write!(
+                f,
+                "triangle {tri}: on a slit face but no vertex inside the face (all on its rim)"
+            ),
+            SlitChord { edge } => write!(
+                f,
+                "edge ({}, {}): joins two rim vertices across a slit face (no segment)",
+                edge[0], edge[1]
+            ),
+            SlitVertexSides { vert } => write!(
+                f,
+                "vertex {vert}: inside a slit face with triangles on both of its sides"
+            ),
+            SlitTetOnOtherSide { vert, tet } => write!(
+                f,
+                "tet {tet}: uses vertex {vert} of a slit face but lies on the face's other \
+                 side (the sides are joined)"
+            ),
         }
     }
 }
@@ -199,8 +246,8 @@ impl Mesh {
         {
             return None;
         }
-        self.check_duplicates(out);
         let faces = self.faces();
+        self.check_duplicates(out, &faces);
         for f in &faces {
             if f.uses > 2 {
                 out.push(Violation::FaceOverused {
@@ -222,8 +269,9 @@ impl Mesh {
         Some(faces)
     }
 
-    /// Tets on the same vertex set, and vertices at the same position.
-    fn check_duplicates(&self, out: &mut Vec<Violation>) {
+    /// Tets on the same vertex set, and vertices at the same position (except the two
+    /// copies of a vertex across a slit face).
+    fn check_duplicates(&self, out: &mut Vec<Violation>, faces: &[super::Face]) {
         let mut tets: Vec<([VertId; 4], TetId)> = self
             .tets()
             .map(|t| {
@@ -254,14 +302,56 @@ impl Mesh {
                 self.vert_tets(b).iter().any(|u| self.tet_region(*u) == r)
             })
         };
+        // A slit's copies: on a classified mesh both inside one slit face on opposite sides;
+        // on a bare one (before classification) on the boundary of the tet complex with
+        // their open faces turned away from each other.
+        let copies = |a: VertId, b: VertId| match (self.vert_class(a), self.vert_class(b)) {
+            (Some(_), Some(_)) => self.are_slit_copies(a, b),
+            _ => self.open_copies(a, b, faces),
+        };
         for w in at.windows(2) {
-            if w[0].0 == w[1].0 && share_region(w[0].1, w[1].1) {
+            if w[0].0 == w[1].0 && share_region(w[0].1, w[1].1) && !copies(w[0].1, w[1].1) {
                 out.push(Violation::CoincidentVertices {
                     vert: w[1].1,
                     other: w[0].1,
                 });
             }
         }
+    }
+
+    /// The sum of the outward normals of the open faces (used by one tet) at `v`, each of
+    /// length twice its area, model units².
+    fn open_normal(&self, v: VertId, faces: &[super::Face]) -> DVec3 {
+        let mut n = DVec3::ZERO;
+        for t in self.vert_tets(v) {
+            let tv = self.tet(*t);
+            for lf in super::TET_FACES {
+                let fv = [tv[lf[0]], tv[lf[1]], tv[lf[2]]];
+                if !fv.contains(&v) {
+                    continue;
+                }
+                let key = sort3(fv).0;
+                let open = faces
+                    .binary_search_by(|f| f.verts.cmp(&key))
+                    .is_ok_and(|i| faces[i].uses == 1);
+                if open {
+                    let p = fv.map(|x| self.coord(x));
+                    n += (p[1] - p[0]).cross(p[2] - p[0]);
+                }
+            }
+        }
+        n
+    }
+
+    /// Whether unclassified vertices `a` and `b` (at one position) look like a slit's copies:
+    /// no common tet, both on the boundary of the tet complex, their open faces turned away
+    /// from each other.
+    fn open_copies(&self, a: VertId, b: VertId, faces: &[super::Face]) -> bool {
+        if self.vert_tets(a).iter().any(|t| self.tet(*t).contains(&b)) {
+            return false;
+        }
+        let (na, nb) = (self.open_normal(a, faces), self.open_normal(b, faces));
+        na != DVec3::ZERO && nb != DVec3::ZERO && na.dot(nb) < 0.0
     }
 
     /// Vertices strictly inside tets they do not belong to, found through a uniform grid
@@ -571,6 +661,8 @@ impl Mesh {
             }
         }
 
+        self.check_slits(faces, &tri_keys, &has_seg, out);
+
         if has_topo {
             let mut used: HashSet<GeomEntity> = HashSet::new();
             used.extend(self.tets().map(|t| GeomEntity::region(self.tet_region(t))));
@@ -588,6 +680,106 @@ impl Mesh {
                 if !used.contains(&r.entity) && !r.degenerate {
                     out.push(Violation::EntityWithoutMesh { entity: r.entity });
                 }
+            }
+        }
+    }
+}
+
+impl Mesh {
+    /// The invariants of slit faces (see the `slit` module): the recorded set agrees with
+    /// the triangles; each triangle on a slit face is a face of one tet, has a vertex inside
+    /// the face, and its edges between rim vertices are segments; each vertex inside a slit
+    /// face has its triangles on one side and every tet of it on that side.
+    fn check_slits(
+        &self,
+        faces: &[super::Face],
+        tri_keys: &[([VertId; 3], TriId)],
+        has_seg: &dyn Fn(u64) -> bool,
+        out: &mut Vec<Violation>,
+    ) {
+        let embedded = self.embedded_faces();
+        if embedded.is_empty() && self.slit_faces().is_empty() {
+            return;
+        }
+        let uses = |key: &[VertId; 3]| {
+            faces
+                .binary_search_by(|f| f.verts.cmp(key))
+                .map_or(0, |i| faces[i].uses)
+        };
+        let mut derived: Vec<i32> = tri_keys
+            .iter()
+            .filter(|(key, f)| embedded.binary_search(&self.tri_face(*f)).is_ok() && uses(key) == 1)
+            .map(|(_, f)| self.tri_face(*f))
+            .collect();
+        derived.sort_unstable();
+        derived.dedup();
+        for tag in &derived {
+            if !self.is_slit_face(*tag) {
+                out.push(Violation::SlitFaceNotRecorded {
+                    face: *tag,
+                    recorded: false,
+                });
+            }
+        }
+        for tag in self.slit_faces() {
+            if derived.binary_search(tag).is_err() {
+                out.push(Violation::SlitFaceNotRecorded {
+                    face: *tag,
+                    recorded: true,
+                });
+            }
+        }
+        let mut chords: Vec<u64> = Vec::new();
+        for (key, f) in tri_keys {
+            let tag = self.tri_face(*f);
+            if !self.is_slit_face(tag) {
+                continue;
+            }
+            if uses(key) > 1 {
+                out.push(Violation::SlitTriangleShared { tri: *f });
+            }
+            let inside = |v: VertId| self.vert_class(v) == Some(GeomEntity::face(tag));
+            if !key.iter().any(|v| inside(*v)) {
+                out.push(Violation::SlitTriangleOnRim { tri: *f });
+            }
+            for (a, b) in [(0, 1), (0, 2), (1, 2)] {
+                let (x, y) = (key[a], key[b]);
+                if !inside(x) && !inside(y) && !has_seg(edge_key(x, y)) {
+                    chords.push(edge_key(x, y));
+                }
+            }
+        }
+        chords.sort_unstable();
+        chords.dedup();
+        out.extend(chords.into_iter().map(|k| Violation::SlitChord {
+            edge: [VertId((k >> 32) as u32), VertId(k as u32)],
+        }));
+        for v in self.verts() {
+            let Some(face) = self.slit_face_of(v) else {
+                continue;
+            };
+            let Some(away) = self.slit_away_normal(v) else {
+                out.push(Violation::SlitVertexSides { vert: v });
+                continue;
+            };
+            let turned = self.vert_tris(v).iter().any(|f| {
+                self.tri_face(*f) == face
+                    && self
+                        .tri_tets(*f)
+                        .first()
+                        .is_some_and(|t| self.tri_normal_away_from(*f, *t).dot(away) <= 0.0)
+            });
+            if turned {
+                out.push(Violation::SlitVertexSides { vert: v });
+                continue;
+            }
+            let x = self.coord(v);
+            if let Some(t) = self
+                .vert_tets(v)
+                .iter()
+                .find(|t| !Mesh::on_side_of(x, away, self.tet_points(**t)))
+            {
+                out.push(Violation::SlitTetOnOtherSide { vert: v, tet: *t });
             }
         }
     }

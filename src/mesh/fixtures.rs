@@ -241,3 +241,109 @@ pub fn kuhn_grid_unclassified(n: usize) -> Mesh {
     }
     m
 }
+
+/// [`kuhn_grid`] with an embedded plate, as `models/baffle`: the square `x = 0.5`,
+/// `0.25 <= y, z <= 0.75` is model face 7 embedded in region 1, bounded by model edges
+/// 13 (`z = 0.25`), 14 (`y = 0.75`), 15 (`z = 0.75`), 16 (`y = 0.25`) and model vertices
+/// 9 `(y, z) = (0.25, 0.25)`, 10 `(0.75, 0.25)`, 11 `(0.75, 0.75)`, 12 `(0.25, 0.75)`. The
+/// plate is held by interface triangles (each a face of two tets); face parameters are
+/// `(y, z)`, edge parameters the coordinate along the edge. `n` must be a multiple of 4
+/// (the plate's rim on grid lines).
+///
+/// # Panics
+/// If `n` is not a positive multiple of 4: fixtures are the tests' own data.
+pub fn kuhn_grid_with_plate(n: usize) -> Mesh {
+    assert!(
+        n > 0 && n % 4 == 0,
+        "the plate's rim must lie on grid lines"
+    );
+    let mut m = kuhn_grid(n);
+    let tol = 1e-9;
+    let near = |a: f64, b: f64| (a - b).abs() < tol;
+    let in_span = |a: f64| (0.25 - tol..=0.75 + tol).contains(&a);
+    let on_plate = |x: DVec3| near(x.x, 0.5) && in_span(x.y) && in_span(x.z);
+    // (vertex tag, y, z) of the corners; (edge tag, fixed axis: 1 = y / 2 = z, value, ends).
+    let corners = [
+        (9, 0.25, 0.25),
+        (10, 0.75, 0.25),
+        (11, 0.75, 0.75),
+        (12, 0.25, 0.75),
+    ];
+    let edges: [(i32, usize, f64, [i32; 2]); 4] = [
+        (13, 2, 0.25, [9, 10]),
+        (14, 1, 0.75, [10, 11]),
+        (15, 2, 0.75, [11, 12]),
+        (16, 1, 0.25, [12, 9]),
+    ];
+    let entity_at = |x: DVec3| -> Option<(GeomEntity, super::Params)> {
+        if !on_plate(x) {
+            return None;
+        }
+        for (tag, y, z) in corners {
+            if near(x.y, y) && near(x.z, z) {
+                return Some((GeomEntity::vertex(tag), NO_PARAMS));
+            }
+        }
+        for (tag, axis, value, _) in edges {
+            let (fixed, free) = if axis == 1 { (x.y, x.z) } else { (x.z, x.y) };
+            if near(fixed, value) {
+                return Some((GeomEntity::edge(tag), [free, f64::NAN]));
+            }
+        }
+        Some((GeomEntity::face(7), [x.y, x.z]))
+    };
+    let verts: Vec<VertId> = m.verts().collect();
+    for v in verts {
+        if let Some((e, p)) = entity_at(m.coord(v)) {
+            m.set_vert_class(v, Some(e), p);
+        }
+    }
+    for f in m.faces() {
+        if f.uses == 2 && f.verts.iter().all(|v| on_plate(m.coord(*v))) {
+            let fv = f.tets[0]
+                .and_then(|t| m.oriented_face(t, f.verts))
+                .unwrap_or(f.verts);
+            m.add_tri(fv, 7);
+        }
+    }
+    for [a, b] in m.edges() {
+        let mid = 0.5 * (m.coord(a) + m.coord(b));
+        if let Some((e, _)) = entity_at(mid).filter(|(e, _)| e.dim == 1) {
+            if on_plate(m.coord(a)) && on_plate(m.coord(b)) {
+                m.add_seg([a, b], e.tag);
+            }
+        }
+    }
+    let mut records: Vec<EntityRecord> = m.topology.all().cloned().collect();
+    for (tag, y, z) in corners {
+        records.push(EntityRecord::new(
+            GeomEntity::vertex(tag),
+            [0.5, y, z, 0.5, y, z],
+            Vec::new(),
+        ));
+    }
+    for (tag, axis, value, ends) in edges {
+        let bbox = if axis == 1 {
+            [0.5, value, 0.25, 0.5, value, 0.75]
+        } else {
+            [0.5, 0.25, value, 0.5, 0.75, value]
+        };
+        records.push(EntityRecord::new(
+            GeomEntity::edge(tag),
+            bbox,
+            ends.to_vec(),
+        ));
+    }
+    records.push(EntityRecord::new(
+        GeomEntity::face(7),
+        [0.5, 0.25, 0.25, 0.5, 0.75, 0.75],
+        vec![13, 14, 15, 16],
+    ));
+    for r in records.iter_mut() {
+        if r.entity == GeomEntity::region(1) {
+            r.embedded.push(GeomEntity::face(7));
+        }
+    }
+    m.topology = ModelTopology::from_records(records);
+    m
+}

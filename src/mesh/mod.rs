@@ -15,6 +15,7 @@ mod compact;
 mod entities;
 pub mod fixtures;
 mod ids;
+mod slit;
 mod topology;
 
 pub use cadapt_geometry::GeomEntity;
@@ -65,6 +66,10 @@ pub struct Mesh {
     seg_edge: Vec<i32>,
     free_segs: Vec<SegId>,
     n_segs: usize,
+
+    /// Tags of the slit embedded faces, sorted (see the `slit` module): kept so that
+    /// cavities can refuse to join a slit's sides without scanning the triangles.
+    slit_faces: Vec<i32>,
 
     /// Monotone counter stamped on every vertex and tet at creation (see [`VertHandle`]).
     clock: u64,
@@ -601,6 +606,7 @@ impl Mesh {
         self.n_segs = 0;
         self.vert_tris.iter_mut().for_each(Vec::clear);
         self.vert_segs.iter_mut().for_each(Vec::clear);
+        self.slit_faces.clear();
         self.topology = ModelTopology::default();
     }
 

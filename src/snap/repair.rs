@@ -227,7 +227,7 @@ fn overlaps_near(mesh: &Mesh, moved: &[VertId]) -> bool {
 /// Whether a cavity leaves no tet below `flat` and keeps the classification.
 fn valid(c: &Cavity, mesh: &Mesh, field: &MeshMetric, flat: f64) -> bool {
     let e = c.evaluate(mesh, field);
-    e.classification_ok && e.min_volume > 0.0 && e.worst_quality >= flat
+    e.classification_ok && e.slit_ok && e.min_volume > 0.0 && e.worst_quality >= flat
 }
 
 /// Apply `c` if it is valid and lowers the deficit of `tgt` below `current`; otherwise leave
@@ -598,6 +598,7 @@ pub fn remove_vertex(mesh: &mut Mesh, field: &mut MeshMetric, v: VertId, flat: f
         };
         let e = c.evaluate(mesh, field);
         if e.classification_ok
+            && e.slit_ok
             && e.min_volume > 0.0
             && e.worst_quality >= flat
             && best.as_ref().is_none_or(|b| e.worst_quality > b.0)
