@@ -229,6 +229,13 @@ struct ClassifyArgs {
     /// Write MSH 4.1 binary instead of ASCII.
     #[arg(long)]
     binary: bool,
+    /// Split the mesh along every face embedded in a solid (seed §4.3, the parachute
+    /// canopy): each vertex inside the face gets a copy used by the tets on one side, each
+    /// interface triangle becomes one triangle per side; the face's rim stays shared. A
+    /// field may then be discontinuous across the face (`adapt --field` keeps both sides).
+    /// An error when the model has no embedded face.
+    #[arg(long)]
+    split_embedded: bool,
 }
 
 #[derive(Args)]
@@ -597,6 +604,33 @@ fn classify_cmd(a: &ClassifyArgs) -> Result<ExitCode> {
         anyhow::bail!("classification did not run (a cadapt bug)");
     };
     print_classify_report(&report)?;
+    if a.split_embedded {
+        let r = cadapt::slit::split_embedded(&mut file.mesh, Some(model.as_ref())).with_context(
+            || {
+                format!(
+                    "--split-embedded: {} on {}",
+                    a.input.mesh.display(),
+                    a.input.model.display()
+                )
+            },
+        )?;
+        if r.faces.is_empty() {
+            say!(
+                "--split-embedded: model face(s) {:?} already split; nothing to do",
+                r.already_slit
+            );
+        } else {
+            say!(
+                "split along model face(s) {:?}: {} chord(s) split first, {} vertices \
+                 duplicated, {} interface triangles -> {} (one per side)",
+                r.faces,
+                r.chords_split,
+                r.copies.len(),
+                r.triangles[0],
+                r.triangles[1]
+            );
+        }
+    }
     // What classify writes must pass the check `check` would run on it (which sets the
     // topology from the model, as classification already did).
     let r = check_against_model(&mut file.mesh, model.as_ref(), report.tolerance)?;

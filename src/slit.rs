@@ -326,9 +326,9 @@ fn star_sides(mesh: &Mesh, v: VertId, face: i32) -> Vec<Vec<TetId>> {
         }
     }
     let mut groups: BTreeMap<usize, Vec<TetId>> = BTreeMap::new();
-    for i in 0..star.len() {
+    for (i, t) in star.iter().enumerate() {
         let r = root(&mut piece, i);
-        groups.entry(r).or_default().push(star[i]);
+        groups.entry(r).or_default().push(*t);
     }
     groups.into_values().collect()
 }
