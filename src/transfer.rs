@@ -359,7 +359,8 @@ fn closest_point_triangle(x: DVec3, a: DVec3, b: DVec3, c: DVec3) -> DVec3 {
 }
 
 /// `fields` (over `before`) carried onto `after`: each output field has the same name and
-/// components, indexed by `after`'s vertex ids.
+/// components, indexed by `after`'s vertex ids. A vertex of `after` inside a slit face is
+/// located among `before`'s copy and tets of its own side only ([`Locator::locate_on_side`]).
 pub fn transfer(before: &Mesh, fields: &[Field], after: &Mesh) -> (Vec<Field>, TransferReport) {
     let loc = Locator::new(before);
     let verts: Vec<VertId> = after.verts().collect();
@@ -478,6 +479,51 @@ mod tests {
         // The outside vertex gets the value at its closest point on the input mesh.
         let back = lin(after.coord(out_v) + DVec3::new(0.0, 0.0, 1e-3));
         assert!((g[0].at(out_v)[0] - back).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_new_vertex_on_a_slit_takes_its_values_from_its_own_side() {
+        use crate::metric::{Isotropic, MeshMetric};
+        let mut before = fixtures::kuhn_grid_with_plate(4);
+        crate::slit::split_embedded(&mut before, None).unwrap();
+        // +1 on the copies whose tets are at x > 0.5, −1 on the others, 0 off the plate.
+        let side = |m: &Mesh, v: VertId| SlitSide::of(m, v).map_or(0.0, |s| -s.away.x.signum());
+        let values = (0..before.vert_capacity())
+            .map(|i| {
+                let v = VertId(i as u32);
+                if before.is_vert_alive(v) {
+                    side(&before, v)
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let f = Field {
+            name: "jump".into(),
+            components: 1,
+            values,
+        };
+        // Split, on each side, the plate edge from the centre's copy to a rim vertex.
+        let mut after = before.clone();
+        let src = Isotropic::new(0.3).unwrap();
+        let mut field = MeshMetric::new(&src, &after).unwrap();
+        let rim = fixtures::vertex_at(&after, DVec3::new(0.5, 0.25, 0.5));
+        let centres: Vec<VertId> = after
+            .verts()
+            .filter(|v| after.coord(*v) == DVec3::new(0.5, 0.5, 0.5))
+            .collect();
+        assert_eq!(centres.len(), 2, "the centre and its copy");
+        let mut new = Vec::new();
+        for c in centres {
+            let cav = crate::ops::split_edge(&after, c, rim, 0.5).unwrap();
+            assert!(cav.evaluate(&after, &field).is_valid());
+            new.push((cav.apply(&mut after, &mut field).verts[0], side(&before, c)));
+        }
+        assert!(after.check().is_empty(), "{:?}", after.check());
+        let (g, _) = transfer(&before, &[f], &after);
+        for (v, s) in new {
+            assert_eq!(g[0].at(v)[0], 0.5 * s, "vertex {v} on side {s}");
+        }
     }
 
     #[test]

@@ -728,3 +728,20 @@ fn huge_coordinates_name_the_file_and_the_vertex() {
         "vertex 3 has a coordinate beyond ±1e100",
     );
 }
+
+#[test]
+fn split_embedded_on_a_model_without_embedded_faces() {
+    let c = Case::new();
+    let a = args(&[
+        "classify",
+        "--model",
+        &model("cube"),
+        "--mesh",
+        &mesh("cube"),
+        "-o",
+        &c.p("c.msh"),
+        "--split-embedded",
+    ]);
+    expect(&c, &a, 1, "has no face embedded in a solid");
+    assert!(!Path::new(&c.p("c.msh")).exists());
+}

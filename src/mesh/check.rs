@@ -209,7 +209,11 @@ impl Mesh {
     /// or end, model vertices wherever model edges meet or end, every vertex and tet
     /// classified, each vertex's entity in the closure of the entity of every cell it bounds
     /// (by the model topology where the mesh has one, else by equal dimension), and with a
-    /// topology, every cell's entity known and every entity meshed.
+    /// topology, every cell's entity known and every entity meshed. On a slit face (see
+    /// [`Mesh::slit_faces`]): the recorded set agrees with the triangles, each triangle is a
+    /// face of one tet and has a vertex inside the face, no edge between two rim vertices
+    /// crosses it without a segment, and every tet of a vertex inside it lies on that
+    /// vertex's side (no tet uses copies from both sides).
     ///
     /// Cost: O(T log T) time, O(T) memory.
     pub fn check(&self) -> Vec<Violation> {
@@ -224,7 +228,9 @@ impl Mesh {
     /// The invariants of [`Mesh::check`] that do not involve classification: those of the
     /// tet complex alone. This is what an unclassified mesh must pass before it is
     /// classified. Also: no two tets on the same four vertices, no two vertices at the same
-    /// position, and no vertex strictly inside a tet it does not belong to (an overlap; an
+    /// position (but the two copies of a vertex across a slit: on a classified mesh, inside
+    /// one slit face on opposite sides; on a bare one, on the boundary of the tet complex
+    /// with their open faces turned away from each other), and no vertex strictly inside a tet it does not belong to (an overlap; an
     /// overlap where no vertex is inside another tet, such as two tets crossing edge through
     /// face, is not found).
     ///

@@ -6,6 +6,9 @@
 //! that is not. Triangles classified on model faces and segments classified on model edges are
 //! cells of their own; interior edges and faces are classified implicitly on the region of
 //! their tets. A vertex carries its lowest-dimension model entity and its parameters there.
+//! An embedded model face is held either by interface triangles (a face of two tets each) or,
+//! split along it (seed §4.3), as a *slit*: vertices inside it duplicated, one triangle per
+//! side (see [`Mesh::slit_faces`]).
 //!
 //! Removed entities leave a dead slot on a free list that a later addition reuses, so ids are
 //! stable until [`Mesh::compact`], which renumbers densely and returns the old-to-new maps.
