@@ -62,14 +62,18 @@ fn plate_verts(mesh: &Mesh) -> Vec<VertId> {
 /// tets' side: `[front, back]`.
 fn per_side(mesh: &Mesh, model: &dyn GeometricModel) -> [usize; 2] {
     let mut n = [0, 0];
+    let mut pairs: Vec<(Side, i64)> = Vec::new();
     for v in plate_verts(mesh) {
         let s = side_of_vertex(mesh, model, v)
             .unwrap()
             .expect("on the slit");
-        // The BREP's plate normal is +x or −x; either way the CAD side and the tets' side agree
-        // for every vertex or for none.
         n[(s == Side::Back) as usize] += 1;
+        pairs.push((s, side_sign(mesh, v) as i64));
     }
+    // The BREP's plate normal is +x or −x: either way each CAD side is one side in x.
+    pairs.sort();
+    pairs.dedup();
+    assert_eq!(pairs.len(), 2, "CAD sides against tet sides: {pairs:?}");
     n
 }
 
