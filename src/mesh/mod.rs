@@ -6,6 +6,9 @@
 //! that is not. Triangles classified on model faces and segments classified on model edges are
 //! cells of their own; interior edges and faces are classified implicitly on the region of
 //! their tets. A vertex carries its lowest-dimension model entity and its parameters there.
+//! An embedded model face is held either by interface triangles (a face of two tets each) or,
+//! split along it (seed §4.3), as a *slit*: vertices inside it duplicated, one triangle per
+//! side (see [`Mesh::slit_faces`]).
 //!
 //! Removed entities leave a dead slot on a free list that a later addition reuses, so ids are
 //! stable until [`Mesh::compact`], which renumbers densely and returns the old-to-new maps.
@@ -15,6 +18,7 @@ mod compact;
 mod entities;
 pub mod fixtures;
 mod ids;
+mod slit;
 mod topology;
 
 pub use cadapt_geometry::GeomEntity;
@@ -65,6 +69,10 @@ pub struct Mesh {
     seg_edge: Vec<i32>,
     free_segs: Vec<SegId>,
     n_segs: usize,
+
+    /// Tags of the slit embedded faces, sorted (see the `slit` module): kept so that
+    /// cavities can refuse to join a slit's sides without scanning the triangles.
+    slit_faces: Vec<i32>,
 
     /// Monotone counter stamped on every vertex and tet at creation (see [`VertHandle`]).
     clock: u64,
@@ -601,6 +609,7 @@ impl Mesh {
         self.n_segs = 0;
         self.vert_tris.iter_mut().for_each(Vec::clear);
         self.vert_segs.iter_mut().for_each(Vec::clear);
+        self.slit_faces.clear();
         self.topology = ModelTopology::default();
     }
 
