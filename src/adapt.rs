@@ -154,6 +154,8 @@ pub struct OperationCounts {
     pub edge_collapses: usize,
     /// Swap-then-collapse compounds (Fig. 13).
     pub swap_collapses: usize,
+    /// Interior edges merged at a point between their ends in coarsening.
+    pub point_merges: usize,
     /// Vertex relocations in coarsening.
     pub relocations: usize,
     /// Shape correction's operations, all stages (the seed's Table 3).
@@ -291,6 +293,7 @@ fn count_shape(ops: &mut OperationCounts, s: &ShapeStats) {
 fn count_coarsening(ops: &mut OperationCounts, c: &CoarsenStats) {
     ops.edge_collapses += c.collapses;
     ops.swap_collapses += c.swap_collapses;
+    ops.point_merges += c.point_merges;
     ops.relocations += c.relocations;
     ops.collapses_evaluated += c.collapses_evaluated;
     ops.vetoes.merge(&c.vetoes);
@@ -380,7 +383,7 @@ pub fn adapt(
         count_shape(&mut report.operations, &shape);
         report.initial_shape.merge(&shape);
         report.times.shape += t.elapsed().as_secs_f64();
-        if stage.collapses + stage.swap_collapses == 0 {
+        if stage.collapses + stage.swap_collapses + stage.point_merges == 0 {
             break;
         }
         short = select_shorter(&measure_edges(mesh, field), opts.l_low, |_| true);
@@ -517,7 +520,13 @@ pub fn adapt(
         report.loop_coarsening.merge(&after_shape);
         report.times.coarsen += t.elapsed().as_secs_f64();
         // Line 15.
-        if stage.collapses + stage.swap_collapses + stage.relocations + shape.applied() > 0 {
+        if stage.collapses
+            + stage.swap_collapses
+            + stage.point_merges
+            + stage.relocations
+            + shape.applied()
+            > 0
+        {
             let t = Instant::now();
             measured = measure_edges(mesh, field);
             l_max = max_length(&measured);
@@ -530,7 +539,7 @@ pub fn adapt(
             splits: pass.splits,
             snap,
             new_short_edges: new_short.len(),
-            collapses: stage.collapses + stage.swap_collapses,
+            collapses: stage.collapses + stage.swap_collapses + stage.point_merges,
             tets: mesh.n_tets(),
             seconds: it_start.elapsed().as_secs_f64(),
         };
@@ -561,7 +570,13 @@ pub fn adapt(
             count_coarsening(&mut report.operations, &after);
             report.final_coarsening.merge(&after);
             report.times.coarsen += t.elapsed().as_secs_f64();
-            if stage.collapses + stage.swap_collapses + shape.applied() + after.collapses == 0 {
+            if stage.collapses
+                + stage.swap_collapses
+                + stage.point_merges
+                + shape.applied()
+                + after.collapses
+                == 0
+            {
                 break;
             }
         }

@@ -14,7 +14,9 @@
 use crate::cavity::{QualityRule, Rules, Veto, VetoCounts};
 use crate::mesh::{Mesh, VertHandle, VertId};
 use crate::metric::MeshMetric;
-use crate::ops::{best_edge_swap, collapse_edge, relocate_vertex, RelocateGoal};
+use crate::ops::{
+    best_edge_swap, collapse_edge, collapse_edge_to, relocate_vertex, split_parameter, RelocateGoal,
+};
 use cadapt_geometry::GeometricModel;
 use serde::Serialize;
 
@@ -53,6 +55,9 @@ pub struct CoarsenStats {
     pub collapses: usize,
     /// Swap-then-collapse compounds applied.
     pub swap_collapses: usize,
+    /// Interior edges merged at a point between their ends ([`collapse_edge_to`]), where
+    /// keeping either end would invert or flatten a tet.
+    pub point_merges: usize,
     /// Relocations applied.
     pub relocations: usize,
     /// Sweeps over the list (Fig. 18's outer loop).
@@ -68,6 +73,7 @@ impl CoarsenStats {
         self.collapses_evaluated += other.collapses_evaluated;
         self.collapses += other.collapses;
         self.swap_collapses += other.swap_collapses;
+        self.point_merges += other.point_merges;
         self.relocations += other.relocations;
         self.sweeps += other.sweeps;
         self.vetoes.merge(&other.vetoes);
@@ -265,7 +271,10 @@ impl Coarsener<'_, '_, '_> {
                 self.stats.vetoes.add(veto);
                 match veto {
                     Veto::TooLong => self.relocate(v, l),
-                    Veto::Inverted | Veto::Flat => self.swap_then_collapse(v, w),
+                    Veto::Inverted | Veto::Flat => match self.merge_at_point(v, w) {
+                        Outcome::Refused => self.swap_then_collapse(v, w),
+                        done => done,
+                    },
                     _ => Outcome::Refused,
                 }
             }
@@ -280,6 +289,41 @@ impl Coarsener<'_, '_, '_> {
             }
         }
         Outcome::Refused
+    }
+
+    /// Merge the interior edge `(v, w)` at a point between its ends, where keeping either end
+    /// would invert or flatten a tet: the metric mid-point (eq. 16) and the quarter points are
+    /// assessed, and the best worst η' that passes the rules is applied. `v` is removed.
+    fn merge_at_point(&mut self, v: VertId, w: VertId) -> Outcome {
+        let interior = |x: VertId| self.mesh.vert_class(x).is_some_and(|e| e.dim == 3);
+        if !interior(v) || !interior(w) {
+            return Outcome::Refused;
+        }
+        let rules = self.rules.cavity_rules();
+        let (a, b) = (self.mesh.coord(v), self.mesh.coord(w));
+        let mid = split_parameter(self.mesh, self.field, v, w);
+        let mut best: Option<(f64, crate::cavity::Cavity)> = None;
+        for s in [mid, 0.25, 0.75] {
+            self.stats.collapses_evaluated += 1;
+            let tried = collapse_edge_to(self.mesh, v, w, a + (b - a) * s)
+                .and_then(|c| c.assess(self.mesh, self.field, &rules).map(|e| (e, c)));
+            match tried {
+                Ok((e, c)) => {
+                    if best.as_ref().is_none_or(|(q, _)| e.worst_quality > *q) {
+                        best = Some((e.worst_quality, c));
+                    }
+                }
+                Err(veto) => self.stats.vetoes.add(veto),
+            }
+        }
+        match best {
+            Some((_, c)) => {
+                c.apply(self.mesh, self.field);
+                self.stats.point_merges += 1;
+                Outcome::Collapsed { keep: w }
+            }
+            None => Outcome::Refused,
+        }
     }
 
     /// Relocate `v` so its shortest edge (now `l`) gets longer, within the rules.
