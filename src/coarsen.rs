@@ -437,7 +437,7 @@ mod tests {
         let s = coarsen(&mut m, &mut field, &model, &short, &rules);
         assert!(m.check().is_empty(), "{:?}", m.check());
         assert!(
-            s.collapses > 0 && m.n_verts() == v0 - s.collapses - s.swap_collapses,
+            s.collapses > 0 && m.n_verts() == v0 - s.collapses - s.swap_collapses - s.point_merges,
             "{s:?}"
         );
         assert!(m.n_tets() < t0 / 2, "{} of {t0} tets left", m.n_tets());
