@@ -88,10 +88,12 @@ const NOT_COLLAPSIBLE: u8 = 4;
 const NEAR_TAGGED: u8 = 8;
 
 /// Fallbacks are tried once per vertex and run: relocation (which does not remove the vertex,
-/// so neighbours could otherwise re-tag each other forever) and swap-collapse (whose cost is
-/// tens of evaluations).
+/// so neighbours could otherwise re-tag each other forever), swap-collapse (whose cost is
+/// tens of evaluations) and merge at a point (three evaluations; retried at every sweep it
+/// cost the shock case 2.7 s of coarsening for 0.3 points more of edges in the band).
 const TRIED_RELOCATION: u8 = 1;
 const TRIED_SWAP: u8 = 2;
+const TRIED_MERGE: u8 = 4;
 
 /// Candidate edges swapped before a collapse: those of the face the removed vertex leaves in
 /// the worst tet (the flat element's analysis, seed §3.2 and its ref. [26]).
@@ -296,9 +298,10 @@ impl Coarsener<'_, '_, '_> {
     /// assessed, and the best worst η' that passes the rules is applied. `v` is removed.
     fn merge_at_point(&mut self, v: VertId, w: VertId) -> Outcome {
         let interior = |x: VertId| self.mesh.vert_class(x).is_some_and(|e| e.dim == 3);
-        if !interior(v) || !interior(w) {
+        if !interior(v) || !interior(w) || self.tried[v.idx()] & TRIED_MERGE != 0 {
             return Outcome::Refused;
         }
+        self.tried[v.idx()] |= TRIED_MERGE;
         let rules = self.rules.cavity_rules();
         let (a, b) = (self.mesh.coord(v), self.mesh.coord(w));
         let mid = split_parameter(self.mesh, self.field, v, w);
