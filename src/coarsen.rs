@@ -90,7 +90,8 @@ const NEAR_TAGGED: u8 = 8;
 /// Fallbacks are tried once per vertex and run: relocation (which does not remove the vertex,
 /// so neighbours could otherwise re-tag each other forever), swap-collapse (whose cost is
 /// tens of evaluations) and merge at a point (three evaluations; retried at every sweep it
-/// cost the shock case 2.7 s of coarsening for 0.3 points more of edges in the band).
+/// cost the shock case 2.0 s of coarsening for 0.1 points more of edges in [0.7, 1.5] and
+/// 0.7 points more of tets with η' > 0.1).
 const TRIED_RELOCATION: u8 = 1;
 const TRIED_SWAP: u8 = 2;
 const TRIED_MERGE: u8 = 4;
