@@ -200,7 +200,16 @@ pub enum Stop {
     Stalled,
     /// The iteration cap was reached with `L'_max > L_up`.
     IterationCap,
+    /// `L'_max` reached no new low in [`NO_PROGRESS_ITERATIONS`] iterations: the splits
+    /// make edges as long as those they split (the seed's shock under `α = 0.9`).
+    NoProgress,
 }
+
+/// Iterations of the refinement loop without a new lowest `L'_max` (lower by 0.1 %) after
+/// which it stops ([`Stop::NoProgress`]). On the seed's shock with `α = 0.8`, the default, a new low comes
+/// at least every 6 iterations; with `α = 0.9` none comes after iteration 27, while the mesh
+/// grows to 153,466 tets by the 200-iteration cap.
+pub const NO_PROGRESS_ITERATIONS: usize = 30;
 
 /// What [`adapt`] did.
 #[derive(Clone, Debug, Default, Serialize)]
@@ -400,6 +409,7 @@ pub fn adapt(
     let mut l_max = max_length(&measured);
     report.times.mark += t.elapsed().as_secs_f64();
     report.stop = Stop::Converged;
+    let (mut lowest_l_max, mut lowest_at) = (f64::INFINITY, 0usize);
     // Inside the loop, coarsening may not drop shape nor lengthen edges beyond L_up (line 13),
     // and shape correction works on what is sized (line 14).
     let loop_coarsen = CoarsenRules {
@@ -448,6 +458,15 @@ pub fn adapt(
         }
         if report.iterations.len() >= opts.max_iterations {
             report.stop = Stop::IterationCap;
+            break;
+        }
+        // A new low must beat the last by 0.1 %: the stuck shock run alternates between two
+        // values that differ in the last digits.
+        if l_max < lowest_l_max * (1.0 - 1e-3) {
+            lowest_l_max = l_max;
+            lowest_at = report.iterations.len();
+        } else if report.iterations.len() - lowest_at >= NO_PROGRESS_ITERATIONS {
+            report.stop = Stop::NoProgress;
             break;
         }
         let it_start = Instant::now();

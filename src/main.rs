@@ -791,9 +791,15 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
         "final L'max {:.4} ({}), snap failures {}, {:.2} s (mark {:.2}, coarsen {:.2}, shape {:.2}, refine {:.2}, snap {:.2})",
         r.l_max,
         match r.stop {
-            cadapt::adapt::Stop::Converged => "<= L_up",
-            cadapt::adapt::Stop::Stalled => "NOT converged: stalled, no marked edge could be split",
-            cadapt::adapt::Stop::IterationCap => "NOT converged: iteration cap",
+            cadapt::adapt::Stop::Converged => "<= L_up".to_string(),
+            cadapt::adapt::Stop::Stalled =>
+                "NOT converged: stalled, no marked edge could be split".to_string(),
+            cadapt::adapt::Stop::IterationCap => "NOT converged: iteration cap".to_string(),
+            cadapt::adapt::Stop::NoProgress => format!(
+                "NOT converged: L'max made no new low in {} iterations, the splits remake \
+                 edges as long as those they split; a smaller --alpha may converge",
+                cadapt::adapt::NO_PROGRESS_ITERATIONS
+            ),
         },
         r.snap_failures,
         r.times.total,

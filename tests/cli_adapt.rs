@@ -187,3 +187,36 @@ fn bad_inputs_are_refused_and_leave_no_output() {
     let a: Vec<&str> = args.iter().map(String::as_str).collect();
     assert_eq!(cadapt(&a).status.code(), Some(2));
 }
+
+/// A refinement loop whose longest edge stops falling ends early with a message, instead of
+/// growing the mesh until the iteration cap: the seed's shock under `--alpha 0.9`, where
+/// splits near the front remake edges as long as those they split.
+#[test]
+fn a_loop_without_progress_stops_early_and_says_why() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out.msh");
+    let rep = dir.path().join("r.json");
+    let o = cadapt(&[
+        "adapt",
+        "--model",
+        &repo("models/cube/cube.step"),
+        "--mesh",
+        &repo("models/cube/cube.msh"),
+        "--metric",
+        "shock:0.6",
+        "--alpha",
+        "0.9",
+        "-o",
+        out.to_str().unwrap(),
+        "--report",
+        rep.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("no new low in 30 iterations"), "{}", text(&o));
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&rep).unwrap()).unwrap();
+    assert_eq!(r["stop"], "no_progress");
+    assert_eq!(r["converged"], false);
+    let iterations = r["iterations"].as_array().unwrap().len();
+    assert!((31..100).contains(&iterations), "{iterations} iterations");
+}
