@@ -212,7 +212,11 @@ fn a_loop_without_progress_stops_early_and_says_why() {
         rep.to_str().unwrap(),
     ]);
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
-    assert!(text(&o).contains("no new low in 30 iterations"), "{}", text(&o));
+    assert!(
+        text(&o).contains("no new low in 30 iterations"),
+        "{}",
+        text(&o)
+    );
     let r: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&rep).unwrap()).unwrap();
     assert_eq!(r["stop"], "no_progress");
