@@ -206,9 +206,9 @@ pub enum Stop {
 }
 
 /// Iterations of the refinement loop without a new lowest `L'_max` (lower by 0.1 %) after
-/// which it stops ([`Stop::NoProgress`]). On the seed's shock with `α = 0.8`, the default, a new low comes
-/// at least every 6 iterations; with `α = 0.9` none comes after iteration 27, while the mesh
-/// grows to 153,466 tets by the 200-iteration cap.
+/// which it stops ([`Stop::NoProgress`]). On the seed's shock with `α = 0.8`, the default, a
+/// new low comes within 5 iterations of the last; with `α = 0.9` none comes after iteration
+/// 27, while the mesh grows to 153,466 tets by the 200-iteration cap.
 pub const NO_PROGRESS_ITERATIONS: usize = 30;
 
 /// What [`adapt`] did.
@@ -392,7 +392,7 @@ pub fn adapt(
         count_shape(&mut report.operations, &shape);
         report.initial_shape.merge(&shape);
         report.times.shape += t.elapsed().as_secs_f64();
-        if stage.collapses + stage.swap_collapses + stage.point_merges == 0 {
+        if stage.vertices_removed() == 0 {
             break;
         }
         short = select_shorter(&measure_edges(mesh, field), opts.l_low, |_| true);
@@ -539,13 +539,7 @@ pub fn adapt(
         report.loop_coarsening.merge(&after_shape);
         report.times.coarsen += t.elapsed().as_secs_f64();
         // Line 15.
-        if stage.collapses
-            + stage.swap_collapses
-            + stage.point_merges
-            + stage.relocations
-            + shape.applied()
-            > 0
-        {
+        if stage.vertices_removed() + stage.relocations + shape.applied() > 0 {
             let t = Instant::now();
             measured = measure_edges(mesh, field);
             l_max = max_length(&measured);
@@ -558,7 +552,7 @@ pub fn adapt(
             splits: pass.splits,
             snap,
             new_short_edges: new_short.len(),
-            collapses: stage.collapses + stage.swap_collapses + stage.point_merges,
+            collapses: stage.vertices_removed(),
             tets: mesh.n_tets(),
             seconds: it_start.elapsed().as_secs_f64(),
         };
@@ -589,13 +583,7 @@ pub fn adapt(
             count_coarsening(&mut report.operations, &after);
             report.final_coarsening.merge(&after);
             report.times.coarsen += t.elapsed().as_secs_f64();
-            if stage.collapses
-                + stage.swap_collapses
-                + stage.point_merges
-                + shape.applied()
-                + after.collapses
-                == 0
-            {
+            if stage.vertices_removed() + shape.applied() + after.collapses == 0 {
                 break;
             }
         }

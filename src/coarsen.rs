@@ -67,6 +67,11 @@ pub struct CoarsenStats {
 }
 
 impl CoarsenStats {
+    /// Vertices the run removed: collapses, swap-collapses and point merges.
+    pub fn vertices_removed(&self) -> usize {
+        self.collapses + self.swap_collapses + self.point_merges
+    }
+
     /// Add every count of `other`.
     pub fn merge(&mut self, other: &CoarsenStats) {
         self.listed += other.listed;
@@ -441,7 +446,7 @@ mod tests {
         let s = coarsen(&mut m, &mut field, &model, &short, &rules);
         assert!(m.check().is_empty(), "{:?}", m.check());
         assert!(
-            s.collapses > 0 && m.n_verts() == v0 - s.collapses - s.swap_collapses - s.point_merges,
+            s.collapses > 0 && m.n_verts() == v0 - s.vertices_removed(),
             "{s:?}"
         );
         assert!(m.n_tets() < t0 / 2, "{} of {t0} tets left", m.n_tets());

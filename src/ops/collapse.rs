@@ -31,18 +31,25 @@ fn check_classification(mesh: &Mesh, remove: VertId, keep: VertId) -> Result<(),
     Ok(())
 }
 
-/// Every re-attached tet keeps a positive volume: checked first because it refuses most
+/// Every re-attached tet keeps a positive volume with the merged vertex at `pos` (`keep`'s
+/// own position for a plain collapse, where `keep`'s other tets do not change; any other
+/// point moves them too, so they are checked as well): checked first because it refuses most
 /// collapses and costs one determinant per tet.
-fn check_volumes(mesh: &Mesh, remove: VertId, keep: VertId) -> Result<(), Veto> {
-    let x = mesh.coord(keep);
-    for t in mesh.vert_tets(remove) {
-        let tv = mesh.tet(*t);
-        if tv.contains(&keep) {
-            continue;
+fn check_volumes(mesh: &Mesh, remove: VertId, keep: VertId, pos: DVec3) -> Result<(), Veto> {
+    let keep_moves = pos != mesh.coord(keep);
+    for (v, other) in [(remove, keep), (keep, remove)] {
+        if v == keep && !keep_moves {
+            break;
         }
-        let p = tv.map(|v| if v == remove { x } else { mesh.coord(v) });
-        if crate::mesh::signed_volume(p) <= 0.0 {
-            return Err(Veto::Inverted);
+        for t in mesh.vert_tets(v) {
+            let tv = mesh.tet(*t);
+            if tv.contains(&other) {
+                continue;
+            }
+            let p = tv.map(|x| if x == v { pos } else { mesh.coord(x) });
+            if crate::mesh::signed_volume(p) <= 0.0 {
+                return Err(Veto::Inverted);
+            }
         }
     }
     Ok(())
@@ -156,7 +163,7 @@ pub fn collapse_edge(mesh: &Mesh, remove: VertId, keep: VertId) -> Result<Cavity
         return Err(Veto::Topology("not an edge"));
     }
     check_classification(mesh, remove, keep)?;
-    check_volumes(mesh, remove, keep)?;
+    check_volumes(mesh, remove, keep, mesh.coord(keep))?;
     check_link(mesh, remove, keep)?;
     build(mesh, remove, keep)
 }
@@ -299,18 +306,7 @@ pub fn collapse_edge_to(
     if remove == keep || mesh.edge_tets(remove, keep).is_empty() {
         return Err(Veto::Topology("not an edge"));
     }
-    for (v, other) in [(remove, keep), (keep, remove)] {
-        for t in mesh.vert_tets(v) {
-            let tv = mesh.tet(*t);
-            if tv.contains(&other) {
-                continue;
-            }
-            let p = tv.map(|x| if x == v { pos } else { mesh.coord(x) });
-            if crate::mesh::signed_volume(p) <= 0.0 {
-                return Err(Veto::Inverted);
-            }
-        }
-    }
+    check_volumes(mesh, remove, keep, pos)?;
     check_classification(mesh, remove, keep)?;
     check_link(mesh, remove, keep)?;
     let mut c = build(mesh, remove, keep)?;

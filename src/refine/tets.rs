@@ -21,6 +21,7 @@
 use super::faces::{clearly_shorter, split_triangle};
 use crate::mesh::{signed_volume, TET_FACES};
 use crate::metric::{edge_length, MeshMetric, Metric};
+use crate::ops::COMPASS;
 use glam::DVec3;
 use std::collections::BTreeSet;
 
@@ -290,14 +291,7 @@ fn place_interior(mut geo: Local, tets: &[[u8; 4]], start: DVec3, scale: f64) ->
     let mut step = 0.25 * scale;
     for _ in 0..24 {
         let from = best.0;
-        for d in [
-            DVec3::X,
-            DVec3::NEG_X,
-            DVec3::Y,
-            DVec3::NEG_Y,
-            DVec3::Z,
-            DVec3::NEG_Z,
-        ] {
+        for d in COMPASS {
             let x = from + d * step;
             let s = score(x);
             if s > best.1 {
