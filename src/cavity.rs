@@ -385,6 +385,22 @@ impl Cavity {
     /// Measure the cavity without changing the mesh. Cost: O(cells of the cavity) metric
     /// evaluations (new vertices' metrics come from the field's source).
     pub fn evaluate(&self, mesh: &Mesh, field: &MeshMetric) -> Evaluation {
+        match self.evaluate_until(mesh, field, |_, _| None) {
+            Ok(e) => e,
+            Err(_) => unreachable!("no early refusal asked for"),
+        }
+    }
+
+    /// [`Cavity::evaluate`], except that the new tets' η' are computed first and the
+    /// evaluation stops with `refuse(q, worst_before)`'s veto as soon as that returns one for
+    /// a new tet of η' `q` (`worst_before`: the worst η' of the removed tets). Most candidate
+    /// modifications fail on shape; this saves their lengths and classification checks.
+    fn evaluate_until(
+        &self,
+        mesh: &Mesh,
+        field: &MeshMetric,
+        refuse: impl Fn(f64, f64) -> Option<Veto>,
+    ) -> Result<Evaluation, Veto> {
         let new_metrics: Vec<Metric> = self
             .new_verts
             .iter()
@@ -433,6 +449,17 @@ impl Cavity {
             Some(c) if topo.is_empty() => c.dim < cell.dim || c == cell,
             Some(c) => topo.is_in_closure_of(c, cell),
         };
+        for (tv, _) in &self.add_tets {
+            let p = tv.map(|v| self.pos(mesh, v));
+            let m = tv.map(metric);
+            let vol = crate::mesh::signed_volume(p);
+            e.min_volume = e.min_volume.min(vol);
+            let q = MeshMetric::quality_of(p, [&m[0], &m[1], &m[2], &m[3]], tv.map(aspect));
+            e.worst_quality = e.worst_quality.min(q);
+            if let Some(veto) = refuse(q, e.worst_quality_before) {
+                return Err(veto);
+            }
+        }
         let mut old_edges: Vec<(V, V)> = self
             .remove_tets
             .iter()
@@ -446,12 +473,6 @@ impl Cavity {
         let mut edges: Vec<(V, V)> = Vec::new();
         let mut pairs: Vec<(Option<GeomEntity>, GeomEntity)> = Vec::new();
         for (tv, region) in &self.add_tets {
-            let p = tv.map(|v| self.pos(mesh, v));
-            let m = tv.map(metric);
-            let vol = crate::mesh::signed_volume(p);
-            e.min_volume = e.min_volume.min(vol);
-            let q = MeshMetric::quality_of(p, [&m[0], &m[1], &m[2], &m[3]], tv.map(aspect));
-            e.worst_quality = e.worst_quality.min(q);
             for v in tv {
                 pairs.push((self.class(mesh, *v), GeomEntity::region(*region)));
             }
@@ -488,7 +509,7 @@ impl Cavity {
             e.max_length = e.max_length.max(l);
             e.min_length = e.min_length.min(l);
         }
-        e
+        Ok(e)
     }
 
     /// Whether the cavity keeps every slit face of `mesh` open (see `mesh::slit`): each new
@@ -579,6 +600,42 @@ impl Cavity {
     ) -> Result<Evaluation, Veto> {
         let e = self.evaluate(mesh, field);
         e.judge(rules).map(|()| e)
+    }
+
+    /// [`Cavity::assess`], also refusing (as a quality drop) a cavity whose worst new η' is
+    /// at most `bound`: the caller keeps only a candidate better than one it has. A cavity
+    /// refused on shape stops being evaluated at its first new tet that fails, so its veto
+    /// may be the shape one where [`Cavity::assess`] would have named another fault first
+    /// (a caller whose next step depends on the veto's kind, as coarsening's fallbacks do,
+    /// uses `assess`); what is accepted does not change.
+    pub fn assess_above(
+        &self,
+        mesh: &Mesh,
+        field: &MeshMetric,
+        rules: &Rules,
+        bound: f64,
+    ) -> Result<Evaluation, Veto> {
+        let refuse = |q: f64, before: f64| -> Option<Veto> {
+            if q <= 0.0 {
+                return Some(Veto::Inverted);
+            }
+            if q < rules.flat {
+                return Some(Veto::Flat);
+            }
+            let fails = q <= bound
+                || match rules.quality {
+                    QualityRule::NoDrop => q < before,
+                    QualityRule::Floor(f) => q < f.min(before),
+                    QualityRule::Improve => q <= before,
+                };
+            fails.then_some(Veto::QualityDrop)
+        };
+        let e = self.evaluate_until(mesh, field, refuse)?;
+        e.judge(rules)?;
+        if e.worst_quality <= bound {
+            return Err(Veto::QualityDrop);
+        }
+        Ok(e)
     }
 
     /// Apply the cavity: create the vertices (with their metric from the field's source),

@@ -218,11 +218,11 @@ impl Corrector<'_, '_, '_> {
     fn best_single(&mut self, cands: Vec<(Cavity, Kind)>) -> Option<(f64, Candidate)> {
         let mut best: Option<(f64, Candidate)> = None;
         for (c, k) in cands {
-            match c.assess(self.mesh, self.field, &self.cavity_rules) {
-                Ok(e) if best.as_ref().is_none_or(|(w, _)| e.worst_quality > *w) => {
-                    best = Some((e.worst_quality, Candidate::Single(c, k)));
-                }
-                Ok(_) => {}
+            // Only a candidate better than the best so far matters: one at most as good is
+            // refused as soon as a new tet shows it.
+            let bound = best.as_ref().map_or(f64::NEG_INFINITY, |(w, _)| *w);
+            match c.assess_above(self.mesh, self.field, &self.cavity_rules, bound) {
+                Ok(e) => best = Some((e.worst_quality, Candidate::Single(c, k))),
                 Err(v) => self.stats.vetoes.add(v),
             }
         }

@@ -8,7 +8,8 @@
 
 use crate::cavity::{Cavity, Veto};
 use crate::mesh::{Mesh, Params, VertId};
-use crate::metric::MeshMetric;
+use crate::metric::{MeshMetric, Metric};
+use crate::quality::{mean_ratio_cubed, most_anisotropic};
 use cadapt_geometry::GeometricModel;
 use glam::DVec3;
 
@@ -48,37 +49,97 @@ fn steps(on_model: bool, goal: RelocateGoal) -> usize {
 /// Moves tried at one step size before it is halved.
 const MOVES_PER_STEP: usize = 4;
 
-fn objective(
-    mesh: &Mesh,
-    field: &MeshMetric,
-    v: VertId,
-    nbrs: &[VertId],
-    x: DVec3,
-    goal: RelocateGoal,
-) -> f64 {
-    // The search keeps the vertex's own metric (a trial point is within its star); the
-    // chosen point is measured with its true metric when the caller assesses the cavity. An
-    // analytic metric may be costly to evaluate (a wall distance is a CAD projection).
-    let m = *field.at(v);
+/// One tet of the star of the vertex being moved: the positions of its vertices (the moved
+/// one's slot overwritten per trial) and the metric its η' is measured in. The search keeps
+/// the vertex's own metric (a trial point is within its star); the chosen point is measured
+/// with its true metric when the caller assesses the cavity, since an analytic metric may be
+/// costly to evaluate (a wall distance is a CAD projection). So which vertex's metric a tet
+/// uses (Remark 3) does not change during the search, and is fixed once here.
+struct StarTet {
+    /// Physical positions, model units.
+    p: [DVec3; 4],
+    /// Index (0..4) of the moved vertex in `p`.
+    slot: usize,
+    /// The metric of highest aspect ratio among the tet's vertices.
+    m: Metric,
+}
+
+/// The star of `v` as [`StarTet`]s.
+fn star(mesh: &Mesh, field: &MeshMetric, v: VertId) -> Vec<StarTet> {
     let asp = field.aspect(v);
+    mesh.vert_tets(v)
+        .iter()
+        .map(|t| {
+            let tv = mesh.tet(*t);
+            let slot = tv
+                .iter()
+                .position(|w| *w == v)
+                .expect("a star tet holds its vertex");
+            let a = tv.map(|w| if w == v { asp } else { field.aspect(w) });
+            StarTet {
+                p: mesh.tet_points(*t),
+                slot,
+                m: *field.at(tv[most_anisotropic(a)]),
+            }
+        })
+        .collect()
+}
+
+/// The worst η' of `star` with its vertex at `x`, or `NEG_INFINITY` when a tet inverts. Once
+/// a tet's η' is at most `bound` the value is returned at once (the caller only wants to know
+/// whether `x` beats `bound`); that tet's index goes to `first`, which is tried first next
+/// time: the tet that failed one trial point is likely to fail the next one.
+fn worst_quality(star: &[StarTet], x: DVec3, bound: f64, first: &mut usize) -> f64 {
+    let n = star.len();
     let mut worst = f64::INFINITY;
-    for t in mesh.vert_tets(v) {
-        let tv = mesh.tet(*t);
-        let p = tv.map(|w| if w == v { x } else { mesh.coord(w) });
-        let ms = tv.map(|w| if w == v { m } else { *field.at(w) });
-        let a = tv.map(|w| if w == v { asp } else { field.aspect(w) });
-        let q = MeshMetric::quality_of(p, [&ms[0], &ms[1], &ms[2], &ms[3]], a);
+    for k in 0..n {
+        let i = (*first + k) % n;
+        let s = &star[i];
+        let mut p = s.p;
+        p[s.slot] = x;
+        let q = mean_ratio_cubed(p, &s.m);
         if q <= 0.0 {
+            *first = i;
             return f64::NEG_INFINITY;
         }
         worst = worst.min(q);
+        if worst <= bound {
+            *first = i;
+            return worst;
+        }
     }
-    match goal {
-        RelocateGoal::WorstQuality => worst,
-        RelocateGoal::ShortestEdge => nbrs
-            .iter()
-            .map(|w| crate::metric::edge_length(x, mesh.coord(*w), &m, field.at(*w)))
-            .fold(f64::INFINITY, f64::min),
+    worst
+}
+
+/// What [`relocate_vertex`] maximizes at trial point `x`, exact when it exceeds `bound`
+/// (else some value at most `bound`).
+struct Objective<'a> {
+    mesh: &'a Mesh,
+    field: &'a MeshMetric<'a>,
+    v: VertId,
+    nbrs: &'a [VertId],
+    star: Vec<StarTet>,
+    goal: RelocateGoal,
+    first: usize,
+}
+
+impl Objective<'_> {
+    fn at(&mut self, x: DVec3, bound: f64) -> f64 {
+        match self.goal {
+            RelocateGoal::WorstQuality => worst_quality(&self.star, x, bound, &mut self.first),
+            RelocateGoal::ShortestEdge => {
+                if worst_quality(&self.star, x, 0.0, &mut self.first) <= 0.0 {
+                    return f64::NEG_INFINITY;
+                }
+                let m = self.field.at(self.v);
+                self.nbrs
+                    .iter()
+                    .map(|w| {
+                        crate::metric::edge_length(x, self.mesh.coord(*w), m, self.field.at(*w))
+                    })
+                    .fold(f64::INFINITY, f64::min)
+            }
+        }
     }
 }
 
@@ -114,11 +175,20 @@ pub fn relocate_vertex(
     };
     let x0 = mesh.coord(v);
     let p0 = mesh.vert_params(v);
-    let f0 = objective(mesh, field, v, &nbrs, x0, goal);
+    let mut objective = Objective {
+        mesh,
+        field,
+        v,
+        nbrs: &nbrs,
+        star: star(mesh, field, v),
+        goal,
+        first: 0,
+    };
+    let f0 = objective.at(x0, f64::NEG_INFINITY);
     let centroid = nbrs.iter().fold(DVec3::ZERO, |s, w| s + mesh.coord(*w)) / nbrs.len() as f64;
     let (mut x, mut params, mut fx) = (x0, p0, f0);
     if let Some((c, pc)) = place(centroid, p0) {
-        let fc = objective(mesh, field, v, &nbrs, c, goal);
+        let fc = objective.at(c, fx);
         if fc > fx {
             (x, params, fx) = (c, pc, fc);
         }
@@ -136,8 +206,9 @@ pub fn relocate_vertex(
                 let Some((y, py)) = place(x + d * step, params) else {
                     continue;
                 };
-                let fy = objective(mesh, field, v, &nbrs, y, goal);
-                if fy > fx * (1.0 + 1e-9) {
+                let bound = fx * (1.0 + 1e-9);
+                let fy = objective.at(y, bound);
+                if fy > bound {
                     (x, params, fx) = (y, py, fy);
                     improved = true;
                 }
