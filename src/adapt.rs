@@ -56,11 +56,16 @@ pub struct Options {
     /// Shape correction works on the tets with η' below this (seed §3.3). Default 0.2.
     pub sliver_threshold: f64,
     /// Rounds of coarsening and shape correction in the first stage (Fig. 6 lines 1-5),
-    /// repeated while a round still collapses something. Default 3.
+    /// repeated while a round still collapses something. Default 5.
     pub initial_rounds: usize,
     /// Rounds of the closing stage after the loop converged (a departure from Fig. 6, see
     /// [`adapt`]): coarsening of every short edge without shape drop, then shape correction
     /// of every poor tet, repeated while a round changes something. 0 turns it off.
+    /// Default 1: the loop's line 14 sees only the stars snapping moved, so poor tets that
+    /// refinement left elsewhere reach no shape correction without it. Measured (tets with
+    /// η' > 0.1, without → with one round): the sphere under `wall:0.005,0.05,0.05`
+    /// 89.7 % → 99.9 %, the seed's 4.1 35.5 % → 51.9 %, at 2.2× and 4× the run time. A
+    /// second round adds under 0.3 points.
     pub final_rounds: usize,
     /// Snapping limits.
     #[serde(skip)]
@@ -112,7 +117,7 @@ impl Default for Options {
             coarsen_floor: 0.02,
             flat: 1e-6,
             sliver_threshold: 0.2,
-            final_rounds: 0,
+            final_rounds: 1,
             initial_rounds: 5,
             snap: SnapOptions::default(),
         }

@@ -182,6 +182,11 @@ struct AdaptArgs {
     /// Refinement iterations before stopping [default 200].
     #[arg(long)]
     max_iterations: Option<usize>,
+    /// Rounds of the closing stage once L'max ≤ L_up: coarsening of every short edge, then
+    /// shape correction of every tet below η' 0.2, over the whole mesh [default 1; 0 skips
+    /// it, for speed: about 4× faster on the seed's 4.1, with fewer well-shaped tets].
+    #[arg(long, value_name = "N")]
+    final_rounds: Option<usize>,
     /// Worker threads [default: all cores]. The result does not depend on it.
     #[arg(long)]
     threads: Option<usize>,
@@ -688,6 +693,9 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
             usage!("--max-iterations must be at least 1");
         }
         opts.max_iterations = n;
+    }
+    if let Some(n) = a.final_rounds {
+        opts.final_rounds = n;
     }
     let max_tets = match a.max_tets {
         Some(0) => usage!("--max-tets must be at least 1"),

@@ -4,6 +4,13 @@
 //! within 1e-9 × model size of its trimmed entity, measured by OCCT's
 //! `BRepExtrema_DistShapeShape` (`OccModel::reference_distance`), not by the projection
 //! snapping uses.
+//!
+//! Under a wall metric whose tangential size is at most `sqrt(2 R HN)` (R: the wall's smallest
+//! radius of curvature) the adapted mesh must also be well shaped: at least 99 % of its tets
+//! with η' > 0.1. Above that size, a chord of two wall vertices one tangential size apart
+//! leaves the tangent plane by more than one normal size, so no tet on the wall can be
+//! both sized and well shaped in its vertices' metrics; the 1:50 cases are past it and are
+//! held to snapping only (see ARCHITECTURE.md, "the curvature limit").
 
 mod common;
 
@@ -27,8 +34,9 @@ fn size(model: &OccModel) -> f64 {
     (hi - lo).length()
 }
 
-/// Adapt model `name` to `wall:hn,ht,w` and check snapping's result; returns what failed.
-fn run(name: &str, hn: f64, ht: f64, w: f64) -> Vec<String> {
+/// Adapt model `name` to `wall:hn,ht,w` and check snapping's result; returns what failed
+/// and the fraction of tets with η' > 0.1.
+fn run(name: &str, hn: f64, ht: f64, w: f64) -> (Vec<String>, f64) {
     let model = OccModel::load(&common::cad(name)).unwrap();
     let mut m = common::read(&format!("models/{name}/{name}.msh")).mesh;
     classify(&mut m, &model, &ClassifyOptions::default()).unwrap();
@@ -86,7 +94,7 @@ fn run(name: &str, hn: f64, ht: f64, w: f64) -> Vec<String> {
         c.passes(),
         format!("{:?}", &c.violations[..c.violations.len().min(3)]),
     );
-    failed
+    (failed, out.quality.above_01)
 }
 
 #[test]
@@ -95,11 +103,39 @@ fn curved_walls_under_a_wall_aligned_metric_snap_every_vertex_onto_the_cad() {
     // cube_hole: the cylinder of radius 0.25, normal size 2e-3 (1:50). Issue 8's 1e-3
     // (1:100) does not converge yet: a vertex whose repair fails is removed and re-created
     // by refinement until the iteration cap.
-    failed.extend(run("cube_hole", 0.002, 0.1, 0.05));
+    failed.extend(run("cube_hole", 0.002, 0.1, 0.05).0);
     // sphere of radius 0.5 (1:50), torus of radii 1 and 0.3 (1:50), bracket's fillet,
     // rounds and holes (1:40).
-    failed.extend(run("sphere", 0.002, 0.1, 0.05));
-    failed.extend(run("torus", 0.004, 0.2, 0.1));
-    failed.extend(run("bracket", 0.005, 0.2, 0.1));
+    failed.extend(run("sphere", 0.002, 0.1, 0.05).0);
+    failed.extend(run("torus", 0.004, 0.2, 0.1).0);
+    failed.extend(run("bracket", 0.005, 0.2, 0.1).0);
+    assert!(failed.is_empty(), "{failed:#?}");
+}
+
+#[test]
+fn curved_walls_under_a_realizable_wall_metric_give_99_percent_well_shaped_tets() {
+    let mut failed = Vec::new();
+    // (model, HN, HT, W, the wall's smallest radius of curvature R): HT ≤ sqrt(2 R HN) in
+    // each, at anisotropy 1:3 to 1:7. The bracket's smallest rounds have radius 0.15
+    // (models/regenerate.py).
+    for (name, hn, ht, w, r) in [
+        ("cube_hole", 0.015, 0.08, 0.05, 0.25),
+        ("sphere", 0.01, 0.07, 0.1, 0.5),
+        ("torus", 0.02, 0.1, 0.1, 0.3),
+        ("bracket", 0.03, 0.09, 0.1, 0.15),
+    ] {
+        assert!(
+            ht <= (2.0_f64 * r * hn).sqrt(),
+            "{name}: past the curvature limit"
+        );
+        let (f, good) = run(name, hn, ht, w);
+        failed.extend(f);
+        if good < 0.99 {
+            failed.push(format!(
+                "{name}: {:.2} % of tets with η' > 0.1",
+                100.0 * good
+            ));
+        }
+    }
     assert!(failed.is_empty(), "{failed:#?}");
 }
