@@ -46,6 +46,15 @@ fn steps(on_model: bool, goal: RelocateGoal) -> usize {
         (true, RelocateGoal::ShortestEdge) => 0,
     }
 }
+/// A move for [`RelocateGoal::WorstQuality`] must raise the star's worst η' by at least this
+/// fraction. Shape correction applies a relocation whenever it helps and lists the star's
+/// tets again, so moves of a fraction of a percent followed one another: on the seed's 4.1
+/// the closing stage applied 56,477 relocations for 26,346 listed tets. With 5 %: 32,751, the
+/// shape correction 35 % faster, and the same quality (52.1 % of tets with η' > 0.1 against
+/// 51.9 %; sphere under `wall:0.005,0.05,0.05` 99.94 % against 99.92 %, worst 0.037 against
+/// 0.008). With 20 %: 51.3 % on the shock.
+pub const MIN_QUALITY_GAIN: f64 = 0.05;
+
 /// Moves tried at one step size before it is halved.
 const MOVES_PER_STEP: usize = 4;
 
@@ -144,7 +153,8 @@ impl Objective<'_> {
 }
 
 /// The cavity moving `v` to a point that improves `goal` over its star, or why there is
-/// none: a model vertex, or no trial point better than where it is. The caller assesses the
+/// none: a model vertex, or no trial point better than where it is (for
+/// [`RelocateGoal::WorstQuality`], by [`MIN_QUALITY_GAIN`]). The caller assesses the
 /// cavity (its rules decide whether the move is worth it). Cost: about 100 star evaluations,
 /// plus one closest-point query per trial for a boundary vertex.
 pub fn relocate_vertex(
@@ -219,7 +229,11 @@ pub fn relocate_vertex(
         }
         step *= 0.5;
     }
-    if fx <= f0 || x == x0 {
+    let gain = match goal {
+        RelocateGoal::WorstQuality => MIN_QUALITY_GAIN,
+        RelocateGoal::ShortestEdge => 0.0,
+    };
+    if fx <= f0 * (1.0 + gain) || x == x0 {
         return Err(Veto::QualityDrop);
     }
     Ok(Cavity::move_vertex(mesh, v, x, params))

@@ -1,0 +1,120 @@
+#!/usr/bin/env python3
+"""Tets and their shape by distance to the shock front, for Medit meshes of the seed's 4.1.
+
+    python3 benches/mmg/front.py bench-out/mmg/shock/cadapt-1.mesh bench-out/mmg/shock/mmg-1.mesh
+
+For each mesh: the tets binned by |r - t| of their centroid (t = 0.6, or --t), with the
+fraction whose eta' (seed eq. 10) exceeds 0.1 and the fraction that has an edge shorter than
+0.5 (eq. 6). The metric is the seed's eqs. 17-18, evaluated at the vertices as cadapt does;
+eta' uses the metric of the vertex of highest aspect ratio (Remark 3, ties to the lowest
+index, as cadapt). Standard library only; a few seconds per 10^4 tets.
+"""
+
+import argparse
+import math
+
+
+def read_medit(path):
+    """Vertices (x, y, z) and tets (0-based vertex indices) of a Medit .mesh file."""
+    toks = open(path).read().split()
+    verts, tets, i = [], [], 0
+    while i < len(toks):
+        if toks[i] == "Vertices":
+            n = int(toks[i + 1])
+            a = toks[i + 2 : i + 2 + 4 * n]
+            verts = [tuple(float(a[4 * k + j]) for j in range(3)) for k in range(n)]
+            i += 2 + 4 * n
+        elif toks[i] == "Tetrahedra":
+            n = int(toks[i + 1])
+            a = toks[i + 2 : i + 2 + 5 * n]
+            tets = [tuple(int(a[5 * k + j]) - 1 for j in range(4)) for k in range(n)]
+            i += 2 + 5 * n
+        else:
+            i += 1
+    return verts, tets
+
+
+def shock(x, t):
+    """Eqs. 17-18 as (metric 3x3 rows, aspect ratio)."""
+    r = math.sqrt(sum(c * c for c in x))
+    lt = 1.0 / 0.125**2
+    if r < 1e-12:
+        return [[lt, 0, 0], [0, lt, 0], [0, 0, lt]], 1.0
+    e = [c / r for c in x]
+    hr = 0.125 * (1.0 - math.exp(-3.0 * abs(r * r - t * t))) + 0.00125
+    c = 1.0 / (hr * hr) - lt
+    m = [[(lt if i == j else 0.0) + c * e[i] * e[j] for j in range(3)] for i in range(3)]
+    return m, 0.125 / hr
+
+
+def quad(m, d):
+    return sum(d[i] * m[i][j] * d[j] for i in range(3) for j in range(3))
+
+
+def det3(m):
+    return (
+        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+        - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+        + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+    )
+
+
+def sub(a, b):
+    return [a[i] - b[i] for i in range(3)]
+
+
+def edge_length(a, b, ma, mb):
+    """Eq. 6 with the two end metrics."""
+    d = sub(b, a)
+    la, lb = math.sqrt(quad(ma, d)), math.sqrt(quad(mb, d))
+    if abs(la - lb) <= 1e-12 * max(la, lb):
+        return la
+    return (la - lb) / math.log(la / lb)
+
+
+EDGES = [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)]
+BINS = [0.0, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, math.inf]
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("meshes", nargs="+")
+    ap.add_argument("--t", type=float, default=0.6, help="shock parameter (default %(default)s)")
+    a = ap.parse_args()
+    for path in a.meshes:
+        verts, tets = read_medit(path)
+        mets = [shock(x, a.t) for x in verts]
+        rows = [[0, 0, 0] for _ in BINS[:-1]]
+        good_all = 0
+        for tv in tets:
+            p = [verts[v] for v in tv]
+            best = 0
+            for k in range(1, 4):
+                if mets[tv[k]][1] > mets[tv[best]][1] * (1.0 + 1e-9):
+                    best = k
+            m = mets[tv[best]][0]
+            u, v, w = sub(p[1], p[0]), sub(p[2], p[0]), sub(p[3], p[0])
+            vol = (
+                u[0] * (v[1] * w[2] - v[2] * w[1])
+                - u[1] * (v[0] * w[2] - v[2] * w[0])
+                + u[2] * (v[0] * w[1] - v[1] * w[0])
+            ) / 6.0
+            s = sum(quad(m, sub(p[j], p[i])) for i, j in EDGES)
+            q = 15552.0 * vol * vol * det3(m) / s**3
+            short = min(edge_length(p[i], p[j], mets[tv[i]][0], mets[tv[j]][0]) for i, j in EDGES) < 0.5
+            c = [sum(x[i] for x in p) / 4.0 for i in range(3)]
+            d = abs(math.sqrt(sum(x * x for x in c)) - a.t)
+            k = next(i for i in range(len(BINS) - 1) if d < BINS[i + 1])
+            rows[k][0] += 1
+            rows[k][1] += q > 0.1
+            rows[k][2] += short
+            good_all += q > 0.1
+        print(f"{path}: {len(tets)} tets, {100.0 * good_all / max(len(tets), 1):.1f} % with eta' > 0.1")
+        print("  |r - t|           tets   eta' > 0.1   an edge < 0.5")
+        for k, (n, g, sh) in enumerate(rows):
+            if n:
+                print(f"  [{BINS[k]:<5}, {BINS[k + 1]:<5})  {n:8d}   {100.0 * g / n:8.1f} %   {100.0 * sh / n:8.1f} %")
+
+
+if __name__ == "__main__":
+    main()
