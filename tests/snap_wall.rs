@@ -8,9 +8,9 @@
 //! Under a wall metric whose tangential size is at most `sqrt(2 R HN)` (R: the wall's smallest
 //! radius of curvature) the adapted mesh must also be well shaped: at least 99 % of its tets
 //! with η' > 0.1. Above that size, a chord of two wall vertices one tangential size apart
-//! leaves the tangent plane by more than one normal size, so no tet on the wall can be
-//! both sized and well shaped in its vertices' metrics; the 1:50 cases are past it and are
-//! held to snapping only (see ARCHITECTURE.md, "the curvature limit").
+//! leaves the tangent plane by more than one normal size, so a tet with a face on the wall
+//! cannot be both sized and well shaped in one vertex's metric (Remark 3); the 1:50 cases
+//! are past it and are held to snapping only (see ARCHITECTURE.md, "the curvature limit").
 
 mod common;
 
