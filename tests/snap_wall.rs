@@ -9,8 +9,9 @@
 //! radius of curvature) the adapted mesh must also be well shaped: at least 99 % of its tets
 //! with η' > 0.1. Above that size, a chord of two wall vertices one tangential size apart
 //! leaves the tangent plane by more than one normal size, so a tet with a face on the wall
-//! cannot be both sized and well shaped in one vertex's metric (Remark 3); the 1:50 cases
-//! are past it and are held to snapping only (see ARCHITECTURE.md, "the curvature limit").
+//! cannot be both sized and well shaped in one vertex's metric (Remark 3); the 1:40 to
+//! 1:100 cases are past it and are held to snapping only (see ARCHITECTURE.md, "the
+//! curvature limit").
 
 mod common;
 
@@ -100,10 +101,9 @@ fn run(name: &str, hn: f64, ht: f64, w: f64) -> (Vec<String>, f64) {
 #[test]
 fn curved_walls_under_a_wall_aligned_metric_snap_every_vertex_onto_the_cad() {
     let mut failed = Vec::new();
-    // cube_hole: the cylinder of radius 0.25, normal size 2e-3 (1:50). Issue 8's 1e-3
-    // (1:100) does not converge yet: a vertex whose repair fails is removed and re-created
-    // by refinement until the iteration cap.
-    failed.extend(run("cube_hole", 0.002, 0.1, 0.05).0);
+    // cube_hole: the cylinder of radius 0.25, normal size 1e-3 (1:100), issue 8's case
+    // that left 18 boundary vertices off the CAD.
+    failed.extend(run("cube_hole", 0.001, 0.1, 0.05).0);
     // sphere of radius 0.5 (1:50), torus of radii 1 and 0.3 (1:50), bracket's fillet,
     // rounds and holes (1:40).
     failed.extend(run("sphere", 0.002, 0.1, 0.05).0);
