@@ -201,6 +201,18 @@ pub enum QualityRule {
     Improve,
 }
 
+impl QualityRule {
+    /// Whether a new worst η' of `worst` is allowed where the removed tets' worst was
+    /// `before`.
+    pub fn allows(self, worst: f64, before: f64) -> bool {
+        match self {
+            QualityRule::NoDrop => worst >= before,
+            QualityRule::Floor(f) => worst >= f.min(before),
+            QualityRule::Improve => worst > before,
+        }
+    }
+}
+
 /// Acceptance limits for a cavity, in metric space.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Rules {
@@ -231,12 +243,10 @@ impl Evaluation {
         if self.max_length > rules.max_length {
             return Err(Veto::TooLong);
         }
-        let ok = match rules.quality {
-            QualityRule::NoDrop => self.worst_quality >= self.worst_quality_before,
-            QualityRule::Floor(f) => self.worst_quality >= f.min(self.worst_quality_before),
-            QualityRule::Improve => self.worst_quality > self.worst_quality_before,
-        };
-        if ok {
+        if rules
+            .quality
+            .allows(self.worst_quality, self.worst_quality_before)
+        {
             Ok(())
         } else {
             Err(Veto::QualityDrop)
@@ -622,20 +632,12 @@ impl Cavity {
             if q < rules.flat {
                 return Some(Veto::Flat);
             }
-            let fails = q <= bound
-                || match rules.quality {
-                    QualityRule::NoDrop => q < before,
-                    QualityRule::Floor(f) => q < f.min(before),
-                    QualityRule::Improve => q <= before,
-                };
-            fails.then_some(Veto::QualityDrop)
+            // The worst new η' is at most `q`: a tet the rule refuses refuses the cavity.
+            (q <= bound || !rules.quality.allows(q, before)).then_some(Veto::QualityDrop)
         };
+        // Every new tet beat `bound`, so the worst does.
         let e = self.evaluate_until(mesh, field, refuse)?;
-        e.judge(rules)?;
-        if e.worst_quality <= bound {
-            return Err(Veto::QualityDrop);
-        }
-        Ok(e)
+        e.judge(rules).map(|()| e)
     }
 
     /// Apply the cavity: create the vertices (with their metric from the field's source),
