@@ -2,12 +2,8 @@
 
 mod common;
 
-use common::{cadapt, text};
+use common::{cadapt, repo_arg as repo, text};
 use std::path::Path;
-
-fn repo(rel: &str) -> String {
-    common::repo(rel).display().to_string()
-}
 
 #[test]
 fn adapt_writes_mesh_vtu_and_report_and_the_mesh_passes_check() {

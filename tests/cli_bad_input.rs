@@ -446,7 +446,7 @@ fn classify_refuses_what_check_rejects() {
     // baffle.step loses the baffle's inner face (see models/manifest.json): the mesh cannot
     // be classified onto it validly, and classify must say so rather than write it.
     let c = Case::new();
-    let step = repo("models/baffle/baffle.step").display().to_string();
+    let step = common::repo_arg("models/baffle/baffle.step");
     let a = args(&[
         "classify",
         "--model",

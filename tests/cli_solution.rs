@@ -6,12 +6,8 @@ mod common;
 use cadapt::io::fields::{read_fields, write_sol_fields_to};
 use cadapt::solution::hessian::recover_hessians;
 use cadapt::solution::Field;
-use common::{cadapt, text};
+use common::{cadapt, repo_arg as repo, text};
 use glam::DVec3;
-
-fn repo(rel: &str) -> String {
-    common::repo(rel).display().to_string()
-}
 
 fn write_sol(path: &std::path::Path, mesh: &cadapt::mesh::Mesh, fields: &[Field]) {
     let mut buf = Vec::new();

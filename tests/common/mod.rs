@@ -10,6 +10,11 @@ pub fn repo(rel: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
 }
 
+/// [`repo`] as a string, for command lines.
+pub fn repo_arg(rel: &str) -> String {
+    repo(rel).display().to_string()
+}
+
 /// Run the `cadapt` binary with `args`.
 pub fn cadapt(args: &[&str]) -> std::process::Output {
     std::process::Command::new(env!("CARGO_BIN_EXE_cadapt"))
