@@ -9,7 +9,7 @@
 use crate::cavity::{Cavity, Veto};
 use crate::mesh::{Mesh, Params, VertId};
 use crate::metric::{MeshMetric, Metric};
-use crate::quality::{mean_ratio_cubed, most_anisotropic};
+use crate::quality::most_anisotropic;
 use cadapt_geometry::GeometricModel;
 use glam::DVec3;
 
@@ -58,19 +58,71 @@ pub const MIN_QUALITY_GAIN: f64 = 0.05;
 /// Moves tried at one step size before it is halved.
 const MOVES_PER_STEP: usize = 4;
 
-/// One tet of the star of the vertex being moved: the positions of its vertices (the moved
-/// one's slot overwritten per trial) and the metric its η' is measured in. The search keeps
-/// the vertex's own metric (a trial point is within its star); the chosen point is measured
-/// with its true metric when the caller assesses the cavity, since an analytic metric may be
-/// costly to evaluate (a wall distance is a CAD projection). So which vertex's metric a tet
-/// uses (Remark 3) does not change during the search, and is fixed once here.
+/// One tet of the star of the vertex being moved, reduced to what changes with the moved
+/// vertex's position `x`: its η' (eq. 10) in the metric of highest aspect ratio among its
+/// vertices (Remark 3). The search keeps the vertex's own metric (a trial point is within its
+/// star); the chosen point is measured with its true metric when the caller assesses the
+/// cavity, since an analytic metric may be costly to evaluate (a wall distance is a CAD
+/// projection). So which vertex's metric a tet uses does not change during the search, and
+/// it is fixed once here, with the parts of eq. 10 that do not depend on `x`.
 struct StarTet {
-    /// Physical positions, model units.
-    p: [DVec3; 4],
-    /// Index (0..4) of the moved vertex in `p`.
-    slot: usize,
-    /// The metric of highest aspect ratio among the tet's vertices.
+    /// The tet's other three vertices (physical, model units), in an order for which the
+    /// signed volume with the moved vertex at `x` is `normal · (x − others[0]) / 6`.
+    others: [DVec3; 3],
+    /// `(others[1] − others[0]) × (others[2] − others[0])`, oriented as the tet: model units².
+    normal: DVec3,
+    /// The metric η' is measured in.
     m: Metric,
+    /// `15552 det(m)`: eq. 10's constant times the squared metric volume per physical one.
+    scale: f64,
+    /// Sum of the squared metric lengths of the three edges without the moved vertex.
+    fixed: f64,
+}
+
+impl StarTet {
+    fn new(p: [DVec3; 4], slot: usize, m: Metric) -> Self {
+        // Even permutations of (0, 1, 2, 3) that bring `slot` first keep the orientation:
+        // V = det(p_b − x, p_c − x, p_d − x) / 6 with (x, b, c, d) one of them.
+        let [b, c, d] = match slot {
+            0 => [1, 2, 3],
+            1 => [0, 3, 2],
+            2 => [0, 1, 3],
+            _ => [0, 2, 1],
+        };
+        let others = [p[b], p[c], p[d]];
+        // det(b − x, c − x, d − x) = (b − x) · ((c − b) × (d − b)) = −(x − b) · n.
+        let normal = -(others[1] - others[0]).cross(others[2] - others[0]);
+        let fixed = m.quad(others[1] - others[0])
+            + m.quad(others[2] - others[0])
+            + m.quad(others[2] - others[1]);
+        StarTet {
+            others,
+            normal,
+            m,
+            scale: 15552.0 * m.det(),
+            fixed,
+        }
+    }
+
+    /// η' with the moved vertex at `x`, negative when the tet is inverted there (as
+    /// [`mean_ratio_cubed`], up to rounding).
+    #[inline]
+    fn quality(&self, x: DVec3) -> f64 {
+        let v = self.normal.dot(x - self.others[0]) / 6.0;
+        let s = self.fixed
+            + self.m.quad(x - self.others[0])
+            + self.m.quad(x - self.others[1])
+            + self.m.quad(x - self.others[2]);
+        if s <= 0.0 {
+            return 0.0;
+        }
+        let q = self.scale * v * v / (s * s * s);
+        if v < 0.0 {
+            -q
+        } else {
+            q
+        }
+    }
 }
 
 /// The star of `v` as [`StarTet`]s.
@@ -85,11 +137,11 @@ fn star(mesh: &Mesh, field: &MeshMetric, v: VertId) -> Vec<StarTet> {
                 .position(|w| *w == v)
                 .expect("a star tet holds its vertex");
             let a = tv.map(|w| if w == v { asp } else { field.aspect(w) });
-            StarTet {
-                p: mesh.tet_points(*t),
+            StarTet::new(
+                mesh.tet_points(*t),
                 slot,
-                m: *field.at(tv[most_anisotropic(a)]),
-            }
+                *field.at(tv[most_anisotropic(a)]),
+            )
         })
         .collect()
 }
@@ -104,9 +156,7 @@ fn worst_quality(star: &[StarTet], x: DVec3, bound: f64, first: &mut usize) -> f
     for k in 0..n {
         let i = (*first + k) % n;
         let s = &star[i];
-        let mut p = s.p;
-        p[s.slot] = x;
-        let q = mean_ratio_cubed(p, &s.m);
+        let q = s.quality(x);
         if q <= 0.0 {
             *first = i;
             return f64::NEG_INFINITY;
@@ -247,6 +297,38 @@ mod tests {
     use cadapt_geometry::analytic::AxisBox;
 
     use crate::mesh::fixtures::vertex_at as find;
+
+    #[test]
+    fn a_star_tet_measures_as_mean_ratio_cubed_at_every_slot() {
+        use crate::quality::mean_ratio_cubed;
+        let m = Metric([4.0, 0.3, 9.0, -0.2, 0.5, 100.0]);
+        let p = [
+            DVec3::new(0.1, 0.0, 0.05),
+            DVec3::new(1.0, 0.2, 0.0),
+            DVec3::new(0.3, 0.9, 0.1),
+            DVec3::new(0.2, 0.3, 0.8),
+        ];
+        for slot in 0..4 {
+            let s = StarTet::new(p, slot, m);
+            for x in [
+                p[slot],
+                DVec3::new(0.4, 0.4, 0.3),
+                DVec3::new(2.0, -1.0, 3.0),
+            ] {
+                let mut q = p;
+                q[slot] = x;
+                let want = mean_ratio_cubed(q, &m);
+                let got = s.quality(x);
+                assert!(
+                    (got - want).abs() <= 1e-12 * want.abs().max(1e-12),
+                    "slot {slot}: {got} vs {want}"
+                );
+            }
+            // The moved vertex through its opposite face inverts the tet.
+            let far = p[slot] + 3.0 * (p.iter().sum::<DVec3>() / 4.0 - p[slot]) * 4.0 / 3.0;
+            assert!(s.quality(far) < 0.0, "slot {slot}");
+        }
+    }
 
     #[test]
     fn a_relocated_vertex_improves_its_star_and_stays_on_its_entity() {
