@@ -5,7 +5,9 @@
 
 For each mesh: the tets binned by |r - t| of their centroid (t = 0.6, or --t), with the
 fraction whose eta' (seed eq. 10) exceeds 0.1 and the fraction that has an edge shorter than
-0.5 (eq. 6). The metric is the seed's eqs. 17-18, evaluated at the vertices as cadapt does;
+0.5 (eq. 6). Then the tets with a vertex within 0.03 of the front by side: all vertices inside
+(r < t), all outside, or straddling, binned by the distance to the front of the vertex whose
+metric measures the tet (Remark 3: the one nearest the front), in units of h_r(t) = 0.00125. The metric is the seed's eqs. 17-18, evaluated at the vertices as cadapt does;
 eta' uses the metric of the vertex of highest aspect ratio (Remark 3, ties to the lowest
 index, as cadapt). Standard library only; a few seconds per 10^4 tets.
 """
@@ -73,6 +75,7 @@ def edge_length(a, b, ma, mb):
 
 
 EDGES = [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)]
+SIDE_BINS = 6
 BINS = [0.0, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, math.inf]
 
 
@@ -85,6 +88,7 @@ def main():
         verts, tets = read_medit(path)
         mets = [shock(x, a.t) for x in verts]
         rows = [[0, 0, 0] for _ in BINS[:-1]]
+        sides = {}
         good_all = 0
         for tv in tets:
             p = [verts[v] for v in tv]
@@ -109,11 +113,25 @@ def main():
             rows[k][1] += q > 0.1
             rows[k][2] += short
             good_all += q > 0.1
+            dv = [math.sqrt(sum(c * c for c in x)) - a.t for x in p]
+            if min(abs(x) for x in dv) <= 0.03:
+                side = "inside" if max(dv) < 0 else ("outside" if min(dv) > 0 else "straddling")
+                key = (side, min(int(abs(dv[best]) / 0.00125), SIDE_BINS))
+                s = sides.setdefault(key, [0, 0])
+                s[0] += 1
+                s[1] += q > 0.1
         print(f"{path}: {len(tets)} tets, {100.0 * good_all / max(len(tets), 1):.1f} % with eta' > 0.1")
         print("  |r - t|           tets   eta' > 0.1   an edge < 0.5")
         for k, (n, g, sh) in enumerate(rows):
             if n:
                 print(f"  [{BINS[k]:<5}, {BINS[k + 1]:<5})  {n:8d}   {100.0 * g / n:8.1f} %   {100.0 * sh / n:8.1f} %")
+        print("  side        |r_A - t| / h_r     tets   eta' > 0.1")
+        for side in ("inside", "straddling", "outside"):
+            for k in range(SIDE_BINS + 1):
+                if (side, k) in sides:
+                    n, g = sides[(side, k)]
+                    span = f"[{k}, {k + 1})" if k < SIDE_BINS else f">= {k}"
+                    print(f"  {side:<11} {span:<16} {n:8d}   {100.0 * g / n:8.1f} %")
 
 
 if __name__ == "__main__":
