@@ -3,7 +3,7 @@
 //! [`Field`]s indexed by the mesh's vertex ids; a field that misses a vertex, has values
 //! for vertices the mesh lacks, or holds a non-finite number is refused, naming the file.
 
-use super::{extension, msh, read_bytes, vtu, Cursor, IoError, MeshFile, NodeData};
+use super::{extension, msh, read_bytes, vtu, IoError, MeshFile, NodeData};
 use crate::mesh::Mesh;
 use crate::solution::Field;
 use std::collections::HashMap;
@@ -137,65 +137,14 @@ fn by_node_tag(path: &Path, d: &NodeData, node_tags: &[u64]) -> Result<Vec<f64>,
     Ok(out)
 }
 
-/// The solutions of the first `SolAtVertices` of a `.sol` file: per solution its
-/// components (type 1: 1, type 2: 3, type 3: 6) and values vertex after vertex.
+/// The solutions of the `SolAtVertices` of a `.sol` file: per solution its components
+/// (type 1: 1, type 2: 3, type 3: 6) and values vertex after vertex.
 pub fn parse_sol_fields(path: &Path, data: &[u8]) -> Result<Vec<(usize, Vec<f64>)>, IoError> {
-    let mut c = Cursor::new(path, data);
-    c.comment = Some(b'#');
-    let mut saw_version = false;
-    while let Some(kw) = c.try_token()? {
-        match kw {
-            "MeshVersionFormatted" => {
-                c.parse::<i32>("the format version")?;
-                saw_version = true;
-            }
-            "Dimension" => {
-                let d: i32 = c.parse("the dimension")?;
-                if d != 3 {
-                    return Err(c.err(format!("dimension {d}: expected 3")));
-                }
-            }
-            "SolAtVertices" if saw_version => {
-                let limit = c.remaining() as u64;
-                let n = c.count("the number of vertices", limit)?;
-                let k = c.count("the number of solutions", limit)?;
-                if k == 0 {
-                    return Err(c.err("SolAtVertices holds no solution"));
-                }
-                let mut widths = Vec::with_capacity(c.capacity_for(k, 2));
-                for _ in 0..k {
-                    let t = c.parse::<i32>("a solution type")?;
-                    widths.push(match t {
-                        1 => 1,
-                        2 => 3,
-                        3 => 6,
-                        t => return Err(c.err(format!("unknown solution type {t}"))),
-                    });
-                }
-                let mut out: Vec<(usize, Vec<f64>)> = widths
-                    .iter()
-                    .map(|w| (*w, Vec::with_capacity(c.capacity_for(n * w, 2))))
-                    .collect();
-                for _ in 0..n {
-                    for (w, vals) in out.iter_mut() {
-                        for _ in 0..*w {
-                            vals.push(c.parse::<f64>("a solution value")?);
-                        }
-                    }
-                }
-                return Ok(out);
-            }
-            "End" => break,
-            kw => return Err(c.err(format!("unknown .sol keyword `{kw}`"))),
-        }
-    }
-    if !saw_version {
-        return Err(IoError::new(
-            path,
-            "not a Medit .sol file (no MeshVersionFormatted)",
-        ));
-    }
-    Err(IoError::new(path, "no SolAtVertices section"))
+    let sols = crate::io::medit::parse_sol_solutions(path, data, |_| Ok(()))?;
+    Ok(sols
+        .into_iter()
+        .map(|(t, v)| (crate::io::medit::sol_type_width(t).unwrap_or(1), v))
+        .collect())
 }
 
 /// `fields` as `$NodeData` sections whose node tags are those MSH output gives `mesh`'s

@@ -291,7 +291,8 @@ pub enum Sol {
     Tensor(Vec<[f64; 6]>),
 }
 
-/// Read the first solution of an ASCII `.sol` file (`SolAtVertices`, type 1 or 3). `#` starts
+/// Read the first solution of an ASCII `.sol` file (`SolAtVertices`, type 1 or 3; later
+/// solutions of the section are read and dropped). `#` starts
 /// a comment that runs to the end of its line.
 pub fn read_sol(path: &Path) -> Result<Sol, IoError> {
     parse_sol(path, &read_bytes(path)?)
@@ -299,9 +300,52 @@ pub fn read_sol(path: &Path) -> Result<Sol, IoError> {
 
 /// Parse the bytes of an ASCII `.sol` file; `path` names it in errors.
 pub fn parse_sol(path: &Path, data: &[u8]) -> Result<Sol, IoError> {
+    let mut sols = parse_sol_solutions(path, data, |types| {
+        if matches!(types[0], 1 | 3) {
+            Ok(())
+        } else {
+            Err(format!(
+                "solution type {} is not a metric (expected 1 scalar or 3 tensor)",
+                types[0]
+            ))
+        }
+    })?;
+    let (t, vals) = sols.swap_remove(0);
+    Ok(if t == 1 {
+        Sol::Scalar(vals)
+    } else {
+        Sol::Tensor(
+            vals.chunks_exact(6)
+                .map(|m| [m[0], m[1], m[2], m[3], m[4], m[5]])
+                .collect(),
+        )
+    })
+}
+
+/// Components per vertex of `.sol` solution type `t` (1 scalar, 2 vector, 3 symmetric
+/// tensor), or None for a type cadapt does not know.
+pub fn sol_type_width(t: i32) -> Option<usize> {
+    match t {
+        1 => Some(1),
+        2 => Some(3),
+        3 => Some(6),
+        _ => None,
+    }
+}
+
+/// The solutions of the one `SolAtVertices` section of an ASCII `.sol` file: per solution its
+/// type and its values, vertex after vertex ([`sol_type_width`] of them per vertex). `check`
+/// sees the types (at least one) before any value is read and may refuse them with a message;
+/// an unknown type is refused. The format version must come first; `#` starts a comment that
+/// runs to the end of its line; nothing but `End` may follow the section.
+pub fn parse_sol_solutions(
+    path: &Path,
+    data: &[u8],
+    check: impl Fn(&[i32]) -> Result<(), String>,
+) -> Result<Vec<(i32, Vec<f64>)>, IoError> {
     let mut c = Cursor::new(path, data);
     c.comment = Some(b'#');
-    let mut out = None;
+    let mut out: Option<Vec<(i32, Vec<f64>)>> = None;
     let mut saw_version = false;
     while let Some(kw) = c.try_token()? {
         match kw {
@@ -315,6 +359,10 @@ pub fn parse_sol(path: &Path, data: &[u8]) -> Result<Sol, IoError> {
                     return Err(c.err(format!("dimension {d}: expected 3")));
                 }
             }
+            "SolAtVertices" if !saw_version => break,
+            "SolAtVertices" if out.is_some() => {
+                return Err(c.err("a second SolAtVertices section (cadapt reads one)"));
+            }
             "SolAtVertices" => {
                 let limit = c.remaining() as u64;
                 let n = c.count("the number of vertices", limit)?;
@@ -326,42 +374,25 @@ pub fn parse_sol(path: &Path, data: &[u8]) -> Result<Sol, IoError> {
                 for _ in 0..k {
                     types.push(c.parse::<i32>("a solution type")?);
                 }
-                let width = |t: i32| match t {
-                    1 => 1,
-                    2 => 3,
-                    _ => 6,
-                };
-                if !matches!(types[0], 1 | 3) {
-                    return Err(c.err(format!(
-                        "solution type {} is not a metric (expected 1 scalar or 3 tensor)",
-                        types[0]
-                    )));
-                }
-                if let Some(t) = types.iter().find(|t| !(1..=3).contains(*t)) {
+                if let Some(t) = types.iter().find(|t| sol_type_width(**t).is_none()) {
                     return Err(c.err(format!("unknown solution type {t}")));
                 }
-                let rest: usize = types[1..].iter().map(|t| width(*t)).sum();
-                let mut sc = Vec::new();
-                let mut te = Vec::new();
+                check(&types).map_err(|m| c.err(m))?;
+                let mut sols: Vec<(i32, usize, Vec<f64>)> = types
+                    .iter()
+                    .map(|t| {
+                        let w = sol_type_width(*t).unwrap_or(1);
+                        (*t, w, Vec::with_capacity(c.capacity_for(n * w, 2)))
+                    })
+                    .collect();
                 for _ in 0..n {
-                    if types[0] == 1 {
-                        sc.push(c.parse::<f64>("a size value")?);
-                    } else {
-                        let mut m = [0.0; 6];
-                        for x in &mut m {
-                            *x = c.parse("a tensor component")?;
+                    for (_, w, vals) in sols.iter_mut() {
+                        for _ in 0..*w {
+                            vals.push(c.parse::<f64>("a solution value")?);
                         }
-                        te.push(m);
-                    }
-                    for _ in 0..rest {
-                        c.parse::<f64>("a solution value")?;
                     }
                 }
-                out = Some(if types[0] == 1 {
-                    Sol::Scalar(sc)
-                } else {
-                    Sol::Tensor(te)
-                });
+                out = Some(sols.into_iter().map(|(t, _, v)| (t, v)).collect());
             }
             "End" => break,
             kw => return Err(c.err(format!("unknown .sol keyword `{kw}`"))),
@@ -370,7 +401,7 @@ pub fn parse_sol(path: &Path, data: &[u8]) -> Result<Sol, IoError> {
     if !saw_version {
         return Err(IoError::new(
             path,
-            "not a Medit .sol file (no MeshVersionFormatted)",
+            "not a Medit .sol file (no MeshVersionFormatted before its data)",
         ));
     }
     out.ok_or_else(|| IoError::new(path, "no SolAtVertices section"))
@@ -393,4 +424,63 @@ pub fn write_sol_to(w: &mut dyn std::io::Write, tensors: &[[f64; 6]]) -> std::io
         )?;
     }
     writeln!(w, "\nEnd")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sol(text: &str) -> Result<Sol, String> {
+        parse_sol(Path::new("m.sol"), text.as_bytes()).map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn a_sol_file_gives_its_first_solution_and_refuses_what_it_cannot_read() {
+        let head = "MeshVersionFormatted 2\nDimension 3\n";
+        // Scalar first, a vector after it read and dropped; a comment anywhere.
+        assert_eq!(
+            sol(&format!(
+                "{head}SolAtVertices\n2\n2 1 2\n0.1 1 2 3\n0.2 4 5 6 # c\nEnd\n"
+            )),
+            Ok(Sol::Scalar(vec![0.1, 0.2]))
+        );
+        assert_eq!(
+            sol(&format!("{head}SolAtVertices 1 1 3\n1 0 2 0 0 3\nEnd\n")),
+            Ok(Sol::Tensor(vec![[1.0, 0.0, 2.0, 0.0, 0.0, 3.0]]))
+        );
+        for (text, fault) in [
+            (
+                format!("{head}SolAtVertices 1 1 2\n1 2 3\nEnd\n"),
+                "type 2 is not a metric",
+            ),
+            (
+                format!("{head}SolAtVertices 1 1 7\n1\nEnd\n"),
+                "unknown solution type 7",
+            ),
+            (
+                format!("{head}SolAtVertices 1 0\nEnd\n"),
+                "holds no solution",
+            ),
+            (
+                format!("{head}SolAtVertices 1 1 1\n1\nSolAtVertices 1 1 1\n2\nEnd\n"),
+                "a second SolAtVertices",
+            ),
+            (
+                "Dimension 3\nSolAtVertices 1 1 1\n1\nEnd\n".to_string(),
+                "no MeshVersionFormatted",
+            ),
+            (format!("{head}End\n"), "no SolAtVertices"),
+            (
+                format!("{head}SolAtVertices 2 1 1\n1\n"),
+                "a solution value",
+            ),
+            (
+                format!("{head}Vertices 2\n"),
+                "unknown .sol keyword `Vertices`",
+            ),
+        ] {
+            let e = sol(&text).unwrap_err();
+            assert!(e.contains("m.sol") && e.contains(fault), "{fault}: {e}");
+        }
+    }
 }
