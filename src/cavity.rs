@@ -354,6 +354,23 @@ fn key(a: V, b: V) -> (V, V) {
     }
 }
 
+/// An injective `u64` image of `v` (old vertices below 2³², new ones above), so edge keys
+/// sort as integers.
+#[inline]
+fn packed(v: V) -> u64 {
+    match v {
+        V::Old(x) => u64::from(x.0),
+        V::New(i) => (1 << 32) | i as u64,
+    }
+}
+
+/// [`key`] as one integer: the edge `{a, b}`'s identity, for sorting and searching only.
+#[inline]
+fn packed_key(a: V, b: V) -> u128 {
+    let (a, b) = key(a, b);
+    (u128::from(packed(a)) << 64) | u128::from(packed(b))
+}
+
 impl Cavity {
     /// The cavity moving `v` to physical `pos` with parameters `params` on its entity: its
     /// star is removed and added back over the same vertices (relocation, snapping).
@@ -470,17 +487,19 @@ impl Cavity {
                 return Err(veto);
             }
         }
-        let mut old_edges: Vec<(V, V)> = self
+        let mut old_edges: Vec<u128> = self
             .remove_tets
             .iter()
             .flat_map(|t| {
                 let tv = mesh.tet(*t);
-                TET_EDGES.map(|[a, b]| key(V::Old(tv[a]), V::Old(tv[b])))
+                TET_EDGES.map(|[a, b]| packed_key(V::Old(tv[a]), V::Old(tv[b])))
             })
             .collect();
         old_edges.sort_unstable();
         old_edges.dedup();
-        let mut edges: Vec<(V, V)> = Vec::new();
+        // New edges as (packed key, the edge): only the key is compared, and max and min
+        // lengths do not depend on the order they are measured in.
+        let mut edges: Vec<(u128, (V, V))> = Vec::new();
         let mut pairs: Vec<(Option<GeomEntity>, GeomEntity)> = Vec::new();
         for (tv, region) in &self.add_tets {
             for v in tv {
@@ -488,8 +507,9 @@ impl Cavity {
             }
             for [a, b] in TET_EDGES {
                 let k = key(tv[a], tv[b]);
-                if changed(k.0) || changed(k.1) || old_edges.binary_search(&k).is_err() {
-                    edges.push(k);
+                let pk = packed_key(k.0, k.1);
+                if changed(k.0) || changed(k.1) || old_edges.binary_search(&pk).is_err() {
+                    edges.push((pk, k));
                 }
             }
         }
@@ -507,9 +527,9 @@ impl Cavity {
         pairs.sort_unstable();
         pairs.dedup();
         e.classification_ok = pairs.iter().all(|(c, cell)| closure(*c, *cell));
-        edges.sort_unstable();
-        edges.dedup();
-        for (x, y) in edges {
+        edges.sort_unstable_by_key(|(pk, _)| *pk);
+        edges.dedup_by_key(|(pk, _)| *pk);
+        for (_, (x, y)) in edges {
             let l = crate::metric::edge_length(
                 self.pos(mesh, x),
                 self.pos(mesh, y),
