@@ -80,11 +80,16 @@ fn check_link(mesh: &Mesh, a: VertId, b: VertId) -> Result<(), Veto> {
             .filter(|x| *x != a && *x != b)
             .collect(),
     );
+    // Every common neighbour in the ring: `b`'s neighbours are scanned with repeats
+    // against `a`'s sorted ones, which costs less than sorting them too.
     let na = mesh.vert_neighbours(a);
-    let nb = mesh.vert_neighbours(b);
-    if common_sorted(&na, &nb)
+    if mesh
+        .vert_tets(b)
         .iter()
-        .any(|x| ring.binary_search(x).is_err())
+        .flat_map(|t| mesh.tet(*t))
+        .any(|x| {
+            x != a && x != b && na.binary_search(&x).is_ok() && ring.binary_search(&x).is_err()
+        })
     {
         return Err(Veto::Topology("link condition (tets)"));
     }
@@ -139,6 +144,13 @@ fn sorted3(v: [VertId; 3]) -> [VertId; 3] {
     let mut s = v;
     s.sort_unstable();
     s
+}
+
+/// A sorted triple of vertex ids as one integer, to sort and search faces.
+#[inline]
+fn face_key(f: [VertId; 3]) -> u128 {
+    let [a, b, c] = sorted3(f);
+    (u128::from(a.0) << 64) | (u128::from(b.0) << 32) | u128::from(c.0)
 }
 
 fn normal(mesh: &Mesh, f: [VertId; 3]) -> DVec3 {
@@ -200,23 +212,24 @@ fn build(mesh: &Mesh, remove: VertId, keep: VertId) -> Result<Cavity, Veto> {
     }
     // Faces of the new tets must keep their number of users; a boundary triangle must not
     // gain a tet on its outer side.
-    let mut face_uses: Vec<[VertId; 3]> = Vec::new();
+    let mut face_uses: Vec<u128> = Vec::new();
     for tv in keep_only
         .iter()
         .map(|t| mesh.tet(*t))
         .chain(new_tets.iter().copied())
     {
         for lf in TET_FACES {
-            let f = sorted3([tv[lf[0]], tv[lf[1]], tv[lf[2]]]);
+            let f = [tv[lf[0]], tv[lf[1]], tv[lf[2]]];
             if f.contains(&keep) {
-                face_uses.push(f);
+                face_uses.push(face_key(f));
             }
         }
     }
     face_uses.sort_unstable();
     let uses_after = |f: [VertId; 3]| {
-        let lo = face_uses.partition_point(|x| *x < f);
-        let hi = face_uses.partition_point(|x| *x <= f);
+        let k = face_key(f);
+        let lo = face_uses.partition_point(|x| *x < k);
+        let hi = face_uses.partition_point(|x| *x <= k);
         hi - lo
     };
     if face_uses.windows(3).any(|w| w[0] == w[2]) {
