@@ -184,7 +184,7 @@ struct AdaptArgs {
     max_iterations: Option<usize>,
     /// Rounds of the closing stage once L'max ≤ L_up: coarsening of every short edge, then
     /// shape correction of every tet below η' 0.2, over the whole mesh [default 1; 0 skips
-    /// it, for speed: about 3× faster on the seed's 4.1, with fewer well-shaped tets].
+    /// it, for speed: about 2.7× faster on the seed's 4.1, with fewer well-shaped tets].
     #[arg(long, value_name = "N")]
     final_rounds: Option<usize>,
     /// Worker threads [default: all cores]. The result does not depend on it.
