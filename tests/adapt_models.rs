@@ -9,7 +9,7 @@ use cadapt::classify::{classify, ClassifyOptions};
 use cadapt::geometry::{GeomEntity, GeometricModel};
 use cadapt::geometry_check::check_against_model;
 use cadapt::mesh::Mesh;
-use cadapt::metric::{parse_preset, MeshMetric, Shock};
+use cadapt::metric::{parse_preset, MeshMetric};
 
 /// Adapt `models/NAME/MESH.msh` onto `models/NAME/NAME.step` to preset `spec`.
 fn run(
@@ -107,59 +107,11 @@ fn shock_on_the_unit_cube_is_valid_on_the_cad_and_meets_the_seeds_figures_within
         r.iterations.len()
     );
 
-    // The seed's three figures (§4.1, Fig. 32: >= 86 % of edges in [0.7, 1.5], worst eta'
-    // in [0.05, 0.1], >= 99.7 % of tets with eta' > 0.1), with the seed's own numbers as the
-    // bounds, on the part of the mesh within the curvature limit (ARCHITECTURE.md): every
-    // vertex where kappa = h_t^2 / (2 r h_r) <= 1 for the level sphere of radius r through it.
-    // Closer to the front no mesh of sized tets with a face on a level sphere is well shaped,
-    // and the whole mesh misses the figures there (printed above).
-    let shock = Shock { t: 0.6 };
-    let src = parse_preset("shock:0.6").unwrap().unwrap();
-    let field = MeshMetric::new(src.as_ref(), &m).unwrap();
-    let within = |v: cadapt::mesh::VertId| {
-        let r = m.coord(v).length();
-        r < 1e-12 || Shock::H_TANGENTIAL.powi(2) / (2.0 * r * shock.radial_size(r)) <= 1.0
-    };
-    let (mut tets, mut good, mut worst) = (0usize, 0usize, f64::INFINITY);
-    let mut edges = std::collections::BTreeSet::new();
-    for t in m.tets() {
-        let tv = m.tet(t);
-        if !tv.iter().all(|v| within(*v)) {
-            continue;
-        }
-        let q = field.quality(&m, tv);
-        tets += 1;
-        good += usize::from(q > 0.1);
-        worst = worst.min(q);
-        for [a, b] in cadapt::mesh::TET_EDGES {
-            edges.insert((tv[a].min(tv[b]), tv[a].max(tv[b])));
-        }
-    }
-    let in_band = edges
-        .iter()
-        .filter(|(a, b)| (0.7..=1.5).contains(&field.length(&m, *a, *b)))
-        .count();
-    let (good, band) = (
-        good as f64 / tets as f64,
-        in_band as f64 / edges.len() as f64,
-    );
-    println!(
-        "within kappa <= 1: {tets} tets, {:.2} % eta' > 0.1, worst {worst:.3}, {:.1} % of {} edges in [0.7, 1.5]",
-        100.0 * good,
-        100.0 * band,
-        edges.len()
-    );
-    assert!(
-        tets * 5 >= out.tets,
-        "the region holds a fifth of the mesh at least: {tets}"
-    );
-    assert!(
-        good >= 0.997,
-        "{:.2} % of tets with eta' > 0.1",
-        100.0 * good
-    );
-    assert!(worst >= 0.05, "worst eta' {worst}");
-    assert!(band >= 0.86, "{:.1} % of edges in [0.7, 1.5]", 100.0 * band);
+    // The seed's three figures, with the seed's bounds, where the metric is within the
+    // curvature limit. Closer to the front no mesh of sized tets with a face on a level
+    // sphere is well shaped, and the whole mesh misses them there (printed above).
+    let f = common::shock_figures_within_curvature_limit(&m, 0.6);
+    common::assert_seed_figures(&f, out.tets, "shock:0.6");
 }
 
 #[test]

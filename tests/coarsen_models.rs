@@ -103,6 +103,10 @@ fn the_shock_re_adaptation_collapses_behind_the_front_and_refines_ahead_of_it() 
     assert!(near(&m, 0.6) < at_06);
     assert!(near(&m, 0.62) > at_062);
     assert_eq!(r.output.as_ref().unwrap().inverted_tets, 0);
+    // The same quality as the first adaptation's where the metric allows it (the seed:
+    // "the mesh is updated to align to the new mesh metric field").
+    let f = common::shock_figures_within_curvature_limit(&m, 0.62);
+    common::assert_seed_figures(&f, m.n_tets(), "shock:0.6 -> 0.62");
     let c = check_against_model(&mut m, model.as_ref(), 1e-9 * 3f64.sqrt()).unwrap();
     assert!(
         c.passes(),

@@ -156,3 +156,76 @@ pub fn assert_same_mesh_within(a: &Mesh, b: &Mesh, pos_tol: f64, param_tol: f64)
     };
     assert_eq!(segs(a, &|v| v.0), segs(b, &|v| to_a[v.idx()].0), "segments");
 }
+
+/// The seed's Fig. 32 figures of a mesh adapted to `shock:T`, on the part of it within the
+/// curvature limit (ARCHITECTURE.md): the tets all of whose vertices have
+/// `κ = h_t² / (2 r h_r(r)) ≤ 1`, `r` the radius of the level sphere through the vertex.
+#[derive(Debug)]
+pub struct ShockFigures {
+    /// Tets in the region.
+    pub tets: usize,
+    /// Their fraction with η' > 0.1.
+    pub above_01: f64,
+    /// Their worst η'.
+    pub worst: f64,
+    /// Their edges.
+    pub edges: usize,
+    /// The fraction of those with an eq. 6 length in [0.7, 1.5].
+    pub in_07_15: f64,
+}
+
+/// [`ShockFigures`] of `m` under `shock:t`, the metric evaluated at its vertices.
+pub fn shock_figures_within_curvature_limit(m: &Mesh, t: f64) -> ShockFigures {
+    use cadapt::metric::{parse_preset, MeshMetric, Shock};
+    let shock = Shock { t };
+    let src = parse_preset(&format!("shock:{t}")).unwrap().unwrap();
+    let field = MeshMetric::new(src.as_ref(), m).unwrap();
+    let within = |v: cadapt::mesh::VertId| {
+        let r = m.coord(v).length();
+        r < 1e-12 || Shock::H_TANGENTIAL.powi(2) / (2.0 * r * shock.radial_size(r)) <= 1.0
+    };
+    let (mut tets, mut good, mut worst) = (0usize, 0usize, f64::INFINITY);
+    let mut edges = std::collections::BTreeSet::new();
+    for tet in m.tets() {
+        let tv = m.tet(tet);
+        if !tv.iter().all(|v| within(*v)) {
+            continue;
+        }
+        let q = field.quality(m, tv);
+        tets += 1;
+        good += usize::from(q > 0.1);
+        worst = worst.min(q);
+        for [a, b] in cadapt::mesh::TET_EDGES {
+            edges.insert((tv[a].min(tv[b]), tv[a].max(tv[b])));
+        }
+    }
+    let in_band = edges
+        .iter()
+        .filter(|(a, b)| (0.7..=1.5).contains(&field.length(m, *a, *b)))
+        .count();
+    ShockFigures {
+        tets,
+        above_01: good as f64 / tets.max(1) as f64,
+        worst,
+        edges: edges.len(),
+        in_07_15: in_band as f64 / edges.len().max(1) as f64,
+    }
+}
+
+/// Assert the seed's three figures of §4.1 (Fig. 32: ≥ 99.7 % of tets with η' > 0.1, worst η'
+/// at least 0.05, ≥ 86 % of edges in [0.7, 1.5]), with the seed's numbers as the bounds, on
+/// `f`, and that the region holds at least a fifth of the mesh's `total_tets`.
+pub fn assert_seed_figures(f: &ShockFigures, total_tets: usize, what: &str) {
+    println!(
+        "{what}, within kappa <= 1: {} tets, {:.2} % eta' > 0.1, worst {:.3}, {:.1} % of {} edges in [0.7, 1.5]",
+        f.tets,
+        100.0 * f.above_01,
+        f.worst,
+        100.0 * f.in_07_15,
+        f.edges
+    );
+    assert!(f.tets * 5 >= total_tets, "{what}: {f:?}");
+    assert!(f.above_01 >= 0.997, "{what}: {f:?}");
+    assert!(f.worst >= 0.05, "{what}: {f:?}");
+    assert!(f.in_07_15 >= 0.86, "{what}: {f:?}");
+}
