@@ -31,6 +31,7 @@ use crate::sliver::{analyse, edge_extremes, tet_metric, SliverType};
 use cadapt_geometry::GeometricModel;
 use glam::DVec3;
 use serde::Serialize;
+use std::collections::HashMap;
 
 /// Limits of one shape-correction run, in metric space.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -175,6 +176,12 @@ struct Corrector<'a, 'm, 's> {
     cavity_rules: Rules,
     stats: ShapeStats,
     short: Vec<[VertId; 2]>,
+    /// Per vertex, the mesh clock when its relocation last failed and why. A relocation
+    /// depends only on the vertex's star (its tets' vertices, their positions and metrics),
+    /// and any change to the star creates a tet holding the vertex (a moved neighbour's
+    /// tets are created anew too), so while no tet of the star is younger, it fails again
+    /// the same way and is not searched again.
+    failed_relocations: HashMap<VertId, (u64, Veto)>,
 }
 
 /// Parameter on `p0 p1` of its point closest to the line `q0 q1` under `m`, clamped to
@@ -193,6 +200,32 @@ fn closest_parameter(p: [DVec3; 2], q: [DVec3; 2], m: &Metric) -> f64 {
 }
 
 impl Corrector<'_, '_, '_> {
+    /// [`relocate_vertex`] for shape ([`RelocateGoal::WorstQuality`]), skipped with the same
+    /// veto while the star is as it was when it last failed.
+    fn relocate(&mut self, v: VertId) -> Result<Cavity, Veto> {
+        if let Some((at, veto)) = self.failed_relocations.get(&v) {
+            if self
+                .mesh
+                .vert_tets(v)
+                .iter()
+                .all(|t| self.mesh.tet_handle(*t).birth <= *at)
+            {
+                return Err(*veto);
+            }
+        }
+        let r = relocate_vertex(
+            self.mesh,
+            self.field,
+            self.model,
+            v,
+            RelocateGoal::WorstQuality,
+        );
+        if let Err(veto) = r {
+            self.failed_relocations.insert(v, (self.mesh.clock(), veto));
+        }
+        r
+    }
+
     fn longest_edge(&self, t: TetId) -> f64 {
         edge_extremes(self.mesh, self.field, self.mesh.tet(t)).1
     }
@@ -462,13 +495,7 @@ impl Corrector<'_, '_, '_> {
             if self.mesh.vert_class(v).is_some_and(|e| e.dim < 3) {
                 continue;
             }
-            match relocate_vertex(
-                self.mesh,
-                self.field,
-                self.model,
-                v,
-                RelocateGoal::WorstQuality,
-            ) {
+            match self.relocate(v) {
                 Ok(c) => l3.push((c, Kind::Relocate)),
                 Err(veto) => self.stats.vetoes.add(veto),
             }
@@ -562,6 +589,7 @@ pub fn correct_shapes(
         },
         stats: ShapeStats::default(),
         short: Vec::new(),
+        failed_relocations: HashMap::new(),
     };
     let tets: Vec<TetId> = match scope {
         Scope::All => c.mesh.tets().collect(),
@@ -711,6 +739,7 @@ mod tests {
             },
             stats: ShapeStats::default(),
             short: Vec::new(),
+            failed_relocations: HashMap::new(),
         };
         let t = c.mesh.tets().next().unwrap();
         let tv = c.mesh.tet(t);
