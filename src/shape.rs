@@ -210,6 +210,18 @@ impl Corrector<'_, '_, '_> {
                 .iter()
                 .all(|t| self.mesh.tet_handle(*t).birth <= *at)
             {
+                // Debug builds (the tests) search anyway and check the claim.
+                #[cfg(debug_assertions)]
+                {
+                    let again = relocate_vertex(
+                        self.mesh,
+                        self.field,
+                        self.model,
+                        v,
+                        RelocateGoal::WorstQuality,
+                    );
+                    assert_eq!(again.err(), Some(*veto), "a remembered relocation of {v:?}");
+                }
                 return Err(*veto);
             }
         }
