@@ -203,26 +203,20 @@ impl Corrector<'_, '_, '_> {
     /// [`relocate_vertex`] for shape ([`RelocateGoal::WorstQuality`]), skipped with the same
     /// veto while the star is as it was when it last failed.
     fn relocate(&mut self, v: VertId) -> Result<Cavity, Veto> {
-        if let Some((at, veto)) = self.failed_relocations.get(&v) {
-            if self
-                .mesh
-                .vert_tets(v)
-                .iter()
-                .all(|t| self.mesh.tet_handle(*t).birth <= *at)
-            {
-                // Debug builds (the tests) search anyway and check the claim.
-                #[cfg(debug_assertions)]
-                {
-                    let again = relocate_vertex(
-                        self.mesh,
-                        self.field,
-                        self.model,
-                        v,
-                        RelocateGoal::WorstQuality,
-                    );
-                    assert_eq!(again.err(), Some(*veto), "a remembered relocation of {v:?}");
-                }
-                return Err(*veto);
+        let remembered = self
+            .failed_relocations
+            .get(&v)
+            .filter(|(at, _)| {
+                self.mesh
+                    .vert_tets(v)
+                    .iter()
+                    .all(|t| self.mesh.tet_handle(*t).birth <= *at)
+            })
+            .map(|(_, veto)| *veto);
+        if let Some(veto) = remembered {
+            // Debug builds (the tests) search anyway and check the claim.
+            if !cfg!(debug_assertions) {
+                return Err(veto);
             }
         }
         let r = relocate_vertex(
@@ -232,6 +226,13 @@ impl Corrector<'_, '_, '_> {
             v,
             RelocateGoal::WorstQuality,
         );
+        if let Some(veto) = remembered {
+            assert_eq!(
+                r.as_ref().err(),
+                Some(&veto),
+                "a remembered relocation of {v:?}"
+            );
+        }
         if let Err(veto) = r {
             self.failed_relocations.insert(v, (self.mesh.clock(), veto));
         }

@@ -292,8 +292,8 @@ pub enum Sol {
 }
 
 /// Read the first solution of an ASCII `.sol` file (`SolAtVertices`, type 1 or 3; later
-/// solutions of the section are read and dropped). `#` starts
-/// a comment that runs to the end of its line.
+/// solutions of the section are read and dropped). `#` starts a comment that runs to the end
+/// of its line.
 pub fn read_sol(path: &Path) -> Result<Sol, IoError> {
     parse_sol(path, &read_bytes(path)?)
 }

@@ -69,7 +69,8 @@ struct StarTet {
     /// The tet's other three vertices (physical, model units), in an order for which the
     /// signed volume with the moved vertex at `x` is `normal · (x − others[0]) / 6`.
     others: [DVec3; 3],
-    /// `(others[1] − others[0]) × (others[2] − others[0])`, oriented as the tet: model units².
+    /// `(others[2] − others[0]) × (others[1] − others[0])`, so that a positive `normal · (x −
+    /// others[0])` is a positive tet: model units².
     normal: DVec3,
     /// The metric η' is measured in.
     m: Metric,
