@@ -64,7 +64,7 @@ pub struct Options {
     /// Default 1: the loop's line 14 sees only the stars snapping moved, so poor tets that
     /// refinement left elsewhere reach no shape correction without it. Measured (tets with
     /// η' > 0.1, without → with one round): the sphere under `wall:0.005,0.05,0.05`
-    /// 89.7 % → 99.9 %, the seed's 4.1 36.2 % → 52.1 % (9 s → 23 s on an idle machine). A
+    /// 89.7 % → 99.9 %, the seed's 4.1 36.4 % → 51.8 % (about 2.7× the time). A
     /// second round adds under 0.3 points.
     pub final_rounds: usize,
     /// Snapping limits.

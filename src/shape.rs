@@ -19,6 +19,20 @@
 //! The list holds [`TetHandle`]s, so a tet removed by an earlier operation is skipped and never
 //! mistaken for the tet that reuses its slot. Deterministic: the list starts in increasing
 //! quality (ties by handle) and new poor tets are appended in creation order.
+//!
+//! **Rounds, in parallel.** The list is worked in rounds. A round takes, from the list's
+//! front, the tets whose stars (the tets around their four vertices) share no tet with the
+//! stars of those taken before it (at most 128 among the first 1,024 listed), and puts the
+//! others back, ahead of what the round creates. Everything of Table 2 that only reads the
+//! mesh (the short edge's collapse, the analysis, level 1's swaps, level 3's relocations) is
+//! found for all taken tets at once on the rayon pool ([`Judge`]). Each taken tet is then
+//! finished in list order on the calling thread: level 2's compounds, which are tried by
+//! applying and undoing them, and the operation is applied. An operation for a tet changes
+//! only tets of its stars, and what was found for a tet reads only its stars, so what was
+//! found still holds when its turn comes. The rounds are made the same way for any number
+//! of threads, so the result does not depend on it (tested). With one tet per round this is
+//! the one-at-a-time order; measured on the seed's 4.1 the rounds change the figures by
+//! under 0.4 points.
 
 use crate::cavity::{Cavity, QualityRule, Rules, Undo, Veto, VetoCounts};
 use crate::mesh::{Mesh, TetHandle, TetId, VertId, TET_EDGES};
@@ -30,6 +44,7 @@ use crate::ops::{
 use crate::sliver::{analyse, edge_extremes, tet_metric, SliverType};
 use cadapt_geometry::GeometricModel;
 use glam::DVec3;
+use rayon::prelude::*;
 use serde::Serialize;
 use std::collections::HashMap;
 
@@ -78,6 +93,11 @@ pub struct ShapeStats {
     pub short_edge_collapses: usize,
     /// Listed tets still alive and below the threshold at the end.
     pub left: usize,
+    /// Rounds of the list: tets with disjoint stars, judged together ([`correct_shapes`]).
+    pub rounds: usize,
+    /// Rounds of at least `MIN_PARALLEL` (8) tets, whose judging runs on the thread pool
+    /// when it has more than one thread (the count does not depend on it).
+    pub parallel_rounds: usize,
     /// Refusals by reason.
     pub vetoes: VetoCounts,
 }
@@ -97,6 +117,8 @@ impl ShapeStats {
         self.relocations += other.relocations;
         self.short_edge_collapses += other.short_edge_collapses;
         self.left += other.left;
+        self.rounds += other.rounds;
+        self.parallel_rounds += other.parallel_rounds;
         self.vetoes.merge(&other.vetoes);
     }
     /// Operations applied, all kinds.
@@ -124,6 +146,15 @@ pub enum Scope<'a> {
 /// Operations per listed tet before the run stops (each strictly raises a local worst η', so
 /// the run ends anyway; the cap bounds its cost).
 const MAX_OPS_PER_LISTED: usize = 4;
+
+/// A round of shape correction takes at most this many tets, among at most
+/// [`ROUND_SCAN`] listed ones from the list's front (constants: which tets a round takes
+/// must not depend on the number of threads).
+const ROUND_TAKE: usize = 128;
+/// Listed tets a round looks at, from the front of the list.
+const ROUND_SCAN: usize = 1024;
+/// Fewer taken tets than this are judged on the calling thread.
+const MIN_PARALLEL: usize = 8;
 
 /// Where a compound's split goes on an edge, as a fraction kept away from the ends.
 const SPLIT_MARGIN: f64 = 0.1;
@@ -184,27 +215,45 @@ struct Corrector<'a, 'm, 's> {
     failed_relocations: HashMap<VertId, (u64, Veto)>,
 }
 
-/// Parameter on `p0 p1` of its point closest to the line `q0 q1` under `m`, clamped to
-/// `[SPLIT_MARGIN, 1 − SPLIT_MARGIN]`.
-fn closest_parameter(p: [DVec3; 2], q: [DVec3; 2], m: &Metric) -> f64 {
-    let dot = |a: DVec3, b: DVec3| 0.5 * (m.quad(a + b) - m.quad(a) - m.quad(b));
-    let (u, v, w) = (p[1] - p[0], q[1] - q[0], p[0] - q[0]);
-    let (a, b, c, d, e) = (dot(u, u), dot(u, v), dot(v, v), dot(u, w), dot(v, w));
-    let den = a * c - b * b;
-    let s = if den > 1e-14 * a * c {
-        (b * e - c * d) / den
-    } else {
-        0.5
-    };
-    s.clamp(SPLIT_MARGIN, 1.0 - SPLIT_MARGIN)
+/// The read-only evaluations of Table 2 for one tet: the collapse of its short edge, the
+/// sliver analysis, level 1 and level 3. None modifies the mesh, so several judges can work
+/// on one mesh at once (the threads of a window, see [`correct_shapes`]); level 2's
+/// compounds are tried by applying and undoing them and stay with [`Corrector`]. What a judge
+/// counts and the relocation failures it finds go back to the corrector
+/// ([`Corrector::absorb`]).
+struct Judge<'a, 's> {
+    mesh: &'a Mesh,
+    field: &'a MeshMetric<'s>,
+    model: &'a dyn GeometricModel,
+    rules: ShapeRules,
+    cavity_rules: Rules,
+    memory: &'a HashMap<VertId, (u64, Veto)>,
+    stats: ShapeStats,
+    failed: Vec<(VertId, u64, Veto)>,
 }
 
-impl Corrector<'_, '_, '_> {
+/// What a [`Judge`] counted, and the relocations that failed: (vertex, clock, veto).
+type Counts = (ShapeStats, Vec<(VertId, u64, Veto)>);
+
+/// How far Table 2's read-only part got for one tet.
+enum Prefix {
+    /// The choice is made: an operation of the first level that had one, or none.
+    Chosen(Option<Candidate>),
+    /// A sliver proper whose level 1 found nothing: level 2's compounds come next, then
+    /// level 3, both on the mesh as it is then.
+    Compounds(Vec<(Split, Then)>),
+}
+
+impl Judge<'_, '_> {
+    fn into_counts(self) -> Counts {
+        (self.stats, self.failed)
+    }
+
     /// [`relocate_vertex`] for shape ([`RelocateGoal::WorstQuality`]), skipped with the same
     /// veto while the star is as it was when it last failed.
     fn relocate(&mut self, v: VertId) -> Result<Cavity, Veto> {
         let remembered = self
-            .failed_relocations
+            .memory
             .get(&v)
             .filter(|(at, _)| {
                 self.mesh
@@ -234,18 +283,9 @@ impl Corrector<'_, '_, '_> {
             );
         }
         if let Err(veto) = r {
-            self.failed_relocations.insert(v, (self.mesh.clock(), veto));
+            self.failed.push((v, self.mesh.clock(), veto));
         }
         r
-    }
-
-    fn longest_edge(&self, t: TetId) -> f64 {
-        edge_extremes(self.mesh, self.field, self.mesh.tet(t)).1
-    }
-
-    fn listable(&self, t: TetId) -> bool {
-        self.field.quality(self.mesh, self.mesh.tet(t)) < self.rules.threshold
-            && self.longest_edge(t) <= self.rules.l_sized
     }
 
     /// The swap of edge `ab`: interior or on a model face.
@@ -273,6 +313,143 @@ impl Corrector<'_, '_, '_> {
             }
         }
         best
+    }
+
+    /// Table 2's read-only part for one tet: the short edge's collapse, the analysis, level
+    /// 1, and level 3 unless level 2 has compounds to try (a sliver proper).
+    fn prefix(&mut self, tv: [VertId; 4]) -> Prefix {
+        // A poor tet with a short edge is no sliver: collapse that edge if it helps.
+        let (mut short, mut l_short) = (None, self.rules.l_low);
+        for [i, j] in TET_EDGES {
+            let l = self.field.length(self.mesh, tv[i], tv[j]);
+            if l < l_short {
+                (short, l_short) = (Some([tv[i], tv[j]]), l);
+            }
+        }
+        if let Some([a, b]) = short {
+            let cands: Vec<(Cavity, Kind)> = [(a, b), (b, a)]
+                .iter()
+                .filter_map(|(r, k)| {
+                    collapse_edge(self.mesh, *r, *k)
+                        .map_err(|v| self.stats.vetoes.add(v))
+                        .ok()
+                })
+                .map(|c| (c, Kind::ShortCollapse))
+                .collect();
+            if let Some((_, c)) = self.best_single(cands) {
+                return Prefix::Chosen(Some(c));
+            }
+        }
+        let Some(analysis) = analyse(self.mesh, self.field, tv) else {
+            return Prefix::Chosen(None);
+        };
+        let m = *tet_metric(self.field, tv);
+        // Compounds add vertices: only for slivers proper, bounded by no short edge and
+        // sized (a poor tet of a mesh that does not match the metric yet is refinement's or
+        // coarsening's, and splitting it would refine by shape).
+        let sliver = short.is_none();
+        match analysis.kind {
+            SliverType::EdgeEdge { a, b } => {
+                self.stats.type_i += 1;
+                // Level 1: swap either key edge.
+                let mut l1 = Vec::new();
+                for [x, y] in [a, b] {
+                    l1.extend(self.edge_swap(x, y));
+                }
+                if let Some((_, c)) = self.best_single(l1) {
+                    return Prefix::Chosen(Some(c));
+                }
+                // Level 2: split either key edge near the other, then collapse or relocate
+                // the new vertex; split both and collapse the new edge between them.
+                let pos = |e: [VertId; 2]| e.map(|v| self.mesh.coord(v));
+                let sa = Split::Edge(a, closest_parameter(pos(a), pos(b), &m));
+                let sb = Split::Edge(b, closest_parameter(pos(b), pos(a), &m));
+                let mut l2 = Vec::new();
+                for (s, other) in [(sa, b), (sb, a)] {
+                    l2.extend(Corrector::after_split(s, &other));
+                }
+                l2.push((sa, Then::SplitAndCollapse(sb, true)));
+                l2.push((sa, Then::SplitAndCollapse(sb, false)));
+                if sliver {
+                    return Prefix::Compounds(l2);
+                }
+            }
+            SliverType::VertexFace { vertex, face } => {
+                self.stats.type_ii += 1;
+                // Level 1: the 2 → 3 swap of the key face, or a swap of one of its edges.
+                let mut l1 = Vec::new();
+                match face_swap_2_3(self.mesh, face) {
+                    Ok(c) => l1.push((c, Kind::FaceSwap)),
+                    Err(v) => self.stats.vetoes.add(v),
+                }
+                for (i, j) in [(0, 1), (1, 2), (0, 2)] {
+                    l1.extend(self.edge_swap(face[i], face[j]));
+                }
+                if let Some((_, c)) = self.best_single(l1) {
+                    return Prefix::Chosen(Some(c));
+                }
+                // Level 2: split the key face at the foot of the key vertex, then collapse or
+                // relocate the new vertex.
+                let p = face.map(|v| self.mesh.coord(v));
+                let w = crate::sliver::project_on_base(p, self.mesh.coord(vertex), &m)
+                    .map(|l| {
+                        let l = l.map(|x| x.max(SPLIT_MARGIN));
+                        let s: f64 = l.iter().sum();
+                        l.map(|x| x / s)
+                    })
+                    .unwrap_or([1.0 / 3.0; 3]);
+                let s = Split::Face(face, w);
+                let l2 = Corrector::after_split(s, &[vertex]);
+                if sliver {
+                    return Prefix::Compounds(l2);
+                }
+            }
+        }
+        Prefix::Chosen(self.level3(tv))
+    }
+
+    /// Level 3: relocate a vertex of the tet.
+    fn level3(&mut self, tv: [VertId; 4]) -> Option<Candidate> {
+        // Interior vertices only: moving a boundary
+        // vertex along a curved face moves its chords, and on the pump housing that left a
+        // later boundary vertex that snapping could not place.
+        let mut l3 = Vec::new();
+        for v in tv {
+            if self.mesh.vert_class(v).is_some_and(|e| e.dim < 3) {
+                continue;
+            }
+            match self.relocate(v) {
+                Ok(c) => l3.push((c, Kind::Relocate)),
+                Err(veto) => self.stats.vetoes.add(veto),
+            }
+        }
+        self.best_single(l3).map(|(_, c)| c)
+    }
+}
+
+/// Parameter on `p0 p1` of its point closest to the line `q0 q1` under `m`, clamped to
+/// `[SPLIT_MARGIN, 1 − SPLIT_MARGIN]`.
+fn closest_parameter(p: [DVec3; 2], q: [DVec3; 2], m: &Metric) -> f64 {
+    let dot = |a: DVec3, b: DVec3| 0.5 * (m.quad(a + b) - m.quad(a) - m.quad(b));
+    let (u, v, w) = (p[1] - p[0], q[1] - q[0], p[0] - q[0]);
+    let (a, b, c, d, e) = (dot(u, u), dot(u, v), dot(v, v), dot(u, w), dot(v, w));
+    let den = a * c - b * b;
+    let s = if den > 1e-14 * a * c {
+        (b * e - c * d) / den
+    } else {
+        0.5
+    };
+    s.clamp(SPLIT_MARGIN, 1.0 - SPLIT_MARGIN)
+}
+
+impl<'s> Corrector<'_, '_, 's> {
+    fn longest_edge(&self, t: TetId) -> f64 {
+        edge_extremes(self.mesh, self.field, self.mesh.tet(t)).1
+    }
+
+    fn listable(&self, t: TetId) -> bool {
+        self.field.quality(self.mesh, self.mesh.tet(t)) < self.rules.threshold
+            && self.longest_edge(t) <= self.rules.l_sized
     }
 
     /// The cavity of a split step inside a region. None when the split is not possible or
@@ -409,111 +586,62 @@ impl Corrector<'_, '_, '_> {
             .collect()
     }
 
-    /// Table 2 for one tet: the best operation of the first level that has one.
-    fn choose(&mut self, tv: [VertId; 4]) -> Option<Candidate> {
-        // A poor tet with a short edge is no sliver: collapse that edge if it helps.
-        let (mut short, mut l_short) = (None, self.rules.l_low);
-        for [i, j] in TET_EDGES {
-            let l = self.field.length(self.mesh, tv[i], tv[j]);
-            if l < l_short {
-                (short, l_short) = (Some([tv[i], tv[j]]), l);
-            }
+    /// A read-only evaluator on the mesh as it is now.
+    fn judge(&self) -> Judge<'_, 's> {
+        Judge {
+            mesh: self.mesh,
+            field: self.field,
+            model: self.model,
+            rules: self.rules,
+            cavity_rules: self.cavity_rules,
+            memory: &self.failed_relocations,
+            stats: ShapeStats::default(),
+            failed: Vec::new(),
         }
-        if let Some([a, b]) = short {
-            let cands: Vec<(Cavity, Kind)> = [(a, b), (b, a)]
-                .iter()
-                .filter_map(|(r, k)| {
-                    collapse_edge(self.mesh, *r, *k)
-                        .map_err(|v| self.stats.vetoes.add(v))
-                        .ok()
-                })
-                .map(|c| (c, Kind::ShortCollapse))
-                .collect();
-            if let Some((_, c)) = self.best_single(cands) {
-                return Some(c);
-            }
+    }
+
+    /// Take in what a [`Judge`] counted and the relocation failures it found.
+    fn absorb(&mut self, (stats, failed): Counts) {
+        self.stats.merge(&stats);
+        for (v, at, veto) in failed {
+            self.failed_relocations.insert(v, (at, veto));
         }
-        let analysis = analyse(self.mesh, self.field, tv)?;
-        let m = *tet_metric(self.field, tv);
-        // Compounds add vertices: only for slivers proper, bounded by no short edge and
-        // sized (a poor tet of a mesh that does not match the metric yet is refinement's or
-        // coarsening's, and splitting it would refine by shape).
-        let sliver = short.is_none();
-        match analysis.kind {
-            SliverType::EdgeEdge { a, b } => {
-                self.stats.type_i += 1;
-                // Level 1: swap either key edge.
-                let mut l1 = Vec::new();
-                for [x, y] in [a, b] {
-                    l1.extend(self.edge_swap(x, y));
-                }
-                if let Some((_, c)) = self.best_single(l1) {
+    }
+
+    /// Table 2's read-only part for each of `tets`, on the mesh as it is now, in parallel;
+    /// the result does not depend on the number of threads.
+    fn read_only_parts(&self, tets: &[[VertId; 4]]) -> Vec<(Prefix, Counts)> {
+        let part = |tv: &[VertId; 4]| {
+            let mut j = self.judge();
+            let p = j.prefix(*tv);
+            (p, j.into_counts())
+        };
+        // Handing a few tets to the pool costs more than it saves.
+        if tets.len() < MIN_PARALLEL || rayon::current_num_threads() == 1 {
+            tets.iter().map(part).collect()
+        } else {
+            tets.par_iter().map(part).collect()
+        }
+    }
+
+    /// The rest of Table 2 after its read-only part: level 2's compounds (tried by applying
+    /// and undoing them), then level 3 on the mesh as the trials left it.
+    fn finish(&mut self, tv: [VertId; 4], prefix: Prefix) -> Option<Candidate> {
+        match prefix {
+            Prefix::Chosen(c) => c,
+            Prefix::Compounds(l2) => {
+                if let Some((_, c)) = self.best_compound(l2) {
                     return Some(c);
                 }
-                // Level 2: split either key edge near the other, then collapse or relocate
-                // the new vertex; split both and collapse the new edge between them.
-                let pos = |e: [VertId; 2]| e.map(|v| self.mesh.coord(v));
-                let sa = Split::Edge(a, closest_parameter(pos(a), pos(b), &m));
-                let sb = Split::Edge(b, closest_parameter(pos(b), pos(a), &m));
-                let mut l2 = Vec::new();
-                for (s, other) in [(sa, b), (sb, a)] {
-                    l2.extend(Self::after_split(s, &other));
-                }
-                l2.push((sa, Then::SplitAndCollapse(sb, true)));
-                l2.push((sa, Then::SplitAndCollapse(sb, false)));
-                if sliver {
-                    if let Some((_, c)) = self.best_compound(l2) {
-                        return Some(c);
-                    }
-                }
-            }
-            SliverType::VertexFace { vertex, face } => {
-                self.stats.type_ii += 1;
-                // Level 1: the 2 → 3 swap of the key face, or a swap of one of its edges.
-                let mut l1 = Vec::new();
-                match face_swap_2_3(self.mesh, face) {
-                    Ok(c) => l1.push((c, Kind::FaceSwap)),
-                    Err(v) => self.stats.vetoes.add(v),
-                }
-                for (i, j) in [(0, 1), (1, 2), (0, 2)] {
-                    l1.extend(self.edge_swap(face[i], face[j]));
-                }
-                if let Some((_, c)) = self.best_single(l1) {
-                    return Some(c);
-                }
-                // Level 2: split the key face at the foot of the key vertex, then collapse or
-                // relocate the new vertex.
-                let p = face.map(|v| self.mesh.coord(v));
-                let w = crate::sliver::project_on_base(p, self.mesh.coord(vertex), &m)
-                    .map(|l| {
-                        let l = l.map(|x| x.max(SPLIT_MARGIN));
-                        let s: f64 = l.iter().sum();
-                        l.map(|x| x / s)
-                    })
-                    .unwrap_or([1.0 / 3.0; 3]);
-                let s = Split::Face(face, w);
-                let l2 = Self::after_split(s, &[vertex]);
-                if sliver {
-                    if let Some((_, c)) = self.best_compound(l2) {
-                        return Some(c);
-                    }
-                }
+                let (c, counted) = {
+                    let mut j = self.judge();
+                    let c = j.level3(tv);
+                    (c, j.into_counts())
+                };
+                self.absorb(counted);
+                c
             }
         }
-        // Level 3: relocate a vertex of the tet. Interior vertices only: moving a boundary
-        // vertex along a curved face moves its chords, and on the pump housing that left a
-        // later boundary vertex that snapping could not place.
-        let mut l3 = Vec::new();
-        for v in tv {
-            if self.mesh.vert_class(v).is_some_and(|e| e.dim < 3) {
-                continue;
-            }
-            match self.relocate(v) {
-                Ok(c) => l3.push((c, Kind::Relocate)),
-                Err(veto) => self.stats.vetoes.add(veto),
-            }
-        }
-        self.best_single(l3).map(|(_, c)| c)
     }
 
     /// Apply the chosen candidate; returns the tets it created.
@@ -627,34 +755,76 @@ pub fn correct_shapes(
     let mut list: Vec<TetHandle> = poor.into_iter().map(|(_, h)| h).collect();
     c.stats.listed = list.len();
     let budget = list.len() * MAX_OPS_PER_LISTED;
-    let mut i = 0;
-    while i < list.len() && c.stats.applied() < budget {
-        let h = list[i];
-        i += 1;
-
-        let Some(t) = c.mesh.resolve_tet(h) else {
-            continue;
-        };
-        let tv = c.mesh.tet(t);
-        if c.field.quality(c.mesh, tv) >= rules.threshold {
-            continue;
-        }
-        let Some(cand) = c.choose(tv) else {
-            continue;
-        };
-        let created = c.apply(cand);
-        for nt in created {
-            let nv = c.mesh.tet(nt);
-            for [a, b] in TET_EDGES {
-                if c.field.length(c.mesh, nv[a], nv[b]) < rules.l_low {
-                    c.short.push([nv[a].min(nv[b]), nv[a].max(nv[b])]);
+    // Rounds: the listed tets whose stars touch no star of a tet taken before them in this
+    // round are taken, Table 2's read-only part is found for all of them at once (in
+    // parallel), and each is finished and applied in list order; the others wait for the
+    // next round, ahead of the tets the round creates. An operation for a tet changes only
+    // tets of its stars, and its read-only part reads only those, so what was found for each
+    // taken tet still holds when its turn comes.
+    let mut ever = list.clone();
+    // Per vertex, the last round in which it was a vertex of a taken tet's star: two tets'
+    // stars share a tet exactly when a vertex of one is in the other's stars.
+    let mut taken_in: Vec<u32> = Vec::new();
+    let mut round = 0u32;
+    while !list.is_empty() && c.stats.applied() < budget {
+        round += 1;
+        taken_in.resize(c.mesh.vert_capacity(), 0);
+        let mut next = Vec::new();
+        let mut taken = Vec::new();
+        let mut rest = list.split_off(list.len().min(ROUND_SCAN));
+        for h in list.drain(..) {
+            if taken.len() == ROUND_TAKE {
+                next.push(h);
+                continue;
+            }
+            let Some(t) = c.mesh.resolve_tet(h) else {
+                continue;
+            };
+            let tv = c.mesh.tet(t);
+            if c.field.quality(c.mesh, tv) >= rules.threshold {
+                continue;
+            }
+            if tv.iter().any(|v| taken_in[v.idx()] == round) {
+                next.push(h);
+                continue;
+            }
+            for s in tv.iter().flat_map(|v| c.mesh.vert_tets(*v).iter()) {
+                for u in c.mesh.tet(*s) {
+                    taken_in[u.idx()] = round;
                 }
             }
-            if c.listable(nt) {
-                list.push(c.mesh.tet_handle(nt));
+            taken.push(tv);
+        }
+        next.append(&mut rest);
+        c.stats.rounds += 1;
+        c.stats.parallel_rounds += usize::from(taken.len() >= MIN_PARALLEL);
+        let found = c.read_only_parts(&taken);
+        for (tv, (prefix, counted)) in taken.into_iter().zip(found) {
+            if c.stats.applied() >= budget {
+                break;
+            }
+            c.absorb(counted);
+            let Some(cand) = c.finish(tv, prefix) else {
+                continue;
+            };
+            let created = c.apply(cand);
+            for nt in created {
+                let nv = c.mesh.tet(nt);
+                for [a, b] in TET_EDGES {
+                    if c.field.length(c.mesh, nv[a], nv[b]) < rules.l_low {
+                        c.short.push([nv[a].min(nv[b]), nv[a].max(nv[b])]);
+                    }
+                }
+                if c.listable(nt) {
+                    let h = c.mesh.tet_handle(nt);
+                    next.push(h);
+                    ever.push(h);
+                }
             }
         }
+        list = next;
     }
+    let list = ever;
     c.stats.left = list
         .iter()
         .filter_map(|h| c.mesh.resolve_tet(*h))
@@ -767,6 +937,72 @@ mod tests {
         a.sort_unstable();
         b.sort_unstable();
         assert_eq!(a, b);
+    }
+
+    /// A 6³ Kuhn grid whose interior vertices are all moved by up to a quarter cell, in
+    /// directions from a fixed hash: poor tets everywhere, many with disjoint stars.
+    fn scrambled_grid() -> Mesh {
+        let n = 6;
+        let mut m = fixtures::kuhn_grid(n);
+        let h = 1.0 / n as f64;
+        let vs: Vec<VertId> = m.verts().collect();
+        for v in vs {
+            if m.vert_class(v).is_some_and(|e| e.dim == 3) {
+                let k = u64::from(v.0).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+                let c = |s: u32| ((k >> s) & 0xff) as f64 / 255.0 - 0.5;
+                let d = DVec3::new(c(8), c(24), c(40)) * (0.5 * h);
+                m.set_coord(v, m.coord(v) + d);
+            }
+        }
+        assert!(m.check().is_empty(), "{:?}", m.check());
+        m
+    }
+
+    #[test]
+    fn shape_correction_does_not_depend_on_the_thread_count() {
+        let model = AxisBox::unit();
+        let src = Isotropic::new(1.0 / 6.0).unwrap();
+        let rules = ShapeRules {
+            threshold: 0.2,
+            l_cap: 2.0,
+            l_low: 0.5,
+            flat: 1e-6,
+            l_sized: f64::INFINITY,
+        };
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let mut m = scrambled_grid();
+                let mut field = MeshMetric::new(&src, &m).unwrap();
+                let (s, short) = correct_shapes(&mut m, &mut field, &model, &rules, Scope::All);
+                (m, s, short)
+            })
+        };
+        let (a, sa, short_a) = run(1);
+        // The rounds judged together must be there, or the threads had nothing to share.
+        assert!(
+            sa.parallel_rounds > 0 && sa.applied() > 50,
+            "{} parallel rounds of {}, {} operations",
+            sa.parallel_rounds,
+            sa.rounds,
+            sa.applied()
+        );
+        assert!(a.check().is_empty(), "{:?}", a.check());
+        for threads in [2, 3] {
+            let (b, sb, short_b) = run(threads);
+            assert_eq!(sa, sb, "{threads} threads");
+            assert_eq!(short_a, short_b);
+            assert_eq!(a.vert_capacity(), b.vert_capacity());
+            for v in a.verts() {
+                assert_eq!(a.coord(v).to_array(), b.coord(v).to_array());
+            }
+            let ta: Vec<_> = a.tets().map(|t| a.tet(t)).collect();
+            let tb: Vec<_> = b.tets().map(|t| b.tet(t)).collect();
+            assert_eq!(ta, tb, "{threads} threads");
+        }
     }
 
     fn sorted(mut v: [VertId; 4]) -> [VertId; 4] {

@@ -116,8 +116,19 @@ fn shock_on_the_unit_cube_is_valid_on_the_cad_and_meets_the_seeds_figures_within
 
 #[test]
 fn the_result_does_not_depend_on_the_thread_count() {
-    let (a, _, _) = run("cube_hole", "cube_hole", "iso:0.1", 1);
-    let (b, _, _) = run("cube_hole", "cube_hole", "iso:0.1", 2);
+    let (a, ra, _) = run("cube_hole", "cube_hole", "iso:0.1", 1);
+    let (b, rb, _) = run("cube_hole", "cube_hole", "iso:0.1", 2);
+    // Shape correction judged some rounds of tets on the pool: with two threads they ran
+    // concurrently.
+    assert!(
+        ra.operations.shape.parallel_rounds > 0,
+        "{:?}",
+        ra.operations.shape
+    );
+    assert_eq!(
+        serde_json::to_value(&ra.operations).unwrap(),
+        serde_json::to_value(&rb.operations).unwrap()
+    );
     assert_eq!(a.n_verts(), b.n_verts());
     for v in a.verts() {
         assert_eq!(a.coord(v).to_array(), b.coord(v).to_array());
