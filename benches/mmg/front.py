@@ -5,7 +5,10 @@
 
 For each mesh: the tets binned by |r - t| of their centroid (t = 0.6, or --t), with the
 fraction whose eta' (seed eq. 10) exceeds 0.1 and the fraction that has an edge shorter than
-0.5 (eq. 6). Then the tets with a vertex within 0.03 of the front by side: all vertices inside
+0.5 (eq. 6). Then the edges binned by |r - t| of their mid-point, with the fraction whose eq. 6
+length is in [0.7, 1.5], the fraction longer than 1.5 and the longest: how well each mesh
+resolves the front, which the whole-mesh fractions weigh by how many tets each tool puts there.
+Then the tets with a vertex within 0.03 of the front by side: all vertices inside
 (r < t), all outside, or straddling, binned by the distance to the front of the vertex whose
 metric measures the tet (Remark 3: the one nearest the front), in units of h_r(t) = 0.00125. The metric is the seed's eqs. 17-18, evaluated at the vertices as cadapt does;
 eta' uses the metric of the vertex of highest aspect ratio (Remark 3, ties to the lowest
@@ -88,6 +91,8 @@ def main():
         verts, tets = read_medit(path)
         mets = [shock(x, a.t) for x in verts]
         rows = [[0, 0, 0] for _ in BINS[:-1]]
+        edge_rows = [[0, 0, 0, 0.0] for _ in BINS[:-1]]
+        seen = set()
         sides = {}
         good_all = 0
         for tv in tets:
@@ -105,7 +110,20 @@ def main():
             ) / 6.0
             s = sum(quad(m, sub(p[j], p[i])) for i, j in EDGES)
             q = 15552.0 * vol * vol * det3(m) / s**3
-            short = min(edge_length(p[i], p[j], mets[tv[i]][0], mets[tv[j]][0]) for i, j in EDGES) < 0.5
+            lengths = [edge_length(p[i], p[j], mets[tv[i]][0], mets[tv[j]][0]) for i, j in EDGES]
+            short = min(lengths) < 0.5
+            for (i, j), l in zip(EDGES, lengths):
+                key = (min(tv[i], tv[j]), max(tv[i], tv[j]))
+                if key in seen:
+                    continue
+                seen.add(key)
+                mid = [(p[i][k] + p[j][k]) / 2.0 for k in range(3)]
+                de = abs(math.sqrt(sum(x * x for x in mid)) - a.t)
+                row = edge_rows[next(b for b in range(len(BINS) - 1) if de < BINS[b + 1])]
+                row[0] += 1
+                row[1] += 0.7 <= l <= 1.5
+                row[2] += l > 1.5
+                row[3] = max(row[3], l)
             c = [sum(x[i] for x in p) / 4.0 for i in range(3)]
             d = abs(math.sqrt(sum(x * x for x in c)) - a.t)
             k = next(i for i in range(len(BINS) - 1) if d < BINS[i + 1])
@@ -125,6 +143,10 @@ def main():
         for k, (n, g, sh) in enumerate(rows):
             if n:
                 print(f"  [{BINS[k]:<5}, {BINS[k + 1]:<5})  {n:8d}   {100.0 * g / n:8.1f} %   {100.0 * sh / n:8.1f} %")
+        print("  |r - t|          edges   L' in [0.7, 1.5]   L' > 1.5   longest")
+        for k, (n, g, lg, mx) in enumerate(edge_rows):
+            if n:
+                print(f"  [{BINS[k]:<5}, {BINS[k + 1]:<5})  {n:7d}   {100.0 * g / n:10.1f} %   {100.0 * lg / n:6.1f} %   {mx:7.2f}")
         print("  side        |r_A - t| / h_r     tets   eta' > 0.1")
         for side in ("inside", "straddling", "outside"):
             for k in range(SIDE_BINS + 1):
