@@ -25,7 +25,7 @@
 //! stars of those taken before it (at most 128 among the first 1,024 listed), and puts the
 //! others back, ahead of what the round creates. Everything of Table 2 that only reads the
 //! mesh (the short edge's collapse, the analysis, level 1's swaps, level 3's relocations) is
-//! found for all taken tets at once on the rayon pool ([`Judge`]). Each taken tet is then
+//! found for all taken tets at once on the rayon pool (`Judge`). Each taken tet is then
 //! finished in list order on the calling thread: level 2's compounds, which are tried by
 //! applying and undoing them, and the operation is applied. An operation for a tet changes
 //! only tets of its stars, and what was found for a tet reads only its stars, so what was
