@@ -29,7 +29,8 @@
 //! finished in list order on the calling thread: level 2's compounds, which are tried by
 //! applying and undoing them, and the operation is applied. An operation for a tet changes
 //! only tets of its stars, and what was found for a tet reads only its stars, so what was
-//! found still holds when its turn comes. The rounds are made the same way for any number
+//! found still holds when its turn comes (on a mesh with slit faces, whose rule reads
+//! triangles beyond the stars, a round takes one tet). The rounds are made the same way for any number
 //! of threads, so the result does not depend on it (tested). With one tet per round this is
 //! the one-at-a-time order; measured on the seed's 4.1 the rounds change the figures by
 //! under 0.4 points.
@@ -766,6 +767,14 @@ pub fn correct_shapes(
     // stars share a tet exactly when a vertex of one is in the other's stars.
     let mut taken_in: Vec<u32> = Vec::new();
     let mut round = 0u32;
+    // On a mesh with slit faces one tet per round (the one-at-a-time order): a cavity's slit
+    // rule reads the away normal of each of its vertices on a slit, from triangles beyond
+    // the stars, which another tet of the round could turn.
+    let take = if c.mesh.slit_faces().is_empty() {
+        ROUND_TAKE
+    } else {
+        1
+    };
     while !list.is_empty() && c.stats.applied() < budget {
         round += 1;
         taken_in.resize(c.mesh.vert_capacity(), 0);
@@ -773,7 +782,7 @@ pub fn correct_shapes(
         let mut taken = Vec::new();
         let mut rest = list.split_off(list.len().min(ROUND_SCAN));
         for h in list.drain(..) {
-            if taken.len() == ROUND_TAKE {
+            if taken.len() == take {
                 next.push(h);
                 continue;
             }
