@@ -30,10 +30,10 @@
 //! applying and undoing them, and the operation is applied. An operation for a tet changes
 //! only tets of its stars, and what was found for a tet reads only its stars, so what was
 //! found still holds when its turn comes (on a mesh with slit faces, whose rule reads
-//! triangles beyond the stars, a round takes one tet). The rounds are made the same way for any number
-//! of threads, so the result does not depend on it (tested). With one tet per round this is
-//! the one-at-a-time order; measured on the seed's 4.1 the rounds change the figures by
-//! under 0.4 points.
+//! triangles beyond the stars, a round takes one tet). The rounds are made the same way for
+//! any number of threads, so the result does not depend on it (tested). With one tet per
+//! round this is the one-at-a-time order; measured on the seed's 4.1 the rounds change the
+//! figures by under 0.4 points.
 
 use crate::cavity::{Cavity, QualityRule, Rules, Undo, Veto, VetoCounts};
 use crate::mesh::{Mesh, TetHandle, TetId, VertId, TET_EDGES};
@@ -218,7 +218,7 @@ struct Corrector<'a, 'm, 's> {
 
 /// The read-only evaluations of Table 2 for one tet: the collapse of its short edge, the
 /// sliver analysis, level 1 and level 3. None modifies the mesh, so several judges can work
-/// on one mesh at once (the threads of a window, see [`correct_shapes`]); level 2's
+/// on one mesh at once (the tets of a round, see [`correct_shapes`]); level 2's
 /// compounds are tried by applying and undoing them and stay with [`Corrector`]. What a judge
 /// counts and the relocation failures it finds go back to the corrector
 /// ([`Corrector::absorb`]).
@@ -360,6 +360,9 @@ impl Judge<'_, '_> {
                 if let Some((_, c)) = self.best_single(l1) {
                     return Prefix::Chosen(Some(c));
                 }
+                if !sliver {
+                    return Prefix::Chosen(self.level3(tv));
+                }
                 // Level 2: split either key edge near the other, then collapse or relocate
                 // the new vertex; split both and collapse the new edge between them.
                 let pos = |e: [VertId; 2]| e.map(|v| self.mesh.coord(v));
@@ -371,9 +374,7 @@ impl Judge<'_, '_> {
                 }
                 l2.push((sa, Then::SplitAndCollapse(sb, true)));
                 l2.push((sa, Then::SplitAndCollapse(sb, false)));
-                if sliver {
-                    return Prefix::Compounds(l2);
-                }
+                Prefix::Compounds(l2)
             }
             SliverType::VertexFace { vertex, face } => {
                 self.stats.type_ii += 1;
@@ -389,6 +390,9 @@ impl Judge<'_, '_> {
                 if let Some((_, c)) = self.best_single(l1) {
                     return Prefix::Chosen(Some(c));
                 }
+                if !sliver {
+                    return Prefix::Chosen(self.level3(tv));
+                }
                 // Level 2: split the key face at the foot of the key vertex, then collapse or
                 // relocate the new vertex.
                 let p = face.map(|v| self.mesh.coord(v));
@@ -399,21 +403,16 @@ impl Judge<'_, '_> {
                         l.map(|x| x / s)
                     })
                     .unwrap_or([1.0 / 3.0; 3]);
-                let s = Split::Face(face, w);
-                let l2 = Corrector::after_split(s, &[vertex]);
-                if sliver {
-                    return Prefix::Compounds(l2);
-                }
+                Prefix::Compounds(Corrector::after_split(Split::Face(face, w), &[vertex]))
             }
         }
-        Prefix::Chosen(self.level3(tv))
     }
 
     /// Level 3: relocate a vertex of the tet.
     fn level3(&mut self, tv: [VertId; 4]) -> Option<Candidate> {
-        // Interior vertices only: moving a boundary
-        // vertex along a curved face moves its chords, and on the pump housing that left a
-        // later boundary vertex that snapping could not place.
+        // Interior vertices only: moving a boundary vertex along a curved face moves its
+        // chords, and on the pump housing that left a later boundary vertex that snapping
+        // could not place.
         let mut l3 = Vec::new();
         for v in tv {
             if self.mesh.vert_class(v).is_some_and(|e| e.dim < 3) {
@@ -833,8 +832,7 @@ pub fn correct_shapes(
         }
         list = next;
     }
-    let list = ever;
-    c.stats.left = list
+    c.stats.left = ever
         .iter()
         .filter_map(|h| c.mesh.resolve_tet(*h))
         .filter(|t| c.field.quality(c.mesh, c.mesh.tet(*t)) < rules.threshold)
