@@ -10,7 +10,8 @@ length is in [0.7, 1.5], the fraction longer than 1.5 and the longest: how well 
 resolves the front, which the whole-mesh fractions weigh by how many tets each tool puts there.
 Then the tets with a vertex within 0.03 of the front by side: all vertices inside
 (r < t), all outside, or straddling, binned by the distance to the front of the vertex whose
-metric measures the tet (Remark 3: the one nearest the front), in units of h_r(t) = 0.00125. The metric is the seed's eqs. 17-18, evaluated at the vertices as cadapt does;
+metric measures the tet (Remark 3: the one nearest the front), in units of h_r(t) = 0.00125.
+The metric is the seed's eqs. 17-18, evaluated at the vertices as cadapt does;
 eta' uses the metric of the vertex of highest aspect ratio (Remark 3, ties to the lowest
 index, as cadapt). Standard library only; a few seconds per 10^4 tets.
 """
@@ -82,6 +83,12 @@ SIDE_BINS = 6
 BINS = [0.0, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, math.inf]
 
 
+def bin_of(x, t):
+    """Index in BINS of the distance |r - t| of point x to the front."""
+    d = abs(math.sqrt(sum(c * c for c in x)) - t)
+    return next(i for i in range(len(BINS) - 1) if d < BINS[i + 1])
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("meshes", nargs="+")
@@ -117,16 +124,12 @@ def main():
                 if key in seen:
                     continue
                 seen.add(key)
-                mid = [(p[i][k] + p[j][k]) / 2.0 for k in range(3)]
-                de = abs(math.sqrt(sum(x * x for x in mid)) - a.t)
-                row = edge_rows[next(b for b in range(len(BINS) - 1) if de < BINS[b + 1])]
+                row = edge_rows[bin_of([(p[i][k] + p[j][k]) / 2.0 for k in range(3)], a.t)]
                 row[0] += 1
                 row[1] += 0.7 <= l <= 1.5
                 row[2] += l > 1.5
                 row[3] = max(row[3], l)
-            c = [sum(x[i] for x in p) / 4.0 for i in range(3)]
-            d = abs(math.sqrt(sum(x * x for x in c)) - a.t)
-            k = next(i for i in range(len(BINS) - 1) if d < BINS[i + 1])
+            k = bin_of([sum(x[i] for x in p) / 4.0 for i in range(3)], a.t)
             rows[k][0] += 1
             rows[k][1] += q > 0.1
             rows[k][2] += short
