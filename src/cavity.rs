@@ -216,12 +216,24 @@ impl QualityRule {
 /// Acceptance limits for a cavity, in metric space.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Rules {
-    /// A new tet with η' below this is flat.
+    /// A new tet with η' below this is flat, unless a removed tet was flatter still (see
+    /// [`Rules::flat_limit`]).
     pub flat: f64,
     /// Longest new edge allowed.
     pub max_length: f64,
     /// Shape rule.
     pub quality: QualityRule,
+}
+
+impl Rules {
+    /// The η' below which a new tet is refused as flat, where the removed tets' worst was
+    /// `before`: [`Rules::flat`], or `before` when that is lower. An operation may thus
+    /// replace a flat tet by less flat ones; refusing every new tet below `flat` outright
+    /// left the flattest tets (which refinement's templates and snapping make, as they must
+    /// split and move whatever the shape) without any operation that could remove them.
+    pub fn flat_limit(&self, before: f64) -> f64 {
+        self.flat.min(before)
+    }
 }
 
 impl Evaluation {
@@ -237,7 +249,7 @@ impl Evaluation {
         if self.min_volume <= 0.0 || self.worst_quality <= 0.0 {
             return Err(Veto::Inverted);
         }
-        if self.worst_quality < rules.flat {
+        if self.worst_quality < rules.flat_limit(self.worst_quality_before) {
             return Err(Veto::Flat);
         }
         if self.max_length > rules.max_length {
@@ -649,7 +661,7 @@ impl Cavity {
             if q <= 0.0 {
                 return Some(Veto::Inverted);
             }
-            if q < rules.flat {
+            if q < rules.flat_limit(before) {
                 return Some(Veto::Flat);
             }
             // The worst new η' is at most `q`: a tet the rule refuses refuses the cavity.

@@ -474,7 +474,7 @@ impl<'s> Corrector<'_, '_, 's> {
     /// Apply `c` undoably, adding its tets' worst-before and tracking what it created.
     fn step(&mut self, c: Cavity, log: &mut Steps) -> Result<Vec<VertId>, Veto> {
         let e = c.evaluate(self.mesh, self.field);
-        if !e.is_valid() || e.worst_quality < self.rules.flat {
+        if !e.is_valid() || e.worst_quality < self.cavity_rules.flat_limit(e.worst_quality_before) {
             return Err(if !e.classification_ok {
                 Veto::Classification("a new cell leaves its model entity")
             } else if !e.slit_ok {
