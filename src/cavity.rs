@@ -939,10 +939,48 @@ mod tests {
         } else {
             assert_eq!(e.judge(&no_drop), Ok(()));
         }
+        // Every new tet of the swap lies below this flat threshold, and so does a removed
+        // one: the swap is refused as flat exactly when it does not beat the removed worst.
         let flat = Rules {
             flat: 2.0,
+            quality: QualityRule::Floor(0.0),
             ..no_drop
         };
-        assert_eq!(e.judge(&flat), Err(Veto::Flat));
+        if e.worst_quality < e.worst_quality_before {
+            assert_eq!(e.judge(&flat), Err(Veto::Flat));
+        } else {
+            assert_eq!(e.judge(&flat), Ok(()));
+        }
+    }
+
+    #[test]
+    fn a_flat_tet_may_be_replaced_by_less_flat_ones_but_no_tet_may_be_made_flat() {
+        let e = |worst_quality: f64, worst_quality_before: f64| Evaluation {
+            min_volume: 1e-12,
+            worst_quality,
+            worst_quality_before,
+            max_length: 1.0,
+            min_length: 1.0,
+            classification_ok: true,
+            slit_ok: true,
+        };
+        for quality in [
+            QualityRule::Improve,
+            QualityRule::NoDrop,
+            QualityRule::Floor(0.02),
+        ] {
+            let rules = Rules {
+                flat: 1e-6,
+                max_length: 2.0,
+                quality,
+            };
+            // Below the threshold, but better than the flat tet it replaces.
+            assert_eq!(e(1e-7, 1e-9).judge(&rules), Ok(()), "{quality:?}");
+            // Below the threshold where nothing was that flat.
+            assert_eq!(e(1e-7, 1e-5).judge(&rules), Err(Veto::Flat), "{quality:?}");
+            assert_eq!(e(1e-7, 0.5).judge(&rules), Err(Veto::Flat), "{quality:?}");
+            // Flatter than the flat tet it replaces.
+            assert_eq!(e(1e-10, 1e-9).judge(&rules), Err(Veto::Flat), "{quality:?}");
+        }
     }
 }

@@ -106,6 +106,10 @@ fn shock_on_the_unit_cube_is_valid_on_the_cad_and_meets_the_seeds_figures_within
         out.quality.min,
         r.iterations.len()
     );
+    // No tet is left flatter than the flat threshold, at the front too: refinement's
+    // templates make such tets there, and shape correction must be able to replace them.
+    let flat = r.options.as_ref().unwrap().flat;
+    assert!(out.quality.min >= flat, "worst eta' {}", out.quality.min);
 
     // The seed's three figures, with the seed's bounds, where the metric is within the
     // curvature limit. Closer to the front no mesh of sized tets with a face on a level
