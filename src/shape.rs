@@ -250,9 +250,11 @@ impl Judge<'_, '_> {
         (self.stats, self.failed)
     }
 
-    /// [`relocate_vertex`] for shape ([`RelocateGoal::WorstQuality`]), skipped with the same
-    /// veto while the star is as it was when it last failed.
-    fn relocate(&mut self, v: VertId) -> Result<Cavity, Veto> {
+    /// [`relocate_vertex`] for shape ([`RelocateGoal::WorstQuality`]), judged in full under
+    /// the cavity rules: (worst η' after, the move). Skipped with the same veto while the
+    /// star is as it was when it last failed, in the search or under the rules (both read
+    /// only the star).
+    fn relocate(&mut self, v: VertId) -> Result<(f64, Cavity), Veto> {
         let remembered = self
             .memory
             .get(&v)
@@ -275,7 +277,11 @@ impl Judge<'_, '_> {
             self.model,
             v,
             RelocateGoal::WorstQuality,
-        );
+        )
+        .and_then(|c| {
+            c.assess(self.mesh, self.field, &self.cavity_rules)
+                .map(|e| (e.worst_quality, c))
+        });
         if let Some(veto) = remembered {
             assert_eq!(
                 r.as_ref().err(),
@@ -413,17 +419,22 @@ impl Judge<'_, '_> {
         // Interior vertices only: moving a boundary vertex along a curved face moves its
         // chords, and on the pump housing that left a later boundary vertex that snapping
         // could not place.
-        let mut l3 = Vec::new();
+        let mut best: Option<(f64, Candidate)> = None;
         for v in tv {
             if self.mesh.vert_class(v).is_some_and(|e| e.dim < 3) {
                 continue;
             }
+            // Each move is judged in full (not only against the best so far, as
+            // `best_single` does), so that one the rules refuse is remembered.
             match self.relocate(v) {
-                Ok(c) => l3.push((c, Kind::Relocate)),
+                Ok((w, c)) if best.as_ref().is_none_or(|(b, _)| w > *b) => {
+                    best = Some((w, Candidate::Single(c, Kind::Relocate)));
+                }
+                Ok(_) => self.stats.vetoes.add(Veto::QualityDrop),
                 Err(veto) => self.stats.vetoes.add(veto),
             }
         }
-        self.best_single(l3).map(|(_, c)| c)
+        best.map(|(_, c)| c)
     }
 }
 
