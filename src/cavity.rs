@@ -424,21 +424,25 @@ impl Cavity {
     /// Measure the cavity without changing the mesh. Cost: O(cells of the cavity) metric
     /// evaluations (new vertices' metrics come from the field's source).
     pub fn evaluate(&self, mesh: &Mesh, field: &MeshMetric) -> Evaluation {
-        match self.evaluate_until(mesh, field, |_, _| None) {
+        match self.evaluate_until(mesh, field, None::<fn(f64, f64, f64) -> Option<Veto>>, None) {
             Ok(e) => e,
             Err(_) => unreachable!("no early refusal asked for"),
         }
     }
 
-    /// [`Cavity::evaluate`], except that the new tets' η' are computed first and the
-    /// evaluation stops with `refuse(q, worst_before)`'s veto as soon as that returns one for
-    /// a new tet of η' `q` (`worst_before`: the worst η' of the removed tets). Most candidate
-    /// modifications fail on shape; this saves their lengths and classification checks.
+    /// [`Cavity::evaluate`], or with `refuse` an evaluation that stops early: with the veto
+    /// `refuse(q, volume, worst_before)` returns for a new tet of η' `q` and signed volume
+    /// `volume` (`worst_before`: the worst η' of the removed tets), before the other new tets
+    /// and the new edges are measured. Most candidate modifications fail on shape; this saves
+    /// their cost. With `exact` rules, a classification or slit fault is named first and a
+    /// flat cavity is refused before its edges are measured, so the veto is the one
+    /// [`Evaluation::judge`] names under them on a full evaluation.
     fn evaluate_until(
         &self,
         mesh: &Mesh,
         field: &MeshMetric,
-        refuse: impl Fn(f64, f64) -> Option<Veto>,
+        refuse: Option<impl Fn(f64, f64, f64) -> Option<Veto>>,
+        exact: Option<&Rules>,
     ) -> Result<Evaluation, Veto> {
         let new_metrics: Vec<Metric> = self
             .new_verts
@@ -482,12 +486,6 @@ impl Cavity {
             classification_ok: true,
             slit_ok: self.keeps_slits(mesh),
         };
-        let topo = &mesh.topology;
-        let closure = |c: Option<GeomEntity>, cell: GeomEntity| match c {
-            None => false,
-            Some(c) if topo.is_empty() => c.dim < cell.dim || c == cell,
-            Some(c) => topo.is_in_closure_of(c, cell),
-        };
         for (tv, _) in &self.add_tets {
             let p = tv.map(|v| self.pos(mesh, v));
             let m = tv.map(metric);
@@ -495,8 +493,19 @@ impl Cavity {
             e.min_volume = e.min_volume.min(vol);
             let q = MeshMetric::quality_of(p, [&m[0], &m[1], &m[2], &m[3]], tv.map(aspect));
             e.worst_quality = e.worst_quality.min(q);
-            if let Some(veto) = refuse(q, e.worst_quality_before) {
-                return Err(veto);
+            if let Some(veto) = refuse
+                .as_ref()
+                .and_then(|r| r(q, vol, e.worst_quality_before))
+            {
+                return Err(match exact {
+                    Some(_) => self.first_fault(mesh, &e).unwrap_or(veto),
+                    None => veto,
+                });
+            }
+        }
+        if let Some(rules) = exact {
+            if e.worst_quality < rules.flat_limit(e.worst_quality_before) {
+                return Err(self.first_fault(mesh, &e).unwrap_or(Veto::Flat));
             }
         }
         let mut old_edges: Vec<u128> = self
@@ -512,17 +521,43 @@ impl Cavity {
         // New edges as (packed key, the edge): only the key is compared, and max and min
         // lengths do not depend on the order they are measured in.
         let mut edges: Vec<(u128, (V, V))> = Vec::new();
-        let mut pairs: Vec<(Option<GeomEntity>, GeomEntity)> = Vec::new();
-        for (tv, region) in &self.add_tets {
-            for v in tv {
-                pairs.push((self.class(mesh, *v), GeomEntity::region(*region)));
-            }
+        for (tv, _) in &self.add_tets {
             for [a, b] in TET_EDGES {
                 let k = key(tv[a], tv[b]);
                 let pk = packed_key(k.0, k.1);
                 if changed(k.0) || changed(k.1) || old_edges.binary_search(&pk).is_err() {
                     edges.push((pk, k));
                 }
+            }
+        }
+        e.classification_ok = self.classification_ok(mesh);
+        edges.sort_unstable_by_key(|(pk, _)| *pk);
+        edges.dedup_by_key(|(pk, _)| *pk);
+        for (_, (x, y)) in edges {
+            let l = crate::metric::edge_length(
+                self.pos(mesh, x),
+                self.pos(mesh, y),
+                &metric(x),
+                &metric(y),
+            );
+            e.max_length = e.max_length.max(l);
+            e.min_length = e.min_length.min(l);
+        }
+        Ok(e)
+    }
+
+    /// Whether every new cell's vertices lie in the closure of its entity (Fig. 14).
+    fn classification_ok(&self, mesh: &Mesh) -> bool {
+        let topo = &mesh.topology;
+        let closure = |c: Option<GeomEntity>, cell: GeomEntity| match c {
+            None => false,
+            Some(c) if topo.is_empty() => c.dim < cell.dim || c == cell,
+            Some(c) => topo.is_in_closure_of(c, cell),
+        };
+        let mut pairs: Vec<(Option<GeomEntity>, GeomEntity)> = Vec::new();
+        for (tv, region) in &self.add_tets {
+            for v in tv {
+                pairs.push((self.class(mesh, *v), GeomEntity::region(*region)));
             }
         }
         for (fv, face) in &self.add_tris {
@@ -538,20 +573,19 @@ impl Cavity {
         // The closure walk is recursive over the model topology: each distinct pair once.
         pairs.sort_unstable();
         pairs.dedup();
-        e.classification_ok = pairs.iter().all(|(c, cell)| closure(*c, *cell));
-        edges.sort_unstable_by_key(|(pk, _)| *pk);
-        edges.dedup_by_key(|(pk, _)| *pk);
-        for (_, (x, y)) in edges {
-            let l = crate::metric::edge_length(
-                self.pos(mesh, x),
-                self.pos(mesh, y),
-                &metric(x),
-                &metric(y),
-            );
-            e.max_length = e.max_length.max(l);
-            e.min_length = e.min_length.min(l);
+        pairs.iter().all(|(c, cell)| closure(*c, *cell))
+    }
+
+    /// The classification or slit fault of a partly evaluated cavity, which
+    /// [`Evaluation::judge`] names before any other.
+    fn first_fault(&self, mesh: &Mesh, e: &Evaluation) -> Option<Veto> {
+        if !self.classification_ok(mesh) {
+            Some(Veto::Classification("a new cell leaves its model entity"))
+        } else if !e.slit_ok {
+            Some(Veto::Topology(SEWS_SLIT))
+        } else {
+            None
         }
-        Ok(e)
     }
 
     /// Whether the cavity keeps every slit face of `mesh` open (see `mesh::slit`): each new
@@ -640,7 +674,11 @@ impl Cavity {
         field: &MeshMetric,
         rules: &Rules,
     ) -> Result<Evaluation, Veto> {
-        let e = self.evaluate(mesh, field);
+        // Classification, slits, inversion and flatness are judged as soon as known, in
+        // `judge`'s order, so the veto is the one `judge` names on a full evaluation.
+        let inverted =
+            |q: f64, vol: f64, _: f64| (q <= 0.0 || vol <= 0.0).then_some(Veto::Inverted);
+        let e = self.evaluate_until(mesh, field, Some(inverted), Some(rules))?;
         e.judge(rules).map(|()| e)
     }
 
@@ -657,8 +695,8 @@ impl Cavity {
         rules: &Rules,
         bound: f64,
     ) -> Result<Evaluation, Veto> {
-        let refuse = |q: f64, before: f64| -> Option<Veto> {
-            if q <= 0.0 {
+        let refuse = |q: f64, vol: f64, before: f64| -> Option<Veto> {
+            if q <= 0.0 || vol <= 0.0 {
                 return Some(Veto::Inverted);
             }
             if q < rules.flat_limit(before) {
@@ -668,7 +706,7 @@ impl Cavity {
             (q <= bound || !rules.quality.allows(q, before)).then_some(Veto::QualityDrop)
         };
         // Every new tet beat `bound`, so the worst does.
-        let e = self.evaluate_until(mesh, field, refuse)?;
+        let e = self.evaluate_until(mesh, field, Some(refuse), None)?;
         e.judge(rules).map(|()| e)
     }
 
