@@ -250,11 +250,10 @@ impl Judge<'_, '_> {
         (self.stats, self.failed)
     }
 
-    /// [`relocate_vertex`] for shape ([`RelocateGoal::WorstQuality`]), judged in full under
-    /// the cavity rules: (worst η' after, the move). Skipped with the same veto while the
-    /// star is as it was when it last failed, in the search or under the rules (both read
-    /// only the star).
-    fn relocate(&mut self, v: VertId) -> Result<(f64, Cavity), Veto> {
+    /// [`relocate_vertex`] for shape ([`RelocateGoal::WorstQuality`]), skipped with the same
+    /// veto while the star is as it was when the search failed or the cavity rules refused
+    /// the move it found (see [`Judge::level3`]): both read only the star.
+    fn relocate(&mut self, v: VertId) -> Result<Cavity, Veto> {
         let remembered = self
             .memory
             .get(&v)
@@ -277,17 +276,15 @@ impl Judge<'_, '_> {
             self.model,
             v,
             RelocateGoal::WorstQuality,
-        )
-        .and_then(|c| {
-            c.assess(self.mesh, self.field, &self.cavity_rules)
-                .map(|e| (e.worst_quality, c))
-        });
+        );
         if let Some(veto) = remembered {
-            assert_eq!(
-                r.as_ref().err(),
-                Some(&veto),
-                "a remembered relocation of {v:?}"
-            );
+            match &r {
+                Err(found) => assert_eq!(*found, veto, "a remembered relocation of {v:?}"),
+                Ok(c) => assert!(
+                    c.assess(self.mesh, self.field, &self.cavity_rules).is_err(),
+                    "a remembered refusal of the relocation of {v:?}"
+                ),
+            }
         }
         if let Err(veto) = r {
             self.failed.push((v, self.mesh.clock(), veto));
@@ -424,14 +421,25 @@ impl Judge<'_, '_> {
             if self.mesh.vert_class(v).is_some_and(|e| e.dim < 3) {
                 continue;
             }
-            // Each move is judged in full (not only against the best so far, as
-            // `best_single` does), so that one the rules refuse is remembered.
-            match self.relocate(v) {
-                Ok((w, c)) if best.as_ref().is_none_or(|(b, _)| w > *b) => {
-                    best = Some((w, Candidate::Single(c, Kind::Relocate)));
+            let c = match self.relocate(v) {
+                Ok(c) => c,
+                Err(veto) => {
+                    self.stats.vetoes.add(veto);
+                    continue;
                 }
-                Ok(_) => self.stats.vetoes.add(Veto::QualityDrop),
-                Err(veto) => self.stats.vetoes.add(veto),
+            };
+            let bound = best.as_ref().map_or(f64::NEG_INFINITY, |(w, _)| *w);
+            match c.assess_above(self.mesh, self.field, &self.cavity_rules, bound) {
+                Ok(e) => best = Some((e.worst_quality, Candidate::Single(c, Kind::Relocate))),
+                Err(veto) => {
+                    // Any veto but a quality drop (which may only mean "not better than
+                    // the best so far") is the rules' refusal of this move, whatever the
+                    // other moves: remembered like a failed search.
+                    if veto != Veto::QualityDrop {
+                        self.failed.push((v, self.mesh.clock(), veto));
+                    }
+                    self.stats.vetoes.add(veto);
+                }
             }
         }
         best.map(|(_, c)| c)
