@@ -27,25 +27,58 @@ pub fn mean_ratio_cubed(p: [DVec3; 4], m: &Metric) -> f64 {
 }
 
 /// Index (0..4) of the metric of highest aspect ratio among a tet's four vertices
-/// (Remark 3), given the per-vertex aspect ratios. Aspect ratios within 1e-9 relative count
-/// as tied and ties go to the lowest index, so the choice does not hang on eigen-solver
-/// round-off (fields such as the seed's shock are exactly tied over large regions).
+/// (Remark 3), given the per-vertex aspect ratios and metrics. Aspect ratios within 1e-9
+/// relative of the highest count as tied, so the choice does not hang on eigen-solver
+/// round-off (fields such as the seed's shock are exactly tied over large regions). Among
+/// tied vertices the finer metric (larger determinant), then the one with the smaller
+/// components in order, is taken: the choice depends on the vertices' metrics and not on
+/// the order the tet lists its vertices in, so a tet's η' does not change when its vertices
+/// are listed in another (even) order. Vertices on a wall under a wall-aligned metric tie in
+/// aspect ratio with different orientations; with ties to the first listed vertex, listing
+/// the tets of an adapted cube_hole at 1:100 in another even order changed the share of
+/// η' > 0.1 from 74.60 % to 74.02 %.
 #[inline]
-pub fn most_anisotropic(aspect: [f64; 4]) -> usize {
-    let mut best = 0;
-    for i in 1..4 {
-        if aspect[i] > aspect[best] * (1.0 + 1e-9) {
+pub fn most_anisotropic(aspect: [f64; 4], metrics: [&Metric; 4]) -> usize {
+    let top = aspect.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let mut best = usize::MAX;
+    for i in 0..4 {
+        if aspect[i] * (1.0 + 1e-9) < top {
+            continue;
+        }
+        if best == usize::MAX || preferred(metrics[i], metrics[best]) {
             best = i;
         }
     }
-    best
+    // NaN aspect ratios (no metric is finite there) fall back to the first vertex.
+    if best == usize::MAX {
+        0
+    } else {
+        best
+    }
+}
+
+/// Whether `a` is taken over `b` between tied metrics: the larger determinant, then the
+/// smaller components in order (a total order on metrics: equal metrics give the same η').
+fn preferred(a: &Metric, b: &Metric) -> bool {
+    match a.det().total_cmp(&b.det()) {
+        std::cmp::Ordering::Greater => true,
+        std::cmp::Ordering::Less => false,
+        std::cmp::Ordering::Equal => {
+            let by_component =
+                a.0.iter()
+                    .zip(&b.0)
+                    .map(|(x, y)| x.total_cmp(y))
+                    .find(|o| o.is_ne());
+            by_component == Some(std::cmp::Ordering::Less)
+        }
+    }
 }
 
 /// η' of tet `t` of `mesh`, with `metrics` and `aspect` (from [`aspect_ratios`]) indexed by
 /// vertex id, using the metric of highest aspect ratio among its vertices (Remark 3).
 pub fn tet_quality(mesh: &Mesh, t: TetId, metrics: &[Metric], aspect: &[f64]) -> f64 {
     let tv = mesh.tet(t);
-    let k = most_anisotropic(tv.map(|v| aspect[v.idx()]));
+    let k = most_anisotropic(tv.map(|v| aspect[v.idx()]), tv.map(|v| &metrics[v.idx()]));
     mean_ratio_cubed(mesh.tet_points(t), &metrics[tv[k].idx()])
 }
 
@@ -109,6 +142,52 @@ mod tests {
             p.swap(2, 3);
         }
         assert!((mean_ratio_cubed(p, &Metric::IDENTITY) + 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn eta_does_not_depend_on_the_order_a_tet_lists_its_vertices() {
+        // Two vertices tie in aspect ratio (1:10) with differently oriented metrics, as
+        // vertices on a wall under a wall-aligned metric do; the other two are isotropic.
+        let p = [
+            DVec3::ZERO,
+            DVec3::X,
+            DVec3::new(0.3, 1.0, 0.0),
+            DVec3::new(0.2, 0.3, 1.0),
+        ];
+        let n = DVec3::new(1.0, 1.0, 0.0).normalize();
+        let across = DVec3::new(1.0, -1.0, 0.0).normalize();
+        let m = [
+            Metric::from_sizes([DVec3::X, DVec3::Y, DVec3::Z], [0.1, 1.0, 1.0]).unwrap(),
+            Metric::from_sizes([n, across, DVec3::Z], [0.1, 1.0, 1.0]).unwrap(),
+            Metric::isotropic(1.0).unwrap(),
+            Metric::isotropic(0.5).unwrap(),
+        ];
+        let aspect = m.map(|x| x.aspect_ratio());
+        let eta = |order: [usize; 4]| {
+            crate::metric::MeshMetric::quality_of(
+                order.map(|i| p[i]),
+                order.map(|i| &m[i]),
+                order.map(|i| aspect[i]),
+            )
+        };
+        let first = eta([0, 1, 2, 3]);
+        // The even permutations: same tet, same orientation (equal up to the rounding of
+        // the volume and the edge sum, which follow the order).
+        for order in [
+            [1, 2, 0, 3],
+            [2, 0, 1, 3],
+            [1, 0, 3, 2],
+            [0, 3, 1, 2],
+            [3, 1, 0, 2],
+        ] {
+            let q = eta(order);
+            assert!(
+                (q - first).abs() <= 1e-12 * first.abs(),
+                "{order:?}: {q} {first}"
+            );
+        }
+        // And the tie is real: each tied metric alone gives a different η'.
+        assert!((mean_ratio_cubed(p, &m[0]) - mean_ratio_cubed(p, &m[1])).abs() > 1e-3);
     }
 
     #[test]

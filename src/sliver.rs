@@ -158,7 +158,7 @@ pub fn analyse(mesh: &Mesh, field: &MeshMetric, tv: [VertId; 4]) -> Option<Analy
 /// The metric tet `tv` is measured in: that of its vertex of highest aspect ratio (Remark 3),
 /// the one η' uses.
 pub fn tet_metric<'f>(field: &'f MeshMetric, tv: [VertId; 4]) -> &'f Metric {
-    field.at(tv[most_anisotropic(tv.map(|v| field.aspect(v)))])
+    field.at(tv[most_anisotropic(tv.map(|v| field.aspect(v)), tv.map(|v| field.at(v)))])
 }
 
 /// The local indices of the face opposite local vertex `i`, in the order of [`FACES`].

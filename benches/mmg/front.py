@@ -12,8 +12,8 @@ Then the tets with a vertex within 0.03 of the front by side: all vertices insid
 (r < t), all outside, or straddling, binned by the distance to the front of the vertex whose
 metric measures the tet (Remark 3: the one nearest the front), in units of h_r(t) = 0.00125.
 The metric is the seed's eqs. 17-18, evaluated at the vertices as cadapt does;
-eta' uses the metric of the vertex of highest aspect ratio (Remark 3, ties to the lowest
-index, as cadapt). Standard library only; a few seconds per 10^4 tets.
+eta' uses the metric of the vertex of highest aspect ratio (Remark 3, ties broken by the
+metrics, not the vertex order, as cadapt). Standard library only; a few seconds per 10^4 tets.
 """
 
 import argparse
@@ -65,6 +65,22 @@ def det3(m):
     )
 
 
+def measuring_vertex(mets):
+    """Remark 3 as cadapt applies it: the vertex of highest aspect ratio, where ratios within
+    1e-9 of the highest tie; among tied ones the larger metric determinant, then the smaller
+    components in cadapt's order (m00, m01, m11, m02, m12, m22), so that the choice does not
+    depend on the order a tet lists its vertices in."""
+    top = max(a for _, a in mets)
+    tied = [k for k, (_, a) in enumerate(mets) if a * (1.0 + 1e-9) >= top]
+
+    def key(k):
+        m = mets[k][0]
+        comps = [m[0][0], m[0][1], m[1][1], m[0][2], m[1][2], m[2][2]]
+        return (-det3(m), comps)
+
+    return min(tied, key=key)
+
+
 def sub(a, b):
     return [a[i] - b[i] for i in range(3)]
 
@@ -104,10 +120,7 @@ def main():
         good_all = 0
         for tv in tets:
             p = [verts[v] for v in tv]
-            best = 0
-            for k in range(1, 4):
-                if mets[tv[k]][1] > mets[tv[best]][1] * (1.0 + 1e-9):
-                    best = k
+            best = measuring_vertex([mets[v] for v in tv])
             m = mets[tv[best]][0]
             u, v, w = sub(p[1], p[0]), sub(p[2], p[0]), sub(p[3], p[0])
             vol = (

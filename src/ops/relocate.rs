@@ -141,7 +141,7 @@ fn star(mesh: &Mesh, field: &MeshMetric, v: VertId) -> Vec<StarTet> {
             StarTet::new(
                 mesh.tet_points(*t),
                 slot,
-                *field.at(tv[most_anisotropic(a)]),
+                *field.at(tv[most_anisotropic(a, tv.map(|w| field.at(w)))]),
             )
         })
         .collect()
