@@ -39,8 +39,8 @@ use crate::cavity::{Cavity, QualityRule, Rules, Undo, Veto, VetoCounts};
 use crate::mesh::{Mesh, TetHandle, TetId, VertId, TET_EDGES};
 use crate::metric::{MeshMetric, Metric};
 use crate::ops::{
-    best_boundary_swap, best_edge_swap, collapse_edge, face_swap_2_3, relocate_vertex, split_edge,
-    split_face, RelocateGoal,
+    best_boundary_swap, best_edge_swap, collapse_edge, face_swap_2_3, planar_face, relocate_vertex,
+    split_edge, split_face, RelocateGoal,
 };
 use crate::sliver::{analyse, edge_extremes, tet_metric, SliverType};
 use cadapt_geometry::GeometricModel;
@@ -411,14 +411,24 @@ impl Judge<'_, '_> {
         }
     }
 
+    /// Whether level 3 may relocate `v`: inside a region, or inside a model face with no
+    /// curvature where it lies (a plane: its chords stay on it wherever the vertex goes).
+    fn movable(&self, v: VertId) -> bool {
+        match self.mesh.vert_class(v) {
+            Some(e) if e.dim == 3 => true,
+            Some(e) if e.dim == 2 => planar_face(self.mesh, self.model, v).is_some(),
+            _ => false,
+        }
+    }
+
     /// Level 3: relocate a vertex of the tet.
     fn level3(&mut self, tv: [VertId; 4]) -> Option<Candidate> {
-        // Interior vertices only: moving a boundary vertex along a curved face moves its
-        // chords, and on the pump housing that left a later boundary vertex that snapping
-        // could not place.
+        // Interior vertices and vertices inside planar model faces only: moving a boundary
+        // vertex along a curved face moves its chords, and on the pump housing that left a
+        // later boundary vertex that snapping could not place.
         let mut best: Option<(f64, Candidate)> = None;
         for v in tv {
-            if self.mesh.vert_class(v).is_some_and(|e| e.dim < 3) {
+            if !self.movable(v) {
                 continue;
             }
             let c = match self.relocate(v) {

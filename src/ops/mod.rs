@@ -11,7 +11,7 @@ mod swap;
 pub use boundary_swap::{best_boundary_swap, BoundarySwap};
 pub use collapse::{collapse_edge, collapse_edge_to, MAX_NORMAL_TURN_DEG};
 pub use face::{face_swap_2_3, face_tets, face_tri, split_face};
-pub use relocate::{relocate_vertex, RelocateGoal, COMPASS, MIN_QUALITY_GAIN};
+pub use relocate::{planar_face, relocate_vertex, RelocateGoal, COMPASS, MIN_QUALITY_GAIN};
 pub use split::{split_edge, split_parameter};
 pub use swap::{best_edge_swap, triangulations, EdgeSwap};
 

@@ -226,16 +226,21 @@ pub fn relocate_vertex(
         return Err(Veto::Topology("isolated vertex"));
     }
     let on_model = class.dim < 3;
+    let x0 = mesh.coord(v);
+    let p0 = mesh.vert_params(v);
+    // Inside a plane, trial points are projected onto it directly; the point chosen is
+    // placed on the trimmed face by the model once, at the end.
+    let plane = planar_face(mesh, model, v).map(|n| (x0, n));
     let place = |x: DVec3, hint: Params| -> Option<(DVec3, Params)> {
-        if on_model {
+        if let Some((o, n)) = plane {
+            Some((x - n * n.dot(x - o), hint))
+        } else if on_model {
             let h = hint[0].is_finite().then_some(hint);
             model.closest_point(class, x, h).ok()
         } else {
             Some((x, hint))
         }
     };
-    let x0 = mesh.coord(v);
-    let p0 = mesh.vert_params(v);
     let mut objective = Objective {
         mesh,
         field,
@@ -287,7 +292,26 @@ pub fn relocate_vertex(
     if fx <= f0 * (1.0 + gain) || x == x0 {
         return Err(Veto::QualityDrop);
     }
+    if plane.is_some() {
+        let h = params[0].is_finite().then_some(params);
+        (x, params) = model
+            .closest_point(class, x, h)
+            .map_err(|_| Veto::Geometry("the point found is not on the face"))?;
+    }
     Ok(Cavity::move_vertex(mesh, v, x, params))
+}
+
+/// The unit normal of the model face `v` lies inside, where that face has no curvature at
+/// `v` (a plane; curvatures below 1e-12 per model unit); None for any other vertex, or where
+/// the model does not answer.
+pub fn planar_face(mesh: &Mesh, model: &dyn GeometricModel, v: VertId) -> Option<DVec3> {
+    let e = mesh.vert_class(v).filter(|e| e.dim == 2)?;
+    let params = mesh.vert_params(v);
+    let k = model.curvature(e, params).ok()?;
+    if k.iter().any(|x| !(x.abs() < 1e-12)) {
+        return None;
+    }
+    model.normal(e, params, None).ok()
 }
 
 #[cfg(test)]
