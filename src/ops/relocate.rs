@@ -308,7 +308,7 @@ pub fn planar_face(mesh: &Mesh, model: &dyn GeometricModel, v: VertId) -> Option
     let e = mesh.vert_class(v).filter(|e| e.dim == 2)?;
     let params = mesh.vert_params(v);
     let k = model.curvature(e, params).ok()?;
-    if k.iter().any(|x| !(x.abs() < 1e-12)) {
+    if !k.iter().all(|x| x.abs() < 1e-12) {
         return None;
     }
     model.normal(e, params, None).ok()
