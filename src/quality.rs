@@ -26,60 +26,59 @@ pub fn mean_ratio_cubed(p: [DVec3; 4], m: &Metric) -> f64 {
     }
 }
 
-/// Index (0..4) of the metric of highest aspect ratio among a tet's four vertices
-/// (Remark 3), given the per-vertex aspect ratios and metrics. Aspect ratios within 1e-9
-/// relative of the highest count as tied, so the choice does not hang on eigen-solver
-/// round-off (fields such as the seed's shock are exactly tied over large regions). Among
-/// tied vertices the finer metric (larger determinant), then the one with the smaller
-/// components in order, is taken: the choice depends on the vertices' metrics and not on
-/// the order the tet lists its vertices in, so a tet's η' does not change when its vertices
-/// are listed in another (even) order. Vertices on a wall under a wall-aligned metric tie in
-/// aspect ratio with different orientations; with ties to the first listed vertex, listing
-/// the tets of an adapted cube_hole at 1:100 in another even order changed the share of
-/// η' > 0.1 from 74.60 % to 74.02 %.
+/// Whether vertex `i` of a tet is among those of highest aspect ratio (Remark 3), given the
+/// per-vertex aspect ratios: ratios within 1e-9 relative of the highest count as tied, so the
+/// choice does not hang on eigen-solver round-off.
 #[inline]
-pub fn most_anisotropic(aspect: [f64; 4], metrics: [&Metric; 4]) -> usize {
+pub fn is_most_anisotropic(aspect: [f64; 4], i: usize) -> bool {
     let top = aspect.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let mut best = usize::MAX;
-    for i in 0..4 {
-        if aspect[i] * (1.0 + 1e-9) < top {
-            continue;
-        }
-        if best == usize::MAX || preferred(metrics[i], metrics[best]) {
-            best = i;
-        }
-    }
-    // NaN aspect ratios (no metric is finite there) fall back to the first vertex.
-    if best == usize::MAX {
-        0
-    } else {
-        best
+    aspect[i] * (1.0 + 1e-9) >= top
+}
+
+/// Index (0..4) of the vertex whose metric measures the tet at positions `p` (Remark 3): of
+/// highest aspect ratio ([`is_most_anisotropic`]), and among tied vertices the one whose
+/// metric gives the lowest η'. The choice depends on the vertices and not on the order the
+/// tet lists them in, so a tet's η' does not change when its vertices are listed in another
+/// (even) order; and where tied metrics give nearly the same η', so does the choice, whatever
+/// the round-off. Vertices on a wall under a wall-aligned metric tie with differently
+/// oriented metrics; with ties to the first listed vertex, listing the tets of an adapted
+/// cube_hole at 1:100 in another even order changed its share of η' > 0.1 from 74.60 % to
+/// 74.02 %.
+#[inline]
+pub fn measuring_vertex(p: [DVec3; 4], metrics: [&Metric; 4], aspect: [f64; 4]) -> usize {
+    let tied: Vec<usize> = (0..4).filter(|i| is_most_anisotropic(aspect, *i)).collect();
+    match tied.as_slice() {
+        [] => 0, // NaN aspect ratios: no metric is finite there.
+        [only] => *only,
+        _ => tied
+            .iter()
+            .copied()
+            .min_by(|a, b| {
+                mean_ratio_cubed(p, metrics[*a]).total_cmp(&mean_ratio_cubed(p, metrics[*b]))
+            })
+            .unwrap_or(0),
     }
 }
 
-/// Whether `a` is taken over `b` between tied metrics: the larger determinant, then the
-/// smaller components in order (a total order on metrics: equal metrics give the same η').
-fn preferred(a: &Metric, b: &Metric) -> bool {
-    match a.det().total_cmp(&b.det()) {
-        std::cmp::Ordering::Greater => true,
-        std::cmp::Ordering::Less => false,
-        std::cmp::Ordering::Equal => {
-            let by_component =
-                a.0.iter()
-                    .zip(&b.0)
-                    .map(|(x, y)| x.total_cmp(y))
-                    .find(|o| o.is_ne());
-            by_component == Some(std::cmp::Ordering::Less)
-        }
-    }
+/// η' (eq. 10, signed) of the tet at positions `p` with vertex metrics `metrics` of aspect
+/// ratios `aspect`, in the metric [`measuring_vertex`] picks (Remark 3).
+#[inline]
+pub fn eta(p: [DVec3; 4], metrics: [&Metric; 4], aspect: [f64; 4]) -> f64 {
+    let tied = (0..4).filter(|i| is_most_anisotropic(aspect, *i));
+    tied.map(|i| mean_ratio_cubed(p, metrics[i]))
+        .min_by(f64::total_cmp)
+        .unwrap_or_else(|| mean_ratio_cubed(p, metrics[0]))
 }
 
 /// η' of tet `t` of `mesh`, with `metrics` and `aspect` (from [`aspect_ratios`]) indexed by
 /// vertex id, using the metric of highest aspect ratio among its vertices (Remark 3).
 pub fn tet_quality(mesh: &Mesh, t: TetId, metrics: &[Metric], aspect: &[f64]) -> f64 {
     let tv = mesh.tet(t);
-    let k = most_anisotropic(tv.map(|v| aspect[v.idx()]), tv.map(|v| &metrics[v.idx()]));
-    mean_ratio_cubed(mesh.tet_points(t), &metrics[tv[k].idx()])
+    eta(
+        mesh.tet_points(t),
+        tv.map(|v| &metrics[v.idx()]),
+        tv.map(|v| aspect[v.idx()]),
+    )
 }
 
 /// Aspect ratio of every metric (see [`Metric::aspect_ratio`]), in parallel.

@@ -347,7 +347,7 @@ impl Judge<'_, '_> {
         let Some(analysis) = analyse(self.mesh, self.field, tv) else {
             return Prefix::Chosen(None);
         };
-        let m = *tet_metric(self.field, tv);
+        let m = *tet_metric(self.mesh, self.field, tv);
         // Compounds add vertices: only for slivers proper, bounded by no short edge and
         // sized (a poor tet of a mesh that does not match the metric yet is refinement's or
         // coarsening's, and splitting it would refine by shape).

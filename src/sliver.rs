@@ -15,7 +15,7 @@
 
 use crate::mesh::{Mesh, VertId, TET_EDGES};
 use crate::metric::{MeshMetric, Metric};
-use crate::quality::most_anisotropic;
+use crate::quality::measuring_vertex;
 use glam::DVec3;
 
 /// Width of the band, in barycentric coordinates of the base triangle, within which the foot
@@ -123,7 +123,7 @@ pub fn project_on_base(base: [DVec3; 3], apex: DVec3, m: &Metric) -> Option<[f64
 /// metric space (the projection is best conditioned there; for a flat tet the choice does
 /// not change the result, as the seed notes). None for a tet with a degenerate face.
 pub fn analyse(mesh: &Mesh, field: &MeshMetric, tv: [VertId; 4]) -> Option<Analysis> {
-    let m = tet_metric(field, tv);
+    let m = tet_metric(mesh, field, tv);
     let p = tv.map(|v| mesh.coord(v));
     analyse_positions(p, m).map(|(apex, region, l)| {
         let face: [usize; 3] = face_opposite(apex);
@@ -157,8 +157,13 @@ pub fn analyse(mesh: &Mesh, field: &MeshMetric, tv: [VertId; 4]) -> Option<Analy
 
 /// The metric tet `tv` is measured in: that of its vertex of highest aspect ratio (Remark 3),
 /// the one η' uses.
-pub fn tet_metric<'f>(field: &'f MeshMetric, tv: [VertId; 4]) -> &'f Metric {
-    field.at(tv[most_anisotropic(tv.map(|v| field.aspect(v)), tv.map(|v| field.at(v)))])
+pub fn tet_metric<'f>(mesh: &Mesh, field: &'f MeshMetric, tv: [VertId; 4]) -> &'f Metric {
+    let k = measuring_vertex(
+        tv.map(|v| mesh.coord(v)),
+        tv.map(|v| field.at(v)),
+        tv.map(|v| field.aspect(v)),
+    );
+    field.at(tv[k])
 }
 
 /// The local indices of the face opposite local vertex `i`, in the order of [`FACES`].

@@ -125,7 +125,7 @@ fn stats_on_gmsh_cube_with_shock_matches_an_independent_computation() {
         1e-12
     ));
 
-    // Eq. 10 with the metric of highest aspect ratio among the tet's vertices.
+    // Eq. 10 with the metric of highest aspect ratio among the tet's vertices (Remark 3).
     let (mut qmin, mut qsum, mut above01) = (f64::INFINITY, 0.0, 0usize);
     for t in m.tets() {
         let tv = m.tet(t);
@@ -133,25 +133,25 @@ fn stats_on_gmsh_cube_with_shock_matches_an_independent_computation() {
             let f = &frames[tv[k].idx()].1;
             f.iter().cloned().fold(0.0, f64::max) / f.iter().cloned().fold(f64::INFINITY, f64::min)
         };
-        let k = (0..4).fold(0, |b, k| {
-            if aspect(k) > aspect(b) * (1.0 + 1e-9) {
-                k
-            } else {
-                b
-            }
-        });
-        let mt = &tensors[tv[k].idx()];
+        // Among vertices tied for the highest aspect ratio (within 1e-9), the lowest η'.
+        let top = (0..4).map(aspect).fold(0.0, f64::max);
         let p: Vec<Vector3<f64>> = tv.iter().map(|v| v3(m.coord(*v))).collect();
         let vol = (p[1] - p[0]).cross(&(p[2] - p[0])).dot(&(p[3] - p[0])) / 6.0;
-        let vm = vol * mt.determinant().sqrt();
-        let mut s2 = 0.0;
-        for i in 0..4 {
-            for j in i + 1..4 {
-                let d = p[j] - p[i];
-                s2 += (d.transpose() * mt * d)[0];
-            }
-        }
-        let q = 15552.0 * vm * vm / (s2 * s2 * s2);
+        let q = (0..4)
+            .filter(|k| aspect(*k) * (1.0 + 1e-9) >= top)
+            .map(|k| {
+                let mt = &tensors[tv[k].idx()];
+                let vm = vol * mt.determinant().sqrt();
+                let mut s2 = 0.0;
+                for i in 0..4 {
+                    for j in i + 1..4 {
+                        let d = p[j] - p[i];
+                        s2 += (d.transpose() * mt * d)[0];
+                    }
+                }
+                15552.0 * vm * vm / (s2 * s2 * s2)
+            })
+            .fold(f64::INFINITY, f64::min);
         qmin = qmin.min(q);
         qsum += q;
         above01 += (q > 0.1) as usize;

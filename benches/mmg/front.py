@@ -12,8 +12,8 @@ Then the tets with a vertex within 0.03 of the front by side: all vertices insid
 (r < t), all outside, or straddling, binned by the distance to the front of the vertex whose
 metric measures the tet (Remark 3: the one nearest the front), in units of h_r(t) = 0.00125.
 The metric is the seed's eqs. 17-18, evaluated at the vertices as cadapt does;
-eta' uses the metric of the vertex of highest aspect ratio (Remark 3, ties broken by the
-metrics, not the vertex order, as cadapt). Standard library only; a few seconds per 10^4 tets.
+eta' uses the metric of the vertex of highest aspect ratio (Remark 3; among tied vertices the
+lowest eta', as cadapt, so not the vertex order). Standard library only; a few seconds per 10^4 tets.
 """
 
 import argparse
@@ -65,20 +65,26 @@ def det3(m):
     )
 
 
-def measuring_vertex(mets):
+def measuring_vertex(p, mets):
     """Remark 3 as cadapt applies it: the vertex of highest aspect ratio, where ratios within
-    1e-9 of the highest tie; among tied ones the larger metric determinant, then the smaller
-    components in cadapt's order (m00, m01, m11, m02, m12, m22), so that the choice does not
-    depend on the order a tet lists its vertices in."""
+    1e-9 of the highest tie, and among tied ones the vertex whose metric gives the tet at `p`
+    the lowest eta', so that the choice does not depend on the order a tet lists its
+    vertices in."""
     top = max(a for _, a in mets)
     tied = [k for k, (_, a) in enumerate(mets) if a * (1.0 + 1e-9) >= top]
+    return min(tied, key=lambda k: eta_in(p, mets[k][0]))
 
-    def key(k):
-        m = mets[k][0]
-        comps = [m[0][0], m[0][1], m[1][1], m[0][2], m[1][2], m[2][2]]
-        return (-det3(m), comps)
 
-    return min(tied, key=key)
+def eta_in(p, m):
+    """Eq. 10 of the tet at `p` in the constant metric `m` (unsigned volume squared)."""
+    u, v, w = sub(p[1], p[0]), sub(p[2], p[0]), sub(p[3], p[0])
+    vol = (
+        u[0] * (v[1] * w[2] - v[2] * w[1])
+        - u[1] * (v[0] * w[2] - v[2] * w[0])
+        + u[2] * (v[0] * w[1] - v[1] * w[0])
+    ) / 6.0
+    s = sum(quad(m, sub(p[j], p[i])) for i, j in EDGES)
+    return 15552.0 * vol * vol * det3(m) / s**3
 
 
 def sub(a, b):
@@ -120,7 +126,7 @@ def main():
         good_all = 0
         for tv in tets:
             p = [verts[v] for v in tv]
-            best = measuring_vertex([mets[v] for v in tv])
+            best = measuring_vertex(p, [mets[v] for v in tv])
             m = mets[tv[best]][0]
             u, v, w = sub(p[1], p[0]), sub(p[2], p[0]), sub(p[3], p[0])
             vol = (

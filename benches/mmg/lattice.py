@@ -10,8 +10,8 @@ connected by a Delaunay tetrahedralization in those coordinates, where the metri
 identity up to the sphere's curvature: the mesh a metric-conforming mesher aims at. The tets
 of the patch's core (|s| < 4.5, about 0.01 on either side of the front) are measured in
 physical space with the seed's metric (eqs. 17-18): eta' (eq. 10) in the metric of the vertex
-of highest aspect ratio (Remark 3, ties broken by the metrics as cadapt does), edge lengths
-by eq. 6. ARCHITECTURE.md ("The curvature
+of highest aspect ratio (Remark 3; among tied vertices the lowest eta', as cadapt), edge
+lengths by eq. 6. ARCHITECTURE.md ("The curvature
 limit") quotes the table.
 """
 
@@ -81,19 +81,20 @@ def measure(p, tets, core):
     m, aspect = metric(p)
     q = p[tets]
     # Remark 3 as cadapt applies it: the highest aspect ratio, ratios within 1e-9 of it tied
-    # (points on one layer tie exactly), and among tied vertices the larger determinant, so
-    # the choice does not follow the order Delaunay lists a tet's vertices in (cadapt then
-    # compares components, for exactly equal determinants, which do not occur here).
+    # (points on one layer tie exactly), and among tied vertices the lowest eta', so the
+    # choice does not follow the order Delaunay lists a tet's vertices in.
     a = aspect[tets]
     tied = a * (1.0 + 1e-9) >= a.max(axis=1, keepdims=True)
-    dets = np.where(tied, np.linalg.det(m)[tets], -np.inf)
-    frozen = m[tets[np.arange(len(tets)), np.argmax(dets, axis=1)]]
     vol = np.einsum("ni,ni->n", q[:, 1] - q[:, 0], np.cross(q[:, 2] - q[:, 0], q[:, 3] - q[:, 0])) / 6.0
-    squares = 0.0
-    for i, j in itertools.combinations(range(4), 2):
-        d = q[:, j] - q[:, i]
-        squares = squares + np.einsum("ni,nij,nj->n", d, frozen, d)
-    eta = 15552.0 * vol**2 * np.linalg.det(frozen) / squares**3
+    eta = np.full(len(tets), np.inf)
+    for k in range(4):
+        mk = m[tets[:, k]]
+        squares = 0.0
+        for i, j in itertools.combinations(range(4), 2):
+            d = q[:, j] - q[:, i]
+            squares = squares + np.einsum("ni,nij,nj->n", d, mk, d)
+        eta_k = 15552.0 * vol**2 * np.linalg.det(mk) / squares**3
+        eta = np.where(tied[:, k], np.minimum(eta, eta_k), eta)
     pairs = [tets[:, [i, j]] for i, j in itertools.combinations(range(4), 2)]
     edges = np.unique(np.sort(np.concatenate(pairs), axis=1), axis=0)
     edges = edges[core[edges[:, 0]] & core[edges[:, 1]]]

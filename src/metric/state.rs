@@ -1,6 +1,6 @@
 use super::{edge_length, Metric, MetricSource, SourceError};
 use crate::mesh::{Mesh, VertId};
-use crate::quality::{mean_ratio_cubed, most_anisotropic};
+use crate::quality::eta;
 use glam::DVec3;
 
 /// The metric at every vertex of a mesh, with the source that gives new vertices theirs.
@@ -76,14 +76,14 @@ impl<'s> MeshMetric<'s> {
     /// η' (eq. 10, signed) of a tet at positions `pos` whose vertex metrics are `metrics`
     /// with aspect ratios `aspect`, using the metric of the highest aspect ratio (Remark 3).
     pub fn quality_of(pos: [DVec3; 4], metrics: [&Metric; 4], aspect: [f64; 4]) -> f64 {
-        mean_ratio_cubed(pos, metrics[most_anisotropic(aspect, metrics)])
+        eta(pos, metrics, aspect)
     }
     /// η' (signed) of the tet `verts` of `mesh`.
     pub fn quality(&self, mesh: &Mesh, verts: [VertId; 4]) -> f64 {
-        let k = most_anisotropic(
-            verts.map(|v| self.aspect[v.idx()]),
+        eta(
+            verts.map(|v| mesh.coord(v)),
             verts.map(|v| &self.metrics[v.idx()]),
-        );
-        mean_ratio_cubed(verts.map(|v| mesh.coord(v)), &self.metrics[verts[k].idx()])
+            verts.map(|v| self.aspect[v.idx()]),
+        )
     }
 }

@@ -9,7 +9,7 @@
 use crate::cavity::{Cavity, Veto};
 use crate::mesh::{Mesh, Params, VertId};
 use crate::metric::{MeshMetric, Metric};
-use crate::quality::most_anisotropic;
+use crate::quality::is_most_anisotropic;
 use cadapt_geometry::GeometricModel;
 use glam::DVec3;
 
@@ -63,8 +63,9 @@ const MOVES_PER_STEP: usize = 4;
 /// vertices (Remark 3). The search keeps the vertex's own metric (a trial point is within its
 /// star); the chosen point is measured with its true metric when the caller assesses the
 /// cavity, since an analytic metric may be costly to evaluate (a wall distance is a CAD
-/// projection). So which vertex's metric a tet uses does not change during the search, and
-/// it is fixed once here, with the parts of eq. 10 that do not depend on `x`.
+/// projection). So which vertices' metrics a tet may use does not change during the search,
+/// and they are fixed once here (the vertices tied for the highest aspect ratio, of which η'
+/// takes the lowest), with the parts of eq. 10 that do not depend on `x`.
 struct StarTet {
     /// The tet's other three vertices (physical, model units), in an order for which the
     /// signed volume with the moved vertex at `x` is `normal · (x − others[0]) / 6`.
@@ -72,16 +73,16 @@ struct StarTet {
     /// `(others[2] − others[0]) × (others[1] − others[0])`, so that a positive `normal · (x −
     /// others[0])` is a positive tet: model units².
     normal: DVec3,
-    /// The metric η' is measured in.
-    m: Metric,
-    /// `15552 det(m)`: eq. 10's constant times the squared metric volume per physical one.
-    scale: f64,
-    /// Sum of the squared metric lengths of the three edges without the moved vertex.
-    fixed: f64,
+    /// The metrics η' may be measured in (the first `n`), each with `15552 det(m)` (eq. 10's
+    /// constant times the squared metric volume per physical one) and the sum of the squared
+    /// metric lengths of the three edges without the moved vertex.
+    metrics: [(Metric, f64, f64); 4],
+    /// How many of `metrics` are used (1 unless aspect ratios tie).
+    n: usize,
 }
 
 impl StarTet {
-    fn new(p: [DVec3; 4], slot: usize, m: Metric) -> Self {
+    fn new(p: [DVec3; 4], slot: usize, tied: &[Metric]) -> Self {
         // Even permutations of (0, 1, 2, 3) that bring `slot` first keep the orientation:
         // V = det(p_b − x, p_c − x, p_d − x) / 6 with (x, b, c, d) one of them.
         let [b, c, d] = match slot {
@@ -93,36 +94,45 @@ impl StarTet {
         let others = [p[b], p[c], p[d]];
         // det(b − x, c − x, d − x) = (b − x) · ((c − b) × (d − b)) = −(x − b) · n.
         let normal = -(others[1] - others[0]).cross(others[2] - others[0]);
-        let fixed = m.quad(others[1] - others[0])
-            + m.quad(others[2] - others[0])
-            + m.quad(others[2] - others[1]);
+        let mut metrics = [(Metric::IDENTITY, 0.0, 0.0); 4];
+        for (slot, m) in metrics.iter_mut().zip(tied) {
+            let fixed = m.quad(others[1] - others[0])
+                + m.quad(others[2] - others[0])
+                + m.quad(others[2] - others[1]);
+            *slot = (*m, 15552.0 * m.det(), fixed);
+        }
         StarTet {
             others,
             normal,
-            m,
-            scale: 15552.0 * m.det(),
-            fixed,
+            metrics,
+            n: tied.len().clamp(1, 4),
         }
     }
 
     /// η' with the moved vertex at `x`, negative when the tet is inverted there (as
-    /// [`mean_ratio_cubed`], up to rounding).
+    /// [`mean_ratio_cubed`], up to rounding): the lowest over the tied metrics.
     #[inline]
     fn quality(&self, x: DVec3) -> f64 {
         let v = self.normal.dot(x - self.others[0]) / 6.0;
-        let s = self.fixed
-            + self.m.quad(x - self.others[0])
-            + self.m.quad(x - self.others[1])
-            + self.m.quad(x - self.others[2]);
-        if s <= 0.0 {
-            return 0.0;
+        let mut worst = f64::INFINITY;
+        for (m, scale, fixed) in &self.metrics[..self.n] {
+            let s = fixed
+                + m.quad(x - self.others[0])
+                + m.quad(x - self.others[1])
+                + m.quad(x - self.others[2]);
+            let q = if s <= 0.0 {
+                0.0
+            } else {
+                let q = scale * v * v / (s * s * s);
+                if v < 0.0 {
+                    -q
+                } else {
+                    q
+                }
+            };
+            worst = worst.min(q);
         }
-        let q = self.scale * v * v / (s * s * s);
-        if v < 0.0 {
-            -q
-        } else {
-            q
-        }
+        worst
     }
 }
 
@@ -138,11 +148,11 @@ fn star(mesh: &Mesh, field: &MeshMetric, v: VertId) -> Vec<StarTet> {
                 .position(|w| *w == v)
                 .expect("a star tet holds its vertex");
             let a = tv.map(|w| if w == v { asp } else { field.aspect(w) });
-            StarTet::new(
-                mesh.tet_points(*t),
-                slot,
-                *field.at(tv[most_anisotropic(a, tv.map(|w| field.at(w)))]),
-            )
+            let tied: Vec<Metric> = (0..4)
+                .filter(|i| is_most_anisotropic(a, *i))
+                .map(|i| *field.at(tv[i]))
+                .collect();
+            StarTet::new(mesh.tet_points(*t), slot, &tied)
         })
         .collect()
 }
@@ -333,8 +343,11 @@ mod tests {
             DVec3::new(0.3, 0.9, 0.1),
             DVec3::new(0.2, 0.3, 0.8),
         ];
+        // With two tied metrics η' is the lower of the two.
+        let m2 = Metric([9.0, -0.3, 4.0, 0.2, 0.5, 100.0]);
         for slot in 0..4 {
-            let s = StarTet::new(p, slot, m);
+            let s = StarTet::new(p, slot, &[m]);
+            let s2 = StarTet::new(p, slot, &[m, m2]);
             for x in [
                 p[slot],
                 DVec3::new(0.4, 0.4, 0.3),
@@ -344,6 +357,12 @@ mod tests {
                 q[slot] = x;
                 let want = mean_ratio_cubed(q, &m);
                 let got = s.quality(x);
+                let want2 = want.min(mean_ratio_cubed(q, &m2));
+                let got2 = s2.quality(x);
+                assert!(
+                    (got2 - want2).abs() <= 1e-12 * want2.abs().max(1e-12),
+                    "slot {slot}, two metrics: {got2} vs {want2}"
+                );
                 assert!(
                     (got - want).abs() <= 1e-12 * want.abs().max(1e-12),
                     "slot {slot}: {got} vs {want}"
