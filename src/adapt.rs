@@ -50,8 +50,8 @@ pub struct Options {
     /// Fig. 6 lines 1-2 may lower shape, but not below this η' (unless a tet was already
     /// worse): the first coarsening's floor. Default 0.1.
     pub coarsen_floor: f64,
-    /// A tet with η' below this counts as flat and no modification creates one. Default
-    /// 1e-6.
+    /// A tet with η' below this counts as flat, and no modification creates one except in
+    /// place of a flatter tet (`cavity::Rules::flat_limit`). Default 1e-6.
     pub flat: f64,
     /// Shape correction works on the tets with η' below this (seed §3.3). Default 0.2.
     pub sliver_threshold: f64,

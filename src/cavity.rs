@@ -103,7 +103,8 @@ impl Evaluation {
 pub enum Veto {
     /// A new tet would have non-positive physical volume.
     Inverted,
-    /// A new tet would have η' below the flat threshold.
+    /// A new tet would have η' below the flat threshold and below every tet it replaces
+    /// ([`Rules::flat_limit`]).
     Flat,
     /// A new edge would be longer than allowed in metric space.
     TooLong,

@@ -130,7 +130,8 @@ struct Coarsener<'a, 'm, 's> {
 
 /// Coarsen around `short_edges` (Fig. 15 with Figs. 18-19's order). Every applied
 /// modification passed [`crate::cavity::Evaluation::judge`] under `rules`, so no tet is
-/// inverted, none falls below `rules.flat`, no new edge exceeds `rules.l_cap`, and shape
+/// inverted, none falls below `rules.flat` unless it replaces a flatter one, no new edge
+/// exceeds `rules.l_cap`, and shape
 /// follows `rules.quality`. Terminates: every sweep processes at least one vertex, collapses
 /// remove vertices and relocations are capped per vertex. Cost: O(local) per evaluation.
 pub fn coarsen(

@@ -37,10 +37,11 @@ pub fn is_most_anisotropic(aspect: [f64; 4], i: usize) -> bool {
 
 /// Index (0..4) of the vertex whose metric measures the tet at positions `p` (Remark 3): of
 /// highest aspect ratio ([`is_most_anisotropic`]), and among tied vertices the one whose
-/// metric gives the lowest η'. The choice depends on the vertices and not on the order the
-/// tet lists them in, so a tet's η' does not change when its vertices are listed in another
-/// (even) order; and where tied metrics give nearly the same η', so does the choice, whatever
-/// the round-off. Vertices on a wall under a wall-aligned metric tie with differently
+/// metric gives the lowest η' (exactly equal values: by the metrics' components). η' thus
+/// does not change when a tet's vertices are listed in another (even) order, and where tied
+/// metrics give nearly the same η' neither does the value, whatever the round-off; the
+/// chosen vertex (which the sliver analysis projects in) follows the order only where two
+/// tied metrics' η' differ by round-off alone. Vertices on a wall under a wall-aligned metric tie with differently
 /// oriented metrics; with ties to the first listed vertex, listing the tets of an adapted
 /// cube_hole at 1:100 in another even order changed its share of η' > 0.1 from 74.60 % to
 /// 74.02 %.
@@ -54,10 +55,24 @@ pub fn measuring_vertex(p: [DVec3; 4], metrics: [&Metric; 4], aspect: [f64; 4]) 
             .iter()
             .copied()
             .min_by(|a, b| {
-                mean_ratio_cubed(p, metrics[*a]).total_cmp(&mean_ratio_cubed(p, metrics[*b]))
+                let (ma, mb) = (metrics[*a], metrics[*b]);
+                mean_ratio_cubed(p, ma)
+                    .total_cmp(&mean_ratio_cubed(p, mb))
+                    .then_with(|| by_components(ma, mb))
             })
             .unwrap_or(0),
     }
+}
+
+/// A total order on metrics by their components, for metrics that give a tet the same η'
+/// (a mirror-symmetric tet): the metric chosen then still follows the metrics, not the
+/// vertex order.
+fn by_components(a: &Metric, b: &Metric) -> std::cmp::Ordering {
+    a.0.iter()
+        .zip(&b.0)
+        .map(|(x, y)| x.total_cmp(y))
+        .find(|o| o.is_ne())
+        .unwrap_or(std::cmp::Ordering::Equal)
 }
 
 /// η' (eq. 10, signed) of the tet at positions `p` with vertex metrics `metrics` of aspect

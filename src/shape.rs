@@ -737,7 +737,8 @@ impl Steps {
 
 /// Improve the tets below `rules.threshold` (Fig. 21 with Tables 1-2). Every applied
 /// operation strictly raises the worst η' of the tets it replaces, creates no edge longer than
-/// `rules.l_cap` and no tet below `rules.flat`, and keeps every cell on its model entity
+/// `rules.l_cap` and no tet below `rules.flat` (unless in place of a flatter one), and keeps
+/// every cell on its model entity
 /// (boundary vertices it creates are placed on the CAD). Returns the statistics and the new
 /// edges shorter than `rules.l_low` it created, for coarsening.
 pub fn correct_shapes(

@@ -304,9 +304,17 @@ pub fn relocate_vertex(
     }
     if plane.is_some() {
         let h = params[0].is_finite().then_some(params);
-        (x, params) = model
+        let (y, py) = model
             .closest_point(class, x, h)
             .map_err(|_| Veto::Geometry("the point found is not on the face"))?;
+        // A point the trim moved (between a curved trim edge and its chord, say) lies
+        // outside the face: its star was searched at another point.
+        if y.distance(x) > model.tolerance(class) {
+            return Err(Veto::Geometry(
+                "the point found lies outside the face's trim",
+            ));
+        }
+        (x, params) = (y, py);
     }
     Ok(Cavity::move_vertex(mesh, v, x, params))
 }
