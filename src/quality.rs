@@ -26,42 +26,48 @@ pub fn mean_ratio_cubed(p: [DVec3; 4], m: &Metric) -> f64 {
     }
 }
 
-/// Whether vertex `i` of a tet is among those of highest aspect ratio (Remark 3), given the
-/// per-vertex aspect ratios: ratios within 1e-9 relative of the highest count as tied, so the
-/// choice does not hang on eigen-solver round-off.
+/// Which vertices of a tet are of highest aspect ratio (Remark 3), given the per-vertex
+/// aspect ratios: ratios within 1e-9 relative of the highest count as tied, so the choice
+/// does not hang on eigen-solver round-off. A NaN ratio is never among them.
 #[inline]
-pub fn is_most_anisotropic(aspect: [f64; 4], i: usize) -> bool {
+pub fn most_anisotropic(aspect: [f64; 4]) -> [bool; 4] {
     let top = aspect.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    aspect[i] * (1.0 + 1e-9) >= top
+    aspect.map(|a| a * (1.0 + 1e-9) >= top)
 }
 
-/// Index (0..4) of the vertex whose metric measures the tet at positions `p` (Remark 3): of
-/// highest aspect ratio ([`is_most_anisotropic`]), and among tied vertices the one whose
-/// metric gives the lowest η' (exactly equal values: by the metrics' components). η' thus
-/// does not change when a tet's vertices are listed in another (even) order, and where tied
-/// metrics give nearly the same η' neither does the value, whatever the round-off; the
-/// chosen vertex (which the sliver analysis projects in) follows the order only where two
-/// tied metrics' η' differ by round-off alone. Vertices on a wall under a wall-aligned metric tie with differently
-/// oriented metrics; with ties to the first listed vertex, listing the tets of an adapted
-/// cube_hole at 1:100 in another even order changed its share of η' > 0.1 from 74.60 % to
-/// 74.02 %.
+/// The vertex whose metric measures the tet at positions `p` (Remark 3), and η' in it: of
+/// highest aspect ratio ([`most_anisotropic`]), and among tied vertices the one whose metric
+/// gives the lowest η' (exactly equal values: by the metrics' components). η' thus does not
+/// change when a tet's vertices are listed in another (even) order, and where tied metrics
+/// give nearly the same η' neither does the value, whatever the round-off; the chosen vertex
+/// (which the sliver analysis projects in) follows the order only where two tied metrics' η'
+/// differ by round-off alone. Vertices on a wall under a wall-aligned metric tie with
+/// differently oriented metrics; with ties to the first listed vertex, listing the tets of an
+/// adapted cube_hole at 1:100 in another even order changed its share of η' > 0.1 from
+/// 74.60 % to 74.02 %. Without a finite aspect ratio, the first vertex.
+#[inline]
+fn measure(p: [DVec3; 4], metrics: [&Metric; 4], aspect: [f64; 4]) -> (usize, f64) {
+    let tied = most_anisotropic(aspect);
+    let mut best: Option<(usize, f64)> = None;
+    for i in (0..4).filter(|i| tied[*i]) {
+        let q = mean_ratio_cubed(p, metrics[i]);
+        let lower = best.is_none_or(|(b, qb)| {
+            q.total_cmp(&qb)
+                .then_with(|| by_components(metrics[i], metrics[b]))
+                .is_lt()
+        });
+        if lower {
+            best = Some((i, q));
+        }
+    }
+    best.unwrap_or_else(|| (0, mean_ratio_cubed(p, metrics[0])))
+}
+
+/// Index (0..4) of the vertex whose metric measures the tet at positions `p` (see
+/// [`eta`]).
 #[inline]
 pub fn measuring_vertex(p: [DVec3; 4], metrics: [&Metric; 4], aspect: [f64; 4]) -> usize {
-    let tied: Vec<usize> = (0..4).filter(|i| is_most_anisotropic(aspect, *i)).collect();
-    match tied.as_slice() {
-        [] => 0, // NaN aspect ratios: no metric is finite there.
-        [only] => *only,
-        _ => tied
-            .iter()
-            .copied()
-            .min_by(|a, b| {
-                let (ma, mb) = (metrics[*a], metrics[*b]);
-                mean_ratio_cubed(p, ma)
-                    .total_cmp(&mean_ratio_cubed(p, mb))
-                    .then_with(|| by_components(ma, mb))
-            })
-            .unwrap_or(0),
-    }
+    measure(p, metrics, aspect).0
 }
 
 /// A total order on metrics by their components, for metrics that give a tet the same η'
@@ -76,13 +82,13 @@ fn by_components(a: &Metric, b: &Metric) -> std::cmp::Ordering {
 }
 
 /// η' (eq. 10, signed) of the tet at positions `p` with vertex metrics `metrics` of aspect
-/// ratios `aspect`, in the metric [`measuring_vertex`] picks (Remark 3).
+/// ratios `aspect`, in the metric of the vertex of highest aspect ratio (Remark 3); among
+/// vertices tied for it, the lowest of their metrics' values, so η' does not depend on the
+/// order the tet lists its vertices in (the rule and its reason: [`measuring_vertex`]'s
+/// private core, `measure`).
 #[inline]
 pub fn eta(p: [DVec3; 4], metrics: [&Metric; 4], aspect: [f64; 4]) -> f64 {
-    let tied = (0..4).filter(|i| is_most_anisotropic(aspect, *i));
-    tied.map(|i| mean_ratio_cubed(p, metrics[i]))
-        .min_by(f64::total_cmp)
-        .unwrap_or_else(|| mean_ratio_cubed(p, metrics[0]))
+    measure(p, metrics, aspect).1
 }
 
 /// η' of tet `t` of `mesh`, with `metrics` and `aspect` (from [`aspect_ratios`]) indexed by

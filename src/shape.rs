@@ -306,14 +306,30 @@ impl Judge<'_, '_> {
 
     /// The best of `cands` that passes the rules: (worst η' after, candidate).
     fn best_single(&mut self, cands: Vec<(Cavity, Kind)>) -> Option<(f64, Candidate)> {
+        self.best_single_refusing(cands, |_, _| {})
+    }
+
+    /// [`Judge::best_single`], telling `refused` the index in `cands` and the veto of each
+    /// candidate the rules themselves refuse (any veto but a quality drop, which may only mean
+    /// "not better than the best so far").
+    fn best_single_refusing(
+        &mut self,
+        cands: Vec<(Cavity, Kind)>,
+        mut refused: impl FnMut(usize, Veto),
+    ) -> Option<(f64, Candidate)> {
         let mut best: Option<(f64, Candidate)> = None;
-        for (c, k) in cands {
+        for (i, (c, k)) in cands.into_iter().enumerate() {
             // Only a candidate better than the best so far matters: one at most as good is
             // refused as soon as a new tet shows it.
             let bound = best.as_ref().map_or(f64::NEG_INFINITY, |(w, _)| *w);
             match c.assess_above(self.mesh, self.field, &self.cavity_rules, bound) {
                 Ok(e) => best = Some((e.worst_quality, Candidate::Single(c, k))),
-                Err(v) => self.stats.vetoes.add(v),
+                Err(v) => {
+                    if v != Veto::QualityDrop {
+                        refused(i, v);
+                    }
+                    self.stats.vetoes.add(v);
+                }
             }
         }
         best
@@ -426,31 +442,27 @@ impl Judge<'_, '_> {
         // Interior vertices and vertices inside planar model faces only: moving a boundary
         // vertex along a curved face moves its chords, and on the pump housing that left a
         // later boundary vertex that snapping could not place.
-        let mut best: Option<(f64, Candidate)> = None;
+        let mut l3 = Vec::new();
+        let mut moved = Vec::new();
         for v in tv {
             if !self.movable(v) {
                 continue;
             }
-            let c = match self.relocate(v) {
-                Ok(c) => c,
-                Err(veto) => {
-                    self.stats.vetoes.add(veto);
-                    continue;
+            match self.relocate(v) {
+                Ok(c) => {
+                    l3.push((c, Kind::Relocate));
+                    moved.push(v);
                 }
-            };
-            let bound = best.as_ref().map_or(f64::NEG_INFINITY, |(w, _)| *w);
-            match c.assess_above(self.mesh, self.field, &self.cavity_rules, bound) {
-                Ok(e) => best = Some((e.worst_quality, Candidate::Single(c, Kind::Relocate))),
-                Err(veto) => {
-                    // Any veto but a quality drop (which may only mean "not better than
-                    // the best so far") is the rules' refusal of this move, whatever the
-                    // other moves: remembered like a failed search.
-                    if veto != Veto::QualityDrop {
-                        self.failed.push((v, self.mesh.clock(), veto));
-                    }
-                    self.stats.vetoes.add(veto);
-                }
+                Err(veto) => self.stats.vetoes.add(veto),
             }
+        }
+        // A move the rules refuse is refused whatever the other moves: remembered like a
+        // failed search.
+        let clock = self.mesh.clock();
+        let mut refusals = Vec::new();
+        let best = self.best_single_refusing(l3, |i, veto| refusals.push((i, veto)));
+        for (i, veto) in refusals {
+            self.failed.push((moved[i], clock, veto));
         }
         best.map(|(_, c)| c)
     }

@@ -127,15 +127,7 @@ def main():
         for tv in tets:
             p = [verts[v] for v in tv]
             best = measuring_vertex(p, [mets[v] for v in tv])
-            m = mets[tv[best]][0]
-            u, v, w = sub(p[1], p[0]), sub(p[2], p[0]), sub(p[3], p[0])
-            vol = (
-                u[0] * (v[1] * w[2] - v[2] * w[1])
-                - u[1] * (v[0] * w[2] - v[2] * w[0])
-                + u[2] * (v[0] * w[1] - v[1] * w[0])
-            ) / 6.0
-            s = sum(quad(m, sub(p[j], p[i])) for i, j in EDGES)
-            q = 15552.0 * vol * vol * det3(m) / s**3
+            q = eta_in(p, mets[tv[best]][0])
             lengths = [edge_length(p[i], p[j], mets[tv[i]][0], mets[tv[j]][0]) for i, j in EDGES]
             short = min(lengths) < 0.5
             for (i, j), l in zip(EDGES, lengths):

@@ -9,7 +9,7 @@
 use crate::cavity::{Cavity, Veto};
 use crate::mesh::{Mesh, Params, VertId};
 use crate::metric::{MeshMetric, Metric};
-use crate::quality::is_most_anisotropic;
+use crate::quality::most_anisotropic;
 use cadapt_geometry::GeometricModel;
 use glam::DVec3;
 
@@ -82,7 +82,9 @@ struct StarTet {
 }
 
 impl StarTet {
-    fn new(p: [DVec3; 4], slot: usize, tied: &[Metric]) -> Self {
+    /// The star tet at `p` whose vertex `slot` moves, measured in those of `metrics` that are
+    /// `tied` for the highest aspect ratio (where none is, with NaN ratios, η' is 0).
+    fn new(p: [DVec3; 4], slot: usize, metrics: [&Metric; 4], tied: [bool; 4]) -> Self {
         // Even permutations of (0, 1, 2, 3) that bring `slot` first keep the orientation:
         // V = det(p_b − x, p_c − x, p_d − x) / 6 with (x, b, c, d) one of them.
         let [b, c, d] = match slot {
@@ -94,18 +96,20 @@ impl StarTet {
         let others = [p[b], p[c], p[d]];
         // det(b − x, c − x, d − x) = (b − x) · ((c − b) × (d − b)) = −(x − b) · n.
         let normal = -(others[1] - others[0]).cross(others[2] - others[0]);
-        let mut metrics = [(Metric::IDENTITY, 0.0, 0.0); 4];
-        for (slot, m) in metrics.iter_mut().zip(tied) {
+        let mut used = [(Metric::IDENTITY, 0.0, 0.0); 4];
+        let mut n = 0;
+        for (m, _) in metrics.iter().zip(tied).filter(|(_, t)| *t) {
             let fixed = m.quad(others[1] - others[0])
                 + m.quad(others[2] - others[0])
                 + m.quad(others[2] - others[1]);
-            *slot = (*m, 15552.0 * m.det(), fixed);
+            used[n] = (**m, 15552.0 * m.det(), fixed);
+            n += 1;
         }
         StarTet {
             others,
             normal,
-            metrics,
-            n: tied.len().clamp(1, 4),
+            metrics: used,
+            n: n.max(1),
         }
     }
 
@@ -148,11 +152,12 @@ fn star(mesh: &Mesh, field: &MeshMetric, v: VertId) -> Vec<StarTet> {
                 .position(|w| *w == v)
                 .expect("a star tet holds its vertex");
             let a = tv.map(|w| if w == v { asp } else { field.aspect(w) });
-            let tied: Vec<Metric> = (0..4)
-                .filter(|i| is_most_anisotropic(a, *i))
-                .map(|i| *field.at(tv[i]))
-                .collect();
-            StarTet::new(mesh.tet_points(*t), slot, &tied)
+            StarTet::new(
+                mesh.tet_points(*t),
+                slot,
+                tv.map(|w| field.at(w)),
+                most_anisotropic(a),
+            )
         })
         .collect()
 }
@@ -354,8 +359,8 @@ mod tests {
         // With two tied metrics η' is the lower of the two.
         let m2 = Metric([9.0, -0.3, 4.0, 0.2, 0.5, 100.0]);
         for slot in 0..4 {
-            let s = StarTet::new(p, slot, &[m]);
-            let s2 = StarTet::new(p, slot, &[m, m2]);
+            let s = StarTet::new(p, slot, [&m; 4], [true, false, false, false]);
+            let s2 = StarTet::new(p, slot, [&m2, &m, &m, &m], [true, false, true, false]);
             for x in [
                 p[slot],
                 DVec3::new(0.4, 0.4, 0.3),
