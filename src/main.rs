@@ -65,8 +65,9 @@ fn emit(args: fmt::Arguments) -> Result<()> {
     about = "Anisotropic tetrahedral mesh adaptation on CAD models",
     long_about = "Anisotropic tetrahedral mesh adaptation on CAD models by local mesh \
                   modification (Li, Shephard & Beall 2005).\n\nMetric SPEC is a preset \
-                  (`shock:T`, the seed's expanding spherical shock; `iso:H`, uniform size H; \
-                  `wall:HN,HT,W`, for `adapt` and `stats --model`: size HN across the model's curved faces, \
+                  (`shock:T`, the seed's expanding spherical shock; `plane:T`, the same \
+                  front made planar at z = T; `iso:H`, uniform size H; \
+                  `wall:HN,HT,W[,HF]`, for `adapt` and `stats --model`: size HN across the model's curved faces, \
                   growing to HT beyond about W from them, HT along them) or a file: Medit .sol (SolAtVertices type 1 or 3) or Gmsh .msh with a \
                   $NodeData field of 1, 6 or 9 components."
 )]
@@ -153,11 +154,12 @@ struct MetricArgs {
 struct AdaptArgs {
     #[command(flatten)]
     input: ModelMesh,
-    /// The metric: shock:T, iso:H, wall:HN,HT,W, a .sol or a .msh with $NodeData.
-    /// `wall:HN,HT,W` is aligned to the model's curved (non-planar) faces: at a point at
-    /// distance d from the nearest of them, size HT − (HT − HN)·exp(−3d/W) along that face's
-    /// normal (HN on the wall, within 5 % of HT at d = W) and HT across it, model units;
-    /// re-evaluated at every new vertex.
+    /// The metric: shock:T, plane:T, iso:H, wall:HN,HT,W[,HF], a .sol or a .msh with
+    /// $NodeData. `wall:HN,HT,W,HF` is aligned to the model's curved (non-planar) faces: at
+    /// a point at distance d from the nearest of them, size HF − (HF − HN)·exp(−3d/W) along
+    /// that face's normal (HN on the wall, within 5 % of HF at d = W) and HF − (HF −
+    /// HT)·exp(−3d/W) across it, model units (HF defaults to HT); re-evaluated at every new
+    /// vertex.
     #[arg(long, value_name = "SPEC")]
     metric: String,
     /// Output mesh: .msh (MSH 4.1 with classification and parameters) or .mesh (Medit).
@@ -303,7 +305,7 @@ struct StatsArgs {
     #[arg(long, value_name = "OUT.sol")]
     write_sol: Option<PathBuf>,
     /// Also measure how far the mesh's boundary vertices lie from this CAD model's faces
-    /// (no classification needed); with it the metric may be `wall:HN,HT,W`.
+    /// (no classification needed); with it the metric may be `wall:HN,HT,W[,HF]`.
     #[arg(long, value_name = "CAD")]
     model: Option<PathBuf>,
     #[command(flatten)]

@@ -36,9 +36,9 @@ pub fn load_metric(
     load_metric_with_model(spec, mesh_path, mesh_file, None)
 }
 
-/// [`load_metric`], and with a model also `wall:HN,HT,W` ([`super::WallMetric`]: size HN
-/// across the model's curved faces, growing to HT at distances beyond about W, HT along
-/// them; model units), which borrows the model.
+/// [`load_metric`], and with a model also `wall:HN,HT,W[,HF]` ([`super::WallMetric`]: size HN
+/// across the model's curved faces and HT along them, both growing to HF (default HT) at
+/// distances beyond about W; model units), which borrows the model.
 pub fn load_metric_with_model<'m>(
     spec: &str,
     mesh_path: &Path,
@@ -85,7 +85,7 @@ pub fn load_metric_with_model<'m>(
         }
         _ => Err(LoadError::Source(SourceError::BadSpec {
             spec: spec.to_string(),
-            why: "neither a preset (shock:T, iso:H, wall:HN,HT,W) nor a .sol or .msh file".into(),
+            why: "neither a preset (shock:T, plane:T, iso:H, wall:HN,HT,W[,HF]) nor a .sol or .msh file".into(),
         })),
     }
 }

@@ -12,7 +12,7 @@ mod wall;
 pub use length::{edge_length, edge_length_quadrature, metric_midpoint, midpoint_parameter};
 pub use load::{load_metric, load_metric_with_model, LoadError};
 pub use source::{
-    check_vertex_metrics, parse_preset, AnalyticMetric, Isotropic, MetricSource, Shock,
+    check_vertex_metrics, parse_preset, AnalyticMetric, Isotropic, MetricSource, Planar, Shock,
     SourceError, VertexField, SIZE_RANGE,
 };
 pub use state::MeshMetric;

@@ -216,6 +216,38 @@ impl AnalyticMetric for Shock {
     }
 }
 
+/// The seed's example 4.1 made planar (its footnote 3, "planar anisotropy over the cubic
+/// domain"): eq. 18 with the radius `r` replaced by the coordinate `z`, so the front is the
+/// plane `z = t`. Size `h_z = 0.125 (1 − exp(−3 |z² − t²|)) + 0.00125` along z and 0.125
+/// along x and y. Lengths in model units. Being analytic, it is evaluated exactly at every
+/// new vertex, as [`Shock`] is.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Planar {
+    /// The front's height `t`, model units.
+    pub t: f64,
+}
+
+impl Planar {
+    /// The size along x and y, model units.
+    pub const H_TANGENTIAL: f64 = Shock::H_TANGENTIAL;
+
+    /// The desired size along z at height `z`, model units (eq. 18 with `r → z`).
+    pub fn normal_size(&self, z: f64) -> f64 {
+        Shock { t: self.t }.radial_size(z)
+    }
+}
+
+impl AnalyticMetric for Planar {
+    fn at(&self, x: DVec3) -> Metric {
+        let lt = 1.0 / (Self::H_TANGENTIAL * Self::H_TANGENTIAL);
+        let hz = self.normal_size(x.z);
+        Metric([lt, 0.0, lt, 0.0, 0.0, 1.0 / (hz * hz)])
+    }
+    fn describe(&self) -> String {
+        format!("plane:{}", self.t)
+    }
+}
+
 /// A per-vertex field read from a file (`.sol` or MSH `$NodeData`), values in the mesh's
 /// vertex order; new vertices get the log-Euclidean mean of their parents.
 #[derive(Clone, Debug)]
@@ -305,7 +337,7 @@ impl MetricSource for VertexField {
     }
 }
 
-/// Parse a preset specification: `shock:T` or `iso:H`. Returns None when `spec` is not a
+/// Parse a preset specification: `shock:T`, `plane:T` or `iso:H`. Returns None when `spec` is not a
 /// preset name (then it is a file path). `wall:HN,HT,W` needs the model and is refused here
 /// with a message saying so; [`super::load_metric_with_model`] builds it.
 pub fn parse_preset(spec: &str) -> Option<Result<Box<dyn MetricSource>, SourceError>> {
@@ -326,6 +358,7 @@ pub fn parse_preset(spec: &str) -> Option<Result<Box<dyn MetricSource>, SourceEr
     };
     Some(match name {
         "shock" => value().map(|t| Box::new(Shock { t }) as Box<dyn MetricSource>),
+        "plane" => value().map(|t| Box::new(Planar { t }) as Box<dyn MetricSource>),
         "iso" => value().and_then(|h| {
             Isotropic::new(h)
                 .map(|m| Box::new(m) as Box<dyn MetricSource>)
@@ -340,7 +373,7 @@ pub fn parse_preset(spec: &str) -> Option<Result<Box<dyn MetricSource>, SourceEr
                 .into(),
         )),
         _ => Err(bad(format!(
-            "unknown preset `{name}` (known: shock:T, iso:H, wall:HN,HT,W)"
+            "unknown preset `{name}` (known: shock:T, plane:T, iso:H, wall:HN,HT,W[,HF])"
         ))),
     })
 }
@@ -362,6 +395,25 @@ mod tests {
         let o = s.at(DVec3::ZERO);
         assert!((o.desired_length(DVec3::new(1.0, 2.0, 3.0)) - 0.125).abs() < 1e-12);
         assert!(Metric::from_components(s.at(DVec3::new(0.1, 0.7, 0.2)).0).is_ok());
+    }
+
+    #[test]
+    fn the_planar_shock_follows_eq18_along_z() {
+        let p = Planar { t: 0.6 };
+        let on = p.at(DVec3::new(0.3, 0.9, 0.6));
+        assert!((on.desired_length(DVec3::Z) - 0.00125).abs() < 1e-15);
+        assert!((on.desired_length(DVec3::X) - 0.125).abs() < 1e-12);
+        assert!((on.desired_length(DVec3::new(1.0, 1.0, 0.0)) - 0.125).abs() < 1e-12);
+        let z: f64 = 0.2;
+        let hz = 0.125 * (1.0 - (-3.0 * (z * z - 0.36).abs()).exp()) + 0.00125;
+        let m = p.at(DVec3::new(0.7, 0.1, z));
+        assert!((m.desired_length(DVec3::Z) - hz).abs() < 1e-12);
+        // x and y do not matter.
+        assert_eq!(m, p.at(DVec3::new(0.0, 0.5, z)));
+        assert_eq!(
+            parse_preset("plane:0.6").unwrap().unwrap().describe(),
+            "plane:0.6"
+        );
     }
 
     #[test]

@@ -1,4 +1,5 @@
-//! An analytic anisotropic metric aligned to the curved walls of a CAD model (`wall:HN,HT,W`):
+//! An analytic anisotropic metric aligned to the curved walls of a CAD model
+//! (`wall:HN,HT,W[,HF]`):
 //! fine across the wall, coarse along it, the "strongly anisotropic metric aligned to the
 //! wall of a curved model" of issue 8's snapping and benchmark cases.
 //!
@@ -7,12 +8,17 @@
 //! and `n` that face's unit normal at `p`. The metric is
 //!
 //! ```text
-//! T(x) = I / HT² + (1 / h_n(d)² − 1 / HT²) n nᵀ,    h_n(d) = HT − (HT − HN) exp(−3 d / W)
+//! T(x) = I / h_t(d)² + (1 / h_n(d)² − 1 / h_t(d)²) n nᵀ,
+//! h_n(d) = HF − (HF − HN) exp(−3 d / W),    h_t(d) = HF − (HF − HT) exp(−3 d / W)
 //! ```
 //!
-//! so the desired size is `HN` along the normal on the wall, grows smoothly (C∞ in `d`) to
-//! within 5 % of `HT` at `d = W`, and is `HT` in the tangential directions everywhere. Lengths
-//! are model units. Being analytic, it is re-evaluated exactly at every new vertex.
+//! so the desired size is `HN` along the normal and `HT` along the wall on the wall, and both
+//! grow smoothly (C∞ in `d`) to within 5 % of the far-field size `HF` at `d = W`. Without `HF`
+//! it is `HT`: the tangential size is then `HT` everywhere (the three-number form). A far
+//! field coarser than the wall's tangential size is what a boundary layer within the
+//! curvature limit (`HT² ≤ 2 R HN`, ARCHITECTURE's "The curvature limit") needs, so that the
+//! fine tangential size stays near the wall. Lengths are model units. Being analytic, it is
+//! re-evaluated exactly at every new vertex.
 
 use super::{AnalyticMetric, Metric, SourceError, SIZE_RANGE};
 use cadapt_geometry::{GeomEntity, GeometricModel};
@@ -25,7 +31,10 @@ pub struct WallMetric<'m> {
     walls: Vec<(GeomEntity, [DVec3; 2])>,
     hn: f64,
     ht: f64,
+    hf: f64,
     w: f64,
+    /// The largest |principal curvature| sampled on the walls, 1 / model units.
+    max_curvature: f64,
 }
 
 /// Where the nearest wall is, for [`WallMetric::nearest_wall`].
@@ -45,18 +54,34 @@ pub struct WallFoot {
 const PLANARITY_SAMPLES: usize = 5;
 
 impl<'m> WallMetric<'m> {
-    /// The metric of sizes `hn` (normal, at the wall) and `ht` (tangential, and normal far
-    /// from the wall) with growth distance `w`, all model units, over `model`'s non-planar
-    /// faces. Requires `0 < hn ≤ ht` in [`SIZE_RANGE`], `w > 0`, and at least one face whose
-    /// principal curvatures, sampled on a 5 × 5 grid of its parameter range, are not all
-    /// below `1e-9 / size` (size: the model's bounding-box diagonal).
+    /// The metric of sizes `hn` (normal, at the wall) and `ht` (tangential, and both
+    /// directions far from the wall) with growth distance `w`, all model units, over
+    /// `model`'s non-planar faces. Requires `0 < hn ≤ ht` in [`SIZE_RANGE`], `w > 0`, and at
+    /// least one face whose principal curvatures, sampled on a 5 × 5 grid of its parameter
+    /// range, are not all below `1e-9 / size` (size: the model's bounding-box diagonal).
     pub fn new(
         model: &'m dyn GeometricModel,
         hn: f64,
         ht: f64,
         w: f64,
     ) -> Result<Self, SourceError> {
-        let spec = format!("wall:{hn},{ht},{w}");
+        Self::with_far_field(model, hn, ht, w, ht)
+    }
+
+    /// [`WallMetric::new`] with a far-field size `hf ≥ ht` (model units) that both desired
+    /// sizes grow to away from the wall (see the module documentation).
+    pub fn with_far_field(
+        model: &'m dyn GeometricModel,
+        hn: f64,
+        ht: f64,
+        w: f64,
+        hf: f64,
+    ) -> Result<Self, SourceError> {
+        let spec = if hf == ht {
+            format!("wall:{hn},{ht},{w}")
+        } else {
+            format!("wall:{hn},{ht},{w},{hf}")
+        };
         let bad = |why: String| SourceError::BadSpec {
             spec: spec.clone(),
             why,
@@ -69,7 +94,12 @@ impl<'m> WallMetric<'m> {
                 "the normal size HN = {hn} is larger than the tangential size HT = {ht}"
             )));
         }
-        if hn < SIZE_RANGE.0 || ht > SIZE_RANGE.1 {
+        if !(hf.is_finite() && hf >= ht) {
+            return Err(bad(format!(
+                "the far-field size HF = {hf} is smaller than the tangential size HT = {ht}"
+            )));
+        }
+        if hn < SIZE_RANGE.0 || hf > SIZE_RANGE.1 {
             return Err(bad(format!(
                 "sizes outside {:e}..{:e} model units",
                 SIZE_RANGE.0, SIZE_RANGE.1
@@ -88,12 +118,15 @@ impl<'m> WallMetric<'m> {
         }
         let size = (hi - lo).length();
         let mut walls = Vec::new();
+        let mut k_max = 0.0f64;
         for (f, b) in faces {
             if model.is_degenerate(f) {
                 continue;
             }
-            if max_curvature(model, f).map_err(geom)? * size > 1e-9 {
+            let k = max_curvature(model, f).map_err(geom)?;
+            if k * size > 1e-9 {
                 walls.push((f, b));
+                k_max = k_max.max(k);
             }
         }
         if walls.is_empty() {
@@ -106,8 +139,18 @@ impl<'m> WallMetric<'m> {
             walls,
             hn,
             ht,
+            hf,
             w,
+            max_curvature: k_max,
         })
+    }
+
+    /// κ = HT² / (2 R HN) at the most curved point sampled on the walls (R = 1 / |k|max):
+    /// the normal part, in normal sizes, of a chord one tangential size long between two
+    /// points of the wall. Above 1 the tets on the wall cannot be both sized and well shaped
+    /// (ARCHITECTURE's "The curvature limit"). Dimensionless.
+    pub fn curvature_ratio(&self) -> f64 {
+        self.ht * self.ht * self.max_curvature / (2.0 * self.hn)
     }
 
     /// The faces the metric follows (those found non-planar), in tag order.
@@ -117,7 +160,12 @@ impl<'m> WallMetric<'m> {
 
     /// The desired size along the wall normal at distance `d` from the wall, model units.
     pub fn normal_size(&self, d: f64) -> f64 {
-        self.ht - (self.ht - self.hn) * (-3.0 * d.max(0.0) / self.w).exp()
+        self.hf - (self.hf - self.hn) * (-3.0 * d.max(0.0) / self.w).exp()
+    }
+
+    /// The desired size along the wall at distance `d` from the wall, model units.
+    pub fn tangential_size(&self, d: f64) -> f64 {
+        self.hf - (self.hf - self.ht) * (-3.0 * d.max(0.0) / self.w).exp()
     }
 
     /// The closest point of the non-planar faces to `x` (faces whose bounding box is farther
@@ -168,13 +216,15 @@ impl<'m> WallMetric<'m> {
 }
 
 impl AnalyticMetric for WallMetric<'_> {
-    /// The metric at `x`; isotropic `HT` where no wall could be found (every projection
+    /// The metric at `x`; isotropic `HF` where no wall could be found (every projection
     /// failed, or the normal is undefined at a point on the wall).
     fn at(&self, x: DVec3) -> Metric {
-        let lt = 1.0 / (self.ht * self.ht);
         let Some(foot) = self.nearest_wall(x) else {
-            return Metric([lt, 0.0, lt, 0.0, 0.0, lt]);
+            let lf = 1.0 / (self.hf * self.hf);
+            return Metric([lf, 0.0, lf, 0.0, 0.0, lf]);
         };
+        let ht = self.tangential_size(foot.distance);
+        let lt = 1.0 / (ht * ht);
         let h = self.normal_size(foot.distance);
         let c = 1.0 / (h * h) - lt;
         let n = foot.normal;
@@ -188,7 +238,11 @@ impl AnalyticMetric for WallMetric<'_> {
         ])
     }
     fn describe(&self) -> String {
-        format!("wall:{},{},{}", self.hn, self.ht, self.w)
+        if self.hf == self.ht {
+            format!("wall:{},{},{}", self.hn, self.ht, self.w)
+        } else {
+            format!("wall:{},{},{},{}", self.hn, self.ht, self.w, self.hf)
+        }
     }
 }
 
@@ -221,7 +275,8 @@ fn max_curvature(
     Ok(k)
 }
 
-/// Parse `wall:HN,HT,W` against `model`; None when `spec` is not a wall preset.
+/// Parse `wall:HN,HT,W` or `wall:HN,HT,W,HF` against `model`; None when `spec` is not a
+/// wall preset.
 pub fn parse_wall<'m>(
     spec: &str,
     model: &'m dyn GeometricModel,
@@ -231,9 +286,11 @@ pub fn parse_wall<'m>(
     let nums: Result<Vec<f64>, _> = v.iter().map(|s| s.parse::<f64>()).collect();
     Some(match nums {
         Ok(n) if n.len() == 3 => WallMetric::new(model, n[0], n[1], n[2]),
+        Ok(n) if n.len() == 4 => WallMetric::with_far_field(model, n[0], n[1], n[2], n[3]),
         _ => Err(SourceError::BadSpec {
             spec: spec.to_string(),
-            why: "expected wall:HN,HT,W (three numbers, model units)".into(),
+            why: "expected wall:HN,HT,W or wall:HN,HT,W,HF (three or four numbers, model units)"
+                .into(),
         }),
     })
 }
@@ -286,6 +343,23 @@ mod tests {
         assert!(w.normal_size(0.05) > 0.095 && w.normal_size(0.05) < 0.1);
         let (h, ..) = sizes(&w.at(DVec3::new(0.95, 0.95, 0.5)), DVec3::X);
         assert!((h - 0.1).abs() < 1e-6, "{h}");
+    }
+
+    #[test]
+    fn a_far_field_size_coarsens_both_directions_away_from_the_wall() {
+        let m = model("cube_hole");
+        let w = parse_wall("wall:0.001,0.02,0.05,0.1", &m).unwrap().unwrap();
+        assert_eq!(w.describe(), "wall:0.001,0.02,0.05,0.1");
+        // On the wall: HN across, HT along.
+        let (hn, h1, h2) = sizes(&w.at(DVec3::new(0.75, 0.5, 0.5)), DVec3::X);
+        assert!((hn - 0.001).abs() < 1e-12 && (h1 - 0.02).abs() < 1e-12, "{hn} {h1}");
+        assert!((h2 - 0.02).abs() < 1e-12);
+        // Far from it: both near HF.
+        let (hn, h1, _) = sizes(&w.at(DVec3::new(0.98, 0.98, 0.5)), DVec3::X);
+        assert!(hn > 0.095 && hn < 0.1 && h1 > 0.095 && h1 < 0.1, "{hn} {h1}");
+        // R = 0.25: κ = HT² / (2 R HN) = 0.8.
+        assert!((w.curvature_ratio() - 0.8).abs() < 1e-6, "{}", w.curvature_ratio());
+        assert!(parse_wall("wall:0.001,0.02,0.05,0.01", &m).unwrap().is_err());
     }
 
     #[test]
