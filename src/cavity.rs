@@ -238,8 +238,9 @@ impl Rules {
 }
 
 impl Evaluation {
-    /// Accept or refuse under `rules`, checking in the order classification, inversion,
-    /// flatness, length, shape.
+    /// Accept or refuse under `rules`, checking in the order of what each figure costs to
+    /// measure: classification, inversion (signed volumes), length (two metrics per new
+    /// edge), flatness, shape (η', a metric per tied vertex per new tet).
     pub fn judge(&self, rules: &Rules) -> Result<(), Veto> {
         if !self.classification_ok {
             return Err(Veto::Classification("a new cell leaves its model entity"));
@@ -250,11 +251,11 @@ impl Evaluation {
         if self.min_volume <= 0.0 || self.worst_quality <= 0.0 {
             return Err(Veto::Inverted);
         }
-        if self.worst_quality < rules.flat_limit(self.worst_quality_before) {
-            return Err(Veto::Flat);
-        }
         if self.max_length > rules.max_length {
             return Err(Veto::TooLong);
+        }
+        if self.worst_quality < rules.flat_limit(self.worst_quality_before) {
+            return Err(Veto::Flat);
         }
         if rules
             .quality
@@ -348,7 +349,8 @@ impl Undo {
             field.set(*v, *m);
         }
         for (tv, r) in &self.removed_tets {
-            mesh.add_tet(*tv, *r);
+            let t = mesh.add_tet(*tv, *r);
+            field.remember_tet(mesh, t);
         }
         for (fv, face) in &self.removed_tris {
             mesh.add_tri(*fv, *face);
@@ -382,6 +384,19 @@ fn packed(v: V) -> u64 {
 fn packed_key(a: V, b: V) -> u128 {
     let (a, b) = key(a, b);
     (u128::from(packed(a)) << 64) | u128::from(packed(b))
+}
+
+/// How far [`Cavity::evaluate_until`] goes before it refuses.
+#[derive(Clone, Copy)]
+enum Mode<'r> {
+    /// Every figure, no refusal.
+    Full,
+    /// Judged under the rules in [`Evaluation::judge`]'s order: volumes, lengths (unless
+    /// the flag says the caller measured them), then η', stopping at the first that refuses.
+    Judge(&'r Rules, bool),
+    /// Volumes, then η' refused at the first new tet no better than the bound (or that the
+    /// rules refuse), then lengths.
+    Above(&'r Rules, f64),
 }
 
 impl Cavity {
@@ -425,26 +440,50 @@ impl Cavity {
     /// Measure the cavity without changing the mesh. Cost: O(cells of the cavity) metric
     /// evaluations (new vertices' metrics come from the field's source).
     pub fn evaluate(&self, mesh: &Mesh, field: &MeshMetric) -> Evaluation {
-        match self.evaluate_until(mesh, field, None::<fn(f64, f64, f64) -> Option<Veto>>, None) {
+        match self.evaluate_until(mesh, field, Mode::Full) {
             Ok(e) => e,
             Err(_) => unreachable!("no early refusal asked for"),
         }
     }
 
-    /// [`Cavity::evaluate`], or with `refuse` an evaluation that stops early: with the veto
-    /// `refuse(q, volume, worst_before)` returns for a new tet of η' `q` and signed volume
-    /// `volume` (`worst_before`: the worst η' of the removed tets), before the other new tets
-    /// and the new edges are measured. Most candidate modifications fail on shape; this saves
-    /// their cost. With `exact` rules, a classification or slit fault is named first and a
-    /// flat cavity is refused before its edges are measured, so the veto is the one
-    /// [`Evaluation::judge`] names under them on a full evaluation.
+    /// [`Cavity::evaluate`], stopping early as `mode` asks (see [`Mode`]). The cheap figures
+    /// come first: the new tets' signed volumes (no metric needed), then, judging under
+    /// rules, the new edges' metric lengths, and η' last (a metric per tied vertex per tet).
     fn evaluate_until(
         &self,
         mesh: &Mesh,
         field: &MeshMetric,
-        refuse: Option<impl Fn(f64, f64, f64) -> Option<Veto>>,
-        exact: Option<&Rules>,
+        mode: Mode,
     ) -> Result<Evaluation, Veto> {
+        let positions: Vec<[DVec3; 4]> = self
+            .add_tets
+            .iter()
+            .map(|(tv, _)| tv.map(|v| self.pos(mesh, v)))
+            .collect();
+        let min_volume = positions
+            .iter()
+            .map(|p| crate::mesh::signed_volume(*p))
+            .fold(f64::INFINITY, f64::min);
+        let mut e = Evaluation {
+            min_volume,
+            worst_quality: f64::INFINITY,
+            worst_quality_before: f64::INFINITY,
+            max_length: 0.0,
+            min_length: f64::INFINITY,
+            classification_ok: true,
+            slit_ok: self.keeps_slits(mesh),
+        };
+        // Under rules, a fault of classification or slits is named before any other, as
+        // `judge` names it.
+        let fault = |e: &Evaluation, veto: Veto| -> Veto {
+            match mode {
+                Mode::Judge(..) => self.first_fault(mesh, e).unwrap_or(veto),
+                _ => veto,
+            }
+        };
+        if !matches!(mode, Mode::Full) && min_volume <= 0.0 {
+            return Err(fault(&e, Veto::Inverted));
+        }
         let new_metrics: Vec<Metric> = self
             .new_verts
             .iter()
@@ -470,45 +509,61 @@ impl Cavity {
                 V::New(i) => new_aspect[i],
             }
         };
+        if let Mode::Judge(rules, true) = mode {
+            self.measure_edges(mesh, &metric, &mut e);
+            if e.max_length > rules.max_length {
+                return Err(fault(&e, Veto::TooLong));
+            }
+        }
+        e.worst_quality_before = self
+            .remove_tets
+            .iter()
+            .map(|t| field.tet_quality(mesh, *t))
+            .fold(f64::INFINITY, f64::min);
+        for ((tv, _), p) in self.add_tets.iter().zip(&positions) {
+            let m = tv.map(metric);
+            let q = MeshMetric::quality_of(*p, [&m[0], &m[1], &m[2], &m[3]], tv.map(aspect));
+            e.worst_quality = e.worst_quality.min(q);
+            let refused = match mode {
+                Mode::Full => None,
+                Mode::Judge(rules, _) => {
+                    if q <= 0.0 {
+                        Some(Veto::Inverted)
+                    } else {
+                        (q < rules.flat_limit(e.worst_quality_before)).then_some(Veto::Flat)
+                    }
+                }
+                Mode::Above(rules, bound) => {
+                    if q <= 0.0 {
+                        Some(Veto::Inverted)
+                    } else if q < rules.flat_limit(e.worst_quality_before) {
+                        Some(Veto::Flat)
+                    } else {
+                        // The worst new η' is at most `q`: a tet the rule refuses refuses the
+                        // cavity.
+                        (q <= bound || !rules.quality.allows(q, e.worst_quality_before))
+                            .then_some(Veto::QualityDrop)
+                    }
+                }
+            };
+            if let Some(veto) = refused {
+                return Err(fault(&e, veto));
+            }
+        }
+        if !matches!(mode, Mode::Judge(..)) {
+            self.measure_edges(mesh, &metric, &mut e);
+        }
+        e.classification_ok = self.classification_ok(mesh);
+        Ok(e)
+    }
+
+    /// Every new edge's metric length into `e`: each edge of a new tet that is not an edge of
+    /// a removed tet, or that ends at a new or moved vertex.
+    fn measure_edges(&self, mesh: &Mesh, metric: &impl Fn(V) -> Metric, e: &mut Evaluation) {
         let changed = |v: V| match v {
             V::New(_) => true,
-            V::Old(x) => moved_index(x).is_some(),
+            V::Old(x) => self.moved(x).is_some(),
         };
-        let mut e = Evaluation {
-            min_volume: f64::INFINITY,
-            worst_quality: f64::INFINITY,
-            worst_quality_before: self
-                .remove_tets
-                .iter()
-                .map(|t| field.quality(mesh, mesh.tet(*t)))
-                .fold(f64::INFINITY, f64::min),
-            max_length: 0.0,
-            min_length: f64::INFINITY,
-            classification_ok: true,
-            slit_ok: self.keeps_slits(mesh),
-        };
-        for (tv, _) in &self.add_tets {
-            let p = tv.map(|v| self.pos(mesh, v));
-            let m = tv.map(metric);
-            let vol = crate::mesh::signed_volume(p);
-            e.min_volume = e.min_volume.min(vol);
-            let q = MeshMetric::quality_of(p, [&m[0], &m[1], &m[2], &m[3]], tv.map(aspect));
-            e.worst_quality = e.worst_quality.min(q);
-            if let Some(veto) = refuse
-                .as_ref()
-                .and_then(|r| r(q, vol, e.worst_quality_before))
-            {
-                return Err(match exact {
-                    Some(_) => self.first_fault(mesh, &e).unwrap_or(veto),
-                    None => veto,
-                });
-            }
-        }
-        if let Some(rules) = exact {
-            if e.worst_quality < rules.flat_limit(e.worst_quality_before) {
-                return Err(self.first_fault(mesh, &e).unwrap_or(Veto::Flat));
-            }
-        }
         let mut old_edges: Vec<u128> = self
             .remove_tets
             .iter()
@@ -531,7 +586,6 @@ impl Cavity {
                 }
             }
         }
-        e.classification_ok = self.classification_ok(mesh);
         edges.sort_unstable_by_key(|(pk, _)| *pk);
         edges.dedup_by_key(|(pk, _)| *pk);
         for (_, (x, y)) in edges {
@@ -544,7 +598,6 @@ impl Cavity {
             e.max_length = e.max_length.max(l);
             e.min_length = e.min_length.min(l);
         }
-        Ok(e)
     }
 
     /// Whether every new cell's vertices lie in the closure of its entity (Fig. 14).
@@ -668,27 +721,40 @@ impl Cavity {
         true
     }
 
-    /// [`Cavity::evaluate`], then [`Evaluation::judge`] under `rules`.
+    /// [`Cavity::evaluate`], then [`Evaluation::judge`] under `rules`, stopping at the first
+    /// figure that refuses it, in [`Evaluation::judge`]'s order, so the veto is the one
+    /// `judge` names on a full evaluation. The cheap figures come first: volumes, then
+    /// lengths, then η'.
     pub fn assess(
         &self,
         mesh: &Mesh,
         field: &MeshMetric,
         rules: &Rules,
     ) -> Result<Evaluation, Veto> {
-        // Classification, slits, inversion and flatness are judged as soon as known, in
-        // `judge`'s order, so the veto is the one `judge` names on a full evaluation.
-        let inverted =
-            |q: f64, vol: f64, _: f64| (q <= 0.0 || vol <= 0.0).then_some(Veto::Inverted);
-        let e = self.evaluate_until(mesh, field, Some(inverted), Some(rules))?;
+        let e = self.evaluate_until(mesh, field, Mode::Judge(rules, true))?;
+        e.judge(rules).map(|()| e)
+    }
+
+    /// [`Cavity::assess`] for a caller that has checked every new edge against
+    /// `rules.max_length` itself ([`crate::ops::collapse_edge_within`]): the lengths are not
+    /// measured again, and the evaluation's `max_length` and `min_length` are left at 0 and
+    /// ∞.
+    pub fn assess_measured(
+        &self,
+        mesh: &Mesh,
+        field: &MeshMetric,
+        rules: &Rules,
+    ) -> Result<Evaluation, Veto> {
+        let e = self.evaluate_until(mesh, field, Mode::Judge(rules, false))?;
         e.judge(rules).map(|()| e)
     }
 
     /// [`Cavity::assess`], also refusing (as a quality drop) a cavity whose worst new η' is
     /// at most `bound`: the caller keeps only a candidate better than one it has. A cavity
-    /// refused on shape stops being evaluated at its first new tet that fails, so its veto
-    /// may be the shape one where [`Cavity::assess`] would have named another fault first
-    /// (a caller whose next step depends on the veto's kind, as coarsening's fallbacks do,
-    /// uses `assess`); what is accepted does not change.
+    /// refused on shape stops being evaluated at its first new tet that fails, before its
+    /// edges are measured, so its veto may be the shape one where [`Cavity::assess`] would
+    /// have named another fault first (a caller whose next step depends on the veto's kind,
+    /// as coarsening's fallbacks do, uses `assess`); what is accepted does not change.
     pub fn assess_above(
         &self,
         mesh: &Mesh,
@@ -696,18 +762,8 @@ impl Cavity {
         rules: &Rules,
         bound: f64,
     ) -> Result<Evaluation, Veto> {
-        let refuse = |q: f64, vol: f64, before: f64| -> Option<Veto> {
-            if q <= 0.0 || vol <= 0.0 {
-                return Some(Veto::Inverted);
-            }
-            if q < rules.flat_limit(before) {
-                return Some(Veto::Flat);
-            }
-            // The worst new η' is at most `q`: a tet the rule refuses refuses the cavity.
-            (q <= bound || !rules.quality.allows(q, before)).then_some(Veto::QualityDrop)
-        };
         // Every new tet beat `bound`, so the worst does.
-        let e = self.evaluate_until(mesh, field, Some(refuse), None)?;
+        let e = self.evaluate_until(mesh, field, Mode::Above(rules, bound))?;
         e.judge(rules).map(|()| e)
     }
 
@@ -776,6 +832,7 @@ impl Cavity {
         }
         for (tv, r) in &self.add_tets {
             let t = mesh.add_tet(tv.map(id), *r);
+            field.remember_tet(mesh, t);
             out.tets.push(t);
         }
         let mut tris = Vec::new();

@@ -1,23 +1,46 @@
 //! Coarsening (seed §3.2, Figs. 15, 18 and 19): eliminate edges shorter than `L_low` in
 //! metric space by collapsing, for each vertex of a dynamic list, its shortest edge with the
 //! vertex removed; where that would create an edge longer than the cap the vertex is
-//! relocated instead, and where it would create a flat or inverted tet a swap-then-collapse
-//! compound (Fig. 13) is tried. Vertices are taken "topologically every other one" (Figs.
-//! 18-19): after a change, the neighbours are tagged *not collapsible* for the rest of the
-//! sweep, and only vertices next to a tagged one are processed until the sweep ends.
+//! relocated instead, and where it would create a flat or inverted tet a merge at a point of
+//! the edge or a swap-then-collapse compound (Fig. 13) is tried. Vertices are taken
+//! "topologically every other one" (Figs. 18-19): after a change, the neighbours are tagged
+//! *not collapsible* for the rest of the sweep.
+//!
+//! **Rounds, in parallel.** A sweep works through the list in rounds. A round takes, in list
+//! order, the vertices whose regions (the tets around the vertex and its neighbours, all
+//! that processing a vertex reads or changes) share no tet with those of the vertices taken
+//! before it, among the first [`ROUND_SCAN`] waiting; the others wait for the next round.
+//! What each taken vertex's processing decides (Fig. 15 lines 13-29: its shortest edge, the
+//! relocation and merge fallbacks, its other short edges) only reads the mesh, and is found
+//! for the whole round on the rayon pool; the decisions are then applied in list order on
+//! the calling thread, where the one fallback that changes the mesh to try it (the swap
+//! before a collapse, applied and undone) runs too. Regions are disjoint, so a decision
+//! still holds at its turn; the rounds are made the same way for any number of threads, so
+//! the result does not depend on it (tested). Taken vertices are never neighbours, and a
+//! change tags its neighbours not collapsible until the sweep ends: the seed's order.
+//!
+//! **No refusal is judged twice.** A refused vertex is processed again only after a change
+//! beside it (a neighbour collapsed or moved) has tagged it unprocessed, and that change
+//! rebuilt tets of its region, which is all its processing reads: so the same judgement is
+//! never repeated within a run. Remembering refusals across runs (per vertex, until a tet of
+//! its region changes) was measured and dropped: on the seed's 4.1, 142 of 12,926 vertices
+//! of the closing coarsening were skipped, and since a new run tries each vertex's fallbacks
+//! again, skipping them lowered the share of tets with η' > 0.1 from 52.0 % to 51.3 %.
 //!
 //! The dynamic list holds [`VertHandle`]s, so an entry whose vertex was collapsed never comes
 //! to mean the vertex that later reuses its slot. Tags are per vertex slot and O(1).
 //! Deterministic: the list is in the order of the given short edges, and every choice breaks
 //! ties by vertex ids.
 
-use crate::cavity::{QualityRule, Rules, Veto, VetoCounts};
+use crate::cavity::{Cavity, QualityRule, Rules, Veto, VetoCounts};
 use crate::mesh::{Mesh, VertHandle, VertId};
 use crate::metric::MeshMetric;
 use crate::ops::{
-    best_edge_swap, collapse_edge, collapse_edge_to, relocate_vertex, split_parameter, RelocateGoal,
+    best_edge_swap, collapse_edge, collapse_edge_to, collapse_edge_within, relocate_vertex,
+    split_parameter, RelocateGoal,
 };
 use cadapt_geometry::GeometricModel;
+use rayon::prelude::*;
 use serde::Serialize;
 
 /// Limits of one coarsening run, in metric space.
@@ -62,6 +85,13 @@ pub struct CoarsenStats {
     pub relocations: usize,
     /// Sweeps over the list (Fig. 18's outer loop).
     pub sweeps: usize,
+    /// Rounds of vertices judged together (see the module documentation).
+    pub rounds: usize,
+    /// Rounds of at least `MIN_PARALLEL` (8) vertices, whose judging runs on the thread
+    /// pool when it has more than one thread (the count does not depend on it).
+    pub parallel_rounds: usize,
+    /// Vertices processed (judged).
+    pub processed: usize,
     /// Refusals by reason.
     pub vetoes: VetoCounts,
 }
@@ -81,16 +111,24 @@ impl CoarsenStats {
         self.point_merges += other.point_merges;
         self.relocations += other.relocations;
         self.sweeps += other.sweeps;
+        self.rounds += other.rounds;
+        self.parallel_rounds += other.parallel_rounds;
+        self.processed += other.processed;
         self.vetoes.merge(&other.vetoes);
+    }
+
+    /// Count what processing one vertex counted (`collapses_evaluated`, `processed`,
+    /// vetoes).
+    fn absorb(&mut self, judged: &CoarsenStats) {
+        self.collapses_evaluated += judged.collapses_evaluated;
+        self.processed += judged.processed;
+        self.vetoes.merge(&judged.vetoes);
     }
 }
 
 const IN_LIST: u8 = 1;
 const PROCESSED: u8 = 2;
 const NOT_COLLAPSIBLE: u8 = 4;
-/// Next to a vertex tagged not collapsible: kept with the tags so Fig. 18's "connected to a
-/// tagged vertex" test is O(1).
-const NEAR_TAGGED: u8 = 8;
 
 /// Fallbacks are tried once per vertex and run: relocation (which does not remove the vertex,
 /// so neighbours could otherwise re-tag each other forever), swap-collapse (whose cost is
@@ -105,7 +143,15 @@ const TRIED_MERGE: u8 = 4;
 /// the worst tet (the flat element's analysis, seed §3.2 and its ref. [26]).
 const MAX_PRE_SWAPS: usize = 3;
 
-/// What processing one vertex did.
+/// A round takes at most this many vertices, among at most [`ROUND_SCAN`] waiting ones
+/// (constants: which vertices a round takes must not depend on the number of threads).
+const ROUND_TAKE: usize = 512;
+/// Waiting vertices a round looks at, from the front of the sweep's queue.
+pub const ROUND_SCAN: usize = 4096;
+/// Fewer taken vertices than this are judged on the calling thread.
+const MIN_PARALLEL: usize = 8;
+
+/// What applying a decision does to the list and the tags.
 enum Outcome {
     /// Its shortest edge is not short any more: it leaves the list.
     NotShort,
@@ -115,6 +161,237 @@ enum Outcome {
     Relocated,
     /// Nothing could be done.
     Refused,
+}
+
+/// The kind of an applied modification, for the counts.
+#[derive(Clone, Copy)]
+enum Kind {
+    Collapse,
+    PointMerge,
+    Relocation,
+}
+
+/// What the read-only part of processing one vertex found.
+enum Decision {
+    /// No short edge left.
+    NotShort,
+    /// Apply this cavity.
+    Apply {
+        cavity: Cavity,
+        kind: Kind,
+        keep: Option<VertId>,
+    },
+    /// Try the swap before collapsing `(v, w)` (it changes the mesh, so the caller does it),
+    /// then the vertex's other short edges.
+    SwapFirst { w: VertId, others: Vec<VertId> },
+    /// Refused.
+    Refused,
+}
+
+/// The read-only part of processing vertices (Fig. 15 lines 13-29), on a mesh that does not
+/// change while it works.
+struct Judge<'a, 's> {
+    mesh: &'a Mesh,
+    field: &'a MeshMetric<'s>,
+    model: &'a dyn GeometricModel,
+    rules: CoarsenRules,
+    tried: &'a [u8],
+}
+
+/// What judging one vertex found: the decision, the fallbacks it tried (to tag), counts,
+/// and the vertex's neighbours before any change (to tag after one).
+struct Judged {
+    decision: Decision,
+    tried: u8,
+    stats: CoarsenStats,
+    nbrs: Vec<VertId>,
+}
+
+impl Judge<'_, '_> {
+    /// The edges from `v` to its neighbours `nbrs` shorter than `L_low` in metric space,
+    /// shortest first (ties to the lower id).
+    fn short_edges(&self, v: VertId, nbrs: &[VertId]) -> Vec<(VertId, f64)> {
+        let mut out: Vec<(VertId, f64)> = nbrs
+            .iter()
+            .map(|&w| (w, self.field.length(self.mesh, v, w)))
+            .filter(|(_, l)| *l < self.rules.l_low)
+            .collect();
+        out.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+        out
+    }
+
+    /// The collapse of `v` into `w` if the rules allow it: the cheap rules (classification,
+    /// volumes, the new edges' lengths) before the link condition and the cells are built,
+    /// η' last.
+    fn collapse(&self, v: VertId, w: VertId, stats: &mut CoarsenStats) -> Result<Cavity, Veto> {
+        stats.collapses_evaluated += 1;
+        let cavity = collapse_edge_within(self.mesh, self.field, v, w, self.rules.l_cap)?;
+        cavity.assess_measured(self.mesh, self.field, &self.rules.cavity_rules())?;
+        Ok(cavity)
+    }
+
+    /// Fig. 15 lines 13-29 for one vertex, up to what changes the mesh: its shortest edge,
+    /// with the seed's fallbacks (relocation for a long edge; for a flat or inverted tet a
+    /// merge at a point of the edge, then the swap-collapse, which the caller tries). Where
+    /// those fail too, the vertex's other short edges are tried in increasing length, as
+    /// refine does: the seed's argument for the shortest edge (Fig. 16) says it succeeds most
+    /// often, not that the others cannot.
+    fn process(&self, v: VertId, nbrs: Vec<VertId>) -> Judged {
+        let mut stats = CoarsenStats {
+            processed: 1,
+            ..Default::default()
+        };
+        let mut tried = 0u8;
+        let decision = self.decide(v, &nbrs, &mut tried, &mut stats);
+        Judged {
+            decision,
+            tried,
+            stats,
+            nbrs,
+        }
+    }
+
+    fn decide(
+        &self,
+        v: VertId,
+        nbrs: &[VertId],
+        tried: &mut u8,
+        stats: &mut CoarsenStats,
+    ) -> Decision {
+        let short = self.short_edges(v, nbrs);
+        let Some(&(w, l)) = short.first() else {
+            return Decision::NotShort;
+        };
+        match self.collapse(v, w, stats) {
+            Ok(cavity) => {
+                return Decision::Apply {
+                    cavity,
+                    kind: Kind::Collapse,
+                    keep: Some(w),
+                }
+            }
+            Err(veto) => {
+                stats.vetoes.add(veto);
+                match veto {
+                    Veto::TooLong => {
+                        if let Some(c) = self.relocate(v, l, tried, stats) {
+                            return Decision::Apply {
+                                cavity: c,
+                                kind: Kind::Relocation,
+                                keep: None,
+                            };
+                        }
+                    }
+                    Veto::Inverted | Veto::Flat => {
+                        if let Some(c) = self.merge_at_point(v, w, tried, stats) {
+                            return Decision::Apply {
+                                cavity: c,
+                                kind: Kind::PointMerge,
+                                keep: Some(w),
+                            };
+                        }
+                        if self.tried[v.idx()] & TRIED_SWAP == 0 {
+                            *tried |= TRIED_SWAP;
+                            return Decision::SwapFirst {
+                                w,
+                                others: short[1..].iter().map(|(u, _)| *u).collect(),
+                            };
+                        }
+                    }
+                    _ => {}
+                }
+            }
+        }
+        self.other_edges(v, short[1..].iter().map(|(u, _)| *u), stats)
+    }
+
+    /// The collapse of `v` into the first of `others` (in order) that the rules allow.
+    fn other_edges(
+        &self,
+        v: VertId,
+        others: impl IntoIterator<Item = VertId>,
+        stats: &mut CoarsenStats,
+    ) -> Decision {
+        for u in others {
+            match self.collapse(v, u, stats) {
+                Ok(cavity) => {
+                    return Decision::Apply {
+                        cavity,
+                        kind: Kind::Collapse,
+                        keep: Some(u),
+                    }
+                }
+                Err(veto) => stats.vetoes.add(veto),
+            }
+        }
+        Decision::Refused
+    }
+
+    /// Merge the interior edge `(v, w)` at a point between its ends, where keeping either end
+    /// would invert or flatten a tet: the metric mid-point (eq. 16) and the quarter points are
+    /// assessed, and the best worst η' that passes the rules is chosen. `v` is removed.
+    fn merge_at_point(
+        &self,
+        v: VertId,
+        w: VertId,
+        tried: &mut u8,
+        stats: &mut CoarsenStats,
+    ) -> Option<Cavity> {
+        let interior = |x: VertId| self.mesh.vert_class(x).is_some_and(|e| e.dim == 3);
+        if !interior(v) || !interior(w) || self.tried[v.idx()] & TRIED_MERGE != 0 {
+            return None;
+        }
+        *tried |= TRIED_MERGE;
+        let rules = self.rules.cavity_rules();
+        let (a, b) = (self.mesh.coord(v), self.mesh.coord(w));
+        let mid = split_parameter(self.mesh, self.field, v, w);
+        let mut best: Option<(f64, Cavity)> = None;
+        for s in [mid, 0.25, 0.75] {
+            stats.collapses_evaluated += 1;
+            let found = collapse_edge_to(self.mesh, v, w, a + (b - a) * s)
+                .and_then(|c| c.assess(self.mesh, self.field, &rules).map(|e| (e, c)));
+            match found {
+                Ok((e, c)) => {
+                    if best.as_ref().is_none_or(|(q, _)| e.worst_quality > *q) {
+                        best = Some((e.worst_quality, c));
+                    }
+                }
+                Err(veto) => stats.vetoes.add(veto),
+            }
+        }
+        best.map(|(_, c)| c)
+    }
+
+    /// Relocate `v` so its shortest edge (now `l`) gets longer, within the rules.
+    fn relocate(
+        &self,
+        v: VertId,
+        l: f64,
+        tried: &mut u8,
+        stats: &mut CoarsenStats,
+    ) -> Option<Cavity> {
+        if self.tried[v.idx()] & TRIED_RELOCATION != 0 {
+            return None;
+        }
+        *tried |= TRIED_RELOCATION;
+        let rules = self.rules.cavity_rules();
+        let moved = relocate_vertex(
+            self.mesh,
+            self.field,
+            self.model,
+            v,
+            RelocateGoal::ShortestEdge,
+        )
+        .and_then(|c| c.assess(self.mesh, self.field, &rules).map(|e| (c, e)));
+        match moved {
+            Ok((c, e)) if e.min_length > l => Some(c),
+            Ok(_) => None,
+            Err(veto) => {
+                stats.vetoes.add(veto);
+                None
+            }
+        }
+    }
 }
 
 struct Coarsener<'a, 'm, 's> {
@@ -128,12 +405,13 @@ struct Coarsener<'a, 'm, 's> {
     stats: CoarsenStats,
 }
 
-/// Coarsen around `short_edges` (Fig. 15 with Figs. 18-19's order). Every applied
-/// modification passed [`crate::cavity::Evaluation::judge`] under `rules`, so no tet is
-/// inverted, none falls below `rules.flat` unless it replaces a flatter one, no new edge
-/// exceeds `rules.l_cap`, and shape
-/// follows `rules.quality`. Terminates: every sweep processes at least one vertex, collapses
-/// remove vertices and relocations are capped per vertex. Cost: O(local) per evaluation.
+/// Coarsen around `short_edges` (Fig. 15 with Figs. 18-19's order, in rounds). Every applied
+/// modification
+/// passed [`crate::cavity::Evaluation::judge`] under `rules`, so no tet is inverted, none
+/// falls below `rules.flat` unless it replaces a flatter one, no new edge exceeds
+/// `rules.l_cap`, and shape follows `rules.quality`. Terminates: every sweep processes at
+/// least one vertex, collapses remove vertices and relocations are capped per vertex. Cost:
+/// O(local) per evaluation. The result does not depend on the number of threads.
 pub fn coarsen(
     mesh: &mut Mesh,
     field: &mut MeshMetric,
@@ -167,62 +445,176 @@ pub fn coarsen(
 }
 
 impl Coarsener<'_, '_, '_> {
-    /// Fig. 18.
+    fn waiting(&self, h: &VertHandle) -> bool {
+        self.mesh.resolve_vert(*h).is_some()
+            && self.tags[h.id.idx()] & (IN_LIST | PROCESSED) == IN_LIST
+    }
+
+    /// Fig. 18, in rounds.
     fn run(&mut self) {
         let mut touched: Vec<VertId> = Vec::new();
+        // Per vertex, the last round in which it was in a taken vertex's region.
+        let mut taken_in: Vec<u32> = Vec::new();
+        let mut round = 0u32;
         loop {
             self.list.retain(|h| {
                 self.mesh.resolve_vert(*h).is_some() && self.tags[h.id.idx()] & IN_LIST != 0
             });
-            if self
+            let mut queue: Vec<VertHandle> = self
                 .list
                 .iter()
-                .all(|h| self.tags[h.id.idx()] & PROCESSED != 0)
-            {
+                .copied()
+                .filter(|h| self.waiting(h))
+                .collect();
+            if queue.is_empty() {
                 break;
             }
             self.stats.sweeps += 1;
-            let mut tagged_any = false;
-            for i in 0..self.list.len() {
-                let Some(v) = self.mesh.resolve_vert(self.list[i]) else {
-                    continue;
-                };
-                let t = self.tags[v.idx()];
-                if t & IN_LIST == 0 || t & PROCESSED != 0 {
-                    continue;
-                }
-                if tagged_any && (t & NOT_COLLAPSIBLE != 0 || t & NEAR_TAGGED == 0) {
-                    continue;
-                }
-                // Fig. 19.
-                let nbrs = self.mesh.vert_neighbours(v);
-                match self.process(v, &nbrs) {
-                    Outcome::NotShort => self.tags[v.idx()] &= !IN_LIST,
-                    Outcome::Refused => self.tags[v.idx()] |= PROCESSED,
-                    Outcome::Collapsed { keep } => {
-                        self.tags[v.idx()] = 0;
-                        if self.tags[keep.idx()] & IN_LIST == 0 {
-                            self.tags[keep.idx()] |= IN_LIST;
-                            self.list.push(self.mesh.vert_handle(keep));
-                        }
-                        self.tag_neighbours(&nbrs, &mut touched);
-                        tagged_any = true;
+            while !queue.is_empty() {
+                round += 1;
+                taken_in.resize(self.mesh.vert_capacity(), 0);
+                let rest = queue.split_off(queue.len().min(ROUND_SCAN));
+                let mut next = Vec::new();
+                let mut taken: Vec<(VertId, Vec<VertId>)> = Vec::new();
+                for h in queue.drain(..) {
+                    if !self.waiting(&h) {
+                        continue;
                     }
-                    Outcome::Relocated => {
-                        self.tags[v.idx()] |= PROCESSED;
-                        self.tag_neighbours(&nbrs, &mut touched);
-                        tagged_any = true;
+                    let v = h.id;
+                    // Not collapsible until the sweep ends: the next sweep takes it.
+                    if self.tags[v.idx()] & NOT_COLLAPSIBLE != 0 {
+                        continue;
+                    }
+                    if taken.len() == ROUND_TAKE {
+                        next.push(h);
+                        continue;
+                    }
+                    // The region of `v`: the tets around `v` and its neighbours. Two regions
+                    // share a tet exactly when a vertex of one's closed neighbourhood is a
+                    // vertex of the other's region.
+                    let conflict = self
+                        .mesh
+                        .vert_tets(v)
+                        .iter()
+                        .any(|t| self.mesh.tet(*t).iter().any(|u| taken_in[u.idx()] == round));
+                    if conflict {
+                        next.push(h);
+                        continue;
+                    }
+                    let nbrs = self.mesh.vert_neighbours(v);
+                    for u in std::iter::once(v).chain(nbrs.iter().copied()) {
+                        for t in self.mesh.vert_tets(u) {
+                            for x in self.mesh.tet(*t) {
+                                taken_in[x.idx()] = round;
+                            }
+                        }
+                    }
+                    taken.push((v, nbrs));
+                }
+                next.extend(rest);
+                queue = next;
+                if taken.is_empty() {
+                    continue;
+                }
+                self.stats.rounds += 1;
+                self.stats.parallel_rounds += usize::from(taken.len() >= MIN_PARALLEL);
+                let judged = self.judge_all(&taken);
+                for ((v, _), j) in taken.into_iter().zip(judged) {
+                    self.stats.absorb(&j.stats);
+                    self.tried[v.idx()] |= j.tried;
+                    let nbrs = j.nbrs;
+                    let outcome = self.finish(v, j.decision);
+                    match outcome {
+                        Outcome::NotShort => self.tags[v.idx()] &= !IN_LIST,
+                        Outcome::Refused => self.tags[v.idx()] |= PROCESSED,
+                        Outcome::Collapsed { keep } => {
+                            self.tags[v.idx()] = 0;
+                            if self.tags[keep.idx()] & IN_LIST == 0 {
+                                self.tags[keep.idx()] |= IN_LIST;
+                                self.list.push(self.mesh.vert_handle(keep));
+                            }
+                            self.tag_neighbours(&nbrs, &mut touched);
+                        }
+                        Outcome::Relocated => {
+                            self.tags[v.idx()] |= PROCESSED;
+                            self.tag_neighbours(&nbrs, &mut touched);
+                        }
                     }
                 }
             }
             for v in touched.drain(..) {
-                self.tags[v.idx()] &= !(NOT_COLLAPSIBLE | NEAR_TAGGED);
+                self.tags[v.idx()] &= !NOT_COLLAPSIBLE;
             }
         }
     }
 
-    /// Fig. 19 line 2: the neighbours become unprocessed and not collapsible, and their own
-    /// neighbours are marked as next to a tagged vertex.
+    /// The read-only part of processing each of `taken` (vertices with their neighbours, of
+    /// disjoint regions), in parallel; the result does not depend on the number of threads.
+    fn judge_all(&self, taken: &[(VertId, Vec<VertId>)]) -> Vec<Judged> {
+        let judge = self.judge();
+        let part = |(v, nbrs): &(VertId, Vec<VertId>)| judge.process(*v, nbrs.clone());
+        // Handing a few vertices to the pool costs more than it saves.
+        if taken.len() < MIN_PARALLEL || rayon::current_num_threads() == 1 {
+            taken.iter().map(part).collect()
+        } else {
+            taken.par_iter().map(part).collect()
+        }
+    }
+
+    fn judge(&self) -> Judge<'_, '_> {
+        Judge {
+            mesh: self.mesh,
+            field: self.field,
+            model: self.model,
+            rules: self.rules,
+            tried: &self.tried,
+        }
+    }
+
+    /// Apply what was decided for `v`, trying the swap-collapse first where asked.
+    fn finish(&mut self, v: VertId, decision: Decision) -> Outcome {
+        match decision {
+            Decision::NotShort => Outcome::NotShort,
+            Decision::Refused => Outcome::Refused,
+            Decision::Apply { cavity, kind, keep } => self.apply(cavity, kind, keep),
+            Decision::SwapFirst { w, others } => {
+                if self.swap_then_collapse(v, w) {
+                    self.stats.swap_collapses += 1;
+                    return Outcome::Collapsed { keep: w };
+                }
+                // The trial was undone; the other edges are judged on the mesh as it is.
+                let mut stats = CoarsenStats::default();
+                let found = self.judge().other_edges(v, others, &mut stats);
+                self.stats.absorb(&stats);
+                match found {
+                    Decision::Apply { cavity, kind, keep } => self.apply(cavity, kind, keep),
+                    _ => Outcome::Refused,
+                }
+            }
+        }
+    }
+
+    fn apply(&mut self, cavity: Cavity, kind: Kind, keep: Option<VertId>) -> Outcome {
+        // The last cell of a model entity is a count over the whole mesh, which another
+        // vertex of the round may have changed: checked again (O(cells of the cavity)).
+        if let Err(veto) = crate::ops::check_entities_keep_cells(self.mesh, &cavity) {
+            self.stats.vetoes.add(veto);
+            return Outcome::Refused;
+        }
+        cavity.apply(self.mesh, self.field);
+        match kind {
+            Kind::Collapse => self.stats.collapses += 1,
+            Kind::PointMerge => self.stats.point_merges += 1,
+            Kind::Relocation => self.stats.relocations += 1,
+        }
+        match keep {
+            Some(keep) => Outcome::Collapsed { keep },
+            None => Outcome::Relocated,
+        }
+    }
+
+    /// Fig. 19 line 2: the neighbours become unprocessed and not collapsible for the rest of
+    /// the sweep.
     fn tag_neighbours(&mut self, nbrs: &[VertId], touched: &mut Vec<VertId>) {
         for &w in nbrs {
             if !self.mesh.is_vert_alive(w) {
@@ -230,149 +622,13 @@ impl Coarsener<'_, '_, '_> {
             }
             self.tags[w.idx()] = (self.tags[w.idx()] & !PROCESSED) | NOT_COLLAPSIBLE;
             touched.push(w);
-            for t in self.mesh.vert_tets(w) {
-                for u in self.mesh.tet(*t) {
-                    if self.tags[u.idx()] & NEAR_TAGGED == 0 {
-                        self.tags[u.idx()] |= NEAR_TAGGED;
-                        touched.push(u);
-                    }
-                }
-            }
-        }
-    }
-
-    /// The edges from `v` to its neighbours `nbrs` shorter than `L_low` in metric space,
-    /// shortest first (ties to the lower id).
-    fn short_edges(&self, v: VertId, nbrs: &[VertId]) -> Vec<(VertId, f64)> {
-        let mut out: Vec<(VertId, f64)> = nbrs
-            .iter()
-            .map(|&w| (w, self.field.length(self.mesh, v, w)))
-            .filter(|(_, l)| *l < self.rules.l_low)
-            .collect();
-        out.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
-        out
-    }
-
-    /// Collapse `v` into `w` if the rules allow it.
-    fn try_collapse(&mut self, v: VertId, w: VertId) -> Result<(), Veto> {
-        self.stats.collapses_evaluated += 1;
-        let cavity = collapse_edge(self.mesh, v, w)?;
-        cavity.assess(self.mesh, self.field, &self.rules.cavity_rules())?;
-        cavity.apply(self.mesh, self.field);
-        self.stats.collapses += 1;
-        Ok(())
-    }
-
-    /// Fig. 15 lines 13-29 for one vertex: its shortest edge, with the seed's fallbacks
-    /// (relocation for a long edge, swap-collapse for a flat or inverted tet). Where those
-    /// fail too, the vertex's other short edges are tried in increasing length, as refine
-    /// does: the seed's argument for the shortest edge (Fig. 16) says it succeeds most
-    /// often, not that the others cannot. `nbrs` are `v`'s neighbours, found once by the
-    /// caller, which also tags them after a change.
-    fn process(&mut self, v: VertId, nbrs: &[VertId]) -> Outcome {
-        let short = self.short_edges(v, nbrs);
-        let Some(&(w, l)) = short.first() else {
-            return Outcome::NotShort;
-        };
-        let fallback = match self.try_collapse(v, w) {
-            Ok(()) => return Outcome::Collapsed { keep: w },
-            Err(veto) => {
-                self.stats.vetoes.add(veto);
-                match veto {
-                    Veto::TooLong => self.relocate(v, l),
-                    Veto::Inverted | Veto::Flat => match self.merge_at_point(v, w) {
-                        Outcome::Refused => self.swap_then_collapse(v, w),
-                        done => done,
-                    },
-                    _ => Outcome::Refused,
-                }
-            }
-        };
-        if !matches!(fallback, Outcome::Refused) {
-            return fallback;
-        }
-        for &(u, _) in &short[1..] {
-            match self.try_collapse(v, u) {
-                Ok(()) => return Outcome::Collapsed { keep: u },
-                Err(veto) => self.stats.vetoes.add(veto),
-            }
-        }
-        Outcome::Refused
-    }
-
-    /// Merge the interior edge `(v, w)` at a point between its ends, where keeping either end
-    /// would invert or flatten a tet: the metric mid-point (eq. 16) and the quarter points are
-    /// assessed, and the best worst η' that passes the rules is applied. `v` is removed.
-    fn merge_at_point(&mut self, v: VertId, w: VertId) -> Outcome {
-        let interior = |x: VertId| self.mesh.vert_class(x).is_some_and(|e| e.dim == 3);
-        if !interior(v) || !interior(w) || self.tried[v.idx()] & TRIED_MERGE != 0 {
-            return Outcome::Refused;
-        }
-        self.tried[v.idx()] |= TRIED_MERGE;
-        let rules = self.rules.cavity_rules();
-        let (a, b) = (self.mesh.coord(v), self.mesh.coord(w));
-        let mid = split_parameter(self.mesh, self.field, v, w);
-        let mut best: Option<(f64, crate::cavity::Cavity)> = None;
-        for s in [mid, 0.25, 0.75] {
-            self.stats.collapses_evaluated += 1;
-            let tried = collapse_edge_to(self.mesh, v, w, a + (b - a) * s)
-                .and_then(|c| c.assess(self.mesh, self.field, &rules).map(|e| (e, c)));
-            match tried {
-                Ok((e, c)) => {
-                    if best.as_ref().is_none_or(|(q, _)| e.worst_quality > *q) {
-                        best = Some((e.worst_quality, c));
-                    }
-                }
-                Err(veto) => self.stats.vetoes.add(veto),
-            }
-        }
-        match best {
-            Some((_, c)) => {
-                c.apply(self.mesh, self.field);
-                self.stats.point_merges += 1;
-                Outcome::Collapsed { keep: w }
-            }
-            None => Outcome::Refused,
-        }
-    }
-
-    /// Relocate `v` so its shortest edge (now `l`) gets longer, within the rules.
-    fn relocate(&mut self, v: VertId, l: f64) -> Outcome {
-        if self.tried[v.idx()] & TRIED_RELOCATION != 0 {
-            return Outcome::Refused;
-        }
-        self.tried[v.idx()] |= TRIED_RELOCATION;
-        let rules = self.rules.cavity_rules();
-        let moved = relocate_vertex(
-            self.mesh,
-            self.field,
-            self.model,
-            v,
-            RelocateGoal::ShortestEdge,
-        )
-        .and_then(|c| c.assess(self.mesh, self.field, &rules).map(|e| (c, e)));
-        match moved {
-            Ok((c, e)) if e.min_length > l => {
-                c.apply(self.mesh, self.field);
-                self.stats.relocations += 1;
-                Outcome::Relocated
-            }
-            Ok(_) => Outcome::Refused,
-            Err(veto) => {
-                self.stats.vetoes.add(veto);
-                Outcome::Refused
-            }
         }
     }
 
     /// Fig. 13: swap an edge of the tet the collapse would flatten or invert worst, then
     /// collapse; the swap is undone if the collapse still fails. The candidates are the edges
     /// of that tet's face opposite `v`, the face `v` would be pulled through.
-    fn swap_then_collapse(&mut self, v: VertId, w: VertId) -> Outcome {
-        if self.tried[v.idx()] & TRIED_SWAP != 0 {
-            return Outcome::Refused;
-        }
-        self.tried[v.idx()] |= TRIED_SWAP;
+    fn swap_then_collapse(&mut self, v: VertId, w: VertId) -> bool {
         let rules = self.rules.cavity_rules();
         let worst = self
             .mesh
@@ -386,7 +642,7 @@ impl Coarsener<'_, '_, '_> {
             })
             .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         let Some((_, tv)) = worst else {
-            return Outcome::Refused;
+            return false;
         };
         let face: Vec<VertId> = tv.iter().copied().filter(|x| *x != v).collect();
         let candidates = [[face[0], face[1]], [face[1], face[2]], [face[0], face[2]]];
@@ -407,13 +663,12 @@ impl Coarsener<'_, '_, '_> {
             match collapsed {
                 Ok(c) => {
                     c.apply(self.mesh, self.field);
-                    self.stats.swap_collapses += 1;
-                    return Outcome::Collapsed { keep: w };
+                    return true;
                 }
                 Err(_) => undo.undo(self.mesh, self.field),
             }
         }
-        Outcome::Refused
+        false
     }
 }
 
@@ -424,25 +679,32 @@ mod tests {
     use crate::metric::Isotropic;
     use cadapt_geometry::analytic::AxisBox;
 
+    fn rules() -> CoarsenRules {
+        CoarsenRules {
+            l_low: 0.5f64.sqrt(),
+            l_cap: 2f64.sqrt(),
+            quality: QualityRule::Floor(0.02),
+            flat: 1e-6,
+        }
+    }
+
+    fn short_edges(m: &Mesh, field: &MeshMetric) -> Vec<[VertId; 2]> {
+        m.edges()
+            .iter()
+            .copied()
+            .filter(|[a, b]| field.length(m, *a, *b) < 0.5f64.sqrt())
+            .collect()
+    }
+
     #[test]
     fn a_fine_grid_coarsens_to_a_valid_mesh_without_long_edges() {
         let model = AxisBox::unit();
         let mut m = fixtures::kuhn_grid(6);
         let src = Isotropic::new(0.5).unwrap();
         let mut field = MeshMetric::new(&src, &m).unwrap();
-        let edges = m.edges();
-        let short: Vec<[VertId; 2]> = edges
-            .iter()
-            .copied()
-            .filter(|[a, b]| field.length(&m, *a, *b) < 0.5f64.sqrt())
-            .collect();
+        let short = short_edges(&m, &field);
         assert!(!short.is_empty());
-        let rules = CoarsenRules {
-            l_low: 0.5f64.sqrt(),
-            l_cap: 2f64.sqrt(),
-            quality: QualityRule::Floor(0.02),
-            flat: 1e-6,
-        };
+        let rules = rules();
         let (t0, v0) = (m.n_tets(), m.n_verts());
         let s = coarsen(&mut m, &mut field, &model, &short, &rules);
         assert!(m.check().is_empty(), "{:?}", m.check());
@@ -463,5 +725,41 @@ mod tests {
         let s2 = coarsen(&mut m2, &mut f2, &model, &short, &rules);
         assert_eq!(s, s2);
         assert_eq!(m.tet_slots(), m2.tet_slots());
+    }
+
+    #[test]
+    fn coarsening_does_not_depend_on_the_thread_count() {
+        let model = AxisBox::unit();
+        let src = Isotropic::new(0.3).unwrap();
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let mut m = fixtures::kuhn_grid(16);
+                let mut field = MeshMetric::new(&src, &m).unwrap();
+                let short = short_edges(&m, &field);
+                let s = coarsen(&mut m, &mut field, &model, &short, &rules());
+                (m, s)
+            })
+        };
+        let (a, sa) = run(1);
+        // Rounds big enough for the pool, or the threads had nothing to share.
+        assert!(
+            sa.parallel_rounds > 0 && sa.collapses > 100,
+            "{} parallel rounds of {}: {sa:?}",
+            sa.parallel_rounds,
+            sa.rounds
+        );
+        assert!(a.check().is_empty(), "{:?}", a.check());
+        for threads in [2, 3] {
+            let (b, sb) = run(threads);
+            assert_eq!(sa, sb, "{threads} threads");
+            assert_eq!(a.tet_slots(), b.tet_slots(), "{threads} threads");
+            for v in a.verts() {
+                assert_eq!(a.coord(v).to_array(), b.coord(v).to_array());
+            }
+        }
     }
 }

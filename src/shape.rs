@@ -94,6 +94,16 @@ pub struct ShapeStats {
     pub short_edge_collapses: usize,
     /// Listed tets still alive and below the threshold at the end.
     pub left: usize,
+    /// Tets judged (Table 2's read-only part run for them).
+    pub judged: usize,
+    /// Candidate modifications assessed (single operations and compounds).
+    pub candidates: usize,
+    /// Relocation searches run (level 3; the split + relocate compounds' second step is
+    /// counted with the compounds).
+    pub relocations_searched: usize,
+    /// Relocation searches skipped because the vertex's star had not changed since its last
+    /// failure.
+    pub relocations_remembered: usize,
     /// Rounds of the list: tets with disjoint stars, judged together ([`correct_shapes`]).
     pub rounds: usize,
     /// Rounds of at least `MIN_PARALLEL` (8) tets, whose judging runs on the thread pool
@@ -118,6 +128,10 @@ impl ShapeStats {
         self.relocations += other.relocations;
         self.short_edge_collapses += other.short_edge_collapses;
         self.left += other.left;
+        self.judged += other.judged;
+        self.candidates += other.candidates;
+        self.relocations_searched += other.relocations_searched;
+        self.relocations_remembered += other.relocations_remembered;
         self.rounds += other.rounds;
         self.parallel_rounds += other.parallel_rounds;
         self.vetoes.merge(&other.vetoes);
@@ -257,18 +271,16 @@ impl Judge<'_, '_> {
         let remembered = self
             .memory
             .get(&v)
-            .filter(|(at, _)| {
-                self.mesh
-                    .vert_tets(v)
-                    .iter()
-                    .all(|t| self.mesh.tet_handle(*t).birth <= *at)
-            })
+            .filter(|(at, _)| self.mesh.star_stamp(v) <= *at)
             .map(|(_, veto)| *veto);
         if let Some(veto) = remembered {
+            self.stats.relocations_remembered += 1;
             // Debug builds (the tests) search anyway and check the claim.
             if !cfg!(debug_assertions) {
                 return Err(veto);
             }
+        } else {
+            self.stats.relocations_searched += 1;
         }
         let r = relocate_vertex(
             self.mesh,
@@ -318,6 +330,7 @@ impl Judge<'_, '_> {
         mut refused: impl FnMut(usize, Veto),
     ) -> Option<(f64, Candidate)> {
         let mut best: Option<(f64, Candidate)> = None;
+        self.stats.candidates += cands.len();
         for (i, (c, k)) in cands.into_iter().enumerate() {
             // Only a candidate better than the best so far matters: one at most as good is
             // refused as soon as a new tet shows it.
@@ -338,6 +351,7 @@ impl Judge<'_, '_> {
     /// Table 2's read-only part for one tet: the short edge's collapse, the analysis, level
     /// 1, and level 3 unless level 2 has compounds to try (a sliver proper).
     fn prefix(&mut self, tv: [VertId; 4]) -> Prefix {
+        self.stats.judged += 1;
         // A poor tet with a short edge is no sliver: collapse that edge if it helps.
         let (mut short, mut l_short) = (None, self.rules.l_low);
         for [i, j] in TET_EDGES {
@@ -489,7 +503,7 @@ impl<'s> Corrector<'_, '_, 's> {
     }
 
     fn listable(&self, t: TetId) -> bool {
-        self.field.quality(self.mesh, self.mesh.tet(t)) < self.rules.threshold
+        self.field.tet_quality(self.mesh, t) < self.rules.threshold
             && self.longest_edge(t) <= self.rules.l_sized
     }
 
@@ -529,9 +543,7 @@ impl<'s> Corrector<'_, '_, 's> {
         }
         for t in &c.remove_tets {
             if self.mesh.tet_handle(*t).birth <= log.clock {
-                log.before = log
-                    .before
-                    .min(self.field.quality(self.mesh, self.mesh.tet(*t)));
+                log.before = log.before.min(self.field.tet_quality(self.mesh, *t));
             }
         }
         let (applied, undo) = c.apply_undoable(self.mesh, self.field);
@@ -579,7 +591,7 @@ impl<'s> Corrector<'_, '_, 's> {
         log.created
             .iter()
             .filter_map(|h| self.mesh.resolve_tet(*h))
-            .map(|t| self.field.quality(self.mesh, self.mesh.tet(t)))
+            .map(|t| self.field.tet_quality(self.mesh, t))
             .fold(f64::INFINITY, f64::min)
     }
 
@@ -593,6 +605,7 @@ impl<'s> Corrector<'_, '_, 's> {
     /// η', as (worst after, candidate).
     fn best_compound(&mut self, cands: Vec<(Split, Then)>) -> Option<(f64, Candidate)> {
         let mut best: Option<(f64, Candidate)> = None;
+        self.stats.candidates += cands.len();
         for (s, t) in cands {
             let mut log = Steps::new(self.mesh.clock());
             let r = self.run_compound(s, t, &mut log);
@@ -791,7 +804,7 @@ pub fn correct_shapes(
         .into_iter()
         .map(|t| c.mesh.tet_handle(t))
         .filter(|h| c.listable(h.id))
-        .map(|h| (c.field.quality(c.mesh, c.mesh.tet(h.id)), h))
+        .map(|h| (c.field.tet_quality(c.mesh, h.id), h))
         .collect();
     poor.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     let mut list: Vec<TetHandle> = poor.into_iter().map(|(_, h)| h).collect();
@@ -831,7 +844,7 @@ pub fn correct_shapes(
                 continue;
             };
             let tv = c.mesh.tet(t);
-            if c.field.quality(c.mesh, tv) >= rules.threshold {
+            if c.field.tet_quality(c.mesh, t) >= rules.threshold {
                 continue;
             }
             if tv.iter().any(|v| taken_in[v.idx()] == round) {
@@ -877,7 +890,7 @@ pub fn correct_shapes(
     c.stats.left = ever
         .iter()
         .filter_map(|h| c.mesh.resolve_tet(*h))
-        .filter(|t| c.field.quality(c.mesh, c.mesh.tet(*t)) < rules.threshold)
+        .filter(|t| c.field.tet_quality(c.mesh, *t) < rules.threshold)
         .count();
     let mut short = std::mem::take(&mut c.short);
     short.sort_unstable();

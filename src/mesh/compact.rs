@@ -48,6 +48,7 @@ impl Mesh {
         squeeze(&mut self.vert_tris, &va, VertId::from_idx);
         squeeze(&mut self.vert_segs, &va, VertId::from_idx);
         squeeze(&mut self.vert_birth, &va, VertId::from_idx);
+        squeeze(&mut self.vert_stamp, &va, VertId::from_idx);
         squeeze(&mut self.vert_alive, &va, VertId::from_idx);
         let tets = squeeze(&mut self.tet_verts, &ta, TetId::from_idx);
         squeeze(&mut self.tet_region, &ta, TetId::from_idx);

@@ -51,6 +51,9 @@ pub struct Mesh {
     vert_tris: Vec<Vec<TriId>>,
     vert_segs: Vec<Vec<SegId>>,
     vert_birth: Vec<u64>,
+    /// Per vertex, the clock when a tet holding it was last added or removed (its birth when
+    /// none was yet): see [`Mesh::star_stamp`].
+    vert_stamp: Vec<u64>,
     free_verts: Vec<VertId>,
     n_verts: usize,
 
@@ -70,11 +73,17 @@ pub struct Mesh {
     free_segs: Vec<SegId>,
     n_segs: usize,
 
+    /// Live triangles per model face tag, and live segments per model edge tag: so that "a
+    /// model entity keeps a cell" is O(1) instead of a scan of every cell.
+    face_tris: TagCounts,
+    edge_segs: TagCounts,
+
     /// Tags of the slit embedded faces, sorted (see the `slit` module): kept so that
     /// cavities can refuse to join a slit's sides without scanning the triangles.
     slit_faces: Vec<i32>,
 
-    /// Monotone counter stamped on every vertex and tet at creation (see [`VertHandle`]).
+    /// Monotone counter stamped on every vertex and tet at creation (see [`VertHandle`]) and
+    /// advanced by every tet removal (see [`Mesh::star_stamp`]).
     clock: u64,
 
     /// The model topology the mesh is classified on, as read from a mesh file's `$Entities`
@@ -100,6 +109,40 @@ pub struct TetHandle {
     pub id: TetId,
     /// The mesh clock when the tet was created.
     pub birth: u64,
+}
+
+/// Live cells per model entity tag (tags are small positive integers; others go to a map).
+#[derive(Clone, Debug, Default)]
+struct TagCounts {
+    dense: Vec<usize>,
+    other: std::collections::BTreeMap<i32, usize>,
+}
+
+impl TagCounts {
+    fn slot(&mut self, tag: i32) -> &mut usize {
+        match usize::try_from(tag) {
+            Ok(i) if i < 1 << 20 => {
+                if i >= self.dense.len() {
+                    self.dense.resize(i + 1, 0);
+                }
+                &mut self.dense[i]
+            }
+            _ => self.other.entry(tag).or_insert(0),
+        }
+    }
+    fn add(&mut self, tag: i32) {
+        *self.slot(tag) += 1;
+    }
+    fn remove(&mut self, tag: i32) {
+        let c = self.slot(tag);
+        *c = c.saturating_sub(1);
+    }
+    fn get(&self, tag: i32) -> usize {
+        match usize::try_from(tag) {
+            Ok(i) if i < 1 << 20 => self.dense.get(i).copied().unwrap_or(0),
+            _ => self.other.get(&tag).copied().unwrap_or(0),
+        }
+    }
 }
 
 /// Reuse a free slot or push a new one; returns the index.
@@ -129,6 +172,7 @@ impl Mesh {
         self.vert_alive.reserve(verts);
         self.vert_tets.reserve(verts);
         self.vert_birth.reserve(verts);
+        self.vert_stamp.reserve(verts);
         self.tet_birth.reserve(tets);
         self.vert_tris.reserve(verts);
         self.vert_segs.reserve(verts);
@@ -151,6 +195,7 @@ impl Mesh {
         put(&mut self.vert_segs, i, Vec::new());
         self.clock += 1;
         put(&mut self.vert_birth, i, self.clock);
+        put(&mut self.vert_stamp, i, self.clock);
         self.n_verts += 1;
         VertId::from_idx(i)
     }
@@ -178,6 +223,8 @@ impl Mesh {
         self.vert_params[i] = params;
         self.vert_alive[i] = true;
         self.vert_birth[i] = birth;
+        self.clock += 1;
+        self.vert_stamp[i] = self.clock;
         self.n_verts += 1;
         true
     }
@@ -201,9 +248,18 @@ impl Mesh {
     pub fn vert_birth(&self, v: VertId) -> u64 {
         self.vert_birth[v.idx()]
     }
-    /// The mesh clock: the stamp of the last vertex or tet created.
+    /// The mesh clock: the stamp of the last vertex or tet created or tet removed.
     pub fn clock(&self) -> u64 {
         self.clock
+    }
+    /// The clock when `v`'s star (the tets holding it) last changed: a tet holding it was
+    /// added or removed, or it was created. A moved vertex's star is rebuilt (a cavity
+    /// removes and adds its tets), and a vertex's metric changes only with its position, so
+    /// anything computed from `v`'s star alone (positions, metrics, cells) at a reading `c`
+    /// of [`Mesh::clock`] still holds while `star_stamp(v) <= c`. O(1).
+    #[inline]
+    pub fn star_stamp(&self, v: VertId) -> u64 {
+        self.vert_stamp[v.idx()]
     }
     /// Vertices sharing an edge with `v`, sorted by id. O(local): the tets around `v`.
     pub fn vert_neighbours(&self, v: VertId) -> Vec<VertId> {
@@ -386,6 +442,7 @@ impl Mesh {
         let t = TetId::from_idx(i);
         for v in verts {
             self.vert_tets[v.idx()].push(t);
+            self.vert_stamp[v.idx()] = self.clock;
         }
         self.n_tets += 1;
         t
@@ -397,11 +454,13 @@ impl Mesh {
         if !self.is_tet_alive(t) {
             return false;
         }
+        self.clock += 1;
         for v in self.tet_verts[t.idx()] {
             let list = &mut self.vert_tets[v.idx()];
             if let Some(p) = list.iter().position(|&x| x == t) {
                 list.swap_remove(p);
             }
+            self.vert_stamp[v.idx()] = self.clock;
         }
         self.tet_verts[t.idx()] = [DEAD; 4];
         self.free_tets.push(t);
@@ -475,6 +534,7 @@ impl Mesh {
         let i = take_slot(&mut self.free_tris, self.tri_verts.len(), TriId::idx);
         put(&mut self.tri_verts, i, verts);
         put(&mut self.tri_face, i, face);
+        self.face_tris.add(face);
         self.n_tris += 1;
         let f = TriId::from_idx(i);
         for v in verts {
@@ -494,6 +554,7 @@ impl Mesh {
             }
         }
         self.tri_verts[f.idx()] = [DEAD; 3];
+        self.face_tris.remove(self.tri_face[f.idx()]);
         self.free_tris.push(f);
         self.n_tris -= 1;
         true
@@ -524,7 +585,15 @@ impl Mesh {
     }
     /// Set the model face tag of triangle `f`.
     pub fn set_tri_face(&mut self, f: TriId, face: i32) {
+        if self.is_tri_alive(f) {
+            self.face_tris.remove(self.tri_face[f.idx()]);
+            self.face_tris.add(face);
+        }
         self.tri_face[f.idx()] = face;
+    }
+    /// Live triangles on model face `face`. O(1).
+    pub fn face_tri_count(&self, face: i32) -> usize {
+        self.face_tris.get(face)
     }
 
     // ----- model-edge segments -----
@@ -534,6 +603,7 @@ impl Mesh {
         let i = take_slot(&mut self.free_segs, self.seg_verts.len(), SegId::idx);
         put(&mut self.seg_verts, i, verts);
         put(&mut self.seg_edge, i, edge);
+        self.edge_segs.add(edge);
         self.n_segs += 1;
         let s = SegId::from_idx(i);
         for v in verts {
@@ -553,6 +623,7 @@ impl Mesh {
             }
         }
         self.seg_verts[s.idx()] = [DEAD; 2];
+        self.edge_segs.remove(self.seg_edge[s.idx()]);
         self.free_segs.push(s);
         self.n_segs -= 1;
         true
@@ -583,7 +654,15 @@ impl Mesh {
     }
     /// Set the model edge tag of segment `s`.
     pub fn set_seg_edge(&mut self, s: SegId, edge: i32) {
+        if self.is_seg_alive(s) {
+            self.edge_segs.remove(self.seg_edge[s.idx()]);
+            self.edge_segs.add(edge);
+        }
         self.seg_edge[s.idx()] = edge;
+    }
+    /// Live segments on model edge `edge`. O(1).
+    pub fn edge_seg_count(&self, edge: i32) -> usize {
+        self.edge_segs.get(edge)
     }
 
     /// Whether the mesh carries classification: boundary triangles or a model topology.
@@ -639,7 +718,8 @@ impl Mesh {
             + adj
             + self.tet_verts.capacity() * size_of::<[VertId; 4]>()
             + self.tet_region.capacity() * size_of::<i32>()
-            + (self.vert_birth.capacity() + self.tet_birth.capacity()) * size_of::<u64>()
+            + (self.vert_birth.capacity() + self.vert_stamp.capacity() + self.tet_birth.capacity())
+                * size_of::<u64>()
             + self.tri_verts.capacity() * size_of::<[VertId; 3]>()
             + self.tri_face.capacity() * size_of::<i32>()
             + self.seg_verts.capacity() * size_of::<[VertId; 2]>()

@@ -1,5 +1,5 @@
 use super::{edge_length, Metric, MetricSource, SourceError};
-use crate::mesh::{Mesh, VertId};
+use crate::mesh::{Mesh, TetId, VertId};
 use crate::quality::eta;
 use glam::DVec3;
 
@@ -7,23 +7,42 @@ use glam::DVec3;
 ///
 /// Invariant: `len() >= mesh.vert_capacity()` for the mesh it was built for, kept by
 /// [`MeshMetric::set`] whenever a vertex is added (the cavity does it at apply, the one
-/// place metrics are transferred). Aspect ratios are cached for Remark 3's choice.
+/// place metrics are transferred). Aspect ratios are cached for Remark 3's choice, and each
+/// tet's η' under the tet's birth ([`MeshMetric::tet_quality`]): it holds while the tet's
+/// vertices keep their positions and metrics, which change only through a cavity, and a
+/// cavity rebuilds every tet around a vertex it moves.
 pub struct MeshMetric<'s> {
     source: &'s dyn MetricSource,
     metrics: Vec<Metric>,
     aspect: Vec<f64>,
+    /// Per tet slot: (the tet's birth, its η'); birth 0 for none.
+    tet_q: Vec<(u64, f64)>,
 }
 
 impl<'s> MeshMetric<'s> {
     /// Evaluate `source` at every vertex of `mesh`.
     pub fn new(source: &'s dyn MetricSource, mesh: &Mesh) -> Result<Self, SourceError> {
+        use rayon::prelude::*;
         let metrics = source.vertex_metrics(mesh)?;
         let aspect = crate::quality::aspect_ratios(&metrics);
-        Ok(MeshMetric {
+        let mut field = MeshMetric {
             source,
             metrics,
             aspect,
-        })
+            tet_q: Vec::new(),
+        };
+        field.tet_q = (0..mesh.tet_capacity())
+            .into_par_iter()
+            .map(|i| {
+                let t = TetId::from_idx(i);
+                if mesh.is_tet_alive(t) {
+                    (mesh.tet_handle(t).birth, field.quality(mesh, mesh.tet(t)))
+                } else {
+                    (0, 0.0)
+                }
+            })
+            .collect();
+        Ok(field)
     }
     /// The source.
     pub fn source(&self) -> &'s dyn MetricSource {
@@ -77,6 +96,32 @@ impl<'s> MeshMetric<'s> {
     /// with aspect ratios `aspect`, using the metric of the highest aspect ratio (Remark 3).
     pub fn quality_of(pos: [DVec3; 4], metrics: [&Metric; 4], aspect: [f64; 4]) -> f64 {
         eta(pos, metrics, aspect)
+    }
+    /// η' (signed) of live tet `t` of `mesh`: the value stored when the tet was made (see
+    /// [`MeshMetric::remember_tet`]) if it is this tet's, else computed. O(1) when stored.
+    #[inline]
+    pub fn tet_quality(&self, mesh: &Mesh, t: TetId) -> f64 {
+        match self.tet_q.get(t.idx()) {
+            Some(&(birth, q)) if birth == mesh.tet_handle(t).birth => {
+                debug_assert_eq!(
+                    q.to_bits(),
+                    self.quality(mesh, mesh.tet(t)).to_bits(),
+                    "the stored η' of {t:?} is stale: a vertex moved or changed its metric \
+                     outside a cavity"
+                );
+                q
+            }
+            _ => self.quality(mesh, mesh.tet(t)),
+        }
+    }
+    /// Store the η' of live tet `t` of `mesh` under its birth (the cavity does it for every
+    /// tet it adds).
+    pub fn remember_tet(&mut self, mesh: &Mesh, t: TetId) {
+        let q = self.quality(mesh, mesh.tet(t));
+        if t.idx() >= self.tet_q.len() {
+            self.tet_q.resize(t.idx() + 1, (0, 0.0));
+        }
+        self.tet_q[t.idx()] = (mesh.tet_handle(t).birth, q);
     }
     /// η' (signed) of the tet `verts` of `mesh`.
     pub fn quality(&self, mesh: &Mesh, verts: [VertId; 4]) -> f64 {

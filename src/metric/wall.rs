@@ -352,14 +352,26 @@ mod tests {
         assert_eq!(w.describe(), "wall:0.001,0.02,0.05,0.1");
         // On the wall: HN across, HT along.
         let (hn, h1, h2) = sizes(&w.at(DVec3::new(0.75, 0.5, 0.5)), DVec3::X);
-        assert!((hn - 0.001).abs() < 1e-12 && (h1 - 0.02).abs() < 1e-12, "{hn} {h1}");
+        assert!(
+            (hn - 0.001).abs() < 1e-12 && (h1 - 0.02).abs() < 1e-12,
+            "{hn} {h1}"
+        );
         assert!((h2 - 0.02).abs() < 1e-12);
         // Far from it: both near HF.
         let (hn, h1, _) = sizes(&w.at(DVec3::new(0.98, 0.98, 0.5)), DVec3::X);
-        assert!(hn > 0.095 && hn < 0.1 && h1 > 0.095 && h1 < 0.1, "{hn} {h1}");
+        assert!(
+            hn > 0.095 && hn < 0.1 && h1 > 0.095 && h1 < 0.1,
+            "{hn} {h1}"
+        );
         // R = 0.25: κ = HT² / (2 R HN) = 0.8.
-        assert!((w.curvature_ratio() - 0.8).abs() < 1e-6, "{}", w.curvature_ratio());
-        assert!(parse_wall("wall:0.001,0.02,0.05,0.01", &m).unwrap().is_err());
+        assert!(
+            (w.curvature_ratio() - 0.8).abs() < 1e-6,
+            "{}",
+            w.curvature_ratio()
+        );
+        assert!(parse_wall("wall:0.001,0.02,0.05,0.01", &m)
+            .unwrap()
+            .is_err());
     }
 
     #[test]

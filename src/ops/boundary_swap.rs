@@ -96,7 +96,7 @@ pub fn best_boundary_swap(
     let worst_before = ring
         .tets
         .iter()
-        .map(|t| field.quality(mesh, mesh.tet(*t)))
+        .map(|t| field.tet_quality(mesh, *t))
         .fold(f64::INFINITY, f64::min);
     let mut cavity = Cavity {
         remove_tets: ring.tets.clone(),
@@ -251,9 +251,9 @@ mod tests {
         let model = AxisBox::unit();
         let src = Isotropic::new(0.4).unwrap();
         let mut m = fixtures::kuhn_grid(2);
-        let field = MeshMetric::new(&src, &m).unwrap();
         let c = fixtures::vertex_at(&m, DVec3::new(0.5, 0.5, 0.0));
         m.set_coord(c, DVec3::new(0.5, 0.5, 0.3));
+        let field = MeshMetric::new(&src, &m).unwrap();
         let mut geometry = 0;
         for [a, b] in m.edges() {
             if let Err(Veto::Geometry(_)) = best_boundary_swap(&m, &field, &model, a, b) {

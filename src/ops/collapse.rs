@@ -8,6 +8,7 @@
 use super::edge_entity;
 use crate::cavity::{Cavity, MovedVertex, Veto, V};
 use crate::mesh::{Mesh, TetId, TriId, VertId, NO_PARAMS, TET_FACES};
+use crate::metric::MeshMetric;
 use glam::DVec3;
 
 /// Largest angle, degrees, between a boundary triangle's normal before and after a collapse.
@@ -180,6 +181,51 @@ pub fn collapse_edge(mesh: &Mesh, remove: VertId, keep: VertId) -> Result<Cavity
     build(mesh, remove, keep)
 }
 
+/// [`collapse_edge`] under a length cap: a collapse that would make an edge longer than
+/// `max_length` in metric space is refused as [`Veto::TooLong`] right after the volume check,
+/// before the link condition is checked and the cells are built (most collapses that
+/// coarsening tries fail on one of these two, and both are cheap). `keep` does not move, so
+/// the new edges are those from `keep` to the neighbours of `remove` outside the edge's ring,
+/// measured with the vertices' own metrics: exactly the lengths [`Cavity::assess`] finds on
+/// the cavity (a neighbour of both outside the ring fails the link condition instead).
+pub fn collapse_edge_within(
+    mesh: &Mesh,
+    field: &MeshMetric,
+    remove: VertId,
+    keep: VertId,
+    max_length: f64,
+) -> Result<Cavity, Veto> {
+    let edge_tets = if remove == keep {
+        Vec::new()
+    } else {
+        mesh.edge_tets(remove, keep)
+    };
+    if edge_tets.is_empty() {
+        return Err(Veto::Topology("not an edge"));
+    }
+    check_classification(mesh, remove, keep)?;
+    check_volumes(mesh, remove, keep, mesh.coord(keep))?;
+    let mut ring: Vec<VertId> = edge_tets.iter().flat_map(|t| mesh.tet(*t)).collect();
+    ring.sort_unstable();
+    ring.dedup();
+    let mut far: Vec<VertId> = mesh
+        .vert_tets(remove)
+        .iter()
+        .flat_map(|t| mesh.tet(*t))
+        .filter(|u| ring.binary_search(u).is_err())
+        .collect();
+    far.sort_unstable();
+    far.dedup();
+    if far
+        .iter()
+        .any(|u| field.length(mesh, keep, *u) > max_length)
+    {
+        return Err(Veto::TooLong);
+    }
+    check_link(mesh, remove, keep)?;
+    build(mesh, remove, keep)
+}
+
 /// The cells of collapsing `remove` into `keep`, with the rules that need them built.
 fn build(mesh: &Mesh, remove: VertId, keep: VertId) -> Result<Cavity, Veto> {
     let sub = |x: VertId| if x == remove { keep } else { x };
@@ -341,17 +387,20 @@ pub fn collapse_edge_to(
     Ok(c)
 }
 
-/// No model face or edge may lose its last triangle or segment.
-fn check_entities_keep_cells(mesh: &Mesh, c: &Cavity) -> Result<(), Veto> {
+/// No model face or edge may lose its last triangle or segment. O(cells of the cavity),
+/// from the mesh's per-entity counts.
+pub(crate) fn check_entities_keep_cells(mesh: &Mesh, c: &Cavity) -> Result<(), Veto> {
     for f in &c.remove_tris {
         let tag = mesh.tri_face(*f);
         if c.add_tris.iter().any(|(_, t)| *t == tag) {
             continue;
         }
-        let survives = mesh
-            .tris()
-            .any(|g| mesh.tri_face(g) == tag && !c.remove_tris.contains(&g));
-        if !survives {
+        let removed = c
+            .remove_tris
+            .iter()
+            .filter(|g| mesh.tri_face(**g) == tag)
+            .count();
+        if mesh.face_tri_count(tag) <= removed {
             return Err(Veto::Topology("a model face would lose its last triangle"));
         }
     }
@@ -360,10 +409,12 @@ fn check_entities_keep_cells(mesh: &Mesh, c: &Cavity) -> Result<(), Veto> {
         if c.add_segs.iter().any(|(_, t)| *t == tag) {
             continue;
         }
-        let survives = mesh
-            .segs()
-            .any(|g| mesh.seg_edge(g) == tag && !c.remove_segs.contains(&g));
-        if !survives {
+        let removed = c
+            .remove_segs
+            .iter()
+            .filter(|g| mesh.seg_edge(**g) == tag)
+            .count();
+        if mesh.edge_seg_count(tag) <= removed {
             return Err(Veto::Topology("a model edge would lose its last segment"));
         }
     }
@@ -375,7 +426,7 @@ mod tests {
     use super::*;
     use crate::cavity::{QualityRule, Rules};
     use crate::mesh::{fixtures, GeomEntity, NO_PARAMS};
-    use crate::metric::{Isotropic, MeshMetric};
+    use crate::metric::Isotropic;
 
     use crate::mesh::fixtures::vertex_at as find;
 

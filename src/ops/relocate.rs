@@ -113,6 +113,13 @@ impl StarTet {
         }
     }
 
+    /// Whether the tet keeps a positive volume with the moved vertex at `x` (where η' is
+    /// positive: the same sign, without the metric).
+    #[inline]
+    fn positive(&self, x: DVec3) -> bool {
+        self.normal.dot(x - self.others[0]) > 0.0
+    }
+
     /// η' with the moved vertex at `x`, negative when the tet is inverted there (as
     /// [`mean_ratio_cubed`], up to rounding): the lowest over the tied metrics.
     #[inline]
@@ -203,7 +210,7 @@ impl Objective<'_> {
         match self.goal {
             RelocateGoal::WorstQuality => worst_quality(&self.star, x, bound, &mut self.first),
             RelocateGoal::ShortestEdge => {
-                if worst_quality(&self.star, x, 0.0, &mut self.first) <= 0.0 {
+                if !self.star.iter().all(|t| t.positive(x)) {
                     return f64::NEG_INFINITY;
                 }
                 let m = self.field.at(self.v);

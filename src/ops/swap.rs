@@ -87,7 +87,7 @@ pub fn best_edge_swap(
     let worst_before = ring
         .tets
         .iter()
-        .map(|t| field.quality(mesh, mesh.tet(*t)))
+        .map(|t| field.tet_quality(mesh, *t))
         .fold(f64::INFINITY, f64::min);
     let exists_edge = |i: usize, j: usize| !mesh.edge_tets(r[i], r[j]).is_empty();
     let exists_face = |[i, j, k]: [usize; 3]| {

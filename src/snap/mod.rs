@@ -101,7 +101,7 @@ fn move_vertex(mesh: &mut Mesh, field: &mut MeshMetric, v: VertId, x: DVec3, par
 fn worst_around(mesh: &Mesh, field: &MeshMetric, v: VertId) -> f64 {
     mesh.vert_tets(v)
         .iter()
-        .map(|t| field.quality(mesh, mesh.tet(*t)))
+        .map(|t| field.tet_quality(mesh, *t))
         .fold(f64::INFINITY, f64::min)
 }
 
@@ -334,13 +334,13 @@ mod tests {
         let model = AxisBox::unit();
         let mut m = fixtures::kuhn_grid(2);
         let src = Isotropic::new(0.5).unwrap();
-        let mut field = MeshMetric::new(&src, &m).unwrap();
         // v belongs on face z = 0 but sits below it; interior w sits between v and the face,
         // so moving v straight back would turn the tets on edge vw inside out.
         let v = find(&m, DVec3::new(0.5, 0.5, 0.0));
         let w = find(&m, DVec3::new(0.5, 0.5, 0.5));
         m.set_coord(v, DVec3::new(0.5, 0.5, -0.2));
         m.set_coord(w, DVec3::new(0.5, 0.5, -0.1));
+        let mut field = MeshMetric::new(&src, &m).unwrap();
         assert!(m.tets().all(|t| m.tet_volume(t) > 0.0), "a valid start");
         assert!(worst_if_moved(&m, &field, v, DVec3::new(0.5, 0.5, 0.0), 1e-10).is_none());
         let (s, failed) =
