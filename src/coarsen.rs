@@ -7,17 +7,22 @@
 //! *not collapsible* for the rest of the sweep.
 //!
 //! **Rounds, in parallel.** A sweep works through the list in rounds. A round takes, in list
-//! order, the vertices whose regions (the tets around the vertex and its neighbours, all
-//! that processing a vertex reads or changes) share no tet with those of the vertices taken
-//! before it, among the first [`ROUND_SCAN`] waiting; the others wait for the next round.
-//! What each taken vertex's processing decides (Fig. 15 lines 13-29: its shortest edge, the
-//! relocation and merge fallbacks, its other short edges) only reads the mesh, and is found
-//! for the whole round on the rayon pool; the decisions are then applied in list order on
-//! the calling thread, where the one fallback that changes the mesh to try it (the swap
-//! before a collapse, applied and undone) runs too. Regions are disjoint, so a decision
-//! still holds at its turn; the rounds are made the same way for any number of threads, so
-//! the result does not depend on it (tested). Taken vertices are never neighbours, and a
-//! change tags its neighbours not collapsible until the sweep ends: the seed's order.
+//! order, the vertices whose closed neighbourhoods (the vertex and its neighbours) are
+//! disjoint from those of the vertices taken before it, among the first [`ROUND_SCAN`]
+//! waiting; the others wait for the next round. What each taken vertex's processing decides
+//! (Fig. 15 lines 13-29: its shortest edge, the relocation and merge fallbacks, its other
+//! short edges) only reads the mesh, within the vertex's region (the tets around it and its
+//! neighbours), and is found for the whole round on the rayon pool; the decisions are then
+//! applied in list order on the calling thread, where the one fallback that changes the mesh
+//! to try it (the swap before a collapse, applied and undone) runs too. A decision is applied
+//! only if no tet of its region was added or removed since the round began
+//! ([`Mesh::star_stamp`] of the vertex and its neighbours); one that an earlier application
+//! made stale is judged again in the next round (on the seed's 4.1, 0.8 % of judgements;
+//! requiring disjoint regions outright instead cost 15 % of the run in marking them). Which
+//! vertices a round takes and which decisions go stale depend only on the mesh and the list,
+//! so the result does not depend on the number of threads (tested). Taken vertices are never
+//! neighbours, and a change tags its neighbours not collapsible until the sweep ends: the
+//! seed's order.
 //!
 //! **No refusal is judged twice.** A refused vertex is processed again only after a change
 //! beside it (a neighbour collapsed or moved) has tagged it unprocessed, and that change
@@ -92,6 +97,9 @@ pub struct CoarsenStats {
     pub parallel_rounds: usize,
     /// Vertices processed (judged).
     pub processed: usize,
+    /// Judgements dropped because an earlier application in their round changed their
+    /// region (the vertex is judged again in the next round).
+    pub stale: usize,
     /// Refusals by reason.
     pub vetoes: VetoCounts,
 }
@@ -114,6 +122,7 @@ impl CoarsenStats {
         self.rounds += other.rounds;
         self.parallel_rounds += other.parallel_rounds;
         self.processed += other.processed;
+        self.stale += other.stale;
         self.vetoes.merge(&other.vetoes);
     }
 
@@ -475,7 +484,7 @@ impl Coarsener<'_, '_, '_> {
                 taken_in.resize(self.mesh.vert_capacity(), 0);
                 let rest = queue.split_off(queue.len().min(ROUND_SCAN));
                 let mut next = Vec::new();
-                let mut taken: Vec<(VertId, Vec<VertId>)> = Vec::new();
+                let mut taken: Vec<(VertHandle, Vec<VertId>)> = Vec::new();
                 for h in queue.drain(..) {
                     if !self.waiting(&h) {
                         continue;
@@ -489,9 +498,9 @@ impl Coarsener<'_, '_, '_> {
                         next.push(h);
                         continue;
                     }
-                    // The region of `v`: the tets around `v` and its neighbours. Two regions
-                    // share a tet exactly when a vertex of one's closed neighbourhood is a
-                    // vertex of the other's region.
+                    // Taken vertices have disjoint closed neighbourhoods (they are at least
+                    // three edges apart); their regions may still share tets, which the
+                    // application below checks.
                     let conflict = self
                         .mesh
                         .vert_tets(v)
@@ -502,24 +511,34 @@ impl Coarsener<'_, '_, '_> {
                         continue;
                     }
                     let nbrs = self.mesh.vert_neighbours(v);
-                    for u in std::iter::once(v).chain(nbrs.iter().copied()) {
-                        for t in self.mesh.vert_tets(u) {
-                            for x in self.mesh.tet(*t) {
-                                taken_in[x.idx()] = round;
-                            }
-                        }
+                    taken_in[v.idx()] = round;
+                    for u in &nbrs {
+                        taken_in[u.idx()] = round;
                     }
-                    taken.push((v, nbrs));
+                    taken.push((h, nbrs));
                 }
-                next.extend(rest);
-                queue = next;
-                if taken.is_empty() {
-                    continue;
-                }
-                self.stats.rounds += 1;
-                self.stats.parallel_rounds += usize::from(taken.len() >= MIN_PARALLEL);
-                let judged = self.judge_all(&taken);
-                for ((v, _), j) in taken.into_iter().zip(judged) {
+                let judged = if taken.is_empty() {
+                    Vec::new()
+                } else {
+                    self.stats.rounds += 1;
+                    self.stats.parallel_rounds += usize::from(taken.len() >= MIN_PARALLEL);
+                    self.judge_all(&taken)
+                };
+                // A decision holds while no tet of the vertex's region has changed: none
+                // around it or a neighbour was added or removed since the round began. One
+                // that an earlier application made stale waits for the next round, ahead of
+                // the rest.
+                let began = self.mesh.clock();
+                let mut stale = Vec::new();
+                for ((h, _), j) in taken.into_iter().zip(judged) {
+                    let v = h.id;
+                    let unchanged = std::iter::once(v)
+                        .chain(j.nbrs.iter().copied())
+                        .all(|u| self.mesh.star_stamp(u) <= began);
+                    if !unchanged {
+                        stale.push(h);
+                        continue;
+                    }
                     self.stats.absorb(&j.stats);
                     self.tried[v.idx()] |= j.tried;
                     let nbrs = j.nbrs;
@@ -541,6 +560,10 @@ impl Coarsener<'_, '_, '_> {
                         }
                     }
                 }
+                self.stats.stale += stale.len();
+                stale.append(&mut next);
+                stale.extend(rest);
+                queue = stale;
             }
             for v in touched.drain(..) {
                 self.tags[v.idx()] &= !NOT_COLLAPSIBLE;
@@ -550,9 +573,9 @@ impl Coarsener<'_, '_, '_> {
 
     /// The read-only part of processing each of `taken` (vertices with their neighbours, of
     /// disjoint regions), in parallel; the result does not depend on the number of threads.
-    fn judge_all(&self, taken: &[(VertId, Vec<VertId>)]) -> Vec<Judged> {
+    fn judge_all(&self, taken: &[(VertHandle, Vec<VertId>)]) -> Vec<Judged> {
         let judge = self.judge();
-        let part = |(v, nbrs): &(VertId, Vec<VertId>)| judge.process(*v, nbrs.clone());
+        let part = |(h, nbrs): &(VertHandle, Vec<VertId>)| judge.process(h.id, nbrs.clone());
         // Handing a few vertices to the pool costs more than it saves.
         if taken.len() < MIN_PARALLEL || rayon::current_num_threads() == 1 {
             taken.iter().map(part).collect()
