@@ -57,6 +57,7 @@
 #include <gp_Pnt.hxx>
 #include <gp_Pnt2d.hxx>
 #include <gp_Vec.hxx>
+#include <ElSLib.hxx>
 
 #include "cadapt-geometry/src/occt/ffi.rs.h"
 
@@ -79,6 +80,17 @@ struct OccModel::Impl {
   // Per face: the diagonal of its bounding box, model units, the length scale of its
   // Newton tolerances.
   std::vector<double> face_size;
+  // Per face: its parameter box (BRepTools::UVBounds walks every pcurve of its wires, a
+  // quarter of a projection's cost when done per query) and its periods.
+  struct FaceFrame {
+    double u0, u1, v0, v1;
+    bool up, vp;
+    double uper, vper;
+    // An elementary surface (plane, cylinder, cone, sphere, torus), whose closest point
+    // ElSLib gives in closed form: then no global search of the surface is needed.
+    GeomAbs_SurfaceType kind;
+  };
+  std::vector<FaceFrame> face_frame;
 
   const TopoDS_Shape& get(int32_t dim, int32_t tag) const {
     if (dim < 0 || dim > 3) throw std::runtime_error("entity dimension must be 0..3");
@@ -466,17 +478,48 @@ bool pcurve_uv(const TopoDS_Edge& edge, const TopoDS_Face& face, double t, bool 
   return found;
 }
 
+// Whether `kind` is an elementary surface: a plane, cylinder, cone, sphere or torus.
+bool is_elementary(GeomAbs_SurfaceType kind) {
+  return kind == GeomAbs_Plane || kind == GeomAbs_Cylinder || kind == GeomAbs_Cone ||
+         kind == GeomAbs_Sphere || kind == GeomAbs_Torus;
+}
+
+// The parameters of the foot of p on the elementary surface of `as` (whose location the
+// adaptor applies): the start of a Newton iteration that then converges at once.
+void elementary_params(const BRepAdaptor_Surface& as, const gp_Pnt& p, double& u, double& v) {
+  switch (as.GetType()) {
+    case GeomAbs_Plane: ElSLib::Parameters(as.Plane(), p, u, v); break;
+    case GeomAbs_Cylinder: ElSLib::Parameters(as.Cylinder(), p, u, v); break;
+    case GeomAbs_Cone: ElSLib::Parameters(as.Cone(), p, u, v); break;
+    case GeomAbs_Sphere: ElSLib::Parameters(as.Sphere(), p, u, v); break;
+    case GeomAbs_Torus: ElSLib::Parameters(as.Torus(), p, u, v); break;
+    default: u = v = kNan;
+  }
+}
+
 // The closest point of the trimmed face `tag` to p (see occ_project in the header).
 OccProjection project_face(const OccModel::Impl& m, int32_t tag, const gp_Pnt& p, bool has_hint,
                            double hu, double hv) {
   const TopoDS_Face& face = TopoDS::Face(m.get(2, tag));
-  double u0, u1, v0, v1;
-  BRepTools::UVBounds(face, u0, u1, v0, v1);
+  const OccModel::Impl::FaceFrame& fr = m.face_frame[tag - 1];
+  double u0 = fr.u0, u1 = fr.u1, v0 = fr.v0, v1 = fr.v1;
+  bool up = fr.up, vp = fr.vp;
+  double uper = fr.uper, vper = fr.vper;
   BRepAdaptor_Surface as(face, false);
-  bool up = as.IsUPeriodic(), vp = as.IsVPeriodic();
-  double uper = up ? as.UPeriod() : 0.0, vper = vp ? as.VPeriod() : 0.0;
   double scale = m.face_size[tag - 1];
   has_hint = has_hint && std::isfinite(hu) && std::isfinite(hv);
+  // On an elementary surface the foot of the untrimmed surface comes in closed form; every
+  // other critical point of the distance there (a cylinder's far side, a torus's inner
+  // ones) is a saddle or a maximum, so where that foot is outside the trim the closest
+  // point lies on the boundary (step 3), and no global search is needed.
+  bool elementary = is_elementary(fr.kind);
+  // Newton's start: the caller's hint, else on an elementary surface the closed-form foot.
+  bool has_start = has_hint;
+  double su = hu, sv = hv;
+  if (!has_start && elementary) {
+    elementary_params(as, p, su, sv);
+    has_start = std::isfinite(su) && std::isfinite(sv);
+  }
   Foot best;
   // A foot of the untrimmed surface counts if it lies in the trim (or on its boundary).
   auto consider = [&](const Foot& f) {
@@ -486,26 +529,30 @@ OccProjection project_face(const OccModel::Impl& m, int32_t tag, const gp_Pnt& p
   };
   // 1. Newton from the hint: the usual case when snapping, one local foot.
   Foot f;
-  if (has_hint) {
+  bool newton = false;
+  if (has_start) {
     // In the surface's own frame when its location is rigid (distances unchanged).
     TopLoc_Location loc;
     Handle(Geom_Surface) gs = BRep_Tool::Surface(face, loc);
     gp_Trsf t = loc.Transformation();
     if (!gs.IsNull() && std::abs(t.ScaleFactor() - 1.0) < 1e-12) {
       gp_Pnt local = p.Transformed(t.Inverted());
-      if (newton_surface(*gs, up, vp, local, hu, hv, scale, f)) {
+      if (newton_surface(*gs, up, vp, local, su, sv, scale, f)) {
         f.q.Transform(t);
         consider(f);
+        newton = true;
       }
-    } else if (newton_surface(AdaptorEval{as}, up, vp, p, hu, hv, scale, f)) {
+    } else if (newton_surface(AdaptorEval{as}, up, vp, p, su, sv, scale, f)) {
       consider(f);
+      newton = true;
     }
   }
   bool local_inside = std::isfinite(best.d);
   // 2. Without a hint, or when Newton's foot left the trim: every extremum of the untrimmed
   // surface in the face's parameter box, kept if inside the trim. The costly step (OCCT
-  // samples the surface on a grid), hence last resort when there is a hint.
-  if (!local_inside) {
+  // samples the surface on a grid), hence last resort when there is a hint, and never on
+  // an elementary surface whose closed-form foot Newton confirmed.
+  if (!local_inside && !(elementary && newton)) {
     Handle(Geom_Surface) s = BRep_Tool::Surface(face);
     if (s.IsNull()) throw std::runtime_error("face has no surface");
     GeomAPI_ProjectPointOnSurf proj(p, s, u0, u1, v0, v1);
@@ -567,6 +614,15 @@ std::unique_ptr<OccModel> occ_load(rust::Str path) {
       m->face_class.push_back(std::make_unique<BRepTopAdaptor_FClass2d>(
           TopoDS::Face(face), BRep_Tool::Tolerance(TopoDS::Face(face))));
       m->face_class_lock.push_back(std::make_unique<std::mutex>());
+      OccModel::Impl::FaceFrame fr;
+      BRepTools::UVBounds(TopoDS::Face(face), fr.u0, fr.u1, fr.v0, fr.v1);
+      BRepAdaptor_Surface as(TopoDS::Face(face), false);
+      fr.up = as.IsUPeriodic();
+      fr.vp = as.IsVPeriodic();
+      fr.uper = fr.up ? as.UPeriod() : 0.0;
+      fr.vper = fr.vp ? as.VPeriod() : 0.0;
+      fr.kind = as.GetType();
+      m->face_frame.push_back(fr);
     }
     return std::make_unique<OccModel>(std::move(m));
   });

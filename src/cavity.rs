@@ -66,7 +66,16 @@ pub struct Cavity {
     pub move_verts: Vec<MovedVertex>,
     /// Vertices removed (a collapse's): no cell may use them once the cavity is applied.
     pub remove_verts: Vec<VertId>,
+    /// The metrics of the new and moved vertices, computed at the first evaluation and used
+    /// again by later ones and by [`Cavity::apply`] (an analytic metric may cost a CAD
+    /// projection per point). A cavity is not changed once evaluated.
+    pub metrics: MetricCache,
 }
+
+/// The metrics a cavity's evaluation found for its new vertices, then its moved ones (see
+/// [`Cavity::metrics`]); empty until the first evaluation.
+#[derive(Clone, Debug, Default)]
+pub struct MetricCache(std::cell::OnceCell<Vec<Metric>>);
 
 /// What a cavity would do, measured in metric space.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -369,21 +378,41 @@ fn key(a: V, b: V) -> (V, V) {
     }
 }
 
-/// An injective `u64` image of `v` (old vertices below 2³², new ones above), so edge keys
-/// sort as integers.
+/// New vertices of a cavity are numbered down from the top of the `u32` range in edge keys:
+/// a mesh never has that many vertices.
+const NEW_BASE: u32 = u32::MAX;
+
+/// A `u32` image of `v`, injective for any real mesh (fewer than 2³² − 2¹⁶ vertices and
+/// cavities of fewer than 2¹⁶ new vertices).
 #[inline]
-fn packed(v: V) -> u64 {
+fn packed(v: V) -> u32 {
     match v {
-        V::Old(x) => u64::from(x.0),
-        V::New(i) => (1 << 32) | i as u64,
+        V::Old(x) => x.0,
+        V::New(i) => NEW_BASE - i as u32,
     }
 }
 
-/// [`key`] as one integer: the edge `{a, b}`'s identity, for sorting and searching only.
 #[inline]
-fn packed_key(a: V, b: V) -> u128 {
-    let (a, b) = key(a, b);
-    (u128::from(packed(a)) << 64) | u128::from(packed(b))
+fn unpacked(x: u32) -> V {
+    if x > NEW_BASE - (1 << 16) {
+        V::New((NEW_BASE - x) as usize)
+    } else {
+        V::Old(VertId(x))
+    }
+}
+
+/// The edge `{a, b}` as one integer, for sorting and searching only.
+#[inline]
+fn edge_key(a: V, b: V) -> u64 {
+    let (a, b) = (packed(a), packed(b));
+    let (lo, hi) = if a < b { (a, b) } else { (b, a) };
+    (u64::from(lo) << 32) | u64::from(hi)
+}
+
+/// The edge an [`edge_key`] names.
+#[inline]
+fn edge_of_key(k: u64) -> (V, V) {
+    (unpacked((k >> 32) as u32), unpacked(k as u32))
 }
 
 /// How far [`Cavity::evaluate_until`] goes before it refuses.
@@ -484,16 +513,7 @@ impl Cavity {
         if !matches!(mode, Mode::Full) && min_volume <= 0.0 {
             return Err(fault(&e, Veto::Inverted));
         }
-        let new_metrics: Vec<Metric> = self
-            .new_verts
-            .iter()
-            .map(|n| field.for_new_vertex(n.pos, &n.parents))
-            .chain(
-                self.move_verts
-                    .iter()
-                    .map(|m| field.for_new_vertex(m.pos, &[(m.vert, 1.0)])),
-            )
-            .collect();
+        let new_metrics = self.new_metrics(field);
         let new_aspect: Vec<f64> = new_metrics.iter().map(Metric::aspect_ratio).collect();
         let nn = self.new_verts.len();
         let moved_index = |x: VertId| self.move_verts.iter().position(|m| m.vert == x);
@@ -557,6 +577,22 @@ impl Cavity {
         Ok(e)
     }
 
+    /// The metrics of the new vertices, then the moved ones, from the field's source (once
+    /// per cavity, see [`Cavity::metrics`]).
+    fn new_metrics(&self, field: &MeshMetric) -> &[Metric] {
+        self.metrics.0.get_or_init(|| {
+            self.new_verts
+                .iter()
+                .map(|n| field.for_new_vertex(n.pos, &n.parents))
+                .chain(
+                    self.move_verts
+                        .iter()
+                        .map(|m| field.for_new_vertex(m.pos, &[(m.vert, 1.0)])),
+                )
+                .collect()
+        })
+    }
+
     /// Every new edge's metric length into `e`: each edge of a new tet that is not an edge of
     /// a removed tet, or that ends at a new or moved vertex.
     fn measure_edges(&self, mesh: &Mesh, metric: &impl Fn(V) -> Metric, e: &mut Evaluation) {
@@ -564,31 +600,31 @@ impl Cavity {
             V::New(_) => true,
             V::Old(x) => self.moved(x).is_some(),
         };
-        let mut old_edges: Vec<u128> = self
+        let mut old_edges: Vec<u64> = self
             .remove_tets
             .iter()
             .flat_map(|t| {
                 let tv = mesh.tet(*t);
-                TET_EDGES.map(|[a, b]| packed_key(V::Old(tv[a]), V::Old(tv[b])))
+                TET_EDGES.map(|[a, b]| edge_key(V::Old(tv[a]), V::Old(tv[b])))
             })
             .collect();
         old_edges.sort_unstable();
         old_edges.dedup();
-        // New edges as (packed key, the edge): only the key is compared, and max and min
-        // lengths do not depend on the order they are measured in.
-        let mut edges: Vec<(u128, (V, V))> = Vec::new();
+        // New edges by key: max and min lengths do not depend on the order they are
+        // measured in.
+        let mut edges: Vec<u64> = Vec::with_capacity(6 * self.add_tets.len());
         for (tv, _) in &self.add_tets {
             for [a, b] in TET_EDGES {
-                let k = key(tv[a], tv[b]);
-                let pk = packed_key(k.0, k.1);
-                if changed(k.0) || changed(k.1) || old_edges.binary_search(&pk).is_err() {
-                    edges.push((pk, k));
+                let k = edge_key(tv[a], tv[b]);
+                if changed(tv[a]) || changed(tv[b]) || old_edges.binary_search(&k).is_err() {
+                    edges.push(k);
                 }
             }
         }
-        edges.sort_unstable_by_key(|(pk, _)| *pk);
-        edges.dedup_by_key(|(pk, _)| *pk);
-        for (_, (x, y)) in edges {
+        edges.sort_unstable();
+        edges.dedup();
+        for k in edges {
+            let (x, y) = edge_of_key(k);
             let l = crate::metric::edge_length(
                 self.pos(mesh, x),
                 self.pos(mesh, y),
@@ -608,20 +644,27 @@ impl Cavity {
             Some(c) if topo.is_empty() => c.dim < cell.dim || c == cell,
             Some(c) => topo.is_in_closure_of(c, cell),
         };
+        // A vertex classified on the cell's own entity is in its closure: only the others
+        // (boundary vertices, mostly) need the walk.
         let mut pairs: Vec<(Option<GeomEntity>, GeomEntity)> = Vec::new();
+        let mut check = |c: Option<GeomEntity>, cell: GeomEntity| {
+            if c != Some(cell) {
+                pairs.push((c, cell));
+            }
+        };
         for (tv, region) in &self.add_tets {
             for v in tv {
-                pairs.push((self.class(mesh, *v), GeomEntity::region(*region)));
+                check(self.class(mesh, *v), GeomEntity::region(*region));
             }
         }
         for (fv, face) in &self.add_tris {
             for v in fv {
-                pairs.push((self.class(mesh, *v), GeomEntity::face(*face)));
+                check(self.class(mesh, *v), GeomEntity::face(*face));
             }
         }
         for (sv, edge) in &self.add_segs {
             for v in sv {
-                pairs.push((self.class(mesh, *v), GeomEntity::edge(*edge)));
+                check(self.class(mesh, *v), GeomEntity::edge(*edge));
             }
         }
         // The closure walk is recursive over the model topology: each distinct pair once.
@@ -788,14 +831,15 @@ impl Cavity {
         mut undo: Option<&mut Undo>,
     ) -> Applied {
         let mut out = Applied::default();
-        for n in &self.new_verts {
-            let m = field.for_new_vertex(n.pos, &n.parents);
+        let metrics = self.new_metrics(field).to_vec();
+        let nn = self.new_verts.len();
+        for (n, m) in self.new_verts.iter().zip(&metrics) {
             let v = mesh.add_vertex(n.pos, Some(n.class), n.params);
-            field.set(v, m);
+            field.set(v, *m);
             out.verts.push(v);
         }
-        for mv in &self.move_verts {
-            let m = field.for_new_vertex(mv.pos, &[(mv.vert, 1.0)]);
+        for (mv, m) in self.move_verts.iter().zip(&metrics[nn..]) {
+            let m = *m;
             if let Some(u) = undo.as_deref_mut() {
                 u.moved.push((
                     mv.vert,

@@ -186,7 +186,7 @@ enum Decision {
     NotShort,
     /// Apply this cavity.
     Apply {
-        cavity: Cavity,
+        cavity: Box<Cavity>,
         kind: Kind,
         keep: Option<VertId>,
     },
@@ -274,7 +274,7 @@ impl Judge<'_, '_> {
         match self.collapse(v, w, stats) {
             Ok(cavity) => {
                 return Decision::Apply {
-                    cavity,
+                    cavity: Box::new(cavity),
                     kind: Kind::Collapse,
                     keep: Some(w),
                 }
@@ -285,7 +285,7 @@ impl Judge<'_, '_> {
                     Veto::TooLong => {
                         if let Some(c) = self.relocate(v, l, tried, stats) {
                             return Decision::Apply {
-                                cavity: c,
+                                cavity: Box::new(c),
                                 kind: Kind::Relocation,
                                 keep: None,
                             };
@@ -294,7 +294,7 @@ impl Judge<'_, '_> {
                     Veto::Inverted | Veto::Flat => {
                         if let Some(c) = self.merge_at_point(v, w, tried, stats) {
                             return Decision::Apply {
-                                cavity: c,
+                                cavity: Box::new(c),
                                 kind: Kind::PointMerge,
                                 keep: Some(w),
                             };
@@ -325,7 +325,7 @@ impl Judge<'_, '_> {
             match self.collapse(v, u, stats) {
                 Ok(cavity) => {
                     return Decision::Apply {
-                        cavity,
+                        cavity: Box::new(cavity),
                         kind: Kind::Collapse,
                         keep: Some(u),
                     }
@@ -599,7 +599,7 @@ impl Coarsener<'_, '_, '_> {
         match decision {
             Decision::NotShort => Outcome::NotShort,
             Decision::Refused => Outcome::Refused,
-            Decision::Apply { cavity, kind, keep } => self.apply(cavity, kind, keep),
+            Decision::Apply { cavity, kind, keep } => self.apply(*cavity, kind, keep),
             Decision::SwapFirst { w, others } => {
                 if self.swap_then_collapse(v, w) {
                     self.stats.swap_collapses += 1;
@@ -610,7 +610,7 @@ impl Coarsener<'_, '_, '_> {
                 let found = self.judge().other_edges(v, others, &mut stats);
                 self.stats.absorb(&stats);
                 match found {
-                    Decision::Apply { cavity, kind, keep } => self.apply(cavity, kind, keep),
+                    Decision::Apply { cavity, kind, keep } => self.apply(*cavity, kind, keep),
                     _ => Outcome::Refused,
                 }
             }

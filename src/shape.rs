@@ -253,7 +253,7 @@ type Counts = (ShapeStats, Vec<(VertId, u64, Veto)>);
 /// How far Table 2's read-only part got for one tet.
 enum Prefix {
     /// The choice is made: an operation of the first level that had one, or none.
-    Chosen(Option<Candidate>),
+    Chosen(Option<Box<Candidate>>),
     /// A sliver proper whose level 1 found nothing: level 2's compounds come next, then
     /// level 3, both on the mesh as it is then.
     Compounds(Vec<(Split, Then)>),
@@ -371,7 +371,7 @@ impl Judge<'_, '_> {
                 .map(|c| (c, Kind::ShortCollapse))
                 .collect();
             if let Some((_, c)) = self.best_single(cands) {
-                return Prefix::Chosen(Some(c));
+                return Prefix::Chosen(Some(Box::new(c)));
             }
         }
         let Some(analysis) = analyse(self.mesh, self.field, tv) else {
@@ -391,10 +391,10 @@ impl Judge<'_, '_> {
                     l1.extend(self.edge_swap(x, y));
                 }
                 if let Some((_, c)) = self.best_single(l1) {
-                    return Prefix::Chosen(Some(c));
+                    return Prefix::Chosen(Some(Box::new(c)));
                 }
                 if !sliver {
-                    return Prefix::Chosen(self.level3(tv));
+                    return Prefix::Chosen(self.level3(tv).map(Box::new));
                 }
                 // Level 2: split either key edge near the other, then collapse or relocate
                 // the new vertex; split both and collapse the new edge between them.
@@ -421,10 +421,10 @@ impl Judge<'_, '_> {
                     l1.extend(self.edge_swap(face[i], face[j]));
                 }
                 if let Some((_, c)) = self.best_single(l1) {
-                    return Prefix::Chosen(Some(c));
+                    return Prefix::Chosen(Some(Box::new(c)));
                 }
                 if !sliver {
-                    return Prefix::Chosen(self.level3(tv));
+                    return Prefix::Chosen(self.level3(tv).map(Box::new));
                 }
                 // Level 2: split the key face at the foot of the key vertex, then collapse or
                 // relocate the new vertex.
@@ -682,7 +682,7 @@ impl<'s> Corrector<'_, '_, 's> {
     /// and undoing them), then level 3 on the mesh as the trials left it.
     fn finish(&mut self, tv: [VertId; 4], prefix: Prefix) -> Option<Candidate> {
         match prefix {
-            Prefix::Chosen(c) => c,
+            Prefix::Chosen(c) => c.map(|c| *c),
             Prefix::Compounds(l2) => {
                 if let Some((_, c)) = self.best_compound(l2) {
                     return Some(c);
