@@ -774,8 +774,61 @@ pub fn classify(
             report.vertices_by_dim[e.dim as usize] += 1;
         }
     }
+    if let Some(b) = &before {
+        if !mesh.physical.is_empty() {
+            mesh.physical = mesh.physical.carried(&predecessors(mesh, b));
+        }
+    }
     report.agreement = before.map(|b| agreement(mesh, &b));
     Ok(report)
+}
+
+/// For each entity of the new classification, the entity of the old one that held most of
+/// its cells (tets, triangles and segments by their vertices, model vertices by the vertex;
+/// ties to the lowest old tag): how physical groups follow entities that classification
+/// renamed. A new entity none of whose cells had an old entity of its dimension is absent.
+fn predecessors(mesh: &Mesh, b: &Before) -> HashMap<GeomEntity, GeomEntity> {
+    let mut votes: HashMap<(GeomEntity, GeomEntity), usize> = HashMap::new();
+    let mut vote = |new: GeomEntity, old: GeomEntity| *votes.entry((new, old)).or_default() += 1;
+    for t in mesh.tets() {
+        if let Some(&r) = b.regions.get(t.idx()) {
+            vote(
+                GeomEntity::region(mesh.tet_region(t)),
+                GeomEntity::region(r),
+            );
+        }
+    }
+    for f in mesh.tris() {
+        if let Some(&old) = b.tris.get(&sorted3(mesh.tri(f))) {
+            vote(GeomEntity::face(mesh.tri_face(f)), GeomEntity::face(old));
+        }
+    }
+    for s in mesh.segs() {
+        let [x, y] = mesh.seg(s);
+        if let Some(&old) = b.segs.get(&sorted2(x, y)) {
+            vote(GeomEntity::edge(mesh.seg_edge(s)), GeomEntity::edge(old));
+        }
+    }
+    for v in mesh.verts() {
+        let new = mesh.vert_class(v).filter(|e| e.dim == 0);
+        let old = b
+            .verts
+            .get(v.idx())
+            .copied()
+            .flatten()
+            .filter(|e| e.dim == 0);
+        if let (Some(new), Some(old)) = (new, old) {
+            vote(new, old);
+        }
+    }
+    let mut best: HashMap<GeomEntity, (usize, GeomEntity)> = HashMap::new();
+    for ((new, old), n) in votes {
+        let e = best.entry(new).or_insert((n, old));
+        if n > e.0 || (n == e.0 && old.tag < e.1.tag) {
+            *e = (n, old);
+        }
+    }
+    best.into_iter().map(|(new, (_, old))| (new, old)).collect()
 }
 
 /// Tets sampled per component when voting for its region.

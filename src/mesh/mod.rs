@@ -18,6 +18,7 @@ mod compact;
 mod entities;
 pub mod fixtures;
 mod ids;
+mod physical;
 mod slit;
 mod topology;
 
@@ -26,6 +27,7 @@ pub use check::Violation;
 pub use compact::Compaction;
 pub use entities::{EntityRecord, ModelTopology};
 pub use ids::{SegId, TetId, TriId, VertId};
+pub use physical::{PhysicalGroup, PhysicalGroups};
 pub use topology::{Face, TET_EDGES, TET_FACES};
 
 use glam::DVec3;
@@ -80,6 +82,11 @@ pub struct Mesh {
     /// The model topology the mesh is classified on, as read from a mesh file's `$Entities`
     /// or built from a geometric model; empty for an unclassified mesh.
     pub topology: ModelTopology,
+
+    /// Physical groups over the model entities (boundary conditions, materials), as read
+    /// from the mesh file. Kept by adaptation; carried onto the new entities by
+    /// classification; left alone by [`Mesh::clear_classification`].
+    pub physical: PhysicalGroups,
 }
 
 /// A vertex id pinned to one life of its slot: after the vertex is removed and the free list
@@ -594,7 +601,8 @@ impl Mesh {
     }
 
     /// Drop all classification: vertex entities and parameters, regions, triangles, segments
-    /// and the model topology. Leaves the tets and vertices as they are.
+    /// and the model topology. Leaves the tets, the vertices and the physical groups (which
+    /// classification carries over) as they are.
     pub fn clear_classification(&mut self) {
         self.vert_class.iter_mut().for_each(|c| *c = None);
         self.vert_params.iter_mut().for_each(|p| *p = NO_PARAMS);
