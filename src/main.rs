@@ -67,7 +67,7 @@ fn emit(args: fmt::Arguments) -> Result<()> {
                   modification (Li, Shephard & Beall 2005).\n\nMetric SPEC is a preset \
                   (`shock:T`, the seed's expanding spherical shock; `iso:H`, uniform size H; \
                   `wall:HN,HT,W`, for `adapt` and `stats --model`: size HN across the model's curved faces, \
-                  growing to HT beyond about W from them, HT along them) or a file: Medit .sol (SolAtVertices type 1 or 3) or Gmsh .msh with a \
+                  growing to HT beyond about W from them, HT along them) or a file: Medit .sol or .solb (SolAtVertices type 1 or 3) or Gmsh .msh with a \
                   $NodeData field of 1, 6 or 9 components."
 )]
 struct Cli {
@@ -95,7 +95,7 @@ enum Command {
 
 #[derive(Args)]
 struct MetricArgs {
-    /// The mesh the fields live on (.msh 4.1/2.2, .mesh or ASCII .vtu).
+    /// The mesh the fields live on (.msh 4.1/2.2, .mesh, .meshb or .vtu).
     #[arg(long)]
     mesh: PathBuf,
     /// A file of vertex fields: .msh ($NodeData), .sol (SolAtVertices) or .vtu (point
@@ -143,8 +143,8 @@ struct MetricArgs {
     /// Do not grade the metric.
     #[arg(long)]
     no_gradation: bool,
-    /// Output metric: .sol (Medit tensors, the mesh's vertex order) or .msh ($NodeData
-    /// `metric` keyed by the mesh file's node tags, nothing else).
+    /// Output metric: .sol or .solb (Medit tensors, the mesh's vertex order) or .msh
+    /// ($NodeData `metric` keyed by the mesh file's node tags, nothing else).
     #[arg(short = 'o', long = "output")]
     output: PathBuf,
 }
@@ -153,23 +153,31 @@ struct MetricArgs {
 struct AdaptArgs {
     #[command(flatten)]
     input: ModelMesh,
-    /// The metric: shock:T, iso:H, wall:HN,HT,W, a .sol or a .msh with $NodeData.
+    /// The metric: shock:T, iso:H, wall:HN,HT,W, a .sol/.solb or a .msh with $NodeData.
     /// `wall:HN,HT,W` is aligned to the model's curved (non-planar) faces: at a point at
     /// distance d from the nearest of them, size HT − (HT − HN)·exp(−3d/W) along that face's
     /// normal (HN on the wall, within 5 % of HT at d = W) and HT across it, model units;
     /// re-evaluated at every new vertex.
     #[arg(long, value_name = "SPEC")]
     metric: String,
-    /// Output mesh: .msh (MSH 4.1 with classification and parameters) or .mesh (Medit).
+    /// Output mesh: .msh (MSH 4.1 with classification, physical groups and parameters),
+    /// .mesh or .meshb (Medit ASCII or binary, as MMG3D reads them).
     #[arg(short = 'o', long = "output")]
     output: PathBuf,
+    #[command(flatten)]
+    format: MeshOutputArgs,
     /// Write the report (input and output statistics, iterations, operation counts, snap
     /// failures, times) as JSON.
     #[arg(long, value_name = "R.json")]
     report: Option<PathBuf>,
-    /// Write the adapted mesh as VTU with η', metric edge lengths and desired sizes.
+    /// Write the adapted mesh as VTU: tets and boundary triangles with their model entity
+    /// and physical group, η', metric edge lengths, desired sizes and carried fields.
     #[arg(long, value_name = "V.vtu")]
     vtu: Option<PathBuf>,
+    /// How the VTU's arrays are stored: raw (appended binary), zlib (compressed appended
+    /// binary) or ascii.
+    #[arg(long, value_name = "ENC", default_value = "raw")]
+    vtu_format: io::vtu::VtuEncoding,
     /// Upper end of the edge length band in metric space [default √2]; L_low follows eq. 7.
     #[arg(long, conflicts_with = "l_low")]
     l_up: Option<f64>,
@@ -206,12 +214,77 @@ struct AdaptArgs {
     plots: Option<PathBuf>,
 }
 
+/// How mesh outputs are written (`-o`), per format.
+#[derive(Args)]
+struct MeshOutputArgs {
+    /// Write MSH 4.1 binary instead of ASCII.
+    #[arg(long)]
+    binary: bool,
+    /// Write vertex parameters into MSH as Gmsh's own parametric node blocks (as Gmsh's
+    /// Mesh.SaveParametric does), which Gmsh reads and meshio refuses. By default they go
+    /// into a $NodeData named `cadapt:parameters`, which every MSH reader accepts and from
+    /// which cadapt takes them back.
+    #[arg(long)]
+    msh_parametric: bool,
+    /// With physical groups, write the MSH elements of every entity (Gmsh's Mesh.SaveAll),
+    /// not only those of grouped entities and the tets. meshio then refuses the file when
+    /// some entity is in no group.
+    #[arg(long)]
+    msh_all_elements: bool,
+    /// References of a written Medit .mesh/.meshb: `entity` (the model entity's tag, the
+    /// classification), `physical` (the cell's physical group, 0 for none: the boundary
+    /// condition numbers a solver reads), or `auto`: per cell kind, physical where the
+    /// mesh has physical groups of that dimension, else entity.
+    #[arg(long, value_name = "KIND", default_value = "auto", value_parser = parse_refs)]
+    medit_refs: io::medit::Refs,
+}
+
+impl MeshOutputArgs {
+    fn options(&self) -> io::WriteOptions {
+        io::WriteOptions {
+            msh: io::msh::MshOptions {
+                encoding: if self.binary {
+                    io::msh::Encoding::Binary
+                } else {
+                    io::msh::Encoding::Ascii
+                },
+                native_parametric: self.msh_parametric,
+                all_elements: self.msh_all_elements,
+            },
+            medit_refs: self.medit_refs,
+        }
+    }
+}
+
+fn parse_refs(s: &str) -> Result<io::medit::Refs, String> {
+    match s {
+        "auto" => Ok(io::medit::Refs::Auto),
+        "entity" => Ok(io::medit::Refs::Entity),
+        "physical" => Ok(io::medit::Refs::Physical),
+        _ => Err(format!("`{s}` is not auto, entity or physical")),
+    }
+}
+
+/// Refuse `-o` of a format that keeps no classification before any work, pointing a VTU to
+/// `--vtu` (a usage error).
+fn check_output(path: &Path) -> Result<()> {
+    if io::extension(path) == "vtu" {
+        usage!(
+            "-o {}: VTU keeps no classification, so it cannot be the adapted mesh; give -o              OUT.msh (or .mesh, .meshb) and add --vtu {} for ParaView",
+            path.display(),
+            path.display()
+        );
+    }
+    io::check_mesh_output(path)?;
+    Ok(())
+}
+
 #[derive(Args)]
 struct ModelMesh {
     /// The CAD model (.step/.stp, .brep, .igs/.iges).
     #[arg(long)]
     model: PathBuf,
-    /// The mesh (.msh 4.1/2.2, .mesh or ASCII .vtu).
+    /// The mesh (.msh 4.1/2.2, .mesh, .meshb or .vtu).
     #[arg(long)]
     mesh: PathBuf,
     /// Distance within which a vertex is on a model entity, model units, one value for
@@ -228,12 +301,11 @@ struct ModelMesh {
 struct ClassifyArgs {
     #[command(flatten)]
     input: ModelMesh,
-    /// Output mesh: .msh (MSH 4.1) or .mesh (Medit).
+    /// Output mesh: .msh (MSH 4.1), .mesh or .meshb (Medit).
     #[arg(short = 'o', long = "output")]
     output: PathBuf,
-    /// Write MSH 4.1 binary instead of ASCII.
-    #[arg(long)]
-    binary: bool,
+    #[command(flatten)]
+    format: MeshOutputArgs,
     /// Split the mesh along every face embedded in a solid (seed §4.3, the parachute
     /// canopy): each vertex inside the face gets a copy used by the tets on one side, each
     /// interface triangle becomes one triangle per side; the face's rim stays shared. A
@@ -281,10 +353,10 @@ impl Band {
 
 #[derive(Args)]
 struct StatsArgs {
-    /// The mesh (.msh 4.1/2.2, .mesh or ASCII .vtu).
+    /// The mesh (.msh 4.1/2.2, .mesh, .meshb or .vtu).
     #[arg(long)]
     mesh: PathBuf,
-    /// The metric: shock:T, iso:H, a .sol or a .msh with $NodeData.
+    /// The metric: shock:T, iso:H, a .sol/.solb or a .msh with $NodeData.
     #[arg(long, value_name = "SPEC")]
     metric: String,
     /// Also write the figures as JSON to this file.
@@ -294,12 +366,15 @@ struct StatsArgs {
     /// per-vertex desired sizes, to see in ParaView where the mesh misses the metric.
     #[arg(long, value_name = "V.vtu")]
     vtu: Option<PathBuf>,
+    /// How the VTU's arrays are stored: raw (appended binary), zlib or ascii.
+    #[arg(long, value_name = "ENC", default_value = "raw")]
+    vtu_format: io::vtu::VtuEncoding,
     /// Write the edge-length and η' histograms (seed Fig. 32) as SVG into this existing
     /// directory.
     #[arg(long, value_name = "DIR")]
     plots: Option<PathBuf>,
-    /// Write the metric evaluated at the mesh's vertices as a Medit .sol (type 3 tensors,
-    /// in the mesh file's vertex order), for another mesher such as MMG3D.
+    /// Write the metric evaluated at the mesh's vertices as a Medit .sol or binary .solb
+    /// (type 3 tensors, in the mesh file's vertex order), for another mesher such as MMG3D.
     #[arg(long, value_name = "OUT.sol")]
     write_sol: Option<PathBuf>,
     /// Also measure how far the mesh's boundary vertices lie from this CAD model's faces
@@ -416,7 +491,14 @@ fn stats(a: &StatsArgs) -> Result<ExitCode> {
     }
     if let Some(id) = sol {
         let tensors: Vec<[f64; 6]> = file.mesh.verts().map(|v| metrics[v.idx()].0).collect();
-        outputs.write(id, |w| io::medit::write_sol_to(w, &tensors))?;
+        let binary = a.write_sol.as_deref().map(io::extension).as_deref() == Some("solb");
+        outputs.write(id, |w| {
+            if binary {
+                io::meshb::write_sol_to(w, tensors.len(), &[3], tensors.iter().flatten().copied())
+            } else {
+                io::medit::write_sol_to(w, &tensors)
+            }
+        })?;
     }
     if let Some(ids) = plot_files {
         write_plots(
@@ -429,7 +511,9 @@ fn stats(a: &StatsArgs) -> Result<ExitCode> {
     }
     if let Some(id) = vtu {
         let fields = metric_fields(&file.mesh, &metrics);
-        outputs.write(id, |w| io::vtu::write_to(w, &file.mesh, &fields))?;
+        outputs.write(id, |w| {
+            io::vtu::write_encoded_to(w, &file.mesh, &fields, &[], a.vtu_format)
+        })?;
     }
     outputs.commit()?;
     Ok(ExitCode::SUCCESS)
@@ -601,7 +685,7 @@ fn print_check_report(r: &ModelCheckReport) -> Result<()> {
 }
 
 fn classify_cmd(a: &ClassifyArgs) -> Result<ExitCode> {
-    io::check_mesh_output(&a.output)?;
+    check_output(&a.output)?;
     let mut outputs = Outputs::new();
     let out = outputs.add(&a.output)?;
     let (model, mut file, report) = load_and_classify(&a.input, true)?;
@@ -649,12 +733,10 @@ fn classify_cmd(a: &ClassifyArgs) -> Result<ExitCode> {
             r.violations[0]
         );
     }
-    let enc = if a.binary {
-        io::msh::Encoding::Binary
-    } else {
-        io::msh::Encoding::Ascii
-    };
-    outputs.write(out, |w| io::write_mesh_to(w, &a.output, &file.mesh, enc))?;
+    let opts = a.format.options();
+    outputs.write(out, |w| {
+        io::write_mesh_with(w, &a.output, &file.mesh, &opts, &[])
+    })?;
     outputs.commit()?;
     say!("wrote {}", a.output.display());
     Ok(ExitCode::SUCCESS)
@@ -702,10 +784,10 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
         Some(n) => n,
         None => default_max_tets(),
     };
-    io::check_mesh_output(&a.output)?;
+    check_output(&a.output)?;
     if !a.field.is_empty() && io::extension(&a.output) != "msh" && a.vtu.is_none() {
         usage!(
-            "--field: {} keeps no fields (Medit .mesh); write .msh or add --vtu",
+            "--field: {} keeps no fields (Medit); write .msh or add --vtu",
             a.output.display()
         );
     }
@@ -845,19 +927,14 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
     } else {
         &[]
     };
+    let write_opts = a.format.options();
     outputs.write(out, |w| {
-        io::write_mesh_with_fields_to(
-            w,
-            &a.output,
-            &file.mesh,
-            io::msh::Encoding::Ascii,
-            in_mesh_file,
-        )
+        io::write_mesh_with(w, &a.output, &file.mesh, &write_opts, in_mesh_file)
     })?;
     if let Some(id) = vtu {
         let fields = metric_fields(&file.mesh, field.all());
         outputs.write(id, |w| {
-            io::vtu::write_with_point_fields_to(w, &file.mesh, &fields, &carried)
+            io::vtu::write_encoded_to(w, &file.mesh, &fields, &carried, a.vtu_format)
         })?;
     }
     if let Some(id) = report_out {
@@ -884,9 +961,9 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
 fn metric_cmd(a: &MetricArgs) -> Result<ExitCode> {
     use cadapt::solution::error_metric::{ErrorMetricOptions, Target};
     let ext = io::extension(&a.output);
-    if !matches!(ext.as_str(), "sol" | "msh") {
+    if !matches!(ext.as_str(), "sol" | "solb" | "msh") {
         usage!(
-            "{}: a metric is written as .sol or .msh, not `.{ext}`",
+            "{}: a metric is written as .sol, .solb or .msh, not `.{ext}`",
             a.output.display()
         );
     }
@@ -972,7 +1049,7 @@ fn metric_cmd(a: &MetricArgs) -> Result<ExitCode> {
             .iter()
             .flat_map(|m| {
                 let [m11, m12, m22, m13, m23, m33] = m.0;
-                if ext == "sol" {
+                if ext != "msh" {
                     m.0
                 } else {
                     [m11, m12, m13, m22, m23, m33]
@@ -983,6 +1060,8 @@ fn metric_cmd(a: &MetricArgs) -> Result<ExitCode> {
     outputs.write(out, |w| {
         if ext == "sol" {
             io::fields::write_sol_fields_to(w, &file.mesh, std::slice::from_ref(&field))
+        } else if ext == "solb" {
+            io::fields::write_solb_fields_to(w, &file.mesh, std::slice::from_ref(&field))
         } else {
             io::fields::write_node_data_only_to(
                 w,

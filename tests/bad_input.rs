@@ -304,8 +304,37 @@ fn vtu_faults_are_named() {
             "NumberOfComponents=\"3\" format=\"binary\"",
         )
         .as_bytes(),
-        &["only ASCII"],
+        &["the data is shorter than its header says", ":2:"],
     );
+    expect_mesh_error(
+        "b64.vtu",
+        good.replace(
+            "NumberOfComponents=\"3\" format=\"ascii\">\n0 0 0",
+            "NumberOfComponents=\"3\" format=\"binary\">\n0 0 !",
+        )
+        .as_bytes(),
+        &["not valid base64"],
+    );
+    expect_mesh_error(
+        "noappend.vtu",
+        good.replace(
+            "NumberOfComponents=\"3\" format=\"ascii\">",
+            "NumberOfComponents=\"3\" format=\"appended\" offset=\"0\">",
+        )
+        .as_bytes(),
+        &["appended, but there is no <AppendedData>"],
+    );
+    // A raw appended block whose header claims more bytes than the file holds.
+    let mut cut = good
+        .replace(
+            "NumberOfComponents=\"3\" format=\"ascii\">\n0 0 0 1 0 0 0 1 0 0 0 1\n</DataArray>",
+            "NumberOfComponents=\"3\" format=\"appended\" offset=\"0\"/>",
+        )
+        .replace("</VTKFile>\n", "<AppendedData encoding=\"raw\">\n_")
+        .into_bytes();
+    cut.extend_from_slice(&1000u32.to_le_bytes());
+    cut.extend_from_slice(&[0u8; 16]);
+    expect_mesh_error("short.vtu", &cut, &["shorter than its header says"]);
     expect_mesh_error(
         "junk.vtu",
         b"<html></html>",
@@ -407,4 +436,40 @@ fn sol_with_tiny_sizes_names_the_vertex() {
 1 0 1 0 0 1\n1 0 1 0 0 1\n1e-200 0 1e-200 0 0 1e-200\n1 0 1 0 0 1\nEnd\n",
     );
     assert!(e.contains("vertex 3") && e.contains("outside"), "{e}");
+}
+
+// ---------------------------------------------------------------- binary Medit
+
+/// A valid version-2 `.meshb` of one tet, written by cadapt.
+fn tiny_meshb() -> Vec<u8> {
+    let m = cadapt::mesh::fixtures::one_tet();
+    let mut b = Vec::new();
+    io::meshb::write_to(&mut b, &m, io::medit::Refs::Entity).unwrap();
+    b
+}
+
+#[test]
+fn meshb_faults_are_named_with_their_byte() {
+    let good = tiny_meshb();
+    let dir = tempfile::tempdir().unwrap();
+    let p = write(dir.path(), "ok.meshb", &good);
+    assert_eq!(io::read_mesh(&p).unwrap().mesh.n_tets(), 1);
+    expect_mesh_error(
+        "ascii.meshb",
+        b"MeshVersionFormatted 2\n",
+        &["not a binary Medit file"],
+    );
+    let mut v = good.clone();
+    v[4] = 9;
+    expect_mesh_error("version.meshb", &v, &["format version 9 is not 1..4"]);
+    expect_mesh_error("cut.meshb", &good[..good.len() - 30], &["truncated"]);
+    // The Dimension keyword's next-keyword offset pointing backwards.
+    let mut back = good.clone();
+    back[12..16].copy_from_slice(&4i32.to_le_bytes());
+    expect_mesh_error("loop.meshb", &back, &["backwards", "byte"]);
+    // A vertex count far beyond the file.
+    let mut big = good.clone();
+    let at = 8 + 12 + 4 + 4; // header, Dimension keyword, Vertices code and offset
+    big[at..at + 4].copy_from_slice(&i32::MAX.to_le_bytes());
+    expect_mesh_error("count.meshb", &big, &["larger than the file can hold"]);
 }

@@ -165,15 +165,32 @@ fn vtu_is_written_with_fields() {
         cell: vec![("eta".into(), eta)],
         point: vec![("h".into(), vec![0.5; m.vert_capacity()])],
     };
-    io::vtu::write(&p, &m, &fields).unwrap();
-    let text = std::fs::read_to_string(&p).unwrap();
-    assert!(text.contains(r#"NumberOfCells="48""#));
+    let mut buf = Vec::new();
+    io::vtu::write_encoded_to(&mut buf, &m, &fields, &[], io::vtu::VtuEncoding::Ascii).unwrap();
+    let text = String::from_utf8(buf).unwrap();
+    let cells = 48 + m.n_tris();
+    assert!(text.contains(&format!(r#"NumberOfCells="{cells}""#)));
     assert!(text.contains(r#"Name="eta""#) && text.contains(r#"Name="h""#));
+    assert!(text.contains(r#"Name="entity""#) && text.contains(r#"Name="physical""#));
+    let types = &text[text.find(r#"Name="types""#).unwrap()..];
+    let types = &types[types.find('>').unwrap() + 1..types.find("</DataArray>").unwrap()];
+    let types: Vec<&str> = types.split_whitespace().collect();
+    assert_eq!(types.len(), cells);
     assert_eq!(
-        text.lines().filter(|l| *l == "10").count(),
+        types.iter().filter(|t| **t == "10").count(),
         48,
-        "one VTK_TETRA type per tet"
+        "VTK_TETRA per tet"
     );
+    assert_eq!(
+        types.iter().filter(|t| **t == "5").count(),
+        m.n_tris(),
+        "VTK_TRIANGLE"
+    );
+    // The default is raw appended binary, which reads back to the same tets.
+    io::vtu::write(&p, &m, &fields).unwrap();
+    let raw = std::fs::read(&p).unwrap();
+    assert!(raw.len() > 0 && raw.windows(13).any(|w| w == b"<AppendedData"));
+    assert_eq!(io::read_mesh(&p).unwrap().mesh.n_tets(), 48);
     let short = io::vtu::Fields {
         cell: vec![("eta".into(), vec![1.0])],
         point: vec![],
@@ -200,4 +217,142 @@ fn entity_kinds_survive_in_two_solid_model() {
         })
         .collect();
     assert_eq!(shared.len(), 1);
+}
+
+/// The cube with named groups: two walls and the rest, and the volume.
+fn cube_with_groups() -> cadapt::mesh::Mesh {
+    use cadapt::mesh::{PhysicalGroup, PhysicalGroups};
+    let mut m = read("models/cube/cube.msh").mesh;
+    let g = |dim, tag, name: &str, entities: Vec<i32>| PhysicalGroup {
+        dim,
+        tag,
+        name: name.into(),
+        entities,
+    };
+    m.physical = PhysicalGroups::new([
+        g(2, 1, "inlet", vec![1]),
+        g(2, 2, "outlet", vec![2]),
+        g(2, 3, "walls", vec![3, 4, 5, 6]),
+        g(3, 10, "fluid", vec![1]),
+    ]);
+    m
+}
+
+#[test]
+fn physical_groups_and_parameters_survive_msh_in_both_encodings() {
+    let dir = tempfile::tempdir().unwrap();
+    let m = cube_with_groups();
+    for enc in [msh::Encoding::Ascii, msh::Encoding::Binary] {
+        let p = dir.path().join(format!("g-{enc:?}.msh"));
+        msh::write(&p, &m, enc).unwrap();
+        let back = io::read_mesh(&p).unwrap().mesh;
+        assert_eq!(back.physical, m.physical, "{enc:?}");
+        // With groups, only grouped elements are written (Gmsh's default): no segments,
+        // every triangle and tet.
+        assert_eq!((back.n_segs(), back.n_tris()), (0, m.n_tris()));
+        assert_eq!(back.n_tets(), m.n_tets());
+        // Parameters come back from the `cadapt:parameters` node data, bit for bit.
+        for v in back.verts() {
+            let x = back.coord(v);
+            let w = m.verts().find(|w| m.coord(*w) == x).unwrap();
+            let (a, b) = (m.vert_params(w), back.vert_params(v));
+            assert!(
+                a.iter()
+                    .zip(&b)
+                    .all(|(a, b)| a == b || a.is_nan() && b.is_nan()),
+                "{a:?} {b:?}"
+            );
+        }
+        let data = io::msh::read_node_data(&p).unwrap();
+        assert!(data.is_empty(), "the parameters are not a field: {data:?}");
+        // Every element, as Gmsh's Mesh.SaveAll, on request.
+        let opts = msh::MshOptions {
+            encoding: enc,
+            native_parametric: true,
+            all_elements: true,
+        };
+        msh::write(&p, &m, opts).unwrap();
+        let text = std::fs::read(&p).unwrap();
+        assert!(!text.windows(17).any(|w| w == b"cadapt:parameters"));
+        let back = io::read_mesh(&p).unwrap().mesh;
+        assert_eq!(
+            (back.n_segs(), back.physical.clone()),
+            (m.n_segs(), m.physical.clone())
+        );
+        assert_same_mesh(&m, &back);
+    }
+}
+
+#[test]
+fn medit_references_are_entities_or_physical_groups_in_ascii_and_binary() {
+    let dir = tempfile::tempdir().unwrap();
+    let m = cube_with_groups();
+    for ext in ["mesh", "meshb"] {
+        let p = dir.path().join(format!("g.{ext}"));
+        for (refs, want_face1, want_region) in [
+            (medit::Refs::Auto, 1, 10),
+            (medit::Refs::Physical, 1, 10),
+            (medit::Refs::Entity, 1, 1),
+        ] {
+            let opts = io::WriteOptions {
+                medit_refs: refs,
+                ..Default::default()
+            };
+            io::write_atomic(&p, |w| io::write_mesh_with(w, &p, &m, &opts, &[])).unwrap();
+            let back = io::read_mesh(&p).unwrap().mesh;
+            assert_eq!(back.n_tets(), m.n_tets());
+            let regions: std::collections::BTreeSet<i32> =
+                back.tets().map(|t| back.tet_region(t)).collect();
+            assert_eq!(regions, [want_region].into(), "{ext} {refs:?}");
+            // Faces 3-6 share the group `walls`, so physical references merge them.
+            let faces: std::collections::BTreeSet<i32> =
+                back.tris().map(|f| back.tri_face(f)).collect();
+            assert!(faces.contains(&want_face1));
+            assert_eq!(faces.len(), if refs == medit::Refs::Entity { 6 } else { 3 });
+            // The references come back as unnamed groups.
+            assert!(back
+                .physical
+                .all()
+                .iter()
+                .any(|g| g.dim == 3 && g.tag == want_region));
+        }
+    }
+    // The binary file holds the same mesh as the ASCII one.
+    let (a, b) = (dir.path().join("e.mesh"), dir.path().join("e.meshb"));
+    medit::write(&a, &read("models/cube/cube.msh").mesh).unwrap();
+    io::meshb::write(&b, &read("models/cube/cube.msh").mesh, medit::Refs::Auto).unwrap();
+    assert_same_mesh(
+        &io::read_mesh(&a).unwrap().mesh,
+        &io::read_mesh(&b).unwrap().mesh,
+    );
+    assert!(std::fs::metadata(&b).unwrap().len() < std::fs::metadata(&a).unwrap().len());
+}
+
+#[test]
+fn solb_round_trip_as_metric_and_as_fields() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("m.solb");
+    let vals = vec![
+        [1.0, 0.25, 2.0, 0.0, 0.1, 3.0],
+        [4.0, 0.0, 4.0, 0.0, 0.0, 4.0],
+    ];
+    io::meshb::write_metric_sol(&p, &vals).unwrap();
+    assert_eq!(medit::read_sol(&p).unwrap(), medit::Sol::Tensor(vals));
+    let mesh = fixtures::kuhn_grid(1);
+    let f = vec![
+        cadapt::solution::Field::sample("p", 1, &mesh, |x, o| o[0] = x.x + 2.0 * x.z),
+        cadapt::solution::Field::sample("v", 3, &mesh, |x, o| o.copy_from_slice(&[x.y, 1.0, 2.0])),
+    ];
+    let q = dir.path().join("u.solb");
+    io::write_atomic(&q, |w| io::fields::write_solb_fields_to(w, &mesh, &f)).unwrap();
+    let file = io::MeshFile {
+        node_tags: (1..=mesh.n_verts() as u64).collect(),
+        mesh,
+        node_data: vec![],
+    };
+    let back = io::fields::read_fields(&q, &q, &file).unwrap();
+    assert_eq!(
+        (back[0].values.clone(), back[1].values.clone()),
+        (f[0].values.clone(), f[1].values.clone())
+    );
 }

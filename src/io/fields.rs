@@ -41,7 +41,7 @@ pub fn read_fields(
                 })
                 .collect::<Result<Vec<_>, _>>()?
         }
-        "sol" => {
+        "sol" | "solb" => {
             let sols = parse_sol_fields(path, &read_bytes(path)?)?;
             let stem = path
                 .file_stem()
@@ -71,30 +71,26 @@ pub fn read_fields(
                 })
                 .collect::<Result<Vec<_>, _>>()?
         }
-        "vtu" => {
-            let text = String::from_utf8(read_bytes(path)?)
-                .map_err(|_| IoError::new(path, "not text (UTF-8); binary VTU is not supported"))?;
-            vtu::point_data(path, &text)?
-                .into_iter()
-                .map(|(name, k, values)| {
-                    if values.len() != k * mesh.n_verts() {
-                        return Err(IoError::new(
-                            path,
-                            format!(
-                                "point data `{name}` has {} values for a mesh of {} vertices",
-                                values.len() / k,
-                                mesh.n_verts()
-                            ),
-                        ));
-                    }
-                    check(name, k, values)
-                })
-                .collect::<Result<Vec<_>, _>>()?
-        }
+        "vtu" => vtu::point_data(path, &read_bytes(path)?)?
+            .into_iter()
+            .map(|(name, k, values)| {
+                if values.len() != k * mesh.n_verts() {
+                    return Err(IoError::new(
+                        path,
+                        format!(
+                            "point data `{name}` has {} values for a mesh of {} vertices",
+                            values.len() / k,
+                            mesh.n_verts()
+                        ),
+                    ));
+                }
+                check(name, k, values)
+            })
+            .collect::<Result<Vec<_>, _>>()?,
         e => {
             return Err(IoError::new(
                 path,
-                format!("unknown field format `.{e}` (expected .msh, .sol or .vtu)"),
+                format!("unknown field format `.{e}` (expected .msh, .sol, .solb or .vtu)"),
             ))
         }
     };
@@ -139,29 +135,17 @@ fn by_node_tag(path: &Path, d: &NodeData, node_tags: &[u64]) -> Result<Vec<f64>,
 
 /// The solutions of the `SolAtVertices` of a `.sol` file: per solution its components
 /// (type 1: 1, type 2: 3, type 3: 6) and values vertex after vertex.
+/// A `.solb` path is parsed as binary.
 pub fn parse_sol_fields(path: &Path, data: &[u8]) -> Result<Vec<(usize, Vec<f64>)>, IoError> {
-    let sols = crate::io::medit::parse_sol_solutions(path, data, |_| Ok(()))?;
+    let sols = if extension(path) == "solb" {
+        crate::io::meshb::parse_sol_solutions(path, data, |_| Ok(()))?
+    } else {
+        crate::io::medit::parse_sol_solutions(path, data, |_| Ok(()))?
+    };
     Ok(sols
         .into_iter()
         .map(|(t, v)| (crate::io::medit::sol_type_width(t).unwrap_or(1), v))
         .collect())
-}
-
-/// `fields` as `$NodeData` sections whose node tags are those MSH output gives `mesh`'s
-/// vertices (1-based rank among live vertices, [`msh::write_with_data_to`]).
-pub fn node_data(mesh: &Mesh, fields: &[Field]) -> Vec<NodeData> {
-    fields
-        .iter()
-        .map(|f| NodeData {
-            name: f.name.clone(),
-            components: f.components,
-            values: mesh
-                .verts()
-                .enumerate()
-                .map(|(i, v)| (i as u64 + 1, f.at(v).to_vec()))
-                .collect(),
-        })
-        .collect()
 }
 
 /// `fields` as `$NodeData` keyed by the given `node_tags` (indexed by vertex id: the tags of
@@ -201,21 +185,7 @@ pub fn write_sol_fields_to(
     mesh: &Mesh,
     fields: &[Field],
 ) -> std::io::Result<()> {
-    let types: Vec<u8> = fields
-        .iter()
-        .map(|f| match f.components {
-            1 => Ok(1),
-            3 => Ok(2),
-            6 => Ok(3),
-            k => Err(std::io::Error::new(
-                std::io::ErrorKind::InvalidInput,
-                format!(
-                    "field `{}` has {k} components: .sol holds 1, 3 or 6",
-                    f.name
-                ),
-            )),
-        })
-        .collect::<Result<_, _>>()?;
+    let types = sol_types(fields)?;
     writeln!(w, "MeshVersionFormatted 2\n\nDimension 3\n")?;
     write!(w, "SolAtVertices\n{}\n{}", mesh.n_verts(), fields.len())?;
     for t in &types {
@@ -238,6 +208,39 @@ pub fn write_sol_fields_to(
     writeln!(w, "\nEnd")
 }
 
+/// [`write_sol_fields_to`] as a binary `.solb` ([`crate::io::meshb`]).
+pub fn write_solb_fields_to(
+    w: &mut dyn Write,
+    mesh: &Mesh,
+    fields: &[Field],
+) -> std::io::Result<()> {
+    let types = sol_types(fields)?;
+    let values = mesh
+        .verts()
+        .flat_map(|v| fields.iter().flat_map(move |f| f.at(v).iter().copied()));
+    crate::io::meshb::write_sol_to(w, mesh.n_verts(), &types, values)
+}
+
+/// The `.sol` type of each field: 1 for 1 component, 2 for 3, 3 for 6; other counts are an
+/// error.
+fn sol_types(fields: &[Field]) -> std::io::Result<Vec<i32>> {
+    fields
+        .iter()
+        .map(|f| match f.components {
+            1 => Ok(1),
+            3 => Ok(2),
+            6 => Ok(3),
+            k => Err(std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                format!(
+                    "field `{}` has {k} components: .sol holds 1, 3 or 6",
+                    f.name
+                ),
+            )),
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -258,8 +261,7 @@ mod tests {
         // MSH: the mesh with $NodeData, read back as one file.
         let p = dir.path().join("a.msh");
         let mut buf = Vec::new();
-        msh::write_with_data_to(&mut buf, &mesh, msh::Encoding::Ascii, &node_data(&mesh, &f))
-            .unwrap();
+        msh::write_to(&mut buf, &mesh, &msh::Encoding::Ascii.into(), &f).unwrap();
         std::fs::write(&p, &buf).unwrap();
         let file = msh::read(&p).unwrap();
         // The writer orders nodes by entity, so the read mesh's vertices are in another

@@ -1,15 +1,20 @@
 //! Medit `.mesh` (ASCII, read and write) and `.sol` (ASCII `SolAtVertices`, read and write),
-//! the formats MMG and refine read.
+//! the formats MMG and refine read; their binary forms `.meshb`/`.solb` are in
+//! [`super::meshb`], which shares this module's records and their meaning.
 //!
-//! References: a tet's is its region tag, a triangle's its model face, an edge's its model
-//! edge. A vertex's reference carries no dimension, so vertex classification is derived from
-//! the cells: the lowest-dimension cell kind that holds it, when all such cells agree on one
-//! entity; where segments of several model edges meet (or `Corners` lists the vertex) it is a
-//! model vertex tagged by its reference. A file without triangles carries no boundary
-//! classification and is read as an unclassified mesh.
+//! References: read, a tet's is taken as its region tag, a triangle's as its model face, an
+//! edge's as its model edge, and each distinct reference of a cell kind also becomes an
+//! unnamed physical group of that dimension (Medit's references are what a solver reads its
+//! boundary conditions from; classification onto a CAD model renames entities but carries
+//! the groups). Written, a cell's reference is its entity tag or its physical group's
+//! ([`Refs`]). A vertex's reference carries no dimension, so vertex classification is
+//! derived from the cells: the lowest-dimension cell kind that holds it, when all such cells
+//! agree on one entity; where segments of several model edges meet (or `Corners` lists the
+//! vertex) it is a model vertex tagged by its reference. A file without triangles carries no
+//! boundary classification and is read as an unclassified mesh.
 
 use super::{coord_fault, read_bytes, write_atomic, Cursor, IoError, MeshFile};
-use crate::mesh::{GeomEntity, Mesh, VertId, NO_PARAMS};
+use crate::mesh::{GeomEntity, Mesh, PhysicalGroup, PhysicalGroups, VertId, NO_PARAMS};
 use glam::DVec3;
 use std::path::Path;
 
@@ -147,8 +152,32 @@ pub fn parse(path: &Path, data: &[u8]) -> Result<MeshFile, IoError> {
             "not a Medit mesh (no MeshVersionFormatted)",
         ));
     }
-    derive_vertex_classification(&mut file.mesh, &vert_ref, &corners);
+    finish(&mut file, &vert_ref, &corners);
     Ok(file)
+}
+
+/// Complete a mesh read from Medit records (ASCII or binary): vertex classification from the
+/// cells and physical groups from the cells' references.
+pub(crate) fn finish(file: &mut MeshFile, vert_ref: &[i32], corners: &[usize]) {
+    derive_vertex_classification(&mut file.mesh, vert_ref, corners);
+    if file.mesh.n_tris() == 0 {
+        return;
+    }
+    let mesh = &file.mesh;
+    let mut refs: Vec<(u8, i32)> = mesh
+        .segs()
+        .map(|s| (1, mesh.seg_edge(s)))
+        .chain(mesh.tris().map(|f| (2, mesh.tri_face(f))))
+        .chain(mesh.tets().map(|t| (3, mesh.tet_region(t))))
+        .collect();
+    refs.sort_unstable();
+    refs.dedup();
+    file.mesh.physical = PhysicalGroups::new(refs.into_iter().map(|(dim, r)| PhysicalGroup {
+        dim,
+        tag: r,
+        name: String::new(),
+        entities: vec![r],
+    }));
 }
 
 /// Vertex classification from the cells (see the module documentation).
@@ -215,9 +244,101 @@ fn derive_vertex_classification(mesh: &mut Mesh, vert_ref: &[i32], corners: &[us
     }
 }
 
-/// Write `mesh` as Medit ASCII (version 2, double precision): vertices with their entity tag
-/// as reference, `Edges` (segments), `Triangles`, `Tetrahedra`, and `Corners` and `Ridges` for
-/// vertices on model vertices and all segments, so MMG keeps them. Live entities are
+/// What a written cell's reference is.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Refs {
+    /// Per cell kind: the physical group's tag where the mesh has physical groups of that
+    /// dimension, else the entity tag.
+    #[default]
+    Auto,
+    /// The model entity's tag (the classification; what cadapt's own reader takes back).
+    Entity,
+    /// The tag of the entity's physical group (the lowest, for an entity in several), 0 for
+    /// an entity in none: the boundary-condition numbers a solver reads. Group names have
+    /// no place in the format and are lost.
+    Physical,
+}
+
+/// A mesh as Medit records: 1-based vertex indices, references chosen by [`Refs`].
+pub(crate) struct Records {
+    /// Position and reference of each vertex.
+    pub verts: Vec<(DVec3, i32)>,
+    /// Segments on model edges (written as `Edges`, every one also a `Ridges` entry).
+    pub edges: Vec<([usize; 2], i32)>,
+    /// Vertices on model vertices.
+    pub corners: Vec<usize>,
+    /// Triangles.
+    pub tris: Vec<([usize; 3], i32)>,
+    /// Tetrahedra.
+    pub tets: Vec<([usize; 4], i32)>,
+}
+
+impl Records {
+    /// The records of `mesh`, live entities renumbered densely in id order.
+    pub(crate) fn of(mesh: &Mesh, refs: Refs) -> Self {
+        let groups = &mesh.physical;
+        let physical = |dim: u8| match refs {
+            Refs::Entity => false,
+            Refs::Physical => true,
+            Refs::Auto => groups.has_dim(dim),
+        };
+        let by_dim = [physical(0), physical(1), physical(2), physical(3)];
+        let reference = |e: GeomEntity| {
+            if by_dim[e.dim as usize] {
+                groups.first_tag_of(e).unwrap_or(0)
+            } else {
+                e.tag
+            }
+        };
+        let mut index = vec![0usize; mesh.vert_capacity()];
+        for (i, v) in mesh.verts().enumerate() {
+            index[v.idx()] = i + 1;
+        }
+        Records {
+            verts: mesh
+                .verts()
+                .map(|v| (mesh.coord(v), mesh.vert_class(v).map_or(0, reference)))
+                .collect(),
+            edges: mesh
+                .segs()
+                .map(|s| {
+                    let [a, b] = mesh.seg(s);
+                    (
+                        [index[a.idx()], index[b.idx()]],
+                        reference(GeomEntity::edge(mesh.seg_edge(s))),
+                    )
+                })
+                .collect(),
+            corners: mesh
+                .verts()
+                .filter(|v| mesh.vert_class(*v).is_some_and(|e| e.dim == 0))
+                .map(|v| index[v.idx()])
+                .collect(),
+            tris: mesh
+                .tris()
+                .map(|f| {
+                    (
+                        mesh.tri(f).map(|v| index[v.idx()]),
+                        reference(GeomEntity::face(mesh.tri_face(f))),
+                    )
+                })
+                .collect(),
+            tets: mesh
+                .tets()
+                .map(|t| {
+                    (
+                        mesh.tet(t).map(|v| index[v.idx()]),
+                        reference(GeomEntity::region(mesh.tet_region(t))),
+                    )
+                })
+                .collect(),
+        }
+    }
+}
+
+/// Write `mesh` as Medit ASCII (version 2, double precision): vertices, `Edges` (segments),
+/// `Triangles`, `Tetrahedra`, and `Corners` and `Ridges` for vertices on model vertices and
+/// all segments, so MMG keeps them; references by [`Refs::Auto`]. Live entities are
 /// renumbered densely in id order. Atomic.
 pub fn write(path: &Path, mesh: &Mesh) -> Result<(), IoError> {
     write_atomic(path, |w| write_to(w, mesh))
@@ -225,60 +346,44 @@ pub fn write(path: &Path, mesh: &Mesh) -> Result<(), IoError> {
 
 /// [`write()`] to a writer.
 pub fn write_to(w: &mut dyn std::io::Write, mesh: &Mesh) -> std::io::Result<()> {
-    let mut index = vec![0usize; mesh.vert_capacity()];
-    for (i, v) in mesh.verts().enumerate() {
-        index[v.idx()] = i + 1;
+    write_with(w, mesh, Refs::Auto)
+}
+
+/// [`write_to`] with the references chosen by `refs`.
+pub fn write_with(w: &mut dyn std::io::Write, mesh: &Mesh, refs: Refs) -> std::io::Result<()> {
+    let r = Records::of(mesh, refs);
+    writeln!(w, "MeshVersionFormatted 2\n\nDimension 3\n")?;
+    writeln!(w, "Vertices\n{}", r.verts.len())?;
+    for (x, rf) in &r.verts {
+        writeln!(w, "{:?} {:?} {:?} {rf}", x.x, x.y, x.z)?;
     }
-    {
-        writeln!(w, "MeshVersionFormatted 2\n\nDimension 3\n")?;
-        writeln!(w, "Vertices\n{}", mesh.n_verts())?;
-        for v in mesh.verts() {
-            let x = mesh.coord(v);
-            let r = mesh.vert_class(v).map(|e| e.tag).unwrap_or(0);
-            writeln!(w, "{:?} {:?} {:?} {r}", x.x, x.y, x.z)?;
+    if !r.edges.is_empty() {
+        writeln!(w, "\nEdges\n{}", r.edges.len())?;
+        for ([a, b], rf) in &r.edges {
+            writeln!(w, "{a} {b} {rf}")?;
         }
-        if mesh.n_segs() > 0 {
-            writeln!(w, "\nEdges\n{}", mesh.n_segs())?;
-            for s in mesh.segs() {
-                let [a, b] = mesh.seg(s);
-                writeln!(
-                    w,
-                    "{} {} {}",
-                    index[a.idx()],
-                    index[b.idx()],
-                    mesh.seg_edge(s)
-                )?;
-            }
-            writeln!(w, "\nRidges\n{}", mesh.n_segs())?;
-            for i in 0..mesh.n_segs() {
-                writeln!(w, "{}", i + 1)?;
-            }
+        writeln!(w, "\nRidges\n{}", r.edges.len())?;
+        for i in 0..r.edges.len() {
+            writeln!(w, "{}", i + 1)?;
         }
-        let corners: Vec<usize> = mesh
-            .verts()
-            .filter(|v| mesh.vert_class(*v).is_some_and(|e| e.dim == 0))
-            .map(|v| index[v.idx()])
-            .collect();
-        if !corners.is_empty() {
-            writeln!(w, "\nCorners\n{}", corners.len())?;
-            for c in corners {
-                writeln!(w, "{c}")?;
-            }
-        }
-        if mesh.n_tris() > 0 {
-            writeln!(w, "\nTriangles\n{}", mesh.n_tris())?;
-            for f in mesh.tris() {
-                let [a, b, c] = mesh.tri(f).map(|v| index[v.idx()]);
-                writeln!(w, "{a} {b} {c} {}", mesh.tri_face(f))?;
-            }
-        }
-        writeln!(w, "\nTetrahedra\n{}", mesh.n_tets())?;
-        for t in mesh.tets() {
-            let [a, b, c, d] = mesh.tet(t).map(|v| index[v.idx()]);
-            writeln!(w, "{a} {b} {c} {d} {}", mesh.tet_region(t))?;
-        }
-        writeln!(w, "\nEnd")
     }
+    if !r.corners.is_empty() {
+        writeln!(w, "\nCorners\n{}", r.corners.len())?;
+        for c in &r.corners {
+            writeln!(w, "{c}")?;
+        }
+    }
+    if !r.tris.is_empty() {
+        writeln!(w, "\nTriangles\n{}", r.tris.len())?;
+        for ([a, b, c], rf) in &r.tris {
+            writeln!(w, "{a} {b} {c} {rf}")?;
+        }
+    }
+    writeln!(w, "\nTetrahedra\n{}", r.tets.len())?;
+    for ([a, b, c, d], rf) in &r.tets {
+        writeln!(w, "{a} {b} {c} {d} {rf}")?;
+    }
+    writeln!(w, "\nEnd")
 }
 
 /// Values of a `.sol` file: per vertex, one size (`SolAtVertices` type 1) or a symmetric
@@ -294,7 +399,11 @@ pub enum Sol {
 /// Read the first solution of an ASCII `.sol` file (`SolAtVertices`, type 1 or 3; later
 /// solutions of the section are read and dropped). `#` starts a comment that runs to the end
 /// of its line.
+/// A `.solb` (by its extension) is read as binary ([`super::meshb::read_sol`]).
 pub fn read_sol(path: &Path) -> Result<Sol, IoError> {
+    if super::extension(path) == "solb" {
+        return super::meshb::read_sol(path);
+    }
     parse_sol(path, &read_bytes(path)?)
 }
 
@@ -310,8 +419,18 @@ pub fn parse_sol(path: &Path, data: &[u8]) -> Result<Sol, IoError> {
             ))
         }
     })?;
-    let (t, vals) = sols.swap_remove(0);
-    Ok(if t == 1 {
+    sols.truncate(1);
+    Ok(sol_from_solutions(sols))
+}
+
+/// The first of `solutions` (type 1 or 3, checked by the reader; at least one) as a [`Sol`].
+pub(crate) fn sol_from_solutions(mut solutions: Vec<(i32, Vec<f64>)>) -> Sol {
+    let (t, vals) = if solutions.is_empty() {
+        (1, Vec::new())
+    } else {
+        solutions.swap_remove(0)
+    };
+    if t == 1 {
         Sol::Scalar(vals)
     } else {
         Sol::Tensor(
@@ -319,7 +438,7 @@ pub fn parse_sol(path: &Path, data: &[u8]) -> Result<Sol, IoError> {
                 .map(|m| [m[0], m[1], m[2], m[3], m[4], m[5]])
                 .collect(),
         )
-    })
+    }
 }
 
 /// Components per vertex of `.sol` solution type `t` (1 scalar, 2 vector, 3 symmetric

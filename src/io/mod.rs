@@ -1,5 +1,7 @@
 //! Mesh and field file formats: Gmsh MSH 4.1 (ASCII and binary, read and write) and 2.2
-//! (ASCII, read), Medit `.mesh`/`.sol` (ASCII, read and write), VTU (ASCII, write and read).
+//! (ASCII, read), Medit `.mesh`/`.sol` (ASCII) and `.meshb`/`.solb` (binary, libMeshb
+//! versions 1-4), read and write, VTU (raw or zlib-compressed appended binary, or ASCII;
+//! write and read).
 //!
 //! Readers never panic on user input: every fault is an [`IoError`] naming the file, the line
 //! (ASCII) or byte offset (binary) and what is wrong. Writers go through [`Outputs`]
@@ -8,6 +10,7 @@
 mod cursor;
 pub mod fields;
 pub mod medit;
+pub mod meshb;
 pub mod msh;
 mod output;
 pub mod vtu;
@@ -112,24 +115,19 @@ pub fn read_bytes(path: &Path) -> Result<Vec<u8>, IoError> {
 }
 
 /// Read a tet mesh, choosing the format by extension: `.msh` (MSH 4.1 or 2.2, ASCII or
-/// binary 4.1), `.mesh` (Medit ASCII), `.vtu` (ASCII, unclassified). A mesh without
-/// tetrahedra is refused.
+/// binary 4.1), `.mesh` (Medit ASCII), `.meshb` (Medit binary), `.vtu` (unclassified). A
+/// mesh without tetrahedra is refused.
 pub fn read_mesh(path: &Path) -> Result<MeshFile, IoError> {
     let ext = extension(path);
     let file = match ext.as_str() {
         "msh" => msh::read(path)?,
         "mesh" => medit::read(path)?,
+        "meshb" => meshb::read(path)?,
         "vtu" => vtu::read(path)?,
-        "meshb" => {
-            return Err(IoError::new(
-                path,
-                "binary Medit (.meshb) is not supported; convert to ASCII .mesh or .msh",
-            ))
-        }
         _ => {
             return Err(IoError::new(
                 path,
-                format!("unknown mesh format `.{ext}` (expected .msh, .mesh or .vtu)"),
+                format!("unknown mesh format `.{ext}` (expected .msh, .mesh, .meshb or .vtu)"),
             ))
         }
     };
@@ -142,43 +140,56 @@ pub fn read_mesh(path: &Path) -> Result<MeshFile, IoError> {
     Ok(file)
 }
 
-/// Write a mesh with its classification, choosing the format by extension: `.msh` (MSH 4.1
-/// in `encoding`, parameters kept) or `.mesh` (Medit). VTU, which keeps no classification,
-/// is written by [`vtu::write`] with its fields.
-pub fn write_mesh(path: &Path, mesh: &Mesh, encoding: msh::Encoding) -> Result<(), IoError> {
-    check_mesh_output(path)?;
-    write_atomic(path, |w| write_mesh_to(w, path, mesh, encoding))
+/// How mesh files are written, per format (each format reads only its own part).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct WriteOptions {
+    /// MSH: encoding and where vertex parameters go.
+    pub msh: msh::MshOptions,
+    /// Medit `.mesh`/`.meshb`: what a cell's reference is.
+    pub medit_refs: medit::Refs,
 }
 
-/// Refuse an output path whose extension names no mesh format cadapt writes, so that a
-/// command can say so before its work rather than after.
+/// Write a mesh with its classification, choosing the format by extension: `.msh` (MSH 4.1
+/// in `encoding`, parameters kept), `.mesh` or `.meshb` (Medit). VTU, which keeps no
+/// classification, is written by [`vtu::write`] with its fields.
+pub fn write_mesh(path: &Path, mesh: &Mesh, encoding: msh::Encoding) -> Result<(), IoError> {
+    check_mesh_output(path)?;
+    let opts = WriteOptions {
+        msh: encoding.into(),
+        ..WriteOptions::default()
+    };
+    write_atomic(path, |w| write_mesh_with(w, path, mesh, &opts, &[]))
+}
+
+/// Refuse an output path whose extension names no mesh format cadapt writes with its
+/// classification, so that a command can say so before its work rather than after.
 pub fn check_mesh_output(path: &Path) -> Result<(), IoError> {
     match extension(path).as_str() {
-        "msh" | "mesh" => Ok(()),
+        "msh" | "mesh" | "meshb" => Ok(()),
         e => Err(IoError::new(
             path,
-            format!("unknown output format `.{e}` (expected .msh or .mesh)"),
+            format!("unknown output format `.{e}` (expected .msh, .mesh or .meshb)"),
         )),
     }
 }
 
 /// [`write_mesh`] to a writer, the format chosen by `path`'s extension (checked by
-/// [`check_mesh_output`]; anything but `.mesh` is written as MSH).
+/// [`check_mesh_output`]; anything but `.mesh` and `.meshb` is written as MSH).
 pub fn write_mesh_to(
     w: &mut dyn Write,
     path: &Path,
     mesh: &Mesh,
     encoding: msh::Encoding,
 ) -> std::io::Result<()> {
-    match extension(path).as_str() {
-        "mesh" => medit::write_to(w, mesh),
-        _ => msh::write_with_data_to(w, mesh, encoding, &[]),
-    }
+    let opts = WriteOptions {
+        msh: encoding.into(),
+        ..WriteOptions::default()
+    };
+    write_mesh_with(w, path, mesh, &opts, &[])
 }
 
 /// [`write_mesh_to`] with vertex fields, written as `$NodeData` after the mesh in MSH
-/// output; Medit `.mesh` keeps no fields, so `fields` must then be empty (an error
-/// otherwise).
+/// output; Medit keeps no fields, so `fields` must then be empty (an error otherwise).
 pub fn write_mesh_with_fields_to(
     w: &mut dyn Write,
     path: &Path,
@@ -186,13 +197,33 @@ pub fn write_mesh_with_fields_to(
     encoding: msh::Encoding,
     fields: &[crate::solution::Field],
 ) -> std::io::Result<()> {
-    match extension(path).as_str() {
-        "mesh" if !fields.is_empty() => Err(std::io::Error::new(
+    let opts = WriteOptions {
+        msh: encoding.into(),
+        ..WriteOptions::default()
+    };
+    write_mesh_with(w, path, mesh, &opts, fields)
+}
+
+/// Write `mesh` in the format of `path`'s extension with `opts`, and `fields` (MSH only:
+/// a Medit file keeps no vertex fields, and `fields` must then be empty).
+pub fn write_mesh_with(
+    w: &mut dyn Write,
+    path: &Path,
+    mesh: &Mesh,
+    opts: &WriteOptions,
+    fields: &[crate::solution::Field],
+) -> std::io::Result<()> {
+    let ext = extension(path);
+    if matches!(ext.as_str(), "mesh" | "meshb") && !fields.is_empty() {
+        return Err(std::io::Error::new(
             std::io::ErrorKind::InvalidInput,
-            "a Medit .mesh keeps no vertex fields",
-        )),
-        "mesh" => medit::write_to(w, mesh),
-        _ => msh::write_with_data_to(w, mesh, encoding, &fields::node_data(mesh, fields)),
+            "a Medit mesh keeps no vertex fields",
+        ));
+    }
+    match ext.as_str() {
+        "mesh" => medit::write_with(w, mesh, opts.medit_refs),
+        "meshb" => meshb::write_to(w, mesh, opts.medit_refs),
+        _ => msh::write_to(w, mesh, &opts.msh, fields),
     }
 }
 

@@ -6,7 +6,10 @@
 //! tetrahedra, triangles, lines and points are accepted; any other element type is an error.
 
 use super::{coord_fault, read_bytes, write_atomic, Cursor, IoError, MeshFile, NodeData};
-use crate::mesh::{EntityRecord, GeomEntity, Mesh, ModelTopology, VertId, NO_PARAMS};
+use crate::mesh::{
+    EntityRecord, GeomEntity, Mesh, ModelTopology, PhysicalGroup, PhysicalGroups, VertId, NO_PARAMS,
+};
+use crate::solution::Field;
 use glam::DVec3;
 use std::collections::{BTreeMap, HashMap};
 use std::io::Write;
@@ -123,12 +126,15 @@ fn read_v4(c: &mut Cursor, binary: bool) -> Result<MeshFile, IoError> {
     let mut file = MeshFile::default();
     let mut index = NodeIndex::default();
     let mut seen_nodes = false;
-    let mut records = Vec::new();
+    let mut records: Vec<EntityRecord> = Vec::new();
+    let mut names: Vec<(u8, i32, String)> = Vec::new();
+    let mut parameters: Option<NodeData> = None;
     // Element counts are bounded by the bytes left: each element takes at least one byte.
     while let Some(section) = c.try_token()? {
         match section {
             "$PhysicalNames" => {
-                skip_to_end(c, "$EndPhysicalNames")?;
+                names.extend(read_physical_names(c)?);
+                c.expect("$EndPhysicalNames")?;
             }
             "$Entities" => {
                 c.binary = binary;
@@ -171,7 +177,11 @@ fn read_v4(c: &mut Cursor, binary: bool) -> Result<MeshFile, IoError> {
             }
             "$NodeData" => {
                 let d = read_node_data_section(c, binary)?;
-                file.node_data.push(d);
+                if d.name == PARAMETERS_FIELD {
+                    parameters = Some(d);
+                } else {
+                    file.node_data.push(d);
+                }
                 c.expect("$EndNodeData")?;
             }
             s if s.starts_with("$End") => {
@@ -187,7 +197,14 @@ fn read_v4(c: &mut Cursor, binary: bool) -> Result<MeshFile, IoError> {
     if !seen_nodes {
         return Err(c.err("the file has no $Nodes section"));
     }
+    file.mesh.physical = PhysicalGroups::from_entity_tags(
+        records.iter().map(|r| (r.entity, &r.physical[..])),
+        &names,
+    );
     file.mesh.topology = ModelTopology::from_records(records);
+    if let Some(p) = parameters {
+        restore_parameters(c, &mut file.mesh, &index, &p)?;
+    }
     infer_embedded_and_degenerate(&mut file.mesh);
     // A mesh split along an embedded face (duplicated nodes) is recognised from its
     // triangles: each is then a face of one tet.
@@ -298,6 +315,63 @@ fn skip_to_end(c: &mut Cursor, end: &str) -> Result<(), IoError> {
         return Err(c.err(format!("missing `{end}` (truncated file?)")));
     }
     c.expect(end)
+}
+
+/// The records of a `$PhysicalNames` section (ASCII in every encoding): `(dim, tag, name)`,
+/// the name without its quotes.
+fn read_physical_names(c: &mut Cursor) -> Result<Vec<(u8, i32, String)>, IoError> {
+    let limit = c.remaining() as u64;
+    // Each record takes at least 6 bytes ("2 1 \"\"\n" is 7).
+    let n = c.count("the number of physical names", limit)?;
+    let mut out = Vec::with_capacity(c.capacity_for(n, 6));
+    for _ in 0..n {
+        let dim = c.parse::<i32>("a physical group dimension")?;
+        let dim = read_dim(c, dim)?;
+        let tag = c.parse::<i32>("a physical tag")?;
+        let rest = c.rest_of_line()?.trim();
+        let name = rest
+            .strip_prefix('"')
+            .and_then(|r| r.strip_suffix('"'))
+            .ok_or_else(|| {
+                c.err(format!(
+                    "physical group ({dim}, {tag}): its name `{rest}` is not in double quotes"
+                ))
+            })?;
+        out.push((dim, tag, name.to_string()));
+    }
+    Ok(out)
+}
+
+/// Give the vertices the parameters of a [`PARAMETERS_FIELD`] node data, where their node
+/// block carried none (a parametric block's own values win).
+fn restore_parameters(
+    c: &Cursor,
+    mesh: &mut Mesh,
+    index: &NodeIndex,
+    d: &NodeData,
+) -> Result<(), IoError> {
+    if d.components != 2 {
+        return Err(c.err(format!(
+            "`{PARAMETERS_FIELD}` has {} components per node; it needs 2",
+            d.components
+        )));
+    }
+    for (tag, p) in &d.values {
+        let v = index.get(c, *tag)?;
+        let Some(e) = mesh.vert_class(v) else {
+            continue;
+        };
+        let had = mesh.vert_params(v);
+        let new = match e.dim {
+            1 => [p[0], f64::NAN],
+            2 => [p[0], p[1]],
+            _ => continue,
+        };
+        if had[0].is_nan() && new[..e.dim as usize].iter().all(|x| x.is_finite()) {
+            mesh.set_vert_class(v, Some(e), new);
+        }
+    }
+    Ok(())
 }
 
 fn read_entities(c: &mut Cursor) -> Result<Vec<EntityRecord>, IoError> {
@@ -534,6 +608,9 @@ fn read_node_data_section(c: &mut Cursor, binary: bool) -> Result<NodeData, IoEr
 
 fn read_v2(c: &mut Cursor) -> Result<MeshFile, IoError> {
     let mut file = MeshFile::default();
+    let mut names: Vec<(u8, i32, String)> = Vec::new();
+    // (dimension, physical tag, elementary tag) of every element with a physical tag.
+    let mut grouped: Vec<(u8, i32, i32)> = Vec::new();
     let mut index = NodeIndex::default();
     let mut seen_nodes = false;
     // Lowest element dimension seen at each vertex and that element's entity tag.
@@ -582,6 +659,7 @@ fn read_v2(c: &mut Cursor) -> Result<MeshFile, IoError> {
                         tags.push(c.parse::<i32>("an element tag value")?);
                     }
                     let entity = tags.get(1).or(tags.first()).copied().unwrap_or(0);
+                    let physical = if tags.len() >= 2 { tags[0] } else { 0 };
                     let Some((nodes, dim)) = element_shape(ty) else {
                         return Err(c.err(format!(
                             "element type {ty} ({}) is not supported: cadapt reads linear \
@@ -596,6 +674,9 @@ fn read_v2(c: &mut Cursor) -> Result<MeshFile, IoError> {
                     }
                     if !(0..nodes).all(|i| (0..i).all(|j| v[i] != v[j])) {
                         return Err(c.err(format!("element {etag} repeats a node")));
+                    }
+                    if physical != 0 {
+                        grouped.push((dim, physical, entity));
                     }
                     for x in v.iter().take(nodes) {
                         let l = &mut lowest[x.idx()];
@@ -623,6 +704,10 @@ fn read_v2(c: &mut Cursor) -> Result<MeshFile, IoError> {
                 file.node_data.push(d);
                 c.expect("$EndNodeData")?;
             }
+            "$PhysicalNames" => {
+                names.extend(read_physical_names(c)?);
+                c.expect("$EndPhysicalNames")?;
+            }
             s if s.starts_with('$') && !s.starts_with("$End") => {
                 let end = format!("$End{}", &s[1..]);
                 skip_to_end(c, &end)?;
@@ -634,6 +719,24 @@ fn read_v2(c: &mut Cursor) -> Result<MeshFile, IoError> {
         return Err(c.err("the file has no $Nodes section"));
     }
     if file.mesh.n_tris() > 0 {
+        grouped.sort_unstable();
+        grouped.dedup();
+        file.mesh.physical = PhysicalGroups::new(
+            grouped
+                .into_iter()
+                .map(|(dim, tag, e)| PhysicalGroup {
+                    dim,
+                    tag,
+                    name: String::new(),
+                    entities: vec![e],
+                })
+                .chain(names.into_iter().map(|(dim, tag, name)| PhysicalGroup {
+                    dim,
+                    tag,
+                    name,
+                    entities: Vec::new(),
+                })),
+        );
         for (i, (dim, tag)) in lowest.iter().enumerate() {
             if *dim <= 3 {
                 file.mesh.set_vert_class(
@@ -644,7 +747,8 @@ fn read_v2(c: &mut Cursor) -> Result<MeshFile, IoError> {
             }
         }
     } else {
-        // Without triangles the file does not say which vertices are on the boundary.
+        // Without triangles the file does not say which vertices are on the boundary; its
+        // groups would name regions this clears, so they go too.
         file.mesh.clear_classification();
     }
     Ok(file)
@@ -762,190 +866,293 @@ impl Out<'_> {
         }
         writeln!(self.w, "$End{name}")
     }
+    /// A `$NodeData` of `components` values per node at the nodes `order` (whose tags are
+    /// 1, 2, ... in that order), filled by `value`.
+    fn node_data(
+        &mut self,
+        name: &str,
+        components: usize,
+        order: &[VertId],
+        mut value: impl FnMut(VertId, &mut [f64]),
+    ) -> std::io::Result<()> {
+        self.section_start("NodeData")?;
+        writeln!(
+            self.w,
+            "1\n\"{}\"\n1\n0.0\n3\n0\n{components}\n{}",
+            name.replace('"', "'"),
+            order.len()
+        )?;
+        let mut vals = vec![0.0; components];
+        for (i, v) in order.iter().enumerate() {
+            if self.binary {
+                self.int(i as i32 + 1)?;
+            } else {
+                write!(self.w, "{} ", i + 1)?;
+            }
+            value(*v, &mut vals);
+            for x in &vals {
+                self.real(*x)?;
+            }
+            self.nl()?;
+        }
+        self.section_end("NodeData")
+    }
 }
 
-/// Write `mesh` as MSH 4.1 with its classification: `$Entities`, one node block per entity
-/// (parametric coordinates on edges and faces where every vertex of the block has them) and
-/// element blocks for points, segments, triangles and tets. Node tags are 1-based in vertex
-/// id order over live vertices. Atomic: no partial file on failure.
-pub fn write(path: &Path, mesh: &Mesh, encoding: Encoding) -> Result<(), IoError> {
-    write_with_data(path, mesh, encoding, &[])
+/// How MSH output is written.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct MshOptions {
+    /// ASCII or binary.
+    pub encoding: Encoding,
+    /// Write vertex parameters as Gmsh's own parametric node blocks (`Mesh.SaveParametric`),
+    /// which Gmsh reads and meshio refuses ("parametric nodes not implemented"). Off by
+    /// default: the parameters then go into a `$NodeData` named [`PARAMETERS_FIELD`], which
+    /// every MSH reader accepts and which cadapt's reader turns back into parameters.
+    pub native_parametric: bool,
+    /// Write the elements of every entity even when the mesh has physical groups (Gmsh's
+    /// `Mesh.SaveAll = 1`). Off by default: with groups, as Gmsh does by default, only the
+    /// elements of grouped entities are written, and tets always; meshio reads a file only
+    /// when every element block has a physical group or none has.
+    pub all_elements: bool,
 }
 
-/// [`write()`], followed by `$NodeData` sections whose node tags are the written ones
-/// (1-based rank among live vertices).
-pub fn write_with_data(
-    path: &Path,
-    mesh: &Mesh,
-    encoding: Encoding,
-    data: &[NodeData],
-) -> Result<(), IoError> {
-    write_atomic(path, |w| write_with_data_to(w, mesh, encoding, data))
+impl Default for MshOptions {
+    fn default() -> Self {
+        MshOptions {
+            encoding: Encoding::Ascii,
+            native_parametric: false,
+            all_elements: false,
+        }
+    }
 }
 
-/// [`write_with_data`] to a writer.
-pub fn write_with_data_to(
+impl From<Encoding> for MshOptions {
+    fn from(encoding: Encoding) -> Self {
+        MshOptions {
+            encoding,
+            ..MshOptions::default()
+        }
+    }
+}
+
+/// Name of the `$NodeData` that carries vertex parameters when they are not written as
+/// parametric node blocks: two components per node, `t` and NaN on a model edge, `u` and `v`
+/// on a model face, NaN and NaN elsewhere. Every node is listed, in tag order, so that
+/// readers that index node data by position (meshio) line it up with the nodes.
+pub const PARAMETERS_FIELD: &str = "cadapt:parameters";
+
+/// Write `mesh` as MSH 4.1 with its classification: `$PhysicalNames`, `$Entities` (with
+/// each entity's physical groups), one node block per entity, the vertex parameters (see
+/// [`MshOptions`]) and element blocks for points, segments, triangles and tets (with
+/// physical groups, by default only those of grouped entities, and every tet). Node tags
+/// are 1-based in the order the nodes are written (by entity, then vertex id), so that the
+/// n-th node written has tag n. Atomic: no partial file on failure.
+pub fn write(path: &Path, mesh: &Mesh, options: impl Into<MshOptions>) -> Result<(), IoError> {
+    let options = options.into();
+    write_atomic(path, |w| write_to(w, mesh, &options, &[]))
+}
+
+/// The entity each live vertex is written under and the order of node blocks: live
+/// vertices grouped by entity (in entity order), by id within a block.
+fn node_blocks(mesh: &Mesh) -> BTreeMap<GeomEntity, Vec<VertId>> {
+    let vent = vertex_entities(mesh);
+    let mut blocks: BTreeMap<GeomEntity, Vec<VertId>> = BTreeMap::new();
+    for v in mesh.verts() {
+        blocks.entry(vent[v.idx()]).or_default().push(v);
+    }
+    blocks
+}
+
+/// The node tag [`write`] gives each vertex, indexed by vertex id (0 at dead slots): its
+/// 1-based position in the file.
+pub fn node_tags(mesh: &Mesh) -> Vec<u64> {
+    let mut tags = vec![0u64; mesh.vert_capacity()];
+    for (i, v) in node_blocks(mesh).values().flatten().enumerate() {
+        tags[v.idx()] = i as u64 + 1;
+    }
+    tags
+}
+
+/// [`write()`] to a writer, followed by one `$NodeData` per field of `fields` (indexed by
+/// vertex id), keyed by the written node tags.
+pub fn write_to(
     w: &mut dyn Write,
     mesh: &Mesh,
-    encoding: Encoding,
-    data: &[NodeData],
+    options: &MshOptions,
+    fields: &[Field],
 ) -> std::io::Result<()> {
-    let binary = encoding == Encoding::Binary;
+    let binary = options.encoding == Encoding::Binary;
+    let blocks = node_blocks(mesh);
+    let order: Vec<VertId> = blocks.values().flatten().copied().collect();
     let mut node_tag = vec![0u64; mesh.vert_capacity()];
-    for (i, v) in mesh.verts().enumerate() {
+    for (i, v) in order.iter().enumerate() {
         node_tag[v.idx()] = i as u64 + 1;
     }
     let vent = vertex_entities(mesh);
     let entities = entities_for_output(mesh, &vent);
-    {
-        let mut o = Out { w, binary };
-        o.section_start("MeshFormat")?;
-        writeln!(o.w, "4.1 {} 8", binary as i32)?;
-        if binary {
-            o.w.write_all(&1i32.to_le_bytes())?;
-            writeln!(o.w)?;
-        }
-        writeln!(o.w, "$EndMeshFormat")?;
-
-        o.section_start("Entities")?;
-        let count = |d: u8| entities.iter().filter(|r| r.entity.dim == d).count() as u64;
-        for d in 0..4 {
-            o.size(count(d))?;
-        }
-        o.nl()?;
-        for r in &entities {
-            o.int(r.entity.tag)?;
-            let nb = if r.entity.dim == 0 { 3 } else { 6 };
-            for x in &r.bbox[..nb] {
-                o.real(*x)?;
-            }
-            o.size(r.physical.len() as u64)?;
-            for p in &r.physical {
-                o.int(*p)?;
-            }
-            if r.entity.dim > 0 {
-                o.size(r.bounding.len() as u64)?;
-                for b in &r.bounding {
-                    o.int(*b)?;
-                }
-            }
-            o.nl()?;
-        }
-        o.section_end("Entities")?;
-
-        let mut blocks: BTreeMap<GeomEntity, Vec<VertId>> = BTreeMap::new();
-        for v in mesh.verts() {
-            blocks.entry(vent[v.idx()]).or_default().push(v);
-        }
-        o.section_start("Nodes")?;
-        o.size(blocks.len() as u64)?;
-        o.size(mesh.n_verts() as u64)?;
-        o.size(1.min(mesh.n_verts() as u64))?;
-        o.size(mesh.n_verts() as u64)?;
-        o.nl()?;
-        for (e, vs) in &blocks {
-            let parametric = (e.dim == 1 || e.dim == 2)
-                && vs.iter().all(|v| {
-                    let p = mesh.vert_params(*v);
-                    p[..e.dim as usize].iter().all(|x| x.is_finite())
-                });
-            o.int(e.dim as i32)?;
-            o.int(e.tag)?;
-            o.int(parametric as i32)?;
-            o.size(vs.len() as u64)?;
-            o.nl()?;
-            for v in vs {
-                o.size(node_tag[v.idx()])?;
-                o.nl()?;
-            }
-            for v in vs {
-                let x = mesh.coord(*v);
-                o.real(x.x)?;
-                o.real(x.y)?;
-                o.real(x.z)?;
-                if parametric {
-                    let p = mesh.vert_params(*v);
-                    for u in &p[..e.dim as usize] {
-                        o.real(*u)?;
-                    }
-                }
-                o.nl()?;
-            }
-        }
-        o.section_end("Nodes")?;
-
-        // Element blocks: points on model vertices, then segments, triangles, tets.
-        let mut eblocks: BTreeMap<(u8, i32), Vec<Vec<u64>>> = BTreeMap::new();
-        for (e, vs) in blocks.iter().filter(|(e, _)| e.dim == 0) {
-            for v in vs {
-                eblocks
-                    .entry((0, e.tag))
-                    .or_default()
-                    .push(vec![node_tag[v.idx()]]);
-            }
-        }
-        for s in mesh.segs() {
-            let n = mesh.seg(s).map(|v| node_tag[v.idx()]).to_vec();
-            eblocks.entry((1, mesh.seg_edge(s))).or_default().push(n);
-        }
-        for f in mesh.tris() {
-            let n = mesh.tri(f).map(|v| node_tag[v.idx()]).to_vec();
-            eblocks.entry((2, mesh.tri_face(f))).or_default().push(n);
-        }
-        for t in mesh.tets() {
-            let n = mesh.tet(t).map(|v| node_tag[v.idx()]).to_vec();
-            eblocks.entry((3, mesh.tet_region(t))).or_default().push(n);
-        }
-        let total: usize = eblocks.values().map(Vec::len).sum();
-        o.section_start("Elements")?;
-        o.size(eblocks.len() as u64)?;
-        o.size(total as u64)?;
-        o.size(1.min(total as u64))?;
-        o.size(total as u64)?;
-        o.nl()?;
-        let mut etag = 1u64;
-        for ((dim, tag), elems) in &eblocks {
-            let ty = [POINT, LINE, TRIANGLE, TET][*dim as usize];
-            o.int(*dim as i32)?;
-            o.int(*tag)?;
-            o.int(ty)?;
-            o.size(elems.len() as u64)?;
-            o.nl()?;
-            for nodes in elems {
-                o.size(etag)?;
-                etag += 1;
-                for n in nodes {
-                    o.size(*n)?;
-                }
-                o.nl()?;
-            }
-        }
-        o.section_end("Elements")?;
-
-        for d in data {
-            o.section_start("NodeData")?;
-            writeln!(
-                o.w,
-                "1\n\"{}\"\n1\n0.0\n3\n0\n{}\n{}",
-                d.name,
-                d.components,
-                d.values.len()
-            )?;
-            for (tag, vals) in &d.values {
-                if binary {
-                    o.int(*tag as i32)?;
-                } else {
-                    write!(o.w, "{tag} ")?;
-                }
-                for x in vals {
-                    o.real(*x)?;
-                }
-                o.nl()?;
-            }
-            o.section_end("NodeData")?;
-        }
-        Ok(())
+    let mut o = Out { w, binary };
+    o.section_start("MeshFormat")?;
+    writeln!(o.w, "4.1 {} 8", binary as i32)?;
+    if binary {
+        o.w.write_all(&1i32.to_le_bytes())?;
+        writeln!(o.w)?;
     }
+    writeln!(o.w, "$EndMeshFormat")?;
+
+    // Names are ASCII in both encodings.
+    let named: Vec<&crate::mesh::PhysicalGroup> = mesh
+        .physical
+        .all()
+        .iter()
+        .filter(|g| !g.name.is_empty())
+        .collect();
+    if !named.is_empty() {
+        writeln!(o.w, "$PhysicalNames\n{}", named.len())?;
+        for g in named {
+            writeln!(o.w, "{} {} \"{}\"", g.dim, g.tag, g.name.replace('"', "'"))?;
+        }
+        writeln!(o.w, "$EndPhysicalNames")?;
+    }
+
+    o.section_start("Entities")?;
+    let count = |d: u8| entities.iter().filter(|r| r.entity.dim == d).count() as u64;
+    for d in 0..4 {
+        o.size(count(d))?;
+    }
+    o.nl()?;
+    for r in &entities {
+        o.int(r.entity.tag)?;
+        let nb = if r.entity.dim == 0 { 3 } else { 6 };
+        for x in &r.bbox[..nb] {
+            o.real(*x)?;
+        }
+        let physical = mesh.physical.tags_of(r.entity);
+        o.size(physical.len() as u64)?;
+        for p in &physical {
+            o.int(*p)?;
+        }
+        if r.entity.dim > 0 {
+            o.size(r.bounding.len() as u64)?;
+            for b in &r.bounding {
+                o.int(*b)?;
+            }
+        }
+        o.nl()?;
+    }
+    o.section_end("Entities")?;
+
+    let has_params = |v: VertId, dim: u8| {
+        let p = mesh.vert_params(v);
+        (dim == 1 || dim == 2) && p[..dim as usize].iter().all(|x| x.is_finite())
+    };
+    o.section_start("Nodes")?;
+    o.size(blocks.len() as u64)?;
+    o.size(mesh.n_verts() as u64)?;
+    o.size(1.min(mesh.n_verts() as u64))?;
+    o.size(mesh.n_verts() as u64)?;
+    o.nl()?;
+    for (e, vs) in &blocks {
+        let parametric = options.native_parametric && vs.iter().all(|v| has_params(*v, e.dim));
+        o.int(e.dim as i32)?;
+        o.int(e.tag)?;
+        o.int(parametric as i32)?;
+        o.size(vs.len() as u64)?;
+        o.nl()?;
+        for v in vs {
+            o.size(node_tag[v.idx()])?;
+            o.nl()?;
+        }
+        for v in vs {
+            let x = mesh.coord(*v);
+            o.real(x.x)?;
+            o.real(x.y)?;
+            o.real(x.z)?;
+            if parametric {
+                let p = mesh.vert_params(*v);
+                for u in &p[..e.dim as usize] {
+                    o.real(*u)?;
+                }
+            }
+            o.nl()?;
+        }
+    }
+    o.section_end("Nodes")?;
+
+    // Element blocks: points on model vertices, then segments, triangles, tets.
+    let mut eblocks: BTreeMap<(u8, i32), Vec<Vec<u64>>> = BTreeMap::new();
+    let every = options.all_elements || mesh.physical.is_empty();
+    let written = |dim: u8, tag: i32| {
+        every
+            || dim == 3
+            || mesh
+                .physical
+                .first_tag_of(GeomEntity::new(dim, tag))
+                .is_some()
+    };
+    for (e, vs) in blocks.iter().filter(|(e, _)| e.dim == 0) {
+        for v in vs {
+            eblocks
+                .entry((0, e.tag))
+                .or_default()
+                .push(vec![node_tag[v.idx()]]);
+        }
+    }
+    for s in mesh.segs() {
+        let n = mesh.seg(s).map(|v| node_tag[v.idx()]).to_vec();
+        eblocks.entry((1, mesh.seg_edge(s))).or_default().push(n);
+    }
+    for f in mesh.tris() {
+        let n = mesh.tri(f).map(|v| node_tag[v.idx()]).to_vec();
+        eblocks.entry((2, mesh.tri_face(f))).or_default().push(n);
+    }
+    for t in mesh.tets() {
+        let n = mesh.tet(t).map(|v| node_tag[v.idx()]).to_vec();
+        eblocks.entry((3, mesh.tet_region(t))).or_default().push(n);
+    }
+    eblocks.retain(|(dim, tag), _| written(*dim, *tag));
+    let total: usize = eblocks.values().map(Vec::len).sum();
+    o.section_start("Elements")?;
+    o.size(eblocks.len() as u64)?;
+    o.size(total as u64)?;
+    o.size(1.min(total as u64))?;
+    o.size(total as u64)?;
+    o.nl()?;
+    let mut etag = 1u64;
+    for ((dim, tag), elems) in &eblocks {
+        let ty = [POINT, LINE, TRIANGLE, TET][*dim as usize];
+        o.int(*dim as i32)?;
+        o.int(*tag)?;
+        o.int(ty)?;
+        o.size(elems.len() as u64)?;
+        o.nl()?;
+        for nodes in elems {
+            o.size(etag)?;
+            etag += 1;
+            for n in nodes {
+                o.size(*n)?;
+            }
+            o.nl()?;
+        }
+    }
+    o.section_end("Elements")?;
+
+    let any_params = blocks
+        .iter()
+        .any(|(e, vs)| vs.iter().any(|v| has_params(*v, e.dim)));
+    if !options.native_parametric && any_params {
+        o.node_data(PARAMETERS_FIELD, 2, &order, |v, out| {
+            let dim = vent[v.idx()].dim;
+            let p = mesh.vert_params(v);
+            out[0] = if dim == 1 || dim == 2 { p[0] } else { f64::NAN };
+            out[1] = if dim == 2 { p[1] } else { f64::NAN };
+        })?;
+    }
+    for f in fields {
+        o.node_data(&f.name, f.components, &order, |v, out| {
+            out.copy_from_slice(f.at(v))
+        })?;
+    }
+    Ok(())
 }
 
 /// Read only the `$NodeData` sections of an MSH file (4.1 or 2.2, ASCII or binary 4.1),
@@ -973,7 +1180,10 @@ pub fn parse_node_data(path: &Path, data: &[u8]) -> Result<Vec<NodeData>, IoErro
     let mut out = Vec::new();
     while let Some(section) = c.try_token()? {
         if section == "$NodeData" {
-            out.push(read_node_data_section(&mut c, binary)?);
+            let d = read_node_data_section(&mut c, binary)?;
+            if d.name != PARAMETERS_FIELD {
+                out.push(d);
+            }
             c.expect("$EndNodeData")?;
         } else if let Some(name) = section.strip_prefix('$').filter(|s| !s.starts_with("End")) {
             skip_to_end(&mut c, &format!("$End{name}"))?;

@@ -1,9 +1,24 @@
-//! VTK XML unstructured grid (`.vtu`) output for ParaView: the tets, their region, and any
-//! per-tet and per-vertex scalar fields (η', metric edge lengths, desired sizes...).
+//! VTK XML unstructured grid (`.vtu`) for ParaView, meshio and the like: the tets and the
+//! boundary triangles, each cell with its model entity and physical group, the names of the
+//! groups, and per-tet and per-vertex fields (η', metric edge lengths, desired sizes,
+//! carried solutions).
+//!
+//! Written as raw appended binary by default ([`VtuEncoding::Raw`]: one `<AppendedData>`
+//! block after the XML, each array a 64-bit byte count then its little-endian values), or
+//! zlib-compressed appended ([`VtuEncoding::Zlib`], VTK's `vtkZLibDataCompressor` block
+//! layout), or ASCII. Read in all three, and in inline base64 `binary` arrays as meshio
+//! writes them; a mesh read from VTU is its tets only, unclassified.
+//!
+//! Cells: tets (VTK type 10), then stored triangles (type 5). Cell data: `entity` (a tet's
+//! region, a triangle's model face), `physical` (the lowest physical group of that entity,
+//! 0 for none), then the per-tet fields (NaN on triangles). Field data: one `Int32` array
+//! of two values `[tag, dimension]` per named physical group, named by the group (the form
+//! meshio gives Gmsh's `$PhysicalNames` as `field_data`).
 
-use super::{write_atomic, IoError};
-use crate::mesh::Mesh;
+use super::{write_atomic, IoError, Location};
+use crate::mesh::{GeomEntity, Mesh, VertId, NO_PARAMS};
 use crate::solution::Field;
+use std::io::{Read, Write};
 use std::path::Path;
 
 /// Named scalar fields to write. Each vector is indexed by id (tet id for `cell`, vertex id
@@ -16,23 +31,178 @@ pub struct Fields {
     pub point: Vec<(String, Vec<f64>)>,
 }
 
-/// Write the tets of `mesh` with their region tag and `fields` as ASCII VTU. Atomic.
+/// How the data arrays of a written VTU are stored.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum VtuEncoding {
+    /// Raw little-endian binary in one appended block: the smallest uncompressed form and
+    /// the fastest to write and read.
+    #[default]
+    Raw,
+    /// Appended binary, each array zlib-compressed in 64 KiB blocks (level 1: fast, and on
+    /// mesh data within a few percent of the best ratio).
+    Zlib,
+    /// Text, one value after another (readable, about 2.5× the raw size).
+    Ascii,
+}
+
+impl std::str::FromStr for VtuEncoding {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "raw" | "binary" => Ok(VtuEncoding::Raw),
+            "zlib" => Ok(VtuEncoding::Zlib),
+            "ascii" => Ok(VtuEncoding::Ascii),
+            _ => Err(format!("`{s}` is not a VTU encoding (raw, zlib or ascii)")),
+        }
+    }
+}
+
+/// The values of one data array.
+enum Values {
+    F64(Vec<f64>),
+    I32(Vec<i32>),
+    I64(Vec<i64>),
+    U8(Vec<u8>),
+}
+
+impl Values {
+    fn vtk_type(&self) -> &'static str {
+        match self {
+            Values::F64(_) => "Float64",
+            Values::I32(_) => "Int32",
+            Values::I64(_) => "Int64",
+            Values::U8(_) => "UInt8",
+        }
+    }
+    fn byte_len(&self) -> usize {
+        match self {
+            Values::F64(v) => 8 * v.len(),
+            Values::I32(v) => 4 * v.len(),
+            Values::I64(v) => 8 * v.len(),
+            Values::U8(v) => v.len(),
+        }
+    }
+    fn le_bytes(&self) -> Vec<u8> {
+        let mut out = Vec::with_capacity(self.byte_len());
+        match self {
+            Values::F64(v) => v
+                .iter()
+                .for_each(|x| out.extend_from_slice(&x.to_le_bytes())),
+            Values::I32(v) => v
+                .iter()
+                .for_each(|x| out.extend_from_slice(&x.to_le_bytes())),
+            Values::I64(v) => v
+                .iter()
+                .for_each(|x| out.extend_from_slice(&x.to_le_bytes())),
+            Values::U8(v) => out.extend_from_slice(v),
+        }
+        out
+    }
+    /// The values as text, `per_line` to a line.
+    fn write_ascii(&self, w: &mut dyn Write, per_line: usize) -> std::io::Result<()> {
+        let per_line = per_line.max(1);
+        macro_rules! lines {
+            ($v:expr, $fmt:literal) => {
+                for chunk in $v.chunks(per_line) {
+                    let mut first = true;
+                    for x in chunk {
+                        if !first {
+                            w.write_all(b" ")?;
+                        }
+                        write!(w, $fmt, x)?;
+                        first = false;
+                    }
+                    w.write_all(b"\n")?;
+                }
+            };
+        }
+        match self {
+            Values::F64(v) => lines!(v, "{:?}"),
+            Values::I32(v) => lines!(v, "{}"),
+            Values::I64(v) => lines!(v, "{}"),
+            Values::U8(v) => lines!(v, "{}"),
+        }
+        Ok(())
+    }
+}
+
+/// One data array to write.
+struct Array {
+    name: String,
+    components: usize,
+    values: Values,
+}
+
+/// Bytes per zlib block, before compression.
+const ZLIB_BLOCK: usize = 1 << 16;
+
+/// The appended bytes of `a` in `encoding` (raw or zlib): the VTK header (`UInt64`
+/// words) then the data.
+fn appended_bytes(a: &Array, encoding: VtuEncoding) -> std::io::Result<Vec<u8>> {
+    let raw = a.values.le_bytes();
+    if encoding != VtuEncoding::Zlib {
+        let mut out = Vec::with_capacity(8 + raw.len());
+        out.extend_from_slice(&(raw.len() as u64).to_le_bytes());
+        out.extend_from_slice(&raw);
+        return Ok(out);
+    }
+    let blocks: Vec<&[u8]> = raw.chunks(ZLIB_BLOCK).collect();
+    let mut compressed = Vec::with_capacity(blocks.len());
+    for b in &blocks {
+        let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::fast());
+        z.write_all(b)?;
+        compressed.push(z.finish()?);
+    }
+    let last = raw.len() % ZLIB_BLOCK;
+    let mut out = Vec::new();
+    for word in [blocks.len() as u64, ZLIB_BLOCK as u64, last as u64] {
+        out.extend_from_slice(&word.to_le_bytes());
+    }
+    for c in &compressed {
+        out.extend_from_slice(&(c.len() as u64).to_le_bytes());
+    }
+    for c in &compressed {
+        out.extend_from_slice(c);
+    }
+    Ok(out)
+}
+
+/// Write the tets and triangles of `mesh` with `fields` as raw binary VTU. Atomic.
 pub fn write(path: &Path, mesh: &Mesh, fields: &Fields) -> Result<(), IoError> {
     write_atomic(path, |w| write_to(w, mesh, fields))
 }
 
 /// [`write()`] to a writer. A field shorter than the mesh's capacity is an error.
-pub fn write_to(w: &mut dyn std::io::Write, mesh: &Mesh, fields: &Fields) -> std::io::Result<()> {
+pub fn write_to(w: &mut dyn Write, mesh: &Mesh, fields: &Fields) -> std::io::Result<()> {
     write_with_point_fields_to(w, mesh, fields, &[])
 }
 
 /// [`write_to`], with vertex fields of any number of components (a transferred solution)
 /// as point data after `fields`' own.
 pub fn write_with_point_fields_to(
-    w: &mut dyn std::io::Write,
+    w: &mut dyn Write,
     mesh: &Mesh,
     fields: &Fields,
     solution: &[Field],
+) -> std::io::Result<()> {
+    write_encoded_to(w, mesh, fields, solution, VtuEncoding::default())
+}
+
+/// XML attribute text: `&`, `<`, `>` and `"` escaped.
+fn xml_escape(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+/// [`write_with_point_fields_to`] in the given encoding.
+pub fn write_encoded_to(
+    w: &mut dyn Write,
+    mesh: &Mesh,
+    fields: &Fields,
+    solution: &[Field],
+    encoding: VtuEncoding,
 ) -> std::io::Result<()> {
     let short = |kind: &str, name: &str| {
         std::io::Error::new(
@@ -50,186 +220,587 @@ pub fn write_with_point_fields_to(
             return Err(short("point", name));
         }
     }
-    let mut index = vec![0usize; mesh.vert_capacity()];
+    let mut index = vec![0i64; mesh.vert_capacity()];
     for (i, v) in mesh.verts().enumerate() {
-        index[v.idx()] = i;
+        index[v.idx()] = i as i64;
     }
-    {
-        writeln!(w, r#"<?xml version="1.0"?>"#)?;
-        writeln!(
-            w,
-            r#"<VTKFile type="UnstructuredGrid" version="0.1" byte_order="LittleEndian">"#
-        )?;
-        writeln!(w, "<UnstructuredGrid>")?;
-        writeln!(
-            w,
-            r#"<Piece NumberOfPoints="{}" NumberOfCells="{}">"#,
-            mesh.n_verts(),
-            mesh.n_tets()
-        )?;
-        writeln!(w, "<Points>")?;
-        writeln!(
-            w,
-            r#"<DataArray type="Float64" NumberOfComponents="3" format="ascii">"#
-        )?;
-        for v in mesh.verts() {
-            let x = mesh.coord(v);
-            writeln!(w, "{:?} {:?} {:?}", x.x, x.y, x.z)?;
+    let (n_tets, n_tris) = (mesh.n_tets(), mesh.n_tris());
+    let n_cells = n_tets + n_tris;
+    let wide = mesh.n_verts() > i32::MAX as usize || 4 * n_cells > i32::MAX as usize;
+    let ints = |v: Vec<i64>| {
+        if wide {
+            Values::I64(v)
+        } else {
+            Values::I32(v.into_iter().map(|x| x as i32).collect())
         }
-        writeln!(w, "</DataArray>\n</Points>")?;
-        writeln!(w, "<Cells>")?;
-        writeln!(
-            w,
-            r#"<DataArray type="Int64" Name="connectivity" format="ascii">"#
-        )?;
-        for t in mesh.tets() {
-            let [a, b, c, d] = mesh.tet(t).map(|v| index[v.idx()]);
-            writeln!(w, "{a} {b} {c} {d}")?;
-        }
-        writeln!(w, "</DataArray>")?;
-        writeln!(
-            w,
-            r#"<DataArray type="Int64" Name="offsets" format="ascii">"#
-        )?;
-        for i in 0..mesh.n_tets() {
-            writeln!(w, "{}", 4 * (i + 1))?;
-        }
-        writeln!(w, "</DataArray>")?;
-        writeln!(w, r#"<DataArray type="UInt8" Name="types" format="ascii">"#)?;
-        for _ in 0..mesh.n_tets() {
-            writeln!(w, "10")?;
-        }
-        writeln!(w, "</DataArray>\n</Cells>")?;
-        writeln!(w, "<CellData>")?;
-        writeln!(
-            w,
-            r#"<DataArray type="Int32" Name="region" format="ascii">"#
-        )?;
-        for t in mesh.tets() {
-            writeln!(w, "{}", mesh.tet_region(t))?;
-        }
-        writeln!(w, "</DataArray>")?;
-        for (name, vals) in &fields.cell {
-            writeln!(
-                w,
-                r#"<DataArray type="Float64" Name="{name}" format="ascii">"#
-            )?;
-            for t in mesh.tets() {
-                writeln!(w, "{:?}", vals[t.idx()])?;
-            }
-            writeln!(w, "</DataArray>")?;
-        }
-        writeln!(w, "</CellData>")?;
-        writeln!(w, "<PointData>")?;
-        for (name, vals) in &fields.point {
-            writeln!(
-                w,
-                r#"<DataArray type="Float64" Name="{name}" format="ascii">"#
-            )?;
-            for v in mesh.verts() {
-                writeln!(w, "{:?}", vals[v.idx()])?;
-            }
-            writeln!(w, "</DataArray>")?;
-        }
-        for f in solution {
-            writeln!(
-                w,
-                r#"<DataArray type="Float64" Name="{}" NumberOfComponents="{}" format="ascii">"#,
-                f.name, f.components
-            )?;
-            for v in mesh.verts() {
-                let line: Vec<String> = f.at(v).iter().map(|x| format!("{x:?}")).collect();
-                writeln!(w, "{}", line.join(" "))?;
-            }
-            writeln!(w, "</DataArray>")?;
-        }
-        writeln!(w, "</PointData>")?;
-        writeln!(w, "</Piece>\n</UnstructuredGrid>\n</VTKFile>")
+    };
+    let points = Array {
+        name: "Points".into(),
+        components: 3,
+        values: Values::F64(
+            mesh.verts()
+                .flat_map(|v| mesh.coord(v).to_array())
+                .collect(),
+        ),
+    };
+    let mut conn = Vec::with_capacity(4 * n_tets + 3 * n_tris);
+    let mut offsets = Vec::with_capacity(n_cells);
+    for t in mesh.tets() {
+        conn.extend(mesh.tet(t).map(|v| index[v.idx()]));
+        offsets.push(conn.len() as i64);
     }
+    for f in mesh.tris() {
+        conn.extend(mesh.tri(f).map(|v| index[v.idx()]));
+        offsets.push(conn.len() as i64);
+    }
+    let mut types = vec![10u8; n_tets];
+    types.resize(n_cells, 5);
+    let cell_arrays = vec![
+        Array {
+            name: "connectivity".into(),
+            components: 1,
+            values: ints(conn),
+        },
+        Array {
+            name: "offsets".into(),
+            components: 1,
+            values: ints(offsets),
+        },
+        Array {
+            name: "types".into(),
+            components: 1,
+            values: Values::U8(types),
+        },
+    ];
+    let entities: Vec<GeomEntity> = mesh
+        .tets()
+        .map(|t| GeomEntity::region(mesh.tet_region(t)))
+        .chain(mesh.tris().map(|f| GeomEntity::face(mesh.tri_face(f))))
+        .collect();
+    let mut cell_data = vec![
+        Array {
+            name: "entity".into(),
+            components: 1,
+            values: Values::I32(entities.iter().map(|e| e.tag).collect()),
+        },
+        Array {
+            name: "physical".into(),
+            components: 1,
+            values: Values::I32(
+                entities
+                    .iter()
+                    .map(|e| mesh.physical.first_tag_of(*e).unwrap_or(0))
+                    .collect(),
+            ),
+        },
+    ];
+    for (name, vals) in &fields.cell {
+        let mut v: Vec<f64> = mesh.tets().map(|t| vals[t.idx()]).collect();
+        v.resize(n_cells, f64::NAN);
+        cell_data.push(Array {
+            name: name.clone(),
+            components: 1,
+            values: Values::F64(v),
+        });
+    }
+    let mut point_data = Vec::new();
+    for (name, vals) in &fields.point {
+        point_data.push(Array {
+            name: name.clone(),
+            components: 1,
+            values: Values::F64(mesh.verts().map(|v| vals[v.idx()]).collect()),
+        });
+    }
+    for f in solution {
+        point_data.push(Array {
+            name: f.name.clone(),
+            components: f.components,
+            values: Values::F64(mesh.verts().flat_map(|v| f.at(v).to_vec()).collect()),
+        });
+    }
+    let field_data: Vec<Array> = mesh
+        .physical
+        .all()
+        .iter()
+        .filter(|g| !g.name.is_empty())
+        .map(|g| Array {
+            name: g.name.clone(),
+            components: 1,
+            values: Values::I32(vec![g.tag, g.dim as i32]),
+        })
+        .collect();
+
+    // Appended data of every array, in the order the header names them.
+    let sections: [(&str, &[Array]); 5] = [
+        ("FieldData", &field_data),
+        ("Points", std::slice::from_ref(&points)),
+        ("Cells", &cell_arrays),
+        ("CellData", &cell_data),
+        ("PointData", &point_data),
+    ];
+    let appended: Vec<Vec<Vec<u8>>> = if encoding == VtuEncoding::Ascii {
+        Vec::new()
+    } else {
+        sections
+            .iter()
+            .map(|(_, arrays)| {
+                arrays
+                    .iter()
+                    .map(|a| appended_bytes(a, encoding))
+                    .collect::<std::io::Result<Vec<_>>>()
+            })
+            .collect::<std::io::Result<Vec<_>>>()?
+    };
+    writeln!(w, r#"<?xml version="1.0"?>"#)?;
+    write!(
+        w,
+        r#"<VTKFile type="UnstructuredGrid" version="1.0" byte_order="LittleEndian" header_type="UInt64""#
+    )?;
+    if encoding == VtuEncoding::Zlib {
+        write!(w, r#" compressor="vtkZLibDataCompressor""#)?;
+    }
+    writeln!(w, ">\n<UnstructuredGrid>")?;
+    // The appended blocks go in the reverse order of the header's arrays. A reader may
+    // rewrite each array's offset as it converts the blocks one after another (meshio does,
+    // to base64 offsets) and then look the next block up by its offset: with the header in
+    // the reverse order, the array still to convert always comes before every rewritten
+    // one, so a rewritten offset that happens to equal it is never found first.
+    let order: Vec<(usize, usize)> = appended
+        .iter()
+        .enumerate()
+        .flat_map(|(s, arrays)| (0..arrays.len()).map(move |k| (s, k)))
+        .rev()
+        .collect();
+    let mut offsets = vec![Vec::new(); appended.len()];
+    for (s, arrays) in appended.iter().enumerate() {
+        offsets[s] = vec![0usize; arrays.len()];
+    }
+    let mut at = 0usize;
+    for &(s, k) in &order {
+        offsets[s][k] = at;
+        at += appended[s][k].len();
+    }
+    let array = |w: &mut dyn Write, s: usize, k: usize, a: &Array| -> std::io::Result<()> {
+        let nc = if a.components > 1 || a.name == "Points" {
+            format!(r#" NumberOfComponents="{}""#, a.components)
+        } else {
+            String::new()
+        };
+        let tuples = if s == 0 { r#" NumberOfTuples="2""# } else { "" };
+        let head = format!(
+            r#"<DataArray type="{}" Name="{}"{nc}{tuples}"#,
+            a.values.vtk_type(),
+            xml_escape(&a.name)
+        );
+        if encoding == VtuEncoding::Ascii {
+            writeln!(w, r#"{head} format="ascii">"#)?;
+            a.values.write_ascii(w, a.components)?;
+            writeln!(w, "</DataArray>")
+        } else {
+            writeln!(
+                w,
+                r#"{head} format="appended" offset="{}"/>"#,
+                offsets[s][k]
+            )
+        }
+    };
+    if !field_data.is_empty() {
+        writeln!(w, "<FieldData>")?;
+        for (k, a) in field_data.iter().enumerate() {
+            array(w, 0, k, a)?;
+        }
+        writeln!(w, "</FieldData>")?;
+    }
+    writeln!(
+        w,
+        r#"<Piece NumberOfPoints="{}" NumberOfCells="{n_cells}">"#,
+        mesh.n_verts()
+    )?;
+    for (s, (tag, arrays)) in sections.iter().enumerate().skip(1) {
+        writeln!(w, "<{tag}>")?;
+        for (k, a) in arrays.iter().enumerate() {
+            array(w, s, k, a)?;
+        }
+        writeln!(w, "</{tag}>")?;
+    }
+    writeln!(w, "</Piece>\n</UnstructuredGrid>")?;
+    if encoding != VtuEncoding::Ascii {
+        w.write_all(b"<AppendedData encoding=\"raw\">\n_")?;
+        for &(s, k) in &order {
+            w.write_all(&appended[s][k])?;
+        }
+        // A newline before the closing tag: readers (meshio) cut the data at the last one.
+        w.write_all(b"\n</AppendedData>\n")?;
+    }
+    writeln!(w, "</VTKFile>")
 }
 
-/// The text of the `<DataArray ... Name="name" ...>` element inside `section`, with the byte
-/// offset of its values, or None when there is none. `name` None takes the first array.
-fn data_array<'a>(
+// ---------------------------------------------------------------- reading
+
+/// A VTU file split into its XML text and its appended data.
+struct VtuFile<'a> {
+    path: &'a Path,
+    /// The XML up to `<AppendedData` (the whole file when there is none).
     text: &'a str,
-    section: &str,
-    name: Option<&str>,
-) -> Option<(&'a str, &'a str, usize)> {
-    let start = text.find(&format!("<{section}"))?;
-    let end = start + text[start..].find(&format!("</{section}>"))?;
-    let mut at = start;
-    while let Some(k) = text[at..end].find("<DataArray") {
-        let open = at + k;
-        let close = open + text[open..end].find('>')?;
-        let head = &text[open..close];
-        let body_end = close + text[close..end].find("</DataArray>")?;
-        if name.is_none_or(|n| head.contains(&format!("Name=\"{n}\""))) {
-            return Some((head, &text[close + 1..body_end], close + 1));
-        }
-        at = body_end;
-    }
-    None
+    /// The appended bytes after the `_` marker, and whether they are base64.
+    appended: Option<(&'a [u8], bool)>,
+    /// `compressor="vtkZLibDataCompressor"`.
+    zlib: bool,
+    /// Header words are 64-bit (`header_type="UInt64"`), else 32-bit.
+    header64: bool,
 }
 
-/// Every point data array of an ASCII VTU text: `(name, components, values)`, values point
-/// after point. Arrays that are not ASCII, or whose value count is not a multiple of their
-/// components, are refused naming the line.
-pub fn point_data(path: &Path, text: &str) -> Result<Vec<(String, usize, Vec<f64>)>, IoError> {
-    let line_of = |off: usize| 1 + text[..off].matches('\n').count();
-    let at = |off: usize, fault: String| IoError {
-        path: path.to_path_buf(),
-        location: Some(crate::io::Location::Line(line_of(off))),
-        fault,
-    };
-    let attr = |head: &str, key: &str| -> Option<String> {
-        let k = head.find(&format!("{key}=\""))? + key.len() + 2;
-        let end = head[k..].find('"')?;
-        Some(head[k..k + end].to_string())
-    };
-    let mut out = Vec::new();
-    let Some(start) = text.find("<PointData") else {
-        return Ok(out);
-    };
-    let Some(end) = text[start..].find("</PointData>").map(|e| start + e) else {
-        return Err(at(start, "<PointData> is not closed".into()));
-    };
-    let mut pos = start;
-    while let Some(k) = text[pos..end].find("<DataArray") {
-        let open = pos + k;
-        let close = open
-            + text[open..end]
-                .find('>')
-                .ok_or_else(|| at(open, "unclosed <DataArray".into()))?;
-        let head = &text[open..close];
-        let body_end = close
-            + text[close..end]
-                .find("</DataArray>")
-                .ok_or_else(|| at(open, "<DataArray> is not closed".into()))?;
-        let name = attr(head, "Name").unwrap_or_else(|| format!("array_{}", out.len() + 1));
-        if !head.contains("format=\"ascii\"") {
-            return Err(at(
-                open,
-                format!("point data `{name}`: only ASCII data arrays are supported"),
-            ));
+/// One `<DataArray>`: its attributes, and where its inline text is.
+struct ArrayRef<'a> {
+    head: &'a str,
+    body: &'a str,
+    /// Byte offset of the array's start tag in the file.
+    at: usize,
+}
+
+fn attr(head: &str, key: &str) -> Option<String> {
+    let pat = format!(" {key}=\"");
+    let k = head.find(&pat)? + pat.len();
+    let end = head[k..].find('"')?;
+    Some(head[k..k + end].to_string())
+}
+
+/// Decode standard base64 (padding optional, whitespace ignored); None on a bad character.
+fn base64_decode(text: &[u8]) -> Option<Vec<u8>> {
+    let mut out = Vec::with_capacity(text.len() / 4 * 3);
+    let (mut acc, mut bits) = (0u32, 0u32);
+    for &c in text {
+        let v = match c {
+            b'A'..=b'Z' => c - b'A',
+            b'a'..=b'z' => c - b'a' + 26,
+            b'0'..=b'9' => c - b'0' + 52,
+            b'+' => 62,
+            b'/' => 63,
+            b'=' => {
+                // Padding ends a block; base64 streams may be concatenated after it.
+                acc = 0;
+                bits = 0;
+                continue;
+            }
+            c if c.is_ascii_whitespace() => continue,
+            _ => return None,
+        };
+        acc = (acc << 6) | v as u32;
+        bits += 6;
+        if bits >= 8 {
+            bits -= 8;
+            out.push((acc >> bits) as u8);
+            acc &= (1 << bits) - 1;
         }
-        let k: usize = match attr(head, "NumberOfComponents") {
+    }
+    Some(out)
+}
+
+impl<'a> VtuFile<'a> {
+    fn new(path: &'a Path, bytes: &'a [u8]) -> Result<Self, IoError> {
+        let marker = b"<AppendedData";
+        let split = bytes.windows(marker.len()).position(|w| w == marker);
+        let text_bytes = &bytes[..split.unwrap_or(bytes.len())];
+        let text = std::str::from_utf8(text_bytes).map_err(|e| {
+            IoError::new(
+                path,
+                format!(
+                    "byte {} is not text (UTF-8) in the XML part of the file",
+                    e.valid_up_to()
+                ),
+            )
+        })?;
+        if !text.contains("<VTKFile") || !text.contains("UnstructuredGrid") {
+            return Err(IoError::new(path, "not a VTK UnstructuredGrid (.vtu) file"));
+        }
+        let root_end = text
+            .find("<VTKFile")
+            .and_then(|s| text[s..].find('>').map(|e| s + e));
+        let root = root_end.map_or("", |e| &text[..e]);
+        if root.contains("byte_order=\"BigEndian\"") {
+            return Err(IoError::new(path, "big-endian VTU is not supported"));
+        }
+        let zlib = match attr(root, "compressor").as_deref() {
+            None => false,
+            Some("vtkZLibDataCompressor") => true,
+            Some(c) => {
+                return Err(IoError::new(
+                    path,
+                    format!("compressor {c} is not supported (only vtkZLibDataCompressor)"),
+                ))
+            }
+        };
+        let header64 = attr(root, "header_type").as_deref() == Some("UInt64");
+        let appended = match split {
+            None => None,
+            Some(s) => {
+                let rest = &bytes[s..];
+                let close = rest
+                    .iter()
+                    .position(|b| *b == b'>')
+                    .ok_or_else(|| IoError::new(path, "<AppendedData is not closed".to_string()))?;
+                let tag = String::from_utf8_lossy(&rest[..close]).into_owned();
+                let base64 = tag.contains("encoding=\"base64\"");
+                let under = rest[close..]
+                    .iter()
+                    .position(|b| *b == b'_')
+                    .ok_or_else(|| IoError::new(path, "appended data without its `_` marker"))?;
+                Some((&rest[close + under + 1..], base64))
+            }
+        };
+        Ok(VtuFile {
+            path,
+            text,
+            appended,
+            zlib,
+            header64,
+        })
+    }
+
+    fn line_of(&self, off: usize) -> usize {
+        1 + self.text[..off.min(self.text.len())].matches('\n').count()
+    }
+
+    fn err(&self, off: usize, fault: String) -> IoError {
+        IoError {
+            path: self.path.to_path_buf(),
+            location: Some(Location::Line(self.line_of(off))),
+            fault,
+        }
+    }
+
+    /// The `<DataArray>`s inside the first `<section>` (all when `name` is None, else the
+    /// one named `name`).
+    fn arrays(&self, section: &str) -> Result<Vec<ArrayRef<'a>>, IoError> {
+        let text = self.text;
+        let Some(start) = text.find(&format!("<{section}")) else {
+            return Ok(Vec::new());
+        };
+        // A self-closed section (`<PointData/>`) has no arrays.
+        let open_end = start + text[start..].find('>').unwrap_or(0);
+        if text[..open_end].ends_with('/') {
+            return Ok(Vec::new());
+        }
+        let end = text[start..]
+            .find(&format!("</{section}>"))
+            .map(|e| start + e)
+            .ok_or_else(|| self.err(start, format!("<{section}> is not closed")))?;
+        let mut out = Vec::new();
+        let mut pos = start;
+        while let Some(k) = text[pos..end].find("<DataArray") {
+            let open = pos + k;
+            let close = open
+                + text[open..end]
+                    .find('>')
+                    .ok_or_else(|| self.err(open, "unclosed <DataArray".into()))?;
+            let head = &text[open..close];
+            if head.ends_with('/') {
+                out.push(ArrayRef {
+                    head,
+                    body: "",
+                    at: open,
+                });
+                pos = close + 1;
+                continue;
+            }
+            let body_end = close
+                + text[close..end]
+                    .find("</DataArray>")
+                    .ok_or_else(|| self.err(open, "<DataArray> is not closed".into()))?;
+            out.push(ArrayRef {
+                head,
+                body: &text[close + 1..body_end],
+                at: open,
+            });
+            pos = body_end;
+        }
+        Ok(out)
+    }
+
+    fn named(&self, section: &str, name: &str) -> Result<ArrayRef<'a>, IoError> {
+        self.arrays(section)?
+            .into_iter()
+            .find(|a| attr(a.head, "Name").as_deref() == Some(name))
+            .ok_or_else(|| IoError::new(self.path, format!("no {name} data array in <{section}>")))
+    }
+
+    /// A header word of a binary block at `b[at..]`.
+    fn word(&self, b: &[u8], at: usize) -> Option<u64> {
+        if self.header64 {
+            let s = b.get(at..at + 8)?;
+            Some(u64::from_le_bytes(s.try_into().ok()?))
+        } else {
+            let s = b.get(at..at + 4)?;
+            Some(u32::from_le_bytes(s.try_into().ok()?) as u64)
+        }
+    }
+
+    /// The data bytes of one binary block (header + data) at the start of `b`, with the
+    /// number of bytes the block takes.
+    fn block(&self, b: &[u8], a: &ArrayRef) -> Result<(Vec<u8>, usize), IoError> {
+        let bad = |what: &str| self.err(a.at, format!("{}: {what}", array_name(a)));
+        let ws: usize = if self.header64 { 8 } else { 4 };
+        if !self.zlib {
+            let n = self
+                .word(b, 0)
+                .ok_or_else(|| bad("truncated block header"))? as usize;
+            let data = b
+                .get(ws..ws.saturating_add(n))
+                .ok_or_else(|| bad("the data is shorter than its header says"))?;
+            return Ok((data.to_vec(), ws + n));
+        }
+        let blocks = self
+            .word(b, 0)
+            .ok_or_else(|| bad("truncated block header"))? as usize;
+        if blocks > b.len() / ws {
+            return Err(bad("more compressed blocks than the file holds"));
+        }
+        let mut sizes = Vec::with_capacity(blocks);
+        for k in 0..blocks {
+            sizes.push(
+                self.word(b, (3 + k) * ws)
+                    .ok_or_else(|| bad("truncated block header"))? as usize,
+            );
+        }
+        let block_size = self.word(b, ws).ok_or_else(|| bad("truncated header"))? as usize;
+        let mut at = (3 + blocks) * ws;
+        let mut out = Vec::new();
+        for s in sizes {
+            let c = b
+                .get(at..at.saturating_add(s))
+                .ok_or_else(|| bad("a compressed block runs past the end of the file"))?;
+            let mut z = flate2::read::ZlibDecoder::new(c).take(block_size.max(1) as u64 + 1);
+            z.read_to_end(&mut out)
+                .map_err(|e| bad(&format!("bad zlib data: {e}")))?;
+            at += s;
+        }
+        Ok((out, at))
+    }
+
+    /// The values of an array, as f64 (every VTK numeric type).
+    fn values(&self, a: &ArrayRef) -> Result<Vec<f64>, IoError> {
+        let name = array_name(a);
+        let format = attr(a.head, "format").unwrap_or_else(|| "ascii".into());
+        let ty = attr(a.head, "type").unwrap_or_default();
+        let bytes = match format.as_str() {
+            "ascii" => {
+                return a
+                    .body
+                    .split_ascii_whitespace()
+                    .map(|t| {
+                        t.parse::<f64>()
+                            .map_err(|_| self.err(a.at, format!("{name}: `{t}` is not a number")))
+                    })
+                    .collect();
+            }
+            "binary" => {
+                let raw = base64_decode(a.body.trim().as_bytes())
+                    .ok_or_else(|| self.err(a.at, format!("{name}: not valid base64")))?;
+                self.decode_inline(&raw, a)?
+            }
+            "appended" => {
+                let (data, base64) = self.appended.ok_or_else(|| {
+                    self.err(
+                        a.at,
+                        format!("{name}: appended, but there is no <AppendedData>"),
+                    )
+                })?;
+                let off: usize = attr(a.head, "offset")
+                    .and_then(|o| o.trim().parse().ok())
+                    .ok_or_else(|| self.err(a.at, format!("{name}: no valid offset")))?;
+                if base64 {
+                    let rest = data
+                        .get(off..)
+                        .ok_or_else(|| self.err(a.at, format!("{name}: offset past the end")))?;
+                    let end = rest
+                        .iter()
+                        .position(|b| *b == b'<' || b.is_ascii_whitespace())
+                        .unwrap_or(rest.len());
+                    let raw = base64_decode(&rest[..end])
+                        .ok_or_else(|| self.err(a.at, format!("{name}: not valid base64")))?;
+                    self.block(&raw, a)?.0
+                } else {
+                    let rest = data
+                        .get(off..)
+                        .ok_or_else(|| self.err(a.at, format!("{name}: offset past the end")))?;
+                    self.block(rest, a)?.0
+                }
+            }
+            f => return Err(self.err(a.at, format!("{name}: unknown format `{f}`"))),
+        };
+        decode_numbers(&bytes, &ty).ok_or_else(|| {
+            self.err(
+                a.at,
+                format!(
+                    "{name}: {} bytes are not a whole number of {ty}",
+                    bytes.len()
+                ),
+            )
+        })
+    }
+
+    /// Inline base64 data: the header and data may be encoded together or apart (VTK
+    /// encodes them apart when compressed); decoding them as one stream covers both.
+    fn decode_inline(&self, raw: &[u8], a: &ArrayRef) -> Result<Vec<u8>, IoError> {
+        self.block(raw, a).map(|(d, _)| d)
+    }
+}
+
+fn array_name(a: &ArrayRef) -> String {
+    match attr(a.head, "Name") {
+        Some(n) => format!("data array `{n}`"),
+        None => "data array".into(),
+    }
+}
+
+/// Little-endian numbers of VTK type `ty` as f64; None for an unknown type or a length that
+/// is not a multiple of the type's size.
+fn decode_numbers(b: &[u8], ty: &str) -> Option<Vec<f64>> {
+    macro_rules! dec {
+        ($t:ty, $n:literal) => {{
+            if b.len() % $n != 0 {
+                return None;
+            }
+            b.chunks_exact($n)
+                .map(|c| <$t>::from_le_bytes(c.try_into().unwrap_or([0; $n])) as f64)
+                .collect()
+        }};
+    }
+    Some(match ty {
+        "Float64" => dec!(f64, 8),
+        "Float32" => dec!(f32, 4),
+        "Int64" => dec!(i64, 8),
+        "UInt64" => dec!(u64, 8),
+        "Int32" => dec!(i32, 4),
+        "UInt32" => dec!(u32, 4),
+        "Int16" => dec!(i16, 2),
+        "UInt16" => dec!(u16, 2),
+        "Int8" => dec!(i8, 1),
+        "UInt8" => dec!(u8, 1),
+        _ => return None,
+    })
+}
+
+/// Every point data array of a VTU file (ASCII or binary): `(name, components, values)`,
+/// values point after point. An array whose value count is not a multiple of its
+/// components is refused naming the line of its start tag.
+pub fn point_data(path: &Path, bytes: &[u8]) -> Result<Vec<(String, usize, Vec<f64>)>, IoError> {
+    let f = VtuFile::new(path, bytes)?;
+    let mut out = Vec::new();
+    for a in f.arrays("PointData")? {
+        let name = attr(a.head, "Name").unwrap_or_else(|| format!("array_{}", out.len() + 1));
+        let k: usize = match attr(a.head, "NumberOfComponents") {
             None => 1,
             Some(s) => s
                 .parse()
                 .ok()
                 .filter(|k| (1..=9).contains(k))
-                .ok_or_else(|| at(open, format!("point data `{name}`: {s} components")))?,
+                .ok_or_else(|| f.err(a.at, format!("point data `{name}`: {s} components")))?,
         };
-        let values = text[close + 1..body_end]
-            .split_ascii_whitespace()
-            .map(|t| {
-                t.parse::<f64>()
-                    .map_err(|_| at(close, format!("point data `{name}`: `{t}` is not a number")))
-            })
-            .collect::<Result<Vec<f64>, _>>()?;
+        let values = f.values(&a)?;
         if values.len() % k != 0 {
-            return Err(at(
-                close,
+            return Err(f.err(
+                a.at,
                 format!(
                     "point data `{name}`: {} values for {k} components",
                     values.len()
@@ -237,127 +808,143 @@ pub fn point_data(path: &Path, text: &str) -> Result<Vec<(String, usize, Vec<f64
             ));
         }
         out.push((name, k, values));
-        pos = body_end;
     }
     Ok(out)
 }
 
-/// Read an ASCII VTU (`format="ascii"` data arrays) of linear tets (VTK type 10), as cadapt
-/// and ParaView write it. The mesh carries no classification; classify it onto a model.
-/// Binary, appended or compressed data and other cell types are refused, naming the fault.
+/// Read a VTU of linear tets (VTK type 10), as cadapt, meshio and ParaView write it; the
+/// triangles, lines and vertices beside them (VTK types 5, 3, 1) are skipped. The mesh
+/// carries no classification; classify it onto a model. Other cell types are refused,
+/// naming the fault.
 pub fn read(path: &Path) -> Result<crate::io::MeshFile, IoError> {
     parse(path, &crate::io::read_bytes(path)?)
 }
 
-/// Parse the bytes of an ASCII VTU file; `path` names it in errors.
+/// Parse the bytes of a VTU file; `path` names it in errors.
 pub fn parse(path: &Path, bytes: &[u8]) -> Result<crate::io::MeshFile, IoError> {
-    use crate::mesh::{VertId, NO_PARAMS};
-    let text = std::str::from_utf8(bytes).map_err(|e| {
-        IoError::new(
-            path,
-            format!(
-                "byte {} is not text (UTF-8); binary VTU is not supported",
-                e.valid_up_to()
-            ),
-        )
-    })?;
-    if !text.contains("<VTKFile") || !text.contains("UnstructuredGrid") {
-        return Err(IoError::new(path, "not a VTK UnstructuredGrid (.vtu) file"));
-    }
-    let line_of = |off: usize| 1 + text[..off].matches('\n').count();
-    let at = |off: usize, fault: String| IoError {
-        path: path.to_path_buf(),
-        location: Some(crate::io::Location::Line(line_of(off))),
-        fault,
-    };
-    let array = |section: &str, name: Option<&str>| -> Result<(Vec<&str>, usize), IoError> {
-        let (head, body, off) = data_array(text, section, name).ok_or_else(|| {
-            IoError::new(
-                path,
-                format!("no {} data array in <{section}>", name.unwrap_or("points")),
-            )
-        })?;
-        if !head.contains("format=\"ascii\"") {
-            return Err(at(
-                off,
-                "only ASCII data arrays are supported (format=\"ascii\")".into(),
-            ));
-        }
-        Ok((body.split_ascii_whitespace().collect(), off))
-    };
-    let num = |tok: &str, off: usize, what: &str| -> Result<f64, IoError> {
-        tok.parse()
-            .map_err(|_| at(off, format!("expected {what}, found `{tok}`")))
-    };
-    let (pts, poff) = array("Points", None)?;
+    let f = VtuFile::new(path, bytes)?;
+    let pts_ref = f
+        .arrays("Points")?
+        .into_iter()
+        .next()
+        .ok_or_else(|| IoError::new(path, "no points data array in <Points>"))?;
+    let pts = f.values(&pts_ref)?;
     if pts.len() % 3 != 0 {
-        return Err(at(
-            poff,
+        return Err(f.err(
+            pts_ref.at,
             format!("{} point coordinates is not a multiple of 3", pts.len()),
         ));
     }
-    let (conn, coff) = array("Cells", Some("connectivity"))?;
-    let (offs, ooff) = array("Cells", Some("offsets"))?;
-    let (types, toff) = array("Cells", Some("types"))?;
+    let conn_ref = f.named("Cells", "connectivity")?;
+    let offs_ref = f.named("Cells", "offsets")?;
+    let types_ref = f.named("Cells", "types")?;
+    let conn = f.values(&conn_ref)?;
+    let offs = f.values(&offs_ref)?;
+    let types = f.values(&types_ref)?;
     let mut file = crate::io::MeshFile::default();
     let n = pts.len() / 3;
     file.mesh.reserve(n, types.len());
     for i in 0..n {
-        let x = glam::DVec3::new(
-            num(pts[3 * i], poff, "a coordinate")?,
-            num(pts[3 * i + 1], poff, "a coordinate")?,
-            num(pts[3 * i + 2], poff, "a coordinate")?,
-        );
+        let x = glam::DVec3::new(pts[3 * i], pts[3 * i + 1], pts[3 * i + 2]);
         if let Some(fault) = crate::io::coord_fault(x) {
-            return Err(at(poff, format!("point {i} {fault}")));
+            return Err(f.err(pts_ref.at, format!("point {i} {fault}")));
         }
         file.mesh.add_vertex(x, None, NO_PARAMS);
         file.node_tags.push(i as u64 + 1);
     }
     if offs.len() != types.len() {
-        return Err(at(
-            ooff,
+        return Err(f.err(
+            offs_ref.at,
             format!("{} offsets for {} cells", offs.len(), types.len()),
         ));
     }
     let mut start = 0usize;
     for (c, (o, ty)) in offs.iter().zip(&types).enumerate() {
-        if *ty != "10" {
-            return Err(at(
-                toff,
-                format!("cell {c} has VTK type {ty}: only linear tetrahedra (10) are supported"),
-            ));
-        }
-        let end: usize = o
-            .parse()
-            .map_err(|_| at(ooff, format!("expected an offset, found `{o}`")))?;
-        if end != start + 4 || end > conn.len() {
-            return Err(at(
-                ooff,
-                format!("cell {c}: offset {end} does not close 4 nodes"),
-            ));
-        }
-        let mut v = [VertId(0); 4];
-        for (k, slot) in v.iter_mut().enumerate() {
-            let i: usize = conn[start + k].parse().map_err(|_| {
-                at(
-                    coff,
-                    format!("expected a point index, found `{}`", conn[start + k]),
-                )
-            })?;
-            if i >= n {
-                return Err(at(
-                    coff,
-                    format!("cell {c} uses point {i}, but there are {n}"),
-                ));
+        let nodes = match *ty as i64 {
+            10 => 4,
+            5 => 3,
+            3 => 2,
+            1 => 1,
+            t => {
+                return Err(f.err(
+                    types_ref.at,
+                    format!(
+                        "cell {c} has VTK type {t}: only linear tetrahedra (10) are supported, \
+                         with triangles, lines and vertices beside them"
+                    ),
+                ))
             }
-            *slot = VertId::from_idx(i);
+        };
+        let end = *o as usize;
+        if *o < 0.0 || o.fract() != 0.0 || end != start + nodes || end > conn.len() {
+            return Err(f.err(
+                offs_ref.at,
+                format!("cell {c}: offset {o} does not close {nodes} nodes"),
+            ));
         }
-        if (0..4).any(|i| (0..i).any(|j| v[i] == v[j])) {
-            return Err(at(coff, format!("cell {c} repeats a point")));
+        if nodes == 4 {
+            let mut v = [VertId(0); 4];
+            for (k, slot) in v.iter_mut().enumerate() {
+                let i = conn[start + k];
+                if !(i >= 0.0 && i.fract() == 0.0 && (i as usize) < n) {
+                    return Err(f.err(
+                        conn_ref.at,
+                        format!("cell {c} uses point {i}, but there are {n}"),
+                    ));
+                }
+                *slot = VertId::from_idx(i as usize);
+            }
+            if (0..4).any(|i| (0..i).any(|j| v[i] == v[j])) {
+                return Err(f.err(conn_ref.at, format!("cell {c} repeats a point")));
+            }
+            file.mesh.add_tet(v, 0);
         }
-        file.mesh.add_tet(v, 0);
         start = end;
     }
     Ok(file)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::{fixtures, PhysicalGroup, PhysicalGroups};
+
+    #[test]
+    fn every_encoding_reads_back_the_same_mesh_and_fields() {
+        let mut mesh = fixtures::kuhn_grid(2);
+        mesh.physical = PhysicalGroups::new([PhysicalGroup {
+            dim: 3,
+            tag: 7,
+            name: "fluid & <air>".into(),
+            entities: vec![1],
+        }]);
+        let f = Field::sample("u", 3, &mesh, |x, o| o.copy_from_slice(&[x.x, x.y, -x.z]));
+        let fields = Fields {
+            cell: vec![("eta".into(), vec![0.5; mesh.tet_capacity()])],
+            point: vec![("h".into(), vec![0.25; mesh.vert_capacity()])],
+        };
+        let mut sizes = Vec::new();
+        for enc in [VtuEncoding::Raw, VtuEncoding::Zlib, VtuEncoding::Ascii] {
+            let mut buf = Vec::new();
+            write_encoded_to(&mut buf, &mesh, &fields, std::slice::from_ref(&f), enc).unwrap();
+            sizes.push(buf.len());
+            let p = Path::new("m.vtu");
+            let back = parse(p, &buf).unwrap();
+            assert_eq!(back.mesh.n_tets(), mesh.n_tets(), "{enc:?}");
+            assert_eq!(back.mesh.n_tris(), 0, "triangles are skipped on reading");
+            let pd = point_data(p, &buf).unwrap();
+            assert_eq!(pd.len(), 2);
+            assert_eq!((pd[1].0.as_str(), pd[1].1), ("u", 3));
+            let want: Vec<f64> = mesh.verts().flat_map(|v| f.at(v).to_vec()).collect();
+            assert_eq!(pd[1].2, want, "{enc:?}");
+        }
+        assert!(sizes[1] < sizes[0], "zlib smaller than raw: {sizes:?}");
+    }
+
+    #[test]
+    fn base64_decodes_padded_and_concatenated_streams() {
+        assert_eq!(base64_decode(b"TWFu").unwrap(), b"Man");
+        assert_eq!(base64_decode(b"TWE=TQ==").unwrap(), b"MaM");
+        assert!(base64_decode(b"TW!u").is_none());
+    }
 }

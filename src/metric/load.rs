@@ -55,7 +55,7 @@ pub fn load_metric_with_model<'m>(
     }
     let path = Path::new(spec);
     match io::extension(path).as_str() {
-        "sol" => {
+        "sol" | "solb" => {
             let origin = path.display().to_string();
             Ok(Box::new(match medit::read_sol(path)? {
                 medit::Sol::Scalar(h) => VertexField::from_sizes(origin, &h)?,
@@ -85,7 +85,8 @@ pub fn load_metric_with_model<'m>(
         }
         _ => Err(LoadError::Source(SourceError::BadSpec {
             spec: spec.to_string(),
-            why: "neither a preset (shock:T, iso:H, wall:HN,HT,W) nor a .sol or .msh file".into(),
+            why: "neither a preset (shock:T, iso:H, wall:HN,HT,W) nor a .sol, .solb or .msh file"
+                .into(),
         })),
     }
 }
