@@ -268,6 +268,29 @@ pub enum AdaptError {
     /// A geometric query failed.
     #[error(transparent)]
     Geom(#[from] GeomError),
+    /// The progress callback asked to stop (an interrupted caller); the mesh is partly
+    /// adapted and should be dropped.
+    #[error("stopped at the caller's request after iteration {0}")]
+    Stopped(usize),
+}
+
+/// What a progress callback of [`adapt`] answers: `()` always goes on;
+/// [`std::ops::ControlFlow::Break`] stops the adaptation with [`AdaptError::Stopped`].
+pub trait ProgressReply {
+    /// Whether the caller asks to stop.
+    fn wants_stop(&self) -> bool;
+}
+
+impl ProgressReply for () {
+    fn wants_stop(&self) -> bool {
+        false
+    }
+}
+
+impl ProgressReply for std::ops::ControlFlow<()> {
+    fn wants_stop(&self) -> bool {
+        self.is_break()
+    }
 }
 
 /// The longest measured edge; NaN if any length is NaN (so a broken metric cannot read as
@@ -320,14 +343,15 @@ impl Report {
 }
 
 /// Adapt `mesh` (classified on `model`) to the metric in `field` (Fig. 6). The mesh must pass
-/// [`Mesh::check`]; `progress` is called after every iteration. Deterministic for a given
-/// input; terminates (splits always apply; the iteration cap reports rather than hangs).
-pub fn adapt(
+/// [`Mesh::check`]; `progress` is called after every iteration, and may ask to stop
+/// ([`ProgressReply`]). Deterministic for a given input; terminates (splits always apply;
+/// the iteration cap reports rather than hangs).
+pub fn adapt<R: ProgressReply>(
     mesh: &mut Mesh,
     model: &dyn GeometricModel,
     field: &mut MeshMetric,
     opts: &Options,
-    mut progress: impl FnMut(&Iteration),
+    mut progress: impl FnMut(&Iteration) -> R,
 ) -> Result<Report, AdaptError> {
     let start = Instant::now();
     let violations = mesh.check();
@@ -561,7 +585,9 @@ pub fn adapt(
             tets: mesh.n_tets(),
             seconds: it_start.elapsed().as_secs_f64(),
         };
-        progress(&it);
+        if progress(&it).wants_stop() {
+            return Err(AdaptError::Stopped(it.iteration));
+        }
         report.iterations.push(it);
     }
     // After line 16: the loop's coarsening and shape correction only see what each
