@@ -189,7 +189,7 @@ fn vtu_is_written_with_fields() {
     // The default is raw appended binary, which reads back to the same tets.
     io::vtu::write(&p, &m, &fields).unwrap();
     let raw = std::fs::read(&p).unwrap();
-    assert!(raw.len() > 0 && raw.windows(13).any(|w| w == b"<AppendedData"));
+    assert!(raw.windows(13).any(|w| w == b"<AppendedData"));
     assert_eq!(io::read_mesh(&p).unwrap().mesh.n_tets(), 48);
     let short = io::vtu::Fields {
         cell: vec![("eta".into(), vec![1.0])],

@@ -152,13 +152,15 @@ pub fn parse(path: &Path, data: &[u8]) -> Result<MeshFile, IoError> {
             "not a Medit mesh (no MeshVersionFormatted)",
         ));
     }
-    finish(&mut file, &vert_ref, &corners);
+    complete_from_references(&mut file, &vert_ref, &corners);
     Ok(file)
 }
 
-/// Complete a mesh read from Medit records (ASCII or binary): vertex classification from the
-/// cells and physical groups from the cells' references.
-pub(crate) fn finish(file: &mut MeshFile, vert_ref: &[i32], corners: &[usize]) {
+/// Complete a mesh whose cells carry Medit references (read from `.mesh`/`.meshb`, or built
+/// from arrays): vertex classification derived from the cells (`vert_ref`: each vertex's
+/// reference, `corners`: 0-based vertices on model vertices) and an unnamed physical group
+/// per distinct reference of each cell kind. A mesh without triangles is left unclassified.
+pub fn complete_from_references(file: &mut MeshFile, vert_ref: &[i32], corners: &[usize]) {
     derive_vertex_classification(&mut file.mesh, vert_ref, corners);
     if file.mesh.n_tris() == 0 {
         return;

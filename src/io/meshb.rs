@@ -355,7 +355,7 @@ pub fn parse(path: &Path, data: &[u8]) -> Result<MeshFile, IoError> {
     if !saw_vertices {
         return Err(IoError::new(path, "no Vertices keyword"));
     }
-    medit::finish(&mut file, &vert_ref, &corners);
+    medit::complete_from_references(&mut file, &vert_ref, &corners);
     Ok(file)
 }
 

@@ -775,8 +775,8 @@ fn decode_numbers(b: &[u8], ty: &str) -> Option<Vec<f64>> {
         "UInt32" => dec!(u32, 4),
         "Int16" => dec!(i16, 2),
         "UInt16" => dec!(u16, 2),
-        "Int8" => dec!(i8, 1),
-        "UInt8" => dec!(u8, 1),
+        "Int8" => b.iter().map(|x| *x as i8 as f64).collect(),
+        "UInt8" => b.iter().map(|x| *x as f64).collect(),
         _ => return None,
     })
 }
