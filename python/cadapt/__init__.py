@@ -234,32 +234,43 @@ class Mesh:
             groups=group_list or None,
         )
 
-    def to_meshio(self) -> Any:
-        """The mesh as a ``meshio.Mesh``: ``tetra`` and ``triangle`` cells (and ``line``
-        for segments), ``gmsh:geometrical`` (model entity) and ``gmsh:physical`` (lowest
+    def to_meshio(self, *, parameters: bool = False) -> Any:
+        """The mesh as a ``meshio.Mesh``: ``tetra``, ``triangle`` and ``line`` (segment)
+        cells in one block per model entity, ``gmsh:geometrical`` (model entity) and ``gmsh:physical`` (lowest
         physical group, 0 for none) cell data, group names as ``field_data`` (``{name:
-        [tag, dim]}``), vertex parameters as point data ``cadapt:parameters``."""
+        [tag, dim]}``), with ``parameters`` the vertex parameters as point data
+        ``cadapt:parameters`` (two components, which meshio's MSH writer refuses), and for a
+        classified mesh each vertex's entity as ``gmsh:dim_tags`` (so that meshio can write
+        it as MSH 4.1)."""
         import meshio
 
-        cells = [("tetra", self.tets)]
-        geo = [self.tet_regions]
-        phys = [self.cell_physical(3)]
-        if len(self.triangles):
-            cells.append(("triangle", self.triangles))
-            geo.append(self.triangle_faces)
-            phys.append(self.cell_physical(2))
-        if len(self.segments):
-            cells.append(("line", self.segments))
-            geo.append(self.segment_edges)
-            phys.append(self.cell_physical(1))
+        cells, geo, phys = [], [], []
+        # One block per model entity, as meshio gives Gmsh's element blocks: its MSH writer
+        # writes each block under one entity.
+        for kind, conn, ents, dim in [
+            ("tetra", self.tets, self.tet_regions, 3),
+            ("triangle", self.triangles, self.triangle_faces, 2),
+            ("line", self.segments, self.segment_edges, 1),
+        ]:
+            groups = self.cell_physical(dim)
+            for e in np.unique(ents):
+                sel = ents == e
+                cells.append((kind, conn[sel]))
+                geo.append(ents[sel])
+                phys.append(groups[sel])
         field_data = {name: np.array([tag, dim]) for dim, tag, name, _ in self.physical_groups
                       if name}
+        point_data = {"cadapt:parameters": self.vertex_params} if parameters else {}
+        entities = self.vertex_entities
+        if len(entities) and (entities[:, 0] >= 0).all():
+            # What meshio's MSH 4.1 writer needs to place nodes in entity blocks.
+            point_data["gmsh:dim_tags"] = entities
         return meshio.Mesh(
             self.points,
             cells,
             cell_data={"gmsh:geometrical": geo, "gmsh:physical": phys},
             field_data=field_data,
-            point_data={"cadapt:parameters": self.vertex_params},
+            point_data=point_data,
         )
 
     def save(self, path: Union[str, os.PathLike], **options: Any) -> None:
