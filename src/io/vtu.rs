@@ -82,6 +82,28 @@ impl Values {
             Values::U8(v) => v.len(),
         }
     }
+    /// The values little-endian to `w`, through a small buffer.
+    fn write_le(&self, w: &mut dyn Write) -> std::io::Result<()> {
+        const CHUNK: usize = 1 << 13;
+        let mut buf = Vec::with_capacity(8 * CHUNK);
+        macro_rules! stream {
+            ($v:expr) => {
+                for c in $v.chunks(CHUNK) {
+                    buf.clear();
+                    c.iter()
+                        .for_each(|x| buf.extend_from_slice(&x.to_le_bytes()));
+                    w.write_all(&buf)?;
+                }
+            };
+        }
+        match self {
+            Values::F64(v) => stream!(v),
+            Values::I32(v) => stream!(v),
+            Values::I64(v) => stream!(v),
+            Values::U8(v) => w.write_all(v)?,
+        }
+        Ok(())
+    }
     fn le_bytes(&self) -> Vec<u8> {
         let mut out = Vec::with_capacity(self.byte_len());
         match self {
@@ -136,35 +158,61 @@ struct Array {
 /// Bytes per zlib block, before compression.
 const ZLIB_BLOCK: usize = 1 << 16;
 
-/// The appended bytes of `a` in `encoding` (raw or zlib): the VTK header (`UInt64`
-/// words) then the data.
-fn appended_bytes(a: &Array, encoding: VtuEncoding) -> std::io::Result<Vec<u8>> {
-    let raw = a.values.le_bytes();
-    if encoding != VtuEncoding::Zlib {
-        let mut out = Vec::with_capacity(8 + raw.len());
-        out.extend_from_slice(&(raw.len() as u64).to_le_bytes());
-        out.extend_from_slice(&raw);
-        return Ok(out);
+/// One array's appended block: raw blocks are streamed from the values when written;
+/// compressed ones are made first (their size goes in the header).
+enum Block {
+    /// Raw: a `UInt64` byte count, then the values; this many bytes in all.
+    Raw(usize),
+    /// zlib: VTK's header words, the compressed sizes, then the compressed blocks.
+    Zlib(Vec<u8>),
+}
+
+impl Block {
+    fn of(a: &Array, encoding: VtuEncoding) -> std::io::Result<Block> {
+        if encoding != VtuEncoding::Zlib {
+            return Ok(Block::Raw(8 + a.values.byte_len()));
+        }
+        use rayon::prelude::*;
+        let raw = a.values.le_bytes();
+        // Blocks are compressed independently (VTK's layout), so in parallel; the output
+        // is the same for any thread count.
+        let compressed = raw
+            .par_chunks(ZLIB_BLOCK)
+            .map(|b| {
+                let mut z =
+                    flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::fast());
+                z.write_all(b)?;
+                z.finish()
+            })
+            .collect::<std::io::Result<Vec<Vec<u8>>>>()?;
+        let last = raw.len() % ZLIB_BLOCK;
+        let mut out = Vec::new();
+        for word in [compressed.len() as u64, ZLIB_BLOCK as u64, last as u64] {
+            out.extend_from_slice(&word.to_le_bytes());
+        }
+        for c in &compressed {
+            out.extend_from_slice(&(c.len() as u64).to_le_bytes());
+        }
+        for c in &compressed {
+            out.extend_from_slice(c);
+        }
+        Ok(Block::Zlib(out))
     }
-    let blocks: Vec<&[u8]> = raw.chunks(ZLIB_BLOCK).collect();
-    let mut compressed = Vec::with_capacity(blocks.len());
-    for b in &blocks {
-        let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::fast());
-        z.write_all(b)?;
-        compressed.push(z.finish()?);
+    fn len(&self) -> usize {
+        match self {
+            Block::Raw(n) => *n,
+            Block::Zlib(b) => b.len(),
+        }
     }
-    let last = raw.len() % ZLIB_BLOCK;
-    let mut out = Vec::new();
-    for word in [blocks.len() as u64, ZLIB_BLOCK as u64, last as u64] {
-        out.extend_from_slice(&word.to_le_bytes());
+    fn write(&self, a: &Array, w: &mut dyn Write) -> std::io::Result<()> {
+        match self {
+            Block::Zlib(b) => w.write_all(b),
+            Block::Raw(_) => {
+                w.write_all(&(a.values.byte_len() as u64).to_le_bytes())?;
+                a.values.write_le(w)
+            }
+        }
     }
-    for c in &compressed {
-        out.extend_from_slice(&(c.len() as u64).to_le_bytes());
-    }
-    for c in &compressed {
-        out.extend_from_slice(c);
-    }
-    Ok(out)
 }
 
 /// Write the tets and triangles of `mesh` with `fields` as raw binary VTU. Atomic.
@@ -338,7 +386,7 @@ pub fn write_encoded_to(
         ("CellData", &cell_data),
         ("PointData", &point_data),
     ];
-    let appended: Vec<Vec<Vec<u8>>> = if encoding == VtuEncoding::Ascii {
+    let appended: Vec<Vec<Block>> = if encoding == VtuEncoding::Ascii {
         Vec::new()
     } else {
         sections
@@ -346,7 +394,7 @@ pub fn write_encoded_to(
             .map(|(_, arrays)| {
                 arrays
                     .iter()
-                    .map(|a| appended_bytes(a, encoding))
+                    .map(|a| Block::of(a, encoding))
                     .collect::<std::io::Result<Vec<_>>>()
             })
             .collect::<std::io::Result<Vec<_>>>()?
@@ -427,7 +475,7 @@ pub fn write_encoded_to(
     if encoding != VtuEncoding::Ascii {
         w.write_all(b"<AppendedData encoding=\"raw\">\n_")?;
         for &(s, k) in &order {
-            w.write_all(&appended[s][k])?;
+            appended[s][k].write(&sections[s].1[k], w)?;
         }
         // A newline before the closing tag: readers (meshio) cut the data at the last one.
         w.write_all(b"\n</AppendedData>\n")?;
