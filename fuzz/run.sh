@@ -14,8 +14,8 @@ export RUSTFLAGS="-Cpasses=sancov-module -Cllvm-args=-sanitizer-coverage-level=4
 -Cllvm-args=-sanitizer-coverage-trace-compares --cfg fuzzing"
 cargo build --release --target "$triple" --bins
 declare -A TARGET=([msh41_ascii]=msh [msh41_binary]=msh [msh22]=msh [medit_mesh]=medit_mesh \
-  [medit_sol]=medit_sol [vtu]=vtu [node_data]=node_data)
-CORPORA=(msh41_ascii msh41_binary msh22 medit_mesh medit_sol vtu node_data)
+  [medit_sol]=medit_sol [vtu]=vtu [node_data]=node_data [meshb]=meshb [solb]=solb)
+CORPORA=(msh41_ascii msh41_binary msh22 medit_mesh medit_sol vtu node_data meshb solb)
 [ $# -gt 0 ] && CORPORA=("$@")
 mkdir -p logs
 for c in "${CORPORA[@]}"; do

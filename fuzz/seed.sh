@@ -7,7 +7,7 @@ shopt -s nullglob
 cd "$(dirname "$0")/.."
 bin=${1:-target/debug/cadapt}
 c=fuzz/corpus
-mkdir -p $c/msh41_ascii $c/msh41_binary $c/msh22 $c/medit_mesh $c/medit_sol $c/vtu $c/node_data
+mkdir -p $c/msh41_ascii $c/msh41_binary $c/msh22 $c/medit_mesh $c/medit_sol $c/vtu $c/node_data $c/meshb $c/solb
 cp tests/data/cube_coarse_41.msh tests/data/cube_coarse_metric_41.msh $c/msh41_ascii/
 cp tests/data/cube_coarse_bin41.msh tests/data/cube_coarse_metric_bin41.msh $c/msh41_binary/
 cp tests/data/cube_coarse_22.msh $c/msh22/
@@ -20,6 +20,9 @@ for m in models/*/*.msh; do
   "$bin" classify --model "$cad" --mesh "$m" -o $c/medit_mesh/$name.mesh >/dev/null 2>&1 || true
   "$bin" classify --model "$cad" --mesh "$m" -o $c/msh41_binary/$name.msh --binary >/dev/null 2>&1 || true
   "$bin" stats --mesh "$m" --metric iso:0.2 --vtu $c/vtu/$name.vtu >/dev/null 2>&1 || true
+  "$bin" stats --mesh "$m" --metric iso:0.2 --vtu $c/vtu/$name-zlib.vtu --vtu-format zlib >/dev/null 2>&1 || true
+  "$bin" classify --model "$cad" --mesh "$m" -o $c/meshb/$name.meshb >/dev/null 2>&1 || true
+  "$bin" stats --mesh "$m" --metric iso:0.2 --write-sol $c/solb/$name.solb >/dev/null 2>&1 || true
 done
 # Small files, so that mutations run fast.
 printf '$MeshFormat\n4.1 0 8\n$EndMeshFormat\n$Nodes\n1 4 1 4\n3 1 0 4\n1\n2\n3\n4\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n$EndNodes\n$Elements\n1 1 1 1\n3 1 4 1\n1 1 2 3 4\n$EndElements\n$NodeData\n1\n"metric"\n1\n0.0\n3\n0\n1\n4\n1 0.5\n2 0.5\n3 0.5\n4 0.5\n$EndNodeData\n' > $c/msh41_ascii/tiny.msh

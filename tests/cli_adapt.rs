@@ -42,7 +42,7 @@ fn adapt_writes_mesh_vtu_and_report_and_the_mesh_passes_check() {
     let its = r["iterations"].as_array().unwrap();
     assert!(!its.is_empty() && its[0]["l_max"].as_f64().unwrap() > 2f64.sqrt());
     assert!(r["operations"]["edge_splits"].as_u64().unwrap() > 0);
-    let v = std::fs::read_to_string(&vtu).unwrap();
+    let v = String::from_utf8_lossy(&std::fs::read(&vtu).unwrap()).into_owned();
     for f in ["eta", "len_min", "len_max", "h_min", "h_max"] {
         assert!(v.contains(&format!("Name=\"{f}\"")), "{f}");
     }
@@ -219,4 +219,53 @@ fn a_loop_without_progress_stops_early_and_says_why() {
     assert_eq!(r["converged"], false);
     let iterations = r["iterations"].as_array().unwrap().len();
     assert!((31..100).contains(&iterations), "{iterations} iterations");
+}
+
+#[test]
+fn a_vtu_output_is_refused_with_a_pointer_to_vtu_and_solb_is_a_metric() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = repo("models/cube_hole/cube_hole.step");
+    let mesh = repo("models/cube_hole/cube_hole_coarse.msh");
+    let bad = dir.path().join("x.vtu");
+    let o = cadapt(&[
+        "adapt",
+        "--model",
+        &model,
+        "--mesh",
+        &mesh,
+        "--metric",
+        "iso:0.3",
+        "-o",
+        bad.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("add --vtu"), "{}", text(&o));
+    assert!(!bad.exists());
+    // A binary .solb of sizes as the metric, a .meshb out with physical references.
+    let n = common::read("models/cube_hole/cube_hole_coarse.msh")
+        .mesh
+        .n_verts();
+    let solb = dir.path().join("h.solb");
+    cadapt::io::write_atomic(&solb, |w| {
+        cadapt::io::meshb::write_sol_to(w, n, &[1], std::iter::repeat_n(0.3, n))
+    })
+    .unwrap();
+    let out = dir.path().join("out.meshb");
+    let o = cadapt(&[
+        "adapt",
+        "--model",
+        &model,
+        "--mesh",
+        &mesh,
+        "--metric",
+        solb.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--medit-refs",
+        "entity",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let back = cadapt::io::read_mesh(&out).unwrap().mesh;
+    let faces: std::collections::BTreeSet<i32> = back.tris().map(|f| back.tri_face(f)).collect();
+    assert_eq!(faces.len(), 7, "the model's seven faces, by entity tag");
 }

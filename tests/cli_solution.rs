@@ -155,7 +155,7 @@ fn adapt_carries_a_linear_field_exactly_and_writes_it_to_msh_and_vtu() {
             .max((fields[1].at(v)[2] - 7.0).abs());
     }
     assert!(worst < 1e-12, "linear field off by {worst}");
-    let v = std::fs::read_to_string(&vtu).unwrap();
+    let v = String::from_utf8_lossy(&std::fs::read(&vtu).unwrap()).into_owned();
     assert!(v.contains(r#"Name="sol_1""#) && v.contains(r#"Name="sol_2" NumberOfComponents="3""#));
     let vf = cadapt::io::vtu::read(&vtu).unwrap();
     let back = read_fields(&vtu, &vtu, &vf).unwrap();

@@ -74,7 +74,7 @@ fn stats_on_gmsh_cube_with_shock_matches_an_independent_computation() {
         vtu_path.to_str().unwrap(),
     ]);
     assert!(o.status.success());
-    let vtu = std::fs::read_to_string(&vtu_path).unwrap();
+    let vtu = String::from_utf8_lossy(&std::fs::read(&vtu_path).unwrap()).into_owned();
     for f in ["eta", "len_min", "len_max", "h_min", "h_max"] {
         assert!(vtu.contains(&format!("Name=\"{f}\"")), "{f}");
     }

@@ -21,8 +21,12 @@ pub fn exercise(file: &MeshFile) {
     }
     if violations.is_empty() && mesh.n_tets() > 0 {
         let mut bytes = Vec::new();
-        msh::write_with_data_to(&mut bytes, mesh, Encoding::Binary, &[])
-            .expect("writing to memory cannot fail");
+        let opts = msh::MshOptions {
+            encoding: Encoding::Binary,
+            native_parametric: false,
+            all_elements: true,
+        };
+        msh::write_to(&mut bytes, mesh, &opts, &[]).expect("writing to memory cannot fail");
         let back = msh::parse(Path::new("roundtrip.msh"), &bytes)
             .unwrap_or_else(|e| panic!("cadapt cannot read what it wrote: {e}"));
         assert_eq!(

@@ -963,7 +963,7 @@ fn node_blocks(mesh: &Mesh) -> BTreeMap<GeomEntity, Vec<VertId>> {
     blocks
 }
 
-/// The node tag [`write`] gives each vertex, indexed by vertex id (0 at dead slots): its
+/// The node tag [`write()`] gives each vertex, indexed by vertex id (0 at dead slots): its
 /// 1-based position in the file.
 pub fn node_tags(mesh: &Mesh) -> Vec<u64> {
     let mut tags = vec![0u64; mesh.vert_capacity()];
