@@ -347,10 +347,12 @@ class Mesh:
 
     @property
     def n_vertices(self) -> int:
+        """Number of vertices."""
         return self._native.n_vertices
 
     @property
     def n_tets(self) -> int:
+        """Number of tets."""
         return self._native.n_tets
 
     def __repr__(self) -> str:

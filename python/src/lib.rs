@@ -532,11 +532,13 @@ impl PyMesh {
         self.mesh().is_classified()
     }
 
+    /// Number of vertices.
     #[getter]
     fn n_vertices(&self) -> usize {
         self.mesh().n_verts()
     }
 
+    /// Number of tets.
     #[getter]
     fn n_tets(&self) -> usize {
         self.mesh().n_tets()
