@@ -717,7 +717,8 @@ impl<'a> VtuFile<'a> {
             let c = b
                 .get(at..at.saturating_add(s))
                 .ok_or_else(|| bad("a compressed block runs past the end of the file"))?;
-            let mut z = flate2::read::ZlibDecoder::new(c).take(block_size.max(1) as u64 + 1);
+            let cap = block_size.clamp(1, 1 << 30) as u64 + 1;
+            let mut z = flate2::read::ZlibDecoder::new(c).take(cap);
             z.read_to_end(&mut out)
                 .map_err(|e| bad(&format!("bad zlib data: {e}")))?;
             at += s;
