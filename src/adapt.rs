@@ -8,13 +8,15 @@ use crate::cavity::{QualityRule, VetoCounts};
 use crate::coarsen::{coarsen, CoarsenRules, CoarsenStats};
 use crate::mesh::{Mesh, VertHandle, VertId};
 use crate::metric::MeshMetric;
-use crate::refine::{measure_edges, refine_edges, select_longer};
+use crate::ops::edge_entity;
+use crate::refine::{measure_edges, refine_edges, select_longer, RefinePass};
 use crate::shape::{correct_shapes, Scope, ShapeRules, ShapeStats};
 use crate::snap::{snap_vertices, SnapOptions, SnapStats};
 use crate::stats::{mesh_stats, MeshStats};
 use cadapt_geometry::{GeomError, GeometricModel};
 use rayon::prelude::*;
 use serde::Serialize;
+use std::collections::HashMap;
 use std::time::Instant;
 use thiserror::Error;
 
@@ -194,6 +196,91 @@ pub struct StageTimes {
     pub total: f64,
 }
 
+/// The procedure's stages, for timing and counts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stage {
+    /// Measuring every edge's metric length and marking (Fig. 6 lines 7, 9, 15).
+    Mark,
+    /// Coarsening (lines 1-2 and 13).
+    Coarsen,
+    /// Shape correction (lines 4-5 and 14).
+    Shape,
+    /// Subdivision (lines 10-11).
+    Refine,
+    /// Snapping (line 12).
+    Snap,
+}
+
+/// What one stage did over the run: wall time, candidates judged, modifications applied and
+/// refusals by reason. What counts as a candidate: coarsening, a collapse evaluated;
+/// shape correction, a candidate modification assessed; refinement, an edge marked;
+/// snapping, a boundary vertex to place.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct StageReport {
+    /// Wall time, seconds.
+    pub seconds: f64,
+    /// Candidates judged.
+    pub judged: usize,
+    /// Modifications applied (refinement: edges split; snapping: vertices placed).
+    pub applied: usize,
+    /// Refusals by reason.
+    pub vetoes: VetoCounts,
+}
+
+impl StageReport {
+    fn add(&mut self, judged: usize, applied: usize, vetoes: &VetoCounts) {
+        self.judged += judged;
+        self.applied += applied;
+        self.vetoes.merge(vetoes);
+    }
+}
+
+/// [`StageReport`] per stage.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct StageReports {
+    /// [`Stage::Mark`] (judged and applied are 0).
+    pub mark: StageReport,
+    /// [`Stage::Coarsen`].
+    pub coarsen: StageReport,
+    /// [`Stage::Shape`].
+    pub shape: StageReport,
+    /// [`Stage::Refine`].
+    pub refine: StageReport,
+    /// [`Stage::Snap`].
+    pub snap: StageReport,
+}
+
+impl StageReports {
+    fn get_mut(&mut self, stage: Stage) -> &mut StageReport {
+        match stage {
+            Stage::Mark => &mut self.mark,
+            Stage::Coarsen => &mut self.coarsen,
+            Stage::Shape => &mut self.shape,
+            Stage::Refine => &mut self.refine,
+            Stage::Snap => &mut self.snap,
+        }
+    }
+}
+
+/// An edge still longer than `L_up` when the run ended (named in the report when it did not
+/// converge).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct StuckEdge {
+    /// Its two ends, model units.
+    pub ends: [[f64; 3]; 2],
+    /// The lowest model entity holding it (a model edge or face, or a region for an
+    /// interior edge), as `model face 19`.
+    pub entity: String,
+    /// Its metric length (eq. 6).
+    pub length: f64,
+    /// Whether the refinement left it alone: a split of it was undone (snapping could not
+    /// place the new vertex on the CAD) and no tet around it has changed since.
+    pub left_alone: bool,
+}
+
+/// Stuck edges named in a report, at most.
+pub const MAX_STUCK_EDGES: usize = 20;
+
 /// Why the refinement loop ended.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -208,6 +295,9 @@ pub enum Stop {
     /// `L'_max` reached no new low in [`NO_PROGRESS_ITERATIONS`] iterations: the splits
     /// make edges as long as those they split (the seed's shock under `α = 0.9`).
     NoProgress,
+    /// Every edge longer than `L_up` is one whose split snapping had to undo, with its
+    /// neighbourhood unchanged since: nothing left to try ([`Report::stuck_edges`]).
+    Stuck,
 }
 
 /// Iterations of the refinement loop without a new lowest `L'_max` (lower by 0.1 %) after
@@ -257,6 +347,11 @@ pub struct Report {
     pub l_max: f64,
     /// Time per stage.
     pub times: StageTimes,
+    /// Per stage: time, candidates judged, applied and refused.
+    pub stages: StageReports,
+    /// When the run did not converge, the edges still longer than `L_up`, longest first (at
+    /// most [`MAX_STUCK_EDGES`]).
+    pub stuck_edges: Vec<StuckEdge>,
 }
 
 /// Why adaptation could not run.
@@ -296,16 +391,16 @@ impl ProgressReply for std::ops::ControlFlow<()> {
 /// The longest measured edge; NaN if any length is NaN (so a broken metric cannot read as
 /// converged).
 fn max_length(measured: &[([VertId; 2], f64)]) -> f64 {
-    measured.par_iter().map(|e| e.1).reduce(
-        || 0.0,
-        |a, b| {
-            if a.is_nan() || b.is_nan() {
-                f64::NAN
-            } else {
-                a.max(b)
-            }
-        },
-    )
+    measured.par_iter().map(|e| e.1).reduce(|| 0.0, nan_max)
+}
+
+/// The larger of `a` and `b`, NaN if either is.
+fn nan_max(a: f64, b: f64) -> f64 {
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else {
+        a.max(b)
+    }
 }
 
 /// Edges shorter than `l_low`, in measured (vertex id) order, those with an end accepted by
@@ -322,23 +417,412 @@ fn select_shorter(
         .collect()
 }
 
-fn count_shape(ops: &mut OperationCounts, s: &ShapeStats) {
-    ops.shape.merge(s);
-    ops.vetoes.merge(&s.vetoes);
+/// Edges left alone by the refinement: a split of each was undone (snapping could not place
+/// its new vertex on the CAD and removed it). An edge is left alone while no tet around
+/// either end has changed since ([`Mesh::star_stamp`]): refining its neighbourhood, which
+/// the other edges' splits do, gives snapping room, and the edge is then tried again.
+#[derive(Default)]
+struct LeftAlone {
+    /// (ends, their births, the clock when the split was undone).
+    edges: HashMap<[VertId; 2], ([u64; 2], u64)>,
 }
 
-fn count_coarsening(ops: &mut OperationCounts, c: &CoarsenStats) {
-    ops.edge_collapses += c.collapses;
-    ops.swap_collapses += c.swap_collapses;
-    ops.point_merges += c.point_merges;
-    ops.relocations += c.relocations;
-    ops.collapses_evaluated += c.collapses_evaluated;
-    ops.vetoes.merge(&c.vetoes);
+impl LeftAlone {
+    fn key(a: VertId, b: VertId) -> [VertId; 2] {
+        if a < b {
+            [a, b]
+        } else {
+            [b, a]
+        }
+    }
+
+    /// Record the edge `ab` (both alive) as split in vain now.
+    fn add(&mut self, mesh: &Mesh, a: VertId, b: VertId) {
+        if mesh.is_vert_alive(a) && mesh.is_vert_alive(b) {
+            let k = Self::key(a, b);
+            let births = k.map(|v| mesh.vert_birth(v));
+            self.edges.insert(k, (births, mesh.clock()));
+        }
+    }
+
+    /// Whether edge `ab` is left alone now.
+    fn holds(&self, mesh: &Mesh, a: VertId, b: VertId) -> bool {
+        if self.edges.is_empty() {
+            return false;
+        }
+        let k = Self::key(a, b);
+        self.edges.get(&k).is_some_and(|(births, at)| {
+            k.iter().zip(births).all(|(v, birth)| {
+                mesh.is_vert_alive(*v)
+                    && mesh.vert_birth(*v) == *birth
+                    && mesh.star_stamp(*v) <= *at
+            })
+        })
+    }
 }
 
-impl Report {
-    fn converged_at_loop_end(&self, l_max: f64, opts: &Options) -> bool {
-        l_max <= opts.l_up && self.stop == Stop::Converged
+/// What one measurement of every edge gives the loop: the edges with their metric lengths,
+/// `L'_max` over them all, and over those not left alone (what marking works from).
+struct Measured {
+    edges: Vec<([VertId; 2], f64)>,
+    l_max: f64,
+    l_max_free: f64,
+}
+
+/// The Fig. 6 driver's state: the mesh, the metric and what the run has reported so far.
+struct Driver<'a, 'm, 's> {
+    mesh: &'a mut Mesh,
+    model: &'m dyn GeometricModel,
+    field: &'a mut MeshMetric<'s>,
+    opts: Options,
+    report: Report,
+    /// Boundary vertices not yet placed on the CAD, retried at the end (handles: coarsening
+    /// may remove such a vertex and its slot be reused).
+    unsnapped: Vec<VertHandle>,
+    left_alone: LeftAlone,
+}
+
+impl<'s> Driver<'_, '_, 's> {
+    /// Run `f` as `stage`: its wall time goes to the report.
+    fn timed<T>(&mut self, stage: Stage, f: impl FnOnce(&mut Self) -> T) -> T {
+        let t = Instant::now();
+        let out = f(self);
+        let s = t.elapsed().as_secs_f64();
+        let times = &mut self.report.times;
+        *match stage {
+            Stage::Mark => &mut times.mark,
+            Stage::Coarsen => &mut times.coarsen,
+            Stage::Shape => &mut times.shape,
+            Stage::Refine => &mut times.refine,
+            Stage::Snap => &mut times.snap,
+        } += s;
+        self.report.stages.get_mut(stage).seconds += s;
+        out
+    }
+
+    /// Every edge measured in metric space (Fig. 6 lines 7 and 15).
+    fn measure(&mut self) -> Measured {
+        self.timed(Stage::Mark, |d| {
+            let edges = measure_edges(d.mesh, d.field);
+            let l_max = max_length(&edges);
+            let l_max_free = if d.left_alone.edges.is_empty() {
+                l_max
+            } else {
+                edges
+                    .iter()
+                    .filter(|(e, _)| !d.left_alone.holds(d.mesh, e[0], e[1]))
+                    .map(|e| e.1)
+                    .fold(0.0, nan_max)
+            };
+            Measured {
+                edges,
+                l_max,
+                l_max_free,
+            }
+        })
+    }
+
+    /// Coarsening (Fig. 15) of `short` under `rules`.
+    fn coarsen(&mut self, short: &[[VertId; 2]], rules: &CoarsenRules) -> CoarsenStats {
+        self.timed(Stage::Coarsen, |d| {
+            let s = coarsen(d.mesh, d.field, d.model, short, rules);
+            let ops = &mut d.report.operations;
+            ops.edge_collapses += s.collapses;
+            ops.swap_collapses += s.swap_collapses;
+            ops.point_merges += s.point_merges;
+            ops.relocations += s.relocations;
+            ops.collapses_evaluated += s.collapses_evaluated;
+            ops.vetoes.merge(&s.vetoes);
+            d.report.stages.coarsen.add(
+                s.collapses_evaluated,
+                s.vertices_removed() + s.relocations,
+                &s.vetoes,
+            );
+            s
+        })
+    }
+
+    /// Shape correction (Fig. 21) of `scope` under `rules`; returns the new short edges too.
+    fn correct(&mut self, rules: &ShapeRules, scope: Scope) -> (ShapeStats, Vec<[VertId; 2]>) {
+        self.timed(Stage::Shape, |d| {
+            let (s, short) = correct_shapes(d.mesh, d.field, d.model, rules, scope);
+            d.report.operations.shape.merge(&s);
+            d.report.operations.vetoes.merge(&s.vetoes);
+            d.report
+                .stages
+                .shape
+                .add(s.candidates, s.applied(), &s.vetoes);
+            (s, short)
+        })
+    }
+
+    /// Subdivision of `marked` (Fig. 6 lines 10-11) and snapping of its new boundary
+    /// vertices (line 12): returns the pass, the snapping figures and the vertices snapping
+    /// moved onto the CAD. An edge whose new vertex snapping had to remove is left alone.
+    fn refine_and_snap(
+        &mut self,
+        marked: &[[VertId; 2]],
+    ) -> Result<(RefinePass, SnapStats, Vec<VertHandle>), AdaptError> {
+        let pass = self.timed(Stage::Refine, |d| refine_edges(d.mesh, d.field, marked));
+        self.report.operations.edge_splits += pass.splits;
+        self.report.operations.template_interior_vertices += pass.interior_vertices;
+        self.report
+            .stages
+            .refine
+            .add(marked.len(), pass.splits, &VetoCounts::default());
+        let (snap, failed) = self.snap(&pass.new_boundary)?;
+        self.unsnapped
+            .extend(failed.iter().map(|v| self.mesh.vert_handle(*v)));
+        let mut moved = Vec::new();
+        for (v, [a, b]) in pass.new_boundary.iter().zip(&pass.boundary_parents) {
+            if !self.mesh.is_vert_alive(*v) {
+                self.left_alone.add(self.mesh, *a, *b);
+            } else if !failed.contains(v) {
+                moved.push(self.mesh.vert_handle(*v));
+            }
+        }
+        Ok((pass, snap, moved))
+    }
+
+    /// Snapping of `verts` onto the CAD (seed §3.4): returns its figures and the vertices
+    /// left off it.
+    fn snap(&mut self, verts: &[VertId]) -> Result<(SnapStats, Vec<VertId>), AdaptError> {
+        self.timed(Stage::Snap, |d| {
+            let (s, failed) = snap_vertices(d.mesh, d.model, d.field, verts, &d.opts.snap)?;
+            let ops = &mut d.report.operations;
+            ops.snaps += s.snapped;
+            ops.snap_partial_moves += s.partial_moves;
+            ops.snap_smoothing_moves += s.smoothed;
+            d.report
+                .stages
+                .snap
+                .add(s.attempted, s.snapped, &VetoCounts::default());
+            Ok((s, failed))
+        })
+    }
+
+    /// Fig. 6 lines 1-5: the first coarsening may lower shape (down to the floor) and lets
+    /// new edges grow up to L'_max (at least L_up, so a fine mesh can come back to unit
+    /// lengths); shape correction follows. Both repeat while coarsening still finds
+    /// something to collapse, since corrected shapes free collapses that were refused.
+    fn first_stage(&mut self) {
+        let o = self.opts;
+        let measured = self.measure();
+        let l_cap = measured.l_max.max(o.l_up);
+        let coarsening = CoarsenRules {
+            l_low: o.l_low,
+            l_cap,
+            quality: QualityRule::Floor(o.coarsen_floor),
+            flat: o.flat,
+        };
+        let shape = ShapeRules {
+            threshold: o.sliver_threshold,
+            l_cap,
+            l_low: o.l_low,
+            flat: o.flat,
+            l_sized: o.l_up,
+        };
+        let mut short = select_shorter(&measured.edges, o.l_low, |_| true);
+        for _round in 0..o.initial_rounds.max(1) {
+            let c = self.coarsen(&short, &coarsening);
+            self.report.initial_coarsening.merge(&c);
+            let (s, _short_made) = self.correct(&shape, Scope::All);
+            self.report.initial_shape.merge(&s);
+            if c.vertices_removed() == 0 {
+                break;
+            }
+            short = select_shorter(&self.measure().edges, o.l_low, |_| true);
+        }
+        self.report.tets_after_initial_coarsening = self.mesh.n_tets();
+    }
+
+    /// Inside the loop, coarsening may not drop shape nor lengthen edges beyond L_up (line
+    /// 13), and shape correction works on what is sized (line 14).
+    fn loop_rules(&self) -> (CoarsenRules, ShapeRules) {
+        let o = &self.opts;
+        (
+            CoarsenRules {
+                l_low: o.l_low,
+                l_cap: o.l_up,
+                quality: QualityRule::NoDrop,
+                flat: o.flat,
+            },
+            ShapeRules {
+                threshold: o.sliver_threshold,
+                l_cap: o.l_up,
+                l_low: o.l_low,
+                flat: o.flat,
+                l_sized: o.l_up,
+            },
+        )
+    }
+
+    /// Fig. 6 lines 8-16: while `L'_max > L_up`, refine. Returns the last measurement.
+    fn refine_loop<R: ProgressReply>(
+        &mut self,
+        progress: &mut impl FnMut(&Iteration) -> R,
+    ) -> Result<Measured, AdaptError> {
+        let o = self.opts;
+        let mut retried = false;
+        // Line 7 (and 15): one measurement of every edge gives both L'_max and the marks.
+        let mut measured = self.measure();
+        self.report.stop = Stop::Converged;
+        let (mut lowest, mut lowest_at) = (f64::INFINITY, 0usize);
+        loop {
+            if measured.l_max.is_nan() {
+                return Err(AdaptError::InvalidInput(
+                    "an edge has a NaN metric length: the metric is not finite".into(),
+                ));
+            }
+            if measured.l_max <= o.l_up {
+                // A last repair attempt on what could not be placed, after the mesh around
+                // it changed; if the moves lengthened edges beyond L_up, the loop goes on.
+                let pending: Vec<VertId> = self
+                    .unsnapped
+                    .iter()
+                    .filter_map(|h| self.mesh.resolve_vert(*h))
+                    .collect();
+                if pending.is_empty() || retried {
+                    break;
+                }
+                retried = true;
+                let (_, left) = self.snap(&pending)?;
+                self.unsnapped = left.iter().map(|v| self.mesh.vert_handle(*v)).collect();
+                measured = self.measure();
+                continue;
+            }
+            if measured.l_max_free <= o.l_up {
+                // Every edge left to split is one whose split was undone, its neighbourhood
+                // unchanged since: they are named in the report.
+                self.report.stop = Stop::Stuck;
+                break;
+            }
+            if self.report.iterations.len() >= o.max_iterations {
+                self.report.stop = Stop::IterationCap;
+                break;
+            }
+            // A new low must beat the last by 0.1 %: the stuck shock run alternates between
+            // two values that differ in the last digits.
+            if measured.l_max_free < lowest * (1.0 - 1e-3) {
+                lowest = measured.l_max_free;
+                lowest_at = self.report.iterations.len();
+            } else if self.report.iterations.len() - lowest_at >= NO_PROGRESS_ITERATIONS {
+                self.report.stop = Stop::NoProgress;
+                break;
+            }
+            let it = self.refine_iteration(&measured)?;
+            if it.splits == 0 {
+                self.report.stop = Stop::Stalled;
+                break;
+            }
+            measured = self.measure();
+            let it = Iteration {
+                l_max: measured.l_max,
+                ..it
+            };
+            let stop = progress(&it).wants_stop();
+            self.report.iterations.push(it);
+            if stop {
+                return Err(AdaptError::Stopped(self.report.iterations.len()));
+            }
+        }
+        Ok(measured)
+    }
+
+    /// One refinement iteration, Fig. 6 lines 9-14, from `measured`.
+    fn refine_iteration(&mut self, measured: &Measured) -> Result<Iteration, AdaptError> {
+        let o = self.opts;
+        let it_start = Instant::now();
+        // Line 9. With α = 1, L'_ref = L'_max, and the longest edges are marked themselves.
+        let l_max = measured.l_max_free;
+        let l_ref = (o.alpha * l_max).max(o.l_up);
+        let threshold = if l_ref >= l_max {
+            f64::from_bits(l_max.to_bits() - 1) // the next float below (l_max > 0)
+        } else {
+            l_ref
+        };
+        let marked = self.timed(Stage::Mark, |d| {
+            let mut marked = select_longer(&measured.edges, threshold);
+            marked.retain(|[a, b]| !d.left_alone.holds(d.mesh, *a, *b));
+            marked
+        });
+        let clock = self.mesh.clock();
+        // Lines 10-12.
+        let (pass, snap, moved) = self.refine_and_snap(&marked)?;
+        let (coarsening, shape) = self.loop_rules();
+        let mut it = Iteration {
+            iteration: self.report.iterations.len() + 1,
+            l_max,
+            l_ref,
+            splits: pass.splits,
+            snap,
+            ..Default::default()
+        };
+        if pass.splits == 0 {
+            return Ok(it);
+        }
+        // Line 13: the short edges this iteration created, with no shape drop and no edge
+        // longer than L_up.
+        let measured = self.measure();
+        let new_short = select_shorter(&measured.edges, o.l_low, |v| {
+            self.mesh.vert_birth(v) > clock
+        });
+        let c = self.coarsen(&new_short, &coarsening);
+        self.report.loop_coarsening.merge(&c);
+        // Line 14: the slivers snapping created, around the vertices it moved; the short
+        // edges shape correction creates go back to coarsening.
+        let moved: Vec<VertId> = moved
+            .iter()
+            .filter_map(|h| self.mesh.resolve_vert(*h))
+            .collect();
+        let (_, short_made) = self.correct(&shape, Scope::AroundVertices(&moved));
+        let after = self.coarsen(&short_made, &coarsening);
+        self.report.loop_coarsening.merge(&after);
+        it.new_short_edges = new_short.len();
+        it.collapses = c.vertices_removed();
+        it.tets = self.mesh.n_tets();
+        it.seconds = it_start.elapsed().as_secs_f64();
+        Ok(it)
+    }
+
+    /// After Fig. 6 line 16: the loop's coarsening and shape correction only see what each
+    /// iteration created, so short edges and poor tets left from earlier iterations (whose
+    /// collapses were refused then) are offered once more, over the whole mesh, under the
+    /// loop's rules (no shape drop, no edge beyond L_up): L'_max stays at most L_up.
+    fn closing_stage(&mut self) {
+        let (coarsening, shape) = self.loop_rules();
+        for _ in 0..self.opts.final_rounds {
+            let short = select_shorter(&self.measure().edges, self.opts.l_low, |_| true);
+            let c = self.coarsen(&short, &coarsening);
+            self.report.final_coarsening.merge(&c);
+            let (s, short_made) = self.correct(&shape, Scope::All);
+            self.report.final_shape.merge(&s);
+            let after = self.coarsen(&short_made, &coarsening);
+            self.report.final_coarsening.merge(&after);
+            if c.vertices_removed() + s.applied() + after.collapses == 0 {
+                break;
+            }
+        }
+    }
+
+    /// The edges still longer than L_up after the loop, longest first (at most
+    /// [`MAX_STUCK_EDGES`]): where they are, on which model entity, how long.
+    fn stuck_edges(&self, measured: &[([VertId; 2], f64)]) -> Vec<StuckEdge> {
+        let mut long: Vec<&([VertId; 2], f64)> = measured
+            .iter()
+            .filter(|(_, l)| *l > self.opts.l_up || l.is_nan())
+            .collect();
+        long.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+        long.iter()
+            .take(MAX_STUCK_EDGES)
+            .map(|([a, b], l)| StuckEdge {
+                ends: [*a, *b].map(|v| self.mesh.coord(v).to_array()),
+                entity: edge_entity(self.mesh, *a, *b)
+                    .map_or_else(|| "no model entity".to_string(), |e| e.to_string()),
+                length: *l,
+                left_alone: self.left_alone.holds(self.mesh, *a, *b),
+            })
+            .collect()
     }
 }
 
@@ -346,6 +830,14 @@ impl Report {
 /// [`Mesh::check`]; `progress` is called after every iteration, and may ask to stop
 /// ([`ProgressReply`]). Deterministic for a given input; terminates (splits always apply;
 /// the iteration cap reports rather than hangs).
+///
+/// The procedure, as [`Driver`]'s stages:
+/// 1. lines 1-5, the first stage: coarsening and shape correction of the input;
+/// 2. lines 7-16, the loop: mark the edges longer than `L'_ref`, split them, snap the new
+///    boundary vertices, coarsen what that made short and correct the shapes snapping
+///    spoiled, until `L'_max ≤ L_up`;
+/// 3. the closing stage (a departure from Fig. 6, [`Options::final_rounds`]): coarsening
+///    and shape correction over the whole mesh.
 pub fn adapt<R: ProgressReply>(
     mesh: &mut Mesh,
     model: &dyn GeometricModel,
@@ -365,7 +857,7 @@ pub fn adapt<R: ProgressReply>(
             }
         )));
     }
-    let mut report = Report {
+    let report = Report {
         options: Some(*opts),
         metric: field.source().describe(),
         input: Some(mesh_stats(mesh, field.all(), opts.l_low, opts.l_up)),
@@ -377,266 +869,41 @@ pub fn adapt<R: ProgressReply>(
         ],
         ..Default::default()
     };
-
-    // Lines 1-5: the first coarsening may lower shape (down to the floor) and lets new edges
-    // grow up to L'_max (at least L_up, so a fine mesh can come back to unit lengths); shape
-    // correction follows. Both repeat while coarsening still finds something to collapse,
-    // since corrected shapes free collapses that were refused.
-    let t = Instant::now();
-    let measured = measure_edges(mesh, field);
-    let l_cap = max_length(&measured).max(opts.l_up);
-    report.times.mark += t.elapsed().as_secs_f64();
-    let mut short = select_shorter(&measured, opts.l_low, |_| true);
-    for _round in 0..opts.initial_rounds.max(1) {
-        let t = Instant::now();
-        let stage = coarsen(
-            mesh,
-            field,
-            model,
-            &short,
-            &CoarsenRules {
-                l_low: opts.l_low,
-                l_cap,
-                quality: QualityRule::Floor(opts.coarsen_floor),
-                flat: opts.flat,
-            },
-        );
-        count_coarsening(&mut report.operations, &stage);
-        report.initial_coarsening.merge(&stage);
-        report.times.coarsen += t.elapsed().as_secs_f64();
-        let t = Instant::now();
-        let (shape, _short_made) = correct_shapes(
-            mesh,
-            field,
-            model,
-            &ShapeRules {
-                threshold: opts.sliver_threshold,
-                l_cap,
-                l_low: opts.l_low,
-                flat: opts.flat,
-                l_sized: opts.l_up,
-            },
-            Scope::All,
-        );
-        count_shape(&mut report.operations, &shape);
-        report.initial_shape.merge(&shape);
-        report.times.shape += t.elapsed().as_secs_f64();
-        if stage.vertices_removed() == 0 {
-            break;
-        }
-        short = select_shorter(&measure_edges(mesh, field), opts.l_low, |_| true);
-    }
-    report.tets_after_initial_coarsening = mesh.n_tets();
-
-    // Vertices that could not be placed in their iteration, retried at the end.
-    // Held as handles: coarsening may remove such a vertex and its slot be reused.
-    let mut unsnapped: Vec<VertHandle> = Vec::new();
-    let mut retried = false;
-    // Line 7 (and 15): one measurement of every edge gives both L'_max and the marks.
-    let t = Instant::now();
-    let mut measured = measure_edges(mesh, field);
-    let mut l_max = max_length(&measured);
-    report.times.mark += t.elapsed().as_secs_f64();
-    report.stop = Stop::Converged;
-    let (mut lowest_l_max, mut lowest_at) = (f64::INFINITY, 0usize);
-    // Inside the loop, coarsening may not drop shape nor lengthen edges beyond L_up (line 13),
-    // and shape correction works on what is sized (line 14).
-    let loop_coarsen = CoarsenRules {
-        l_low: opts.l_low,
-        l_cap: opts.l_up,
-        quality: QualityRule::NoDrop,
-        flat: opts.flat,
+    let mut d = Driver {
+        mesh,
+        model,
+        field,
+        opts: *opts,
+        report,
+        unsnapped: Vec::new(),
+        left_alone: LeftAlone::default(),
     };
-    let loop_shape = ShapeRules {
-        threshold: opts.sliver_threshold,
-        l_cap: opts.l_up,
-        l_low: opts.l_low,
-        flat: opts.flat,
-        l_sized: opts.l_up,
-    };
-    // Lines 8-16.
-    loop {
-        if l_max <= opts.l_up {
-            // A last repair attempt on what could not be placed, after the mesh around it
-            // changed; if the moves lengthened edges beyond L_up, the loop goes on.
-            let pending: Vec<VertId> = unsnapped
-                .iter()
-                .filter_map(|h| mesh.resolve_vert(*h))
-                .collect();
-            if pending.is_empty() || retried {
-                break;
-            }
-            retried = true;
-            let t = Instant::now();
-            let (last, left) = snap_vertices(mesh, model, field, &pending, &opts.snap)?;
-            report.operations.snaps += last.snapped;
-            report.operations.snap_partial_moves += last.partial_moves;
-            report.operations.snap_smoothing_moves += last.smoothed;
-            unsnapped = left.iter().map(|v| mesh.vert_handle(*v)).collect();
-            report.times.snap += t.elapsed().as_secs_f64();
-            let t = Instant::now();
-            measured = measure_edges(mesh, field);
-            l_max = max_length(&measured);
-            report.times.mark += t.elapsed().as_secs_f64();
-            continue;
-        }
-        if l_max.is_nan() {
-            return Err(AdaptError::InvalidInput(
-                "an edge has a NaN metric length: the metric is not finite".into(),
-            ));
-        }
-        if report.iterations.len() >= opts.max_iterations {
-            report.stop = Stop::IterationCap;
-            break;
-        }
-        // A new low must beat the last by 0.1 %: the stuck shock run alternates between two
-        // values that differ in the last digits.
-        if l_max < lowest_l_max * (1.0 - 1e-3) {
-            lowest_l_max = l_max;
-            lowest_at = report.iterations.len();
-        } else if report.iterations.len() - lowest_at >= NO_PROGRESS_ITERATIONS {
-            report.stop = Stop::NoProgress;
-            break;
-        }
-        let it_start = Instant::now();
-        // Line 9. With α = 1, L'_ref = L'_max, and the longest edges are marked themselves.
-        let l_ref = (opts.alpha * l_max).max(opts.l_up);
-        let t = Instant::now();
-        let marked = select_longer(
-            &measured,
-            if l_ref >= l_max {
-                f64::from_bits(l_max.to_bits() - 1) // the next float below (l_max > 0)
-            } else {
-                l_ref
-            },
-        );
-        report.times.mark += t.elapsed().as_secs_f64();
-        // Lines 10-11.
-        let clock = mesh.clock();
-        let t = Instant::now();
-        let pass = refine_edges(mesh, field, &marked);
-        report.times.refine += t.elapsed().as_secs_f64();
-        // Line 12.
-        let t = Instant::now();
-        let (snap, failed) = snap_vertices(mesh, model, field, &pass.new_boundary, &opts.snap)?;
-        unsnapped.extend(failed.iter().map(|v| mesh.vert_handle(*v)));
-        let moved: Vec<VertHandle> = pass
-            .new_boundary
-            .iter()
-            .filter(|v| !failed.contains(v))
-            .map(|v| mesh.vert_handle(*v))
-            .collect();
-        report.times.snap += t.elapsed().as_secs_f64();
-        report.operations.edge_splits += pass.splits;
-        report.operations.template_interior_vertices += pass.interior_vertices;
-        report.operations.snaps += snap.snapped;
-        report.operations.snap_partial_moves += snap.partial_moves;
-        report.operations.snap_smoothing_moves += snap.smoothed;
-        if pass.splits == 0 {
-            report.stop = Stop::Stalled;
-            break;
-        }
-        // Line 13: the short edges this iteration created, with no shape drop and no edge
-        // longer than the current L'_max.
-        let t = Instant::now();
-        measured = measure_edges(mesh, field);
-        l_max = max_length(&measured);
-        report.times.mark += t.elapsed().as_secs_f64();
-        let t = Instant::now();
-        let new_short = select_shorter(&measured, opts.l_low, |v| mesh.vert_birth(v) > clock);
-        let stage = coarsen(mesh, field, model, &new_short, &loop_coarsen);
-        count_coarsening(&mut report.operations, &stage);
-        report.loop_coarsening.merge(&stage);
-        report.times.coarsen += t.elapsed().as_secs_f64();
-        // Line 14: the slivers snapping created, around the vertices it moved; the short
-        // edges shape correction creates go back to coarsening.
-        let t = Instant::now();
-        let moved: Vec<VertId> = moved.iter().filter_map(|h| mesh.resolve_vert(*h)).collect();
-        let (shape, short_made) = correct_shapes(
-            mesh,
-            field,
-            model,
-            &loop_shape,
-            Scope::AroundVertices(&moved),
-        );
-        count_shape(&mut report.operations, &shape);
-        report.loop_shape.merge(&shape);
-        report.times.shape += t.elapsed().as_secs_f64();
-        let t = Instant::now();
-        let after_shape = coarsen(mesh, field, model, &short_made, &loop_coarsen);
-        count_coarsening(&mut report.operations, &after_shape);
-        report.loop_coarsening.merge(&after_shape);
-        report.times.coarsen += t.elapsed().as_secs_f64();
-        // Line 15.
-        if stage.vertices_removed() + stage.relocations + shape.applied() > 0 {
-            let t = Instant::now();
-            measured = measure_edges(mesh, field);
-            l_max = max_length(&measured);
-            report.times.mark += t.elapsed().as_secs_f64();
-        }
-        let it = Iteration {
-            iteration: report.iterations.len() + 1,
-            l_max,
-            l_ref,
-            splits: pass.splits,
-            snap,
-            new_short_edges: new_short.len(),
-            collapses: stage.vertices_removed(),
-            tets: mesh.n_tets(),
-            seconds: it_start.elapsed().as_secs_f64(),
-        };
-        if progress(&it).wants_stop() {
-            return Err(AdaptError::Stopped(it.iteration));
-        }
-        report.iterations.push(it);
+    d.first_stage();
+    let mut measured = d.refine_loop(&mut progress)?;
+    if measured.l_max <= opts.l_up && d.report.stop == Stop::Converged {
+        d.closing_stage();
+        measured = d.measure();
     }
-    // After line 16: the loop's coarsening and shape correction only see what each
-    // iteration created, so short edges and poor tets left from earlier iterations (whose
-    // collapses were refused then) are offered once more, over the whole mesh, under the
-    // loop's rules (no shape drop, no edge beyond L_up): L'_max stays at most L_up.
-    if report.converged_at_loop_end(l_max, opts) {
-        for _ in 0..opts.final_rounds {
-            let t = Instant::now();
-            let short = select_shorter(&measure_edges(mesh, field), opts.l_low, |_| true);
-            report.times.mark += t.elapsed().as_secs_f64();
-            let t = Instant::now();
-            let stage = coarsen(mesh, field, model, &short, &loop_coarsen);
-            count_coarsening(&mut report.operations, &stage);
-            report.final_coarsening.merge(&stage);
-            report.times.coarsen += t.elapsed().as_secs_f64();
-            let t = Instant::now();
-            let (shape, short_made) = correct_shapes(mesh, field, model, &loop_shape, Scope::All);
-            count_shape(&mut report.operations, &shape);
-            report.final_shape.merge(&shape);
-            report.times.shape += t.elapsed().as_secs_f64();
-            let t = Instant::now();
-            let after = coarsen(mesh, field, model, &short_made, &loop_coarsen);
-            count_coarsening(&mut report.operations, &after);
-            report.final_coarsening.merge(&after);
-            report.times.coarsen += t.elapsed().as_secs_f64();
-            if stage.vertices_removed() + shape.applied() + after.collapses == 0 {
-                break;
-            }
-        }
-        let t = Instant::now();
-        l_max = max_length(&measure_edges(mesh, field));
-        report.times.mark += t.elapsed().as_secs_f64();
-    }
+    let mut report = std::mem::take(&mut d.report);
     // A vertex left off its entity and then removed by coarsening is no failure.
-    report.snap_failures = unsnapped
+    report.snap_failures = d
+        .unsnapped
         .iter()
-        .filter_map(|h| mesh.resolve_vert(*h))
+        .filter_map(|h| d.mesh.resolve_vert(*h))
         .filter(|v| {
-            mesh.vert_class(*v)
+            d.mesh
+                .vert_class(*v)
                 .is_some_and(|e| e.dim == 1 || e.dim == 2)
         })
         .count();
-    report.l_max = l_max;
-    report.converged = l_max <= opts.l_up;
+    report.l_max = measured.l_max;
+    report.converged = measured.l_max <= opts.l_up;
     if report.converged {
         report.stop = Stop::Converged;
+    } else {
+        report.stuck_edges = d.stuck_edges(&measured.edges);
     }
-    report.output = Some(mesh_stats(mesh, field.all(), opts.l_low, opts.l_up));
+    report.output = Some(mesh_stats(d.mesh, d.field.all(), opts.l_low, opts.l_up));
     report.times.total = start.elapsed().as_secs_f64();
     Ok(report)
 }

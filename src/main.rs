@@ -892,6 +892,9 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
                  edges as long as those they split; a smaller --alpha may converge",
                 cadapt::adapt::NO_PROGRESS_ITERATIONS
             ),
+            cadapt::adapt::Stop::Stuck => "NOT converged: every edge left to split is one \
+                 whose new vertex could not be placed on the CAD"
+                .to_string(),
         },
         r.snap_failures,
         r.times.total,
@@ -901,6 +904,32 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
         r.times.refine,
         r.times.snap
     );
+    if !r.stuck_edges.is_empty() {
+        say!(
+            "edges still longer than L_up = {:.4} (longest first; all {} in the report's \
+             stuck_edges):",
+            opts.l_up,
+            r.stuck_edges.len()
+        );
+        for e in r.stuck_edges.iter().take(5) {
+            say!(
+                "  L' {:.3} on {}{}, from ({:.6}, {:.6}, {:.6}) to ({:.6}, {:.6}, {:.6})",
+                e.length,
+                e.entity,
+                if e.left_alone {
+                    " (its split was undone: the new vertex could not be snapped)"
+                } else {
+                    ""
+                },
+                e.ends[0][0],
+                e.ends[0][1],
+                e.ends[0][2],
+                e.ends[1][0],
+                e.ends[1][1],
+                e.ends[1][2]
+            );
+        }
+    }
     if let Some(o) = &r.output {
         say!("\n{o}");
     }

@@ -30,6 +30,7 @@ pub(super) fn bisect_edges(
         let v = applied.verts[0];
         if mesh.vert_class(v).is_some_and(|e| e.dim < 3) {
             pass.new_boundary.push(v);
+            pass.boundary_parents.push([a, b]);
         }
         pass.new_verts.push(v);
     }

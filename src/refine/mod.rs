@@ -36,6 +36,8 @@ pub struct RefinePass {
     pub splits: usize,
     /// New vertices classified on model edges or faces, to be snapped onto the CAD.
     pub new_boundary: Vec<VertId>,
+    /// The edge each of [`RefinePass::new_boundary`] split (its two ends), in the same order.
+    pub boundary_parents: Vec<[VertId; 2]>,
     /// Every vertex the pass created, edge mid-points first (in edge order), then interior
     /// vertices. Every new edge has one of them at an end, so the short edges the pass made
     /// (Fig. 6 line 13) are among their edges.

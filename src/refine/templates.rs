@@ -117,6 +117,7 @@ pub(super) fn subdivide(
     let mut keys: Vec<[VertId; 2]> = edges.iter().map(|&[a, b]| edge_key(a, b)).collect();
     keys.sort_unstable();
     keys.dedup();
+    let mut split_keys: Vec<[VertId; 2]> = Vec::with_capacity(keys.len());
     for key in keys {
         let s = split_parameter(mesh, field, key[0], key[1]);
         let Some(split) = split_edge(mesh, key[0], key[1], s) else {
@@ -130,6 +131,7 @@ pub(super) fn subdivide(
         pts.metric.push(m);
         pts.index.insert(key, pts.verts.len());
         pts.verts.push(nv);
+        split_keys.push(key);
         tets.extend(split.remove_tets);
         tris.extend(split.remove_tris);
         segs.extend(split.remove_segs);
@@ -219,13 +221,16 @@ pub(super) fn subdivide(
     cavity.remove_segs = segs;
 
     let applied = cavity.apply(mesh, field);
+    let (new_boundary, boundary_parents) = applied.verts[..n_edge_points]
+        .iter()
+        .zip(split_keys)
+        .filter(|(v, _)| mesh.vert_class(**v).is_some_and(|e| e.dim < 3))
+        .map(|(v, k)| (*v, k))
+        .unzip();
     RefinePass {
         splits: n_edge_points,
-        new_boundary: applied.verts[..n_edge_points]
-            .iter()
-            .copied()
-            .filter(|v| mesh.vert_class(*v).is_some_and(|e| e.dim < 3))
-            .collect(),
+        new_boundary,
+        boundary_parents,
         new_verts: applied.verts,
         interior_vertices,
     }

@@ -1,0 +1,54 @@
+//! A cadquery part meshed by Gmsh at its defaults (`models/cq_part`: a 40 × 30 × 10 box with a
+//! Ø12 hole, R4 fillets and four Ø3 counterbored holes), adapted to a wall metric within the
+//! curvature limit with the default options (issue 20): the run converges (exit 0), places
+//! every new boundary vertex on the CAD, and `cadapt check` passes on the output.
+//!
+//! Before the refinement left alone an edge whose new vertex snapping had to remove, the run
+//! stopped after 0.8 s at L'max 13.6: one chord across a Ø3 hole was split, its mid-point
+//! could not be placed on the cylinder and was removed, and the same chord was marked again
+//! in every iteration.
+
+mod common;
+
+use std::path::Path;
+
+#[test]
+fn the_cadquery_part_at_gmsh_defaults_converges_on_the_cad() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out.msh");
+    let report = dir.path().join("report.json");
+    let out_s = out.to_str().unwrap();
+    let o = common::cadapt(&[
+        "adapt",
+        "--model",
+        &common::repo_arg("models/cq_part/part.step"),
+        "--mesh",
+        &common::repo_arg("models/cq_part/part.msh"),
+        "--metric",
+        "wall:0.05,1,0.5",
+        "-o",
+        out_s,
+        "--report",
+        report.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", common::text(&o));
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    assert_eq!(r["stop"], "converged", "{}", r["stop"]);
+    assert_eq!(r["snap_failures"], 0);
+    assert!(r["stuck_edges"].as_array().unwrap().is_empty());
+    let l_max = r["l_max"].as_f64().unwrap();
+    assert!(l_max <= 2f64.sqrt(), "{l_max}");
+    // Sized: most edges in the band (86.5 % measured).
+    let band = r["output"]["length"]["in_band"].as_f64().unwrap();
+    assert!(band > 0.8, "{band}");
+    let c = common::cadapt(&[
+        "check",
+        "--model",
+        &common::repo_arg("models/cq_part/part.step"),
+        "--mesh",
+        out_s,
+    ]);
+    assert!(c.status.success(), "{}", common::text(&c));
+    assert!(Path::new(out_s).exists());
+}
