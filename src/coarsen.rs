@@ -670,8 +670,26 @@ impl Coarsener<'_, '_, '_> {
         let face: Vec<VertId> = tv.iter().copied().filter(|x| *x != v).collect();
         let candidates = [[face[0], face[1]], [face[1], face[2]], [face[0], face[2]]];
         debug_assert_eq!(candidates.len(), MAX_PRE_SWAPS);
+        // The tets the collapse inverts. A swap of edge ab changes only the tets around it,
+        // so a tet that does not hold ab stays inverted after it: such a swap cannot help,
+        // and is not tried.
+        let to = self.mesh.coord(w);
+        let inverted: Vec<[VertId; 4]> = self
+            .mesh
+            .vert_tets(v)
+            .iter()
+            .map(|t| self.mesh.tet(*t))
+            .filter(|tv| !tv.contains(&w))
+            .filter(|tv| {
+                let p = tv.map(|x| if x == v { to } else { self.mesh.coord(x) });
+                crate::mesh::signed_volume(p) <= 0.0
+            })
+            .collect();
         for [a, b] in candidates {
             if !self.mesh.is_vert_alive(a) || !self.mesh.is_vert_alive(b) {
+                continue;
+            }
+            if inverted.iter().any(|tv| !(tv.contains(&a) && tv.contains(&b))) {
                 continue;
             }
             let Ok(swap) = best_edge_swap(self.mesh, self.field, a, b) else {
