@@ -5,6 +5,7 @@
 #include <fstream>
 #include <limits>
 #include <mutex>
+#include <thread>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -61,6 +62,9 @@
 
 #include "cadapt-geometry/src/occt/ffi.rs.h"
 
+// Trim classifiers per face (see OccModel::Impl::face_class).
+constexpr size_t kClassShards = 8;
+
 struct OccModel::Impl {
   TopoDS_Shape shape;
   TopTools_IndexedMapOfShape maps[4];
@@ -74,9 +78,14 @@ struct OccModel::Impl {
   // discretizes the wires' curves on the face) and only read after; points within its
   // polygons' deflection of a wire go to an exact BRepClass_FaceClassifier of their own.
   // Its Perform is const but not safe to call from two threads at once on one instance
-  // (a stress test crashed inside it): each face's classifier has its own lock.
-  std::vector<std::unique_ptr<BRepTopAdaptor_FClass2d>> face_class;
-  std::vector<std::unique_ptr<std::mutex>> face_class_lock;
+  // (a stress test crashed inside it): each face has kClassShards classifiers, each with
+  // its own lock, built when first used; a thread uses the one its id hashes to, so
+  // threads projecting onto one face (a wall metric's every evaluation) rarely wait.
+  struct FaceClass {
+    std::unique_ptr<BRepTopAdaptor_FClass2d> c;
+    std::mutex lock;
+  };
+  std::vector<std::unique_ptr<FaceClass[]>> face_class;
   // Per face: the diagonal of its bounding box, model units, the length scale of its
   // Newton tolerances.
   std::vector<double> face_size;
@@ -89,6 +98,16 @@ struct OccModel::Impl {
     // An elementary surface (plane, cylinder, cone, sphere, torus), whose closest point
     // ElSLib gives in closed form: then no global search of the surface is needed.
     GeomAbs_SurfaceType kind;
+    // The face's surface and location, taken once: copying an OCCT handle per query is an
+    // atomic reference count on an object every thread shares, which kept projections from
+    // scaling over threads. `rigid`: the location keeps distances (Newton runs in the
+    // surface's own frame).
+    Handle(Geom_Surface) surf;
+    gp_Trsf trsf, inverse;
+    bool rigid;
+    // For an elementary surface, its adaptor (with the location), read only for its gp
+    // surface; null otherwise.
+    std::unique_ptr<BRepAdaptor_Surface> elementary;
   };
   std::vector<FaceFrame> face_frame;
 
@@ -252,8 +271,14 @@ double into_box(double x, bool periodic, double period, double lo, double hi) {
 // about 10x faster than a BRepClass_FaceClassifier per call on faces with many holes
 // (measured on the pump's planes), and as exact: it defers to one near the wires.
 bool inside_trim(const OccModel::Impl& m, int32_t tag, double u, double v) {
-  std::lock_guard<std::mutex> lock(*m.face_class_lock[tag - 1]);
-  TopAbs_State s = m.face_class[tag - 1]->Perform(gp_Pnt2d(u, v));
+  size_t shard = std::hash<std::thread::id>{}(std::this_thread::get_id()) % kClassShards;
+  OccModel::Impl::FaceClass& fc = m.face_class[tag - 1][shard];
+  std::lock_guard<std::mutex> lock(fc.lock);
+  if (!fc.c) {
+    const TopoDS_Face& face = TopoDS::Face(m.maps[2].FindKey(tag));
+    fc.c = std::make_unique<BRepTopAdaptor_FClass2d>(face, BRep_Tool::Tolerance(face));
+  }
+  TopAbs_State s = fc.c->Perform(gp_Pnt2d(u, v));
   return s == TopAbs_IN || s == TopAbs_ON;
 }
 
@@ -505,7 +530,6 @@ OccProjection project_face(const OccModel::Impl& m, int32_t tag, const gp_Pnt& p
   double u0 = fr.u0, u1 = fr.u1, v0 = fr.v0, v1 = fr.v1;
   bool up = fr.up, vp = fr.vp;
   double uper = fr.uper, vper = fr.vper;
-  BRepAdaptor_Surface as(face, false);
   double scale = m.face_size[tag - 1];
   has_hint = has_hint && std::isfinite(hu) && std::isfinite(hv);
   // On an elementary surface the foot of the untrimmed surface comes in closed form; every
@@ -516,8 +540,8 @@ OccProjection project_face(const OccModel::Impl& m, int32_t tag, const gp_Pnt& p
   // Newton's start: the caller's hint, else on an elementary surface the closed-form foot.
   bool has_start = has_hint;
   double su = hu, sv = hv;
-  if (!has_start && elementary) {
-    elementary_params(as, p, su, sv);
+  if (!has_start && elementary && fr.elementary) {
+    elementary_params(*fr.elementary, p, su, sv);
     has_start = std::isfinite(su) && std::isfinite(sv);
   }
   Foot best;
@@ -532,19 +556,19 @@ OccProjection project_face(const OccModel::Impl& m, int32_t tag, const gp_Pnt& p
   bool newton = false;
   if (has_start) {
     // In the surface's own frame when its location is rigid (distances unchanged).
-    TopLoc_Location loc;
-    Handle(Geom_Surface) gs = BRep_Tool::Surface(face, loc);
-    gp_Trsf t = loc.Transformation();
-    if (!gs.IsNull() && std::abs(t.ScaleFactor() - 1.0) < 1e-12) {
-      gp_Pnt local = p.Transformed(t.Inverted());
-      if (newton_surface(*gs, up, vp, local, su, sv, scale, f)) {
-        f.q.Transform(t);
+    if (fr.rigid) {
+      gp_Pnt local = p.Transformed(fr.inverse);
+      if (newton_surface(*fr.surf, up, vp, local, su, sv, scale, f)) {
+        f.q.Transform(fr.trsf);
         consider(f);
         newton = true;
       }
-    } else if (newton_surface(AdaptorEval{as}, up, vp, p, su, sv, scale, f)) {
-      consider(f);
-      newton = true;
+    } else {
+      BRepAdaptor_Surface as(face, false);
+      if (newton_surface(AdaptorEval{as}, up, vp, p, su, sv, scale, f)) {
+        consider(f);
+        newton = true;
+      }
     }
   }
   bool local_inside = std::isfinite(best.d);
@@ -611,9 +635,7 @@ std::unique_ptr<OccModel> occ_load(rust::Str path) {
       double size = 0.0;
       if (!b.IsVoid()) size = std::sqrt(b.SquareExtent());
       m->face_size.push_back(size > 0 ? size : 1.0);
-      m->face_class.push_back(std::make_unique<BRepTopAdaptor_FClass2d>(
-          TopoDS::Face(face), BRep_Tool::Tolerance(TopoDS::Face(face))));
-      m->face_class_lock.push_back(std::make_unique<std::mutex>());
+      m->face_class.push_back(std::make_unique<OccModel::Impl::FaceClass[]>(kClassShards));
       OccModel::Impl::FaceFrame fr;
       BRepTools::UVBounds(TopoDS::Face(face), fr.u0, fr.u1, fr.v0, fr.v1);
       BRepAdaptor_Surface as(TopoDS::Face(face), false);
@@ -622,7 +644,14 @@ std::unique_ptr<OccModel> occ_load(rust::Str path) {
       fr.uper = fr.up ? as.UPeriod() : 0.0;
       fr.vper = fr.vp ? as.VPeriod() : 0.0;
       fr.kind = as.GetType();
-      m->face_frame.push_back(fr);
+      TopLoc_Location loc;
+      fr.surf = BRep_Tool::Surface(TopoDS::Face(face), loc);
+      fr.trsf = loc.Transformation();
+      fr.inverse = fr.trsf.Inverted();
+      fr.rigid = !fr.surf.IsNull() && std::abs(fr.trsf.ScaleFactor() - 1.0) < 1e-12;
+      if (is_elementary(fr.kind))
+        fr.elementary = std::make_unique<BRepAdaptor_Surface>(TopoDS::Face(face), false);
+      m->face_frame.push_back(std::move(fr));
     }
     return std::make_unique<OccModel>(std::move(m));
   });

@@ -689,7 +689,10 @@ impl Coarsener<'_, '_, '_> {
             if !self.mesh.is_vert_alive(a) || !self.mesh.is_vert_alive(b) {
                 continue;
             }
-            if inverted.iter().any(|tv| !(tv.contains(&a) && tv.contains(&b))) {
+            if inverted
+                .iter()
+                .any(|tv| !(tv.contains(&a) && tv.contains(&b)))
+            {
                 continue;
             }
             let Ok(swap) = best_edge_swap(self.mesh, self.field, a, b) else {

@@ -35,7 +35,7 @@
 //! round this is the one-at-a-time order; measured on the seed's 4.1 the rounds change the
 //! figures by under 0.4 points.
 
-use crate::cavity::{Cavity, QualityRule, Rules, Undo, Veto, VetoCounts};
+use crate::cavity::{Cavity, MovedVertex, QualityRule, Rules, Undo, Veto, VetoCounts};
 use crate::mesh::{Mesh, TetHandle, TetId, VertId, TET_EDGES};
 use crate::metric::{MeshMetric, Metric};
 use crate::ops::{
@@ -255,8 +255,10 @@ enum Prefix {
     /// The choice is made: an operation of the first level that had one, or none.
     Chosen(Option<Box<Candidate>>),
     /// A sliver proper whose level 1 found nothing: level 2's compounds come next, then
-    /// level 3, both on the mesh as it is then.
-    Compounds(Vec<(Split, Then)>),
+    /// level 3's relocation found here (a vertex and where it goes), used if no compound
+    /// applies. Compounds are tried by applying and undoing them, which gives the mesh back
+    /// as it was (the same tets in other slots), so level 3 finds the same move after them.
+    Compounds(Vec<(Split, Then)>, Option<MovedVertex>),
 }
 
 impl Judge<'_, '_> {
@@ -407,7 +409,7 @@ impl Judge<'_, '_> {
                 }
                 l2.push((sa, Then::SplitAndCollapse(sb, true)));
                 l2.push((sa, Then::SplitAndCollapse(sb, false)));
-                Prefix::Compounds(l2)
+                Prefix::Compounds(l2, self.level3_move(tv))
             }
             SliverType::VertexFace { vertex, face } => {
                 self.stats.type_ii += 1;
@@ -436,7 +438,10 @@ impl Judge<'_, '_> {
                         l.map(|x| x / s)
                     })
                     .unwrap_or([1.0 / 3.0; 3]);
-                Prefix::Compounds(Corrector::after_split(Split::Face(face, w), &[vertex]))
+                Prefix::Compounds(
+                    Corrector::after_split(Split::Face(face, w), &[vertex]),
+                    self.level3_move(tv),
+                )
             }
         }
     }
@@ -448,6 +453,14 @@ impl Judge<'_, '_> {
             Some(e) if e.dim == 3 => true,
             Some(e) if e.dim == 2 => planar_face(self.mesh, self.model, v).is_some(),
             _ => false,
+        }
+    }
+
+    /// [`Judge::level3`]'s choice as the move it makes.
+    fn level3_move(&mut self, tv: [VertId; 4]) -> Option<MovedVertex> {
+        match self.level3(tv)? {
+            Candidate::Single(c, Kind::Relocate) => c.move_verts.first().copied(),
+            _ => None,
         }
     }
 
@@ -679,21 +692,24 @@ impl<'s> Corrector<'_, '_, 's> {
     }
 
     /// The rest of Table 2 after its read-only part: level 2's compounds (tried by applying
-    /// and undoing them), then level 3 on the mesh as the trials left it.
-    fn finish(&mut self, tv: [VertId; 4], prefix: Prefix) -> Option<Candidate> {
+    /// and undoing them), else level 3's move found with the read-only part, rebuilt over the
+    /// star as the trials left it.
+    fn finish(&mut self, prefix: Prefix) -> Option<Candidate> {
         match prefix {
             Prefix::Chosen(c) => c.map(|c| *c),
-            Prefix::Compounds(l2) => {
+            Prefix::Compounds(l2, l3) => {
                 if let Some((_, c)) = self.best_compound(l2) {
                     return Some(c);
                 }
-                let (c, counted) = {
-                    let mut j = self.judge();
-                    let c = j.level3(tv);
-                    (c, j.into_counts())
-                };
-                self.absorb(counted);
-                c
+                let mv = l3?;
+                let c = Cavity::move_vertex(self.mesh, mv.vert, mv.pos, mv.params);
+                match c.assess(self.mesh, self.field, &self.cavity_rules) {
+                    Ok(_) => Some(Candidate::Single(c, Kind::Relocate)),
+                    Err(veto) => {
+                        self.stats.vetoes.add(veto);
+                        None
+                    }
+                }
             }
         }
     }
@@ -862,12 +878,12 @@ pub fn correct_shapes(
         c.stats.rounds += 1;
         c.stats.parallel_rounds += usize::from(taken.len() >= MIN_PARALLEL);
         let found = c.read_only_parts(&taken);
-        for (tv, (prefix, counted)) in taken.into_iter().zip(found) {
+        for (prefix, counted) in found {
             if c.stats.applied() >= budget {
                 break;
             }
             c.absorb(counted);
-            let Some(cand) = c.finish(tv, prefix) else {
+            let Some(cand) = c.finish(prefix) else {
                 continue;
             };
             let created = c.apply(cand);
