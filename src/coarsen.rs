@@ -37,7 +37,7 @@
 //! Deterministic: the list is in the order of the given short edges, and every choice breaks
 //! ties by vertex ids.
 
-use crate::cavity::{Cavity, QualityRule, Rules, Veto, VetoCounts};
+use crate::cavity::{Cavity, QualityRule, Rules, Veto, VetoCounts, V};
 use crate::mesh::{Mesh, VertHandle, VertId};
 use crate::metric::MeshMetric;
 use crate::ops::{
@@ -192,7 +192,11 @@ enum Decision {
     },
     /// Try the swap before collapsing `(v, w)` (it changes the mesh, so the caller does it),
     /// then the vertex's other short edges.
-    SwapFirst { w: VertId, others: Vec<VertId> },
+    SwapFirst {
+        w: VertId,
+        swaps: Vec<[VertId; 2]>,
+        others: Vec<VertId>,
+    },
     /// Refused.
     Refused,
 }
@@ -301,10 +305,14 @@ impl Judge<'_, '_> {
                         }
                         if self.tried[v.idx()] & TRIED_SWAP == 0 {
                             *tried |= TRIED_SWAP;
-                            return Decision::SwapFirst {
-                                w,
-                                others: short[1..].iter().map(|(u, _)| *u).collect(),
-                            };
+                            let swaps = self.swaps_before_collapse(v, w);
+                            if !swaps.is_empty() {
+                                return Decision::SwapFirst {
+                                    w,
+                                    swaps,
+                                    others: short[1..].iter().map(|(u, _)| *u).collect(),
+                                };
+                            }
                         }
                     }
                     _ => {}
@@ -400,6 +408,84 @@ impl Judge<'_, '_> {
                 None
             }
         }
+    }
+}
+
+impl Judge<'_, '_> {
+    /// The swaps worth trying before collapsing `v` into `w` (Fig. 13): the edges of the face
+    /// opposite `v` in the tet the collapse would flatten or invert worst (the face `v`
+    /// would be pulled through), each kept only if its swap passes the rules and the collapse
+    /// after it would invert no tet and pass the rules on shape (flatness, quality).
+    /// Read only: a swap changes only the tets around its edge, so `v`'s star after it is its
+    /// star now less those, plus the swap's new tets that hold `v`, and what the collapse
+    /// makes of it is known without making either. Lengths and topology (the link condition
+    /// after the swap) are left to the trial.
+    fn swaps_before_collapse(&self, v: VertId, w: VertId) -> Vec<[VertId; 2]> {
+        let rules = self.rules.cavity_rules();
+        let worst = self
+            .mesh
+            .vert_tets(v)
+            .iter()
+            .map(|t| self.mesh.tet(*t))
+            .filter(|tv| !tv.contains(&w))
+            .map(|tv| {
+                let moved = tv.map(|x| if x == v { w } else { x });
+                (self.field.quality(self.mesh, moved), tv)
+            })
+            .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let Some((_, tv)) = worst else {
+            return Vec::new();
+        };
+        let face: Vec<VertId> = tv.iter().copied().filter(|x| *x != v).collect();
+        let candidates = [[face[0], face[1]], [face[1], face[2]], [face[0], face[2]]];
+        debug_assert_eq!(candidates.len(), MAX_PRE_SWAPS);
+        let to = self.mesh.coord(w);
+        let inverts = |tv: [VertId; 4]| {
+            let p = tv.map(|x| if x == v { to } else { self.mesh.coord(x) });
+            crate::mesh::signed_volume(p) <= 0.0
+        };
+        candidates
+            .into_iter()
+            .filter(|&[a, b]| {
+                let Ok(swap) = best_edge_swap(self.mesh, self.field, a, b) else {
+                    return false;
+                };
+                if swap.cavity.assess(self.mesh, self.field, &rules).is_err() {
+                    return false;
+                }
+                let ring = &swap.cavity.remove_tets;
+                let kept = self
+                    .mesh
+                    .vert_tets(v)
+                    .iter()
+                    .filter(|t| !ring.contains(t))
+                    .map(|t| (self.mesh.tet(*t), self.field.tet_quality(self.mesh, *t)));
+                let made = swap.cavity.add_tets.iter().filter_map(|(tv, _)| {
+                    let tv = tv.map(|x| match x {
+                        V::Old(x) => Some(x),
+                        V::New(_) => None,
+                    });
+                    let tv = [tv[0]?, tv[1]?, tv[2]?, tv[3]?];
+                    tv.contains(&v)
+                        .then(|| (tv, self.field.quality(self.mesh, tv)))
+                });
+                // The collapse after the swap: v's star then, and what it becomes.
+                let star: Vec<([VertId; 4], f64)> = kept.chain(made).collect();
+                let before = star.iter().map(|s| s.1).fold(f64::INFINITY, f64::min);
+                let mut after = f64::INFINITY;
+                for (tv, _) in &star {
+                    if tv.contains(&w) {
+                        continue;
+                    }
+                    if inverts(*tv) {
+                        return false;
+                    }
+                    let moved = tv.map(|x| if x == v { w } else { x });
+                    after = after.min(self.field.quality(self.mesh, moved));
+                }
+                after >= rules.flat_limit(before) && rules.quality.allows(after, before)
+            })
+            .collect()
     }
 }
 
@@ -600,8 +686,8 @@ impl Coarsener<'_, '_, '_> {
             Decision::NotShort => Outcome::NotShort,
             Decision::Refused => Outcome::Refused,
             Decision::Apply { cavity, kind, keep } => self.apply(*cavity, kind, keep),
-            Decision::SwapFirst { w, others } => {
-                if self.swap_then_collapse(v, w) {
+            Decision::SwapFirst { w, swaps, others } => {
+                if self.swap_then_collapse(v, w, &swaps) {
                     self.stats.swap_collapses += 1;
                     return Outcome::Collapsed { keep: w };
                 }
@@ -648,53 +734,11 @@ impl Coarsener<'_, '_, '_> {
         }
     }
 
-    /// Fig. 13: swap an edge of the tet the collapse would flatten or invert worst, then
-    /// collapse; the swap is undone if the collapse still fails. The candidates are the edges
-    /// of that tet's face opposite `v`, the face `v` would be pulled through.
-    fn swap_then_collapse(&mut self, v: VertId, w: VertId) -> bool {
+    /// Fig. 13, on the mesh as the judges left it: swap each of `swaps` in turn, then
+    /// collapse `v` into `w`; a swap is undone if the collapse still fails.
+    fn swap_then_collapse(&mut self, v: VertId, w: VertId, swaps: &[[VertId; 2]]) -> bool {
         let rules = self.rules.cavity_rules();
-        let worst = self
-            .mesh
-            .vert_tets(v)
-            .iter()
-            .map(|t| self.mesh.tet(*t))
-            .filter(|tv| !tv.contains(&w))
-            .map(|tv| {
-                let moved = tv.map(|x| if x == v { w } else { x });
-                (self.field.quality(self.mesh, moved), tv)
-            })
-            .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        let Some((_, tv)) = worst else {
-            return false;
-        };
-        let face: Vec<VertId> = tv.iter().copied().filter(|x| *x != v).collect();
-        let candidates = [[face[0], face[1]], [face[1], face[2]], [face[0], face[2]]];
-        debug_assert_eq!(candidates.len(), MAX_PRE_SWAPS);
-        // The tets the collapse inverts. A swap of edge ab changes only the tets around it,
-        // so a tet that does not hold ab stays inverted after it: such a swap cannot help,
-        // and is not tried.
-        let to = self.mesh.coord(w);
-        let inverted: Vec<[VertId; 4]> = self
-            .mesh
-            .vert_tets(v)
-            .iter()
-            .map(|t| self.mesh.tet(*t))
-            .filter(|tv| !tv.contains(&w))
-            .filter(|tv| {
-                let p = tv.map(|x| if x == v { to } else { self.mesh.coord(x) });
-                crate::mesh::signed_volume(p) <= 0.0
-            })
-            .collect();
-        for [a, b] in candidates {
-            if !self.mesh.is_vert_alive(a) || !self.mesh.is_vert_alive(b) {
-                continue;
-            }
-            if inverted
-                .iter()
-                .any(|tv| !(tv.contains(&a) && tv.contains(&b)))
-            {
-                continue;
-            }
+        for &[a, b] in swaps {
             let Ok(swap) = best_edge_swap(self.mesh, self.field, a, b) else {
                 continue;
             };
