@@ -577,6 +577,25 @@ impl Cavity {
         Ok(e)
     }
 
+    /// Whether the cavity only moves vertices: it adds back exactly the tets it removes, in
+    /// the same order, over the same vertices, and changes no other cell
+    /// ([`Cavity::move_vertex`]'s form).
+    fn is_pure_move(&self, mesh: &Mesh) -> bool {
+        !self.move_verts.is_empty()
+            && self.new_verts.is_empty()
+            && self.remove_verts.is_empty()
+            && self.remove_tris.is_empty()
+            && self.add_tris.is_empty()
+            && self.remove_segs.is_empty()
+            && self.add_segs.is_empty()
+            && self.add_tets.len() == self.remove_tets.len()
+            && self
+                .remove_tets
+                .iter()
+                .zip(&self.add_tets)
+                .all(|(t, (tv, r))| *tv == mesh.tet(*t).map(V::Old) && *r == mesh.tet_region(*t))
+    }
+
     /// The metrics of the new vertices, then the moved ones, from the field's source (once
     /// per cavity, see [`Cavity::metrics`]).
     fn new_metrics(&self, field: &MeshMetric) -> &[Metric] {
@@ -833,6 +852,22 @@ impl Cavity {
         let mut out = Applied::default();
         let metrics = self.new_metrics(field).to_vec();
         let nn = self.new_verts.len();
+        if undo.is_none() && self.is_pure_move(mesh) {
+            // The star comes back over the same vertices: the tets keep their slots and are
+            // made anew in place (new births, so handles to them lapse as for any rebuilt
+            // tet), instead of being removed and added back.
+            for (mv, m) in self.move_verts.iter().zip(&metrics) {
+                mesh.set_coord(mv.vert, mv.pos);
+                mesh.set_vert_class(mv.vert, mesh.vert_class(mv.vert), mv.params);
+                field.set(mv.vert, *m);
+            }
+            for t in &self.remove_tets {
+                mesh.renew_tet(*t);
+                field.remember_tet(mesh, *t);
+            }
+            out.tets = self.remove_tets;
+            return out;
+        }
         for (n, m) in self.new_verts.iter().zip(&metrics) {
             let v = mesh.add_vertex(n.pos, Some(n.class), n.params);
             field.set(v, *m);

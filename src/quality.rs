@@ -50,6 +50,11 @@ fn measure(p: [DVec3; 4], metrics: [&Metric; 4], aspect: [f64; 4]) -> (usize, f6
     let tied = most_anisotropic(aspect);
     let mut best: Option<(usize, f64)> = None;
     for i in (0..4).filter(|i| tied[*i]) {
+        // A metric equal to one already measured gives the same η' and the same order
+        // (uniform and isotropic metrics tie at every vertex with equal tensors).
+        if (0..i).any(|j| tied[j] && metrics[j].0 == metrics[i].0) {
+            continue;
+        }
         let q = mean_ratio_cubed(p, metrics[i]);
         let lower = best.is_none_or(|(b, qb)| {
             q.total_cmp(&qb)

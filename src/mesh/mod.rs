@@ -455,6 +455,18 @@ impl Mesh {
         t
     }
 
+    /// Make live tet `t` anew in its own slot, over the same vertices: a new birth (so its old
+    /// handle no longer resolves) and a changed star for each of its vertices, as removing
+    /// and adding it back would, without the adjacency updates. For a cavity that moves
+    /// vertices. O(1).
+    pub fn renew_tet(&mut self, t: TetId) {
+        self.clock += 1;
+        self.tet_birth[t.idx()] = self.clock;
+        for v in self.tet_verts[t.idx()] {
+            self.vert_stamp[v.idx()] = self.clock;
+        }
+    }
+
     /// Remove tet `t`; its slot goes to the free list. O(adjacency of its vertices).
     /// Returns false if `t` is already dead.
     pub fn remove_tet(&mut self, t: TetId) -> bool {
