@@ -959,7 +959,32 @@ double occ_reference_distance(const OccModel& model, int32_t dim, int32_t tag, O
     BRepExtrema_DistShapeShape dss(BRepBuilderAPI_MakeVertex(pnt(x)).Vertex(), s);
     if (!dss.IsDone() || dss.NbSolution() < 1)
       throw std::runtime_error("BRepExtrema_DistShapeShape failed");
-    return (double)dss.Value();
+    double d = dss.Value();
+    // On a face BRepExtrema can miss the foot on the surface: on Zylkopf.stp's half
+    // cylinder (face 6, z from 0.2 up) it answers 0.6 for points of the face in a band 0.01
+    // high at z = 0.8 and 0 just above and below it, the distance to the bottom rim: its
+    // exact face classifier puts those feet outside. So the extrema of the untrimmed surface
+    // (OCCT's global search) also count where a classifier built here on the face's
+    // polygonised wires (not occ_project's cached ones) puts the foot in the trim; still
+    // nothing of occ_project's Newton or boundary search.
+    if (dim == 2) {
+      const TopoDS_Face& face = TopoDS::Face(s);
+      Handle(Geom_Surface) surf = BRep_Tool::Surface(face);
+      if (!surf.IsNull()) {
+        double u0, u1, v0, v1;
+        BRepTools::UVBounds(face, u0, u1, v0, v1);
+        GeomAPI_ProjectPointOnSurf proj(pnt(x), surf, u0, u1, v0, v1);
+        for (int i = 1; i <= proj.NbPoints(); ++i) {
+          if (!(proj.Distance(i) < d)) continue;
+          double u, v;
+          proj.Parameters(i, u, v);
+          BRepTopAdaptor_FClass2d c(face, BRep_Tool::Tolerance(face));
+          TopAbs_State st = c.Perform(gp_Pnt2d(u, v));
+          if (st == TopAbs_IN || st == TopAbs_ON) d = proj.Distance(i);
+        }
+      }
+    }
+    return d;
   });
 }
 
