@@ -9,6 +9,7 @@ use crate::coarsen::{coarsen, CoarsenRules, CoarsenStats};
 use crate::mesh::{Mesh, VertHandle, VertId};
 use crate::metric::MeshMetric;
 use crate::ops::edge_entity;
+use crate::optimize::{optimize, OptimizeRules, OptimizeStats};
 use crate::refine::{measure_edges, refine_edges, select_longer, RefinePass};
 use crate::shape::{correct_shapes, Scope, ShapeRules, ShapeStats};
 use crate::snap::{snap_vertices, SnapOptions, SnapStats};
@@ -69,6 +70,13 @@ pub struct Options {
     /// 89.7 % → 99.9 %, the seed's 4.1 36.4 % → 51.8 % (about 2.7× the time). A
     /// second round adds under 0.3 points.
     pub final_rounds: usize,
+    /// Optimization after the closing stage ([`crate::optimize`]): the η' it aims for (tets
+    /// below it are listed). Default 0.7.
+    pub optimize_target: f64,
+    /// Optimization passes; 0 turns the stage off. Default 1. Measured on `iso:0.025` on the
+    /// cube (2 threads; share of tets with η' ≥ 0.7, optimization's time): none 23.3 %; one
+    /// pass 30.5 %, about 5 s (a third of the run); two 32.6 %, about 10 s.
+    pub optimize_passes: usize,
     /// Snapping limits.
     #[serde(skip)]
     pub snap: SnapOptions,
@@ -121,6 +129,8 @@ impl Default for Options {
             sliver_threshold: 0.2,
             final_rounds: 1,
             initial_rounds: 5,
+            optimize_target: 0.7,
+            optimize_passes: 1,
             snap: SnapOptions::default(),
         }
     }
@@ -192,6 +202,8 @@ pub struct StageTimes {
     pub refine: f64,
     /// Snapping.
     pub snap: f64,
+    /// Optimization.
+    pub optimize: f64,
     /// Whole run, statistics included.
     pub total: f64,
 }
@@ -209,6 +221,8 @@ pub enum Stage {
     Refine,
     /// Snapping (line 12).
     Snap,
+    /// Optimization after the closing stage.
+    Optimize,
 }
 
 /// What one stage did over the run: wall time, candidates judged, modifications applied and
@@ -248,6 +262,8 @@ pub struct StageReports {
     pub refine: StageReport,
     /// [`Stage::Snap`].
     pub snap: StageReport,
+    /// [`Stage::Optimize`].
+    pub optimize: StageReport,
 }
 
 impl StageReports {
@@ -258,6 +274,7 @@ impl StageReports {
             Stage::Shape => &mut self.shape,
             Stage::Refine => &mut self.refine,
             Stage::Snap => &mut self.snap,
+            Stage::Optimize => &mut self.optimize,
         }
     }
 }
@@ -333,6 +350,8 @@ pub struct Report {
     pub final_coarsening: CoarsenStats,
     /// Shape correction of the closing stage, after the loop.
     pub final_shape: ShapeStats,
+    /// Optimization after the closing stage.
+    pub optimization: OptimizeStats,
     /// Refinement iterations.
     pub iterations: Vec<Iteration>,
     /// Operation counts.
@@ -495,6 +514,7 @@ impl<'s> Driver<'_, '_, 's> {
             Stage::Shape => &mut times.shape,
             Stage::Refine => &mut times.refine,
             Stage::Snap => &mut times.snap,
+            Stage::Optimize => &mut times.optimize,
         } += s;
         self.report.stages.get_mut(stage).seconds += s;
         out
@@ -805,6 +825,29 @@ impl<'s> Driver<'_, '_, 's> {
         }
     }
 
+    /// Optimization ([`crate::optimize`]) under the loop's rules.
+    fn optimize(&mut self) {
+        let o = self.opts;
+        let rules = OptimizeRules {
+            target: o.optimize_target,
+            swap_below: o.sliver_threshold.max(0.5 * o.optimize_target),
+            passes: o.optimize_passes,
+            min_gain: 0.005,
+            l_cap: o.l_up,
+            l_low: o.l_low,
+            flat: o.flat,
+        };
+        self.timed(Stage::Optimize, |d| {
+            let s = optimize(d.mesh, d.field, d.model, &rules);
+            d.report.stages.optimize.add(
+                s.smooth_judged + s.swap_judged,
+                s.smoothed + s.swaps,
+                &s.vetoes,
+            );
+            d.report.optimization.merge(&s);
+        });
+    }
+
     /// The edges still longer than L_up after the loop, longest first (at most
     /// [`MAX_STUCK_EDGES`]): where they are, on which model entity, how long.
     fn stuck_edges(&self, measured: &[([VertId; 2], f64)]) -> Vec<StuckEdge> {
@@ -831,13 +874,15 @@ impl<'s> Driver<'_, '_, 's> {
 /// ([`ProgressReply`]). Deterministic for a given input; terminates (splits always apply;
 /// the iteration cap reports rather than hangs).
 ///
-/// The procedure, as [`Driver`]'s stages:
+/// The procedure, in stages (each timed in [`Report::stages`]):
 /// 1. lines 1-5, the first stage: coarsening and shape correction of the input;
 /// 2. lines 7-16, the loop: mark the edges longer than `L'_ref`, split them, snap the new
 ///    boundary vertices, coarsen what that made short and correct the shapes snapping
 ///    spoiled, until `L'_max ≤ L_up`;
 /// 3. the closing stage (a departure from Fig. 6, [`Options::final_rounds`]): coarsening
-///    and shape correction over the whole mesh.
+///    and shape correction over the whole mesh;
+/// 4. optimization ([`crate::optimize`], past the seed): swaps and smoothing that raise η'
+///    toward [`Options::optimize_target`] without taking an edge out of the band.
 pub fn adapt<R: ProgressReply>(
     mesh: &mut Mesh,
     model: &dyn GeometricModel,
@@ -882,6 +927,7 @@ pub fn adapt<R: ProgressReply>(
     let mut measured = d.refine_loop(&mut progress)?;
     if measured.l_max <= opts.l_up && d.report.stop == Stop::Converged {
         d.closing_stage();
+        d.optimize();
         measured = d.measure();
     }
     let mut report = std::mem::take(&mut d.report);

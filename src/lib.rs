@@ -19,6 +19,7 @@ pub mod io;
 pub mod metric;
 pub mod model;
 pub mod ops;
+pub mod optimize;
 pub mod quality;
 pub mod refine;
 pub mod shape;

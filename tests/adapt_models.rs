@@ -120,27 +120,52 @@ fn shock_on_the_unit_cube_is_valid_on_the_cad_and_meets_the_seeds_figures_within
 
 #[test]
 fn the_result_does_not_depend_on_the_thread_count() {
-    let (a, ra, _) = run("cube_hole", "cube_hole", "iso:0.1", 1);
-    let (b, rb, _) = run("cube_hole", "cube_hole", "iso:0.1", 2);
-    // Shape correction judged some rounds of tets on the pool: with two threads they ran
-    // concurrently.
+    // The seed's 4.1: tens of thousands of collapses and swaps, in parallel rounds.
+    let (a, ra, _) = run("cube", "cube", "shock:0.6", 1);
+    let (b, rb, _) = run("cube", "cube", "shock:0.6", 2);
+    let ops = &rb.operations;
+    let swaps = ops.shape.edge_swaps
+        + ops.shape.boundary_swaps
+        + ops.shape.face_swaps
+        + rb.optimization.swaps;
     assert!(
-        ra.operations.shape.parallel_rounds > 0,
-        "{:?}",
-        ra.operations.shape
+        ops.edge_collapses + swaps >= 10_000,
+        "{} collapses, {swaps} swaps",
+        ops.edge_collapses
     );
-    assert_eq!(
-        serde_json::to_value(&ra.operations).unwrap(),
-        serde_json::to_value(&rb.operations).unwrap()
-    );
+    // With two threads the rounds were judged on the pool: coarsening, shape correction and
+    // optimization each had rounds big enough to share.
+    for (what, n) in [
+        ("first coarsening", rb.initial_coarsening.parallel_rounds),
+        ("loop coarsening", rb.loop_coarsening.parallel_rounds),
+        ("shape correction", ops.shape.parallel_rounds),
+        ("optimization", rb.optimization.parallel_rounds),
+    ] {
+        assert!(n > 0, "{what}: no parallel round");
+    }
+    let counts = |r: &Report| {
+        (
+            serde_json::to_value(&r.operations).unwrap(),
+            serde_json::to_value(&r.optimization).unwrap(),
+            serde_json::to_value(&r.loop_coarsening).unwrap(),
+            r.iterations.len(),
+        )
+    };
+    assert_eq!(counts(&ra), counts(&rb));
     assert_eq!(a.n_verts(), b.n_verts());
     for v in a.verts() {
         assert_eq!(a.coord(v).to_array(), b.coord(v).to_array());
         assert_eq!(a.vert_class(v), b.vert_class(v));
+        // Bit for bit: interior vertices have NaN parameters.
+        let bits = |m: &Mesh| m.vert_params(v).map(f64::to_bits);
+        assert_eq!(bits(&a), bits(&b));
     }
     let ta: Vec<_> = a.tets().map(|t| a.tet(t)).collect();
     let tb: Vec<_> = b.tets().map(|t| b.tet(t)).collect();
     assert_eq!(ta, tb);
+    let fa: Vec<_> = a.tris().map(|f| (a.tri(f), a.tri_face(f))).collect();
+    let fb: Vec<_> = b.tris().map(|f| (b.tri(f), b.tri_face(f))).collect();
+    assert_eq!(fa, fb);
 }
 
 #[test]

@@ -66,7 +66,7 @@ const MOVES_PER_STEP: usize = 4;
 /// projection). So which vertices' metrics a tet may use does not change during the search,
 /// and they are fixed once here (the vertices tied for the highest aspect ratio, of which η'
 /// takes the lowest), with the parts of eq. 10 that do not depend on `x`.
-struct StarTet {
+pub(super) struct StarTet {
     /// The tet's other three vertices (physical, model units), in an order for which the
     /// signed volume with the moved vertex at `x` is `normal · (x − others[0]) / 6`.
     others: [DVec3; 3],
@@ -99,6 +99,10 @@ impl StarTet {
         let mut used = [(Metric::IDENTITY, 0.0, 0.0); 4];
         let mut n = 0;
         for (m, _) in metrics.iter().zip(tied).filter(|(_, t)| *t) {
+            // Equal tensors give equal η': each is measured once.
+            if used[..n].iter().any(|(u, _, _)| u.0 == m.0) {
+                continue;
+            }
             let fixed = m.quad(others[1] - others[0])
                 + m.quad(others[2] - others[0])
                 + m.quad(others[2] - others[1]);
@@ -123,7 +127,7 @@ impl StarTet {
     /// η' with the moved vertex at `x`, negative when the tet is inverted there (as
     /// [`mean_ratio_cubed`], up to rounding): the lowest over the tied metrics.
     #[inline]
-    fn quality(&self, x: DVec3) -> f64 {
+    pub(super) fn quality(&self, x: DVec3) -> f64 {
         let v = self.normal.dot(x - self.others[0]) / 6.0;
         let mut worst = f64::INFINITY;
         for (m, scale, fixed) in &self.metrics[..self.n] {
@@ -148,7 +152,7 @@ impl StarTet {
 }
 
 /// The star of `v` as [`StarTet`]s.
-fn star(mesh: &Mesh, field: &MeshMetric, v: VertId) -> Vec<StarTet> {
+pub(super) fn star(mesh: &Mesh, field: &MeshMetric, v: VertId) -> Vec<StarTet> {
     let asp = field.aspect(v);
     mesh.vert_tets(v)
         .iter()

@@ -1,0 +1,607 @@
+//! Mesh optimization past sliver removal (issue 21): after the loop has sized the mesh, the
+//! tets below a target η' (metric space) and the vertices around them are improved by edge
+//! swaps and vertex smoothing, in passes, until a pass gains less than a stated amount.
+//!
+//! - **Swaps.** Each edge of a listed tet below [`OptimizeRules::swap_below`] offers its best
+//!   swap (interior edges: every triangulation of the ring; edges on a model face: the two
+//!   half-rings within it; model edges are never swapped), applied if it raises the worst η'
+//!   of the tets it replaces.
+//! - **Smoothing.** Each vertex of a listed tet is moved towards the length-weighted mean of
+//!   its edges' mid-points ([`crate::ops::smooth_vertex`]) where that raises its star's worst
+//!   η', or keeps it and raises the star's sum; boundary vertices move on their model
+//!   entity, model vertices stay.
+//!
+//! Every change is a cavity judged under the loop's rules: no inverted or flat tet, no new
+//! edge longer than `L_up`, no worst η' lower than before, no cell off its model entity.
+//!
+//! **Rounds, in parallel.** Both are worked in rounds, as coarsening is: a round takes, in
+//! list order, candidates whose closed neighbourhoods (a vertex and its neighbours; a tet's
+//! four vertices and theirs) are disjoint from those taken before it, judges them on the
+//! rayon pool over the unchanged mesh, and applies them in list order, each only if no tet
+//! of its region has changed since the round began ([`Mesh::star_stamp`]); a stale one waits
+//! for the next round. The result does not depend on the number of threads.
+
+use crate::cavity::{Cavity, QualityRule, Rules, VetoCounts};
+use crate::mesh::{Mesh, TetId, VertId, TET_EDGES};
+use crate::metric::MeshMetric;
+use crate::ops::{best_boundary_swap, best_edge_swap, smooth_vertex};
+use cadapt_geometry::GeometricModel;
+use rayon::prelude::*;
+use serde::Serialize;
+
+/// Limits of an optimization run, in metric space.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct OptimizeRules {
+    /// Tets below this η' are listed, with the vertices around them.
+    pub target: f64,
+    /// Listed tets below this η' also offer their edges' swaps (swaps cost tens of
+    /// evaluations each; smoothing, a few).
+    pub swap_below: f64,
+    /// Passes at most.
+    pub passes: usize,
+    /// A pass that raises the share of tets at or above `target` by less than this (a
+    /// fraction of all tets) is the last.
+    pub min_gain: f64,
+    /// No new edge may be longer than this (`L_up`).
+    pub l_cap: f64,
+    /// The lower end of the length band (`L_low`): smoothing may not move an edge of the
+    /// vertex out of `[l_low, l_cap]`.
+    pub l_low: f64,
+    /// A tet with η' below this counts as flat.
+    pub flat: f64,
+}
+
+/// What an optimization run did.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct OptimizeStats {
+    /// Passes made.
+    pub passes: usize,
+    /// Share of tets with η' at or above the target before the first pass.
+    pub above_target_before: f64,
+    /// The same after the last.
+    pub above_target_after: f64,
+    /// Vertices judged for smoothing.
+    pub smooth_judged: usize,
+    /// Vertices moved.
+    pub smoothed: usize,
+    /// Edges whose swap was judged.
+    pub swap_judged: usize,
+    /// Swaps applied (interior and on model faces).
+    pub swaps: usize,
+    /// Judgements dropped because an earlier change of their round reached their region.
+    pub stale: usize,
+    /// Rounds made (smoothing and swaps).
+    pub rounds: usize,
+    /// Rounds with enough candidates to be judged on the rayon pool (they are when it has
+    /// more than one thread; the count does not depend on it).
+    pub parallel_rounds: usize,
+    /// Refusals by reason.
+    pub vetoes: VetoCounts,
+}
+
+impl OptimizeStats {
+    /// Add every count of `o` (the shares are `o`'s when it ran).
+    pub fn merge(&mut self, o: &OptimizeStats) {
+        if o.passes > 0 {
+            if self.passes == 0 {
+                self.above_target_before = o.above_target_before;
+            }
+            self.above_target_after = o.above_target_after;
+        }
+        self.passes += o.passes;
+        self.smooth_judged += o.smooth_judged;
+        self.smoothed += o.smoothed;
+        self.swap_judged += o.swap_judged;
+        self.swaps += o.swaps;
+        self.stale += o.stale;
+        self.rounds += o.rounds;
+        self.parallel_rounds += o.parallel_rounds;
+        self.vetoes.merge(&o.vetoes);
+    }
+}
+
+/// A round takes at most this many candidates, among at most [`ROUND_SCAN`] waiting ones.
+const ROUND_TAKE: usize = 512;
+/// Waiting candidates a round looks at.
+const ROUND_SCAN: usize = 4096;
+/// Fewer taken candidates than this are judged on the calling thread.
+const MIN_PARALLEL: usize = 8;
+
+/// Share of live tets with η' at or above `target`.
+fn share_above(mesh: &Mesh, field: &MeshMetric, target: f64) -> f64 {
+    let n = mesh.n_tets().max(1);
+    let above = (0..mesh.tet_capacity())
+        .into_par_iter()
+        .map(TetId::from_idx)
+        .filter(|t| mesh.is_tet_alive(*t) && field.tet_quality(mesh, *t) >= target)
+        .count();
+    above as f64 / n as f64
+}
+
+/// The live tets below `target`, in id order.
+fn below(mesh: &Mesh, field: &MeshMetric, target: f64) -> Vec<TetId> {
+    (0..mesh.tet_capacity())
+        .into_par_iter()
+        .map(TetId::from_idx)
+        .filter(|t| mesh.is_tet_alive(*t) && field.tet_quality(mesh, *t) < target)
+        .collect()
+}
+
+/// Edges of tet `t` a swap is tried on: its [`SWAP_EDGES_PER_TET`] longest in metric space
+/// (ends in id order). A sliver's two nearly crossing edges and a cap's base are its longest;
+/// swapping the short edges of a bad tet rarely raises it.
+fn longest_edges(mesh: &Mesh, field: &MeshMetric, t: TetId) -> Vec<[VertId; 2]> {
+    let tv = mesh.tet(t);
+    let mut e: Vec<(f64, [VertId; 2])> = TET_EDGES
+        .iter()
+        .map(|[i, j]| {
+            let (a, b) = (tv[*i].min(tv[*j]), tv[*i].max(tv[*j]));
+            (field.length(mesh, a, b), [a, b])
+        })
+        .collect();
+    e.sort_by(|x, y| y.0.total_cmp(&x.0).then(x.1.cmp(&y.1)));
+    e.into_iter()
+        .take(SWAP_EDGES_PER_TET)
+        .map(|(_, e)| e)
+        .collect()
+}
+
+/// Edges per listed tet whose swap is tried ([`longest_edges`]).
+pub const SWAP_EDGES_PER_TET: usize = 3;
+
+/// Optimize `mesh` under `rules` (see the module documentation). Every applied change keeps
+/// every tet positive and at least as good as the worst it replaces, every new edge at most
+/// `rules.l_cap` long, and every cell on its model entity.
+pub fn optimize(
+    mesh: &mut Mesh,
+    field: &mut MeshMetric,
+    model: &dyn GeometricModel,
+    rules: &OptimizeRules,
+) -> OptimizeStats {
+    let mut stats = OptimizeStats::default();
+    if rules.passes == 0 {
+        return stats;
+    }
+    let cavity_rules = Rules {
+        flat: rules.flat,
+        max_length: rules.l_cap,
+        quality: QualityRule::NoDrop,
+    };
+    // A swap must raise the worst of what it replaces: the rule shape correction uses.
+    let swap_rules = Rules {
+        quality: QualityRule::Improve,
+        ..cavity_rules
+    };
+    let mut share = share_above(mesh, field, rules.target);
+    stats.above_target_before = share;
+    let mut memory = Refusals::default();
+    for _ in 0..rules.passes {
+        stats.passes += 1;
+        let listed = below(mesh, field, rules.target);
+        // Each edge once, though several listed tets hold it.
+        let mut edges: Vec<[VertId; 2]> = listed
+            .iter()
+            .filter(|t| field.tet_quality(mesh, **t) < rules.swap_below)
+            .flat_map(|t| longest_edges(mesh, field, *t))
+            .collect();
+        edges.sort_unstable();
+        edges.dedup();
+        let handles = edges
+            .iter()
+            .map(|e| e.map(|v| mesh.vert_handle(v)))
+            .collect();
+        swap_pass(
+            mesh,
+            field,
+            model,
+            &swap_rules,
+            handles,
+            &mut memory,
+            &mut stats,
+        );
+        let mut verts: Vec<VertId> = listed
+            .iter()
+            .filter(|t| mesh.is_tet_alive(**t))
+            .flat_map(|t| mesh.tet(*t))
+            .collect();
+        verts.sort_unstable();
+        verts.dedup();
+        let handles = verts.iter().map(|v| mesh.vert_handle(*v)).collect();
+        let band = [rules.l_low, rules.l_cap];
+        smooth_pass(
+            mesh,
+            field,
+            model,
+            &cavity_rules,
+            band,
+            handles,
+            &mut memory,
+            &mut stats,
+        );
+        let now = share_above(mesh, field, rules.target);
+        let gain = now - share;
+        share = now;
+        if gain < rules.min_gain {
+            break;
+        }
+    }
+    stats.above_target_after = share;
+    stats
+}
+
+/// Refused candidates, with the mesh clock of the refusal: a vertex's smoothing reads only
+/// its star (positions, metrics and cells around it), so while [`Mesh::star_stamp`] of the
+/// vertex is not younger it is refused again and not judged; an edge's swap reads the tets
+/// around it (and which edges its ring's vertices have: a refused swap whose ring's vertices
+/// gained an edge elsewhere stays refused, one that lost one might not), remembered by the
+/// stamps of its two ends.
+#[derive(Default)]
+struct Refusals {
+    verts: std::collections::HashMap<VertId, (u64, u64)>,
+    edges: std::collections::HashMap<[VertId; 2], ([u64; 2], u64)>,
+}
+
+impl Refusals {
+    fn vert_holds(&self, mesh: &Mesh, v: VertId) -> bool {
+        self.verts
+            .get(&v)
+            .is_some_and(|(birth, at)| mesh.vert_birth(v) == *birth && mesh.star_stamp(v) <= *at)
+    }
+    fn refuse_vert(&mut self, mesh: &Mesh, v: VertId) {
+        self.verts.insert(v, (mesh.vert_birth(v), mesh.clock()));
+    }
+    fn edge_holds(&self, mesh: &Mesh, e: [VertId; 2]) -> bool {
+        self.edges.get(&e).is_some_and(|(births, at)| {
+            e.iter().zip(births).all(|(v, b)| {
+                mesh.is_vert_alive(*v) && mesh.vert_birth(*v) == *b && mesh.star_stamp(*v) <= *at
+            })
+        })
+    }
+    fn refuse_edge(&mut self, mesh: &Mesh, e: [VertId; 2]) {
+        let births = e.map(|v| mesh.vert_birth(v));
+        self.edges.insert(e, (births, mesh.clock()));
+    }
+}
+
+/// Whether a judgement made at `began` still holds for a candidate with closed
+/// neighbourhood `region`: no tet around any of its vertices changed since.
+fn unchanged(mesh: &Mesh, region: &[VertId], began: u64) -> bool {
+    region.iter().all(|u| mesh.star_stamp(*u) <= began)
+}
+
+/// Take, from the front of `queue`, candidates that `claim` accepts (at most [`ROUND_TAKE`]
+/// among [`ROUND_SCAN`]); the others are returned ahead of the rest of the queue. `claim`
+/// answers None for a dead candidate (dropped), `Some(None)` for one in conflict with those
+/// taken (it waits), and `Some(Some(region))` for one it takes: the vertices whose stars its
+/// judgement reads, checked at application.
+fn take_round<H: Copy>(
+    mesh: &Mesh,
+    queue: Vec<H>,
+    mut claim: impl FnMut(&Mesh, H) -> Option<Option<Vec<VertId>>>,
+) -> (Vec<(H, Vec<VertId>)>, Vec<H>) {
+    let mut queue = queue;
+    let rest = queue.split_off(queue.len().min(ROUND_SCAN));
+    let mut taken = Vec::new();
+    let mut next = Vec::new();
+    for h in queue {
+        if taken.len() == ROUND_TAKE {
+            next.push(h);
+            continue;
+        }
+        match claim(mesh, h) {
+            None => {}
+            Some(None) => next.push(h),
+            Some(Some(region)) => taken.push((h, region)),
+        }
+    }
+    next.extend(rest);
+    (taken, next)
+}
+
+/// Judge `taken` with `judge`, in parallel when there are enough; the result does not depend
+/// on the number of threads.
+fn judge_all<H: Sync, D: Send>(
+    taken: &[(H, Vec<VertId>)],
+    stats: &mut OptimizeStats,
+    judge: impl Fn(&H) -> D + Sync,
+) -> Vec<D> {
+    stats.rounds += 1;
+    if taken.len() < MIN_PARALLEL {
+        return taken.iter().map(|(h, _)| judge(h)).collect();
+    }
+    stats.parallel_rounds += 1;
+    if rayon::current_num_threads() == 1 {
+        taken.iter().map(|(h, _)| judge(h)).collect()
+    } else {
+        taken.par_iter().map(|(h, _)| judge(h)).collect()
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn smooth_pass(
+    mesh: &mut Mesh,
+    field: &mut MeshMetric,
+    model: &dyn GeometricModel,
+    rules: &Rules,
+    band: [f64; 2],
+    verts: Vec<crate::mesh::VertHandle>,
+    memory: &mut Refusals,
+    stats: &mut OptimizeStats,
+) {
+    let mut verts = verts;
+    verts.retain(|h| {
+        mesh.resolve_vert(*h)
+            .is_some_and(|v| !memory.vert_holds(mesh, v))
+    });
+    let mut taken_in = vec![0u32; mesh.vert_capacity()];
+    let mut round = 0u32;
+    let mut queue = verts;
+    while !queue.is_empty() {
+        round += 1;
+        taken_in.resize(mesh.vert_capacity(), 0);
+        // Vertices never neighbours of one another: a move changes only the tets around its
+        // vertex, which no other taken vertex's smoothing reads.
+        let (taken, next) = take_round(mesh, queue, |m, h| {
+            let v = m.resolve_vert(h)?;
+            if taken_in[v.idx()] == round {
+                return Some(None);
+            }
+            let mut region = m.vert_neighbours(v);
+            region.push(v);
+            for u in &region {
+                taken_in[u.idx()] = round;
+            }
+            Some(Some(region))
+        });
+        queue = next;
+        let found = {
+            let (m, f) = (&*mesh, &*field);
+            judge_all(&taken, stats, |h| {
+                smooth_vertex(m, f, model, h.id, band)
+                    .and_then(|c| c.assess(m, f, rules).map(|_| c))
+            })
+        };
+        let began = mesh.clock();
+        let mut stale = Vec::new();
+        for ((h, region), r) in taken.into_iter().zip(found) {
+            if !unchanged(mesh, &region, began) {
+                stale.push(h);
+                continue;
+            }
+            stats.smooth_judged += 1;
+            match r {
+                Ok(c) => {
+                    c.apply(mesh, field);
+                    stats.smoothed += 1;
+                }
+                Err(v) => {
+                    stats.vetoes.add(v);
+                    memory.refuse_vert(mesh, h.id);
+                }
+            }
+        }
+        stats.stale += stale.len();
+        stale.append(&mut queue);
+        queue = stale;
+    }
+}
+
+/// The best swap of edge `ab`, judged under `rules`: interior edges by every triangulation
+/// of their ring, edges on a model face by the half-rings within it, edges on a model edge
+/// never. None if it does not raise the worst η' of the tets it replaces.
+fn swap_of(
+    mesh: &Mesh,
+    field: &MeshMetric,
+    model: &dyn GeometricModel,
+    rules: &Rules,
+    [a, b]: [VertId; 2],
+) -> Result<Cavity, crate::cavity::Veto> {
+    if !mesh.edge_segs(a, b).is_empty() {
+        return Err(crate::cavity::Veto::Classification(
+            "an edge on a model edge is never swapped",
+        ));
+    }
+    let cavity = if mesh.edge_tris(a, b).is_empty() {
+        best_edge_swap(mesh, field, a, b)?.cavity
+    } else {
+        best_boundary_swap(mesh, field, model, a, b)?.cavity
+    };
+    cavity.assess_above(mesh, field, rules, f64::NEG_INFINITY)?;
+    Ok(cavity)
+}
+
+fn swap_pass(
+    mesh: &mut Mesh,
+    field: &mut MeshMetric,
+    model: &dyn GeometricModel,
+    rules: &Rules,
+    edges: Vec<[crate::mesh::VertHandle; 2]>,
+    memory: &mut Refusals,
+    stats: &mut OptimizeStats,
+) {
+    let mut edges = edges;
+    edges.retain(|h| {
+        let e = h.map(|x| x.id);
+        h.iter().all(|x| mesh.resolve_vert(*x).is_some()) && !memory.edge_holds(mesh, e)
+    });
+    let mut taken_in = vec![0u32; mesh.tet_capacity()];
+    let mut round = 0u32;
+    let mut queue = edges;
+    // On a mesh with slit faces a round takes one edge (shape correction's reason: the slit
+    // rule reads triangles beyond the stars).
+    let one = !mesh.slit_faces().is_empty();
+    while !queue.is_empty() {
+        round += 1;
+        taken_in.resize(mesh.tet_capacity(), 0);
+        // Edges with no tet around both: a swap changes only the tets around its edge; what
+        // it reads beyond them (the edges of its ring's vertices) is checked at application.
+        let (mut taken, mut next) = take_round(mesh, queue, |m, h| {
+            let [a, b] = [m.resolve_vert(h[0])?, m.resolve_vert(h[1])?];
+            let ring = m.edge_tets(a, b);
+            if ring.is_empty() {
+                return None;
+            }
+            if ring.iter().any(|t| taken_in[t.idx()] == round) {
+                return Some(None);
+            }
+            let mut region: Vec<VertId> = ring.iter().flat_map(|t| m.tet(*t)).collect();
+            region.sort_unstable();
+            region.dedup();
+            for t in &ring {
+                taken_in[t.idx()] = round;
+            }
+            Some(Some(region))
+        });
+        if one && taken.len() > 1 {
+            next = taken.drain(1..).map(|(h, _)| h).chain(next).collect();
+        }
+        queue = next;
+        let found = {
+            let (m, f) = (&*mesh, &*field);
+            judge_all(&taken, stats, |h| {
+                swap_of(m, f, model, rules, h.map(|x| x.id))
+            })
+        };
+        let began = mesh.clock();
+        let mut stale = Vec::new();
+        for ((h, region), r) in taken.into_iter().zip(found) {
+            if !unchanged(mesh, &region, began) {
+                stale.push(h);
+                continue;
+            }
+            stats.swap_judged += 1;
+            match r {
+                Ok(c) => {
+                    c.apply(mesh, field);
+                    stats.swaps += 1;
+                }
+                Err(v) => {
+                    stats.vetoes.add(v);
+                    memory.refuse_edge(mesh, h.map(|x| x.id));
+                }
+            }
+        }
+        stats.stale += stale.len();
+        stale.append(&mut queue);
+        queue = stale;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::fixtures;
+    use crate::metric::Isotropic;
+    use cadapt_geometry::analytic::AxisBox;
+    use glam::DVec3;
+
+    /// A Kuhn grid of the unit box with every vertex but the corners moved by up to a fifth
+    /// of the spacing (boundary vertices within their face or edge, back on the box).
+    fn jittered(n: usize) -> (Mesh, AxisBox) {
+        let model = AxisBox::unit();
+        let mut m = fixtures::kuhn_grid(n);
+        let h = 1.0 / n as f64;
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let verts: Vec<VertId> = m.verts().collect();
+        for v in verts {
+            let class = m.vert_class(v).unwrap();
+            let off = DVec3::new(next(), next(), next()) * (0.4 * h);
+            if class.dim == 0 {
+                continue;
+            }
+            let (y, p) = model.closest_point(class, m.coord(v) + off, None).unwrap();
+            m.set_coord(v, y);
+            m.set_vert_class(v, Some(class), p);
+        }
+        assert!(m.check().is_empty(), "{:?}", m.check());
+        (m, model)
+    }
+
+    fn rules() -> OptimizeRules {
+        OptimizeRules {
+            target: 0.7,
+            swap_below: 0.35,
+            passes: 2,
+            min_gain: 0.0,
+            l_cap: f64::INFINITY,
+            l_low: 0.0,
+            flat: 1e-6,
+        }
+    }
+
+    #[test]
+    fn optimization_raises_the_share_above_target_and_keeps_a_valid_mesh_on_the_cad() {
+        let (mut m, model) = jittered(8);
+        let src = Isotropic::new(0.125).unwrap();
+        let mut field = MeshMetric::new(&src, &m).unwrap();
+        let worst = |m: &Mesh, f: &MeshMetric| {
+            m.tets()
+                .map(|t| f.tet_quality(m, t))
+                .fold(f64::INFINITY, f64::min)
+        };
+        let worst0 = worst(&m, &field);
+        let l_max = |m: &Mesh, f: &MeshMetric| {
+            m.edges()
+                .into_iter()
+                .map(|[a, b]| f.length(m, a, b))
+                .fold(0.0, f64::max)
+        };
+        let rules = OptimizeRules {
+            l_cap: l_max(&m, &field).max(2f64.sqrt()),
+            ..rules()
+        };
+        let s = optimize(&mut m, &mut field, &model, &rules);
+        assert!(m.check().is_empty(), "{:?}", m.check());
+        assert!(s.swaps > 0 && s.smoothed > 0, "{s:?}");
+        assert!(s.above_target_after > s.above_target_before + 0.05, "{s:?}");
+        assert_eq!(s.above_target_after, share_above(&m, &field, 0.7));
+        assert!(
+            worst(&m, &field) >= worst0,
+            "{} < {worst0}",
+            worst(&m, &field)
+        );
+        assert!(l_max(&m, &field) <= rules.l_cap * (1.0 + 1e-12));
+        // Every boundary vertex is still on its entity of the box.
+        for v in m.verts() {
+            let class = m.vert_class(v).unwrap();
+            let (y, _) = model.closest_point(class, m.coord(v), None).unwrap();
+            assert!(y.distance(m.coord(v)) < 1e-14, "{class:?}: {}", m.coord(v));
+        }
+    }
+
+    #[test]
+    fn optimization_does_not_depend_on_the_thread_count() {
+        let src = Isotropic::new(0.1).unwrap();
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let (mut m, model) = jittered(10);
+                let mut field = MeshMetric::new(&src, &m).unwrap();
+                let s = optimize(&mut m, &mut field, &model, &rules());
+                (m, s)
+            })
+        };
+        let (a, sa) = run(1);
+        assert!(a.check().is_empty(), "{:?}", a.check());
+        assert!(sa.swaps > 10 && sa.smoothed > 100, "{sa:?}");
+        for threads in [2, 3] {
+            let (b, sb) = run(threads);
+            // Rounds big enough for the pool, or the threads had nothing to share.
+            assert!(sb.parallel_rounds > 0, "{threads} threads: {sb:?}");
+            assert_eq!(sa, sb, "{threads} threads");
+            assert_eq!(a.tet_slots(), b.tet_slots(), "{threads} threads");
+            for v in a.verts() {
+                assert_eq!(a.coord(v).to_array(), b.coord(v).to_array());
+            }
+        }
+    }
+}
