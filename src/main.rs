@@ -197,6 +197,15 @@ struct AdaptArgs {
     /// it, for speed: about 2.7× faster on the seed's 4.1, with fewer well-shaped tets].
     #[arg(long, value_name = "N")]
     final_rounds: Option<usize>,
+    /// Optimization after the closing stage (swaps and vertex smoothing of the tets below
+    /// --optimize-target and the vertices around them, in metric space): passes at most
+    /// [default 1; 0 turns it off].
+    #[arg(long, value_name = "N")]
+    optimize_passes: Option<usize>,
+    /// The η' (mean ratio cubed, eq. 10, in metric space) optimization aims for: tets below
+    /// it are improved [default 0.7, in (0, 1]].
+    #[arg(long, value_name = "Q")]
+    optimize_target: Option<f64>,
     /// Worker threads [default: all cores]. The result does not depend on it.
     #[arg(long)]
     threads: Option<usize>,
@@ -781,6 +790,15 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
     if let Some(n) = a.final_rounds {
         opts.final_rounds = n;
     }
+    if let Some(n) = a.optimize_passes {
+        opts.optimize_passes = n;
+    }
+    if let Some(q) = a.optimize_target {
+        if !(q > 0.0 && q <= 1.0) {
+            usage!("--optimize-target {q} must be in (0, 1]");
+        }
+        opts.optimize_target = q;
+    }
     let max_tets = match a.max_tets {
         Some(0) => usage!("--max-tets must be at least 1"),
         Some(n) => n,
@@ -809,6 +827,9 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
     }
     let before = (!carried.is_empty()).then(|| file.mesh.clone());
     let source = load_metric_with_model(&a.metric, &a.input.mesh, &file, Some(model.as_ref()))?;
+    for w in source.warnings() {
+        eprintln!("cadapt: warning: metric {w}");
+    }
     let mut field = MeshMetric::new(source.as_ref(), &file.mesh)?;
     check_vertex_metrics(&source.describe(), &file.mesh, field.all())?;
     let estimate = estimated_tets(&file.mesh, field.all(), opts.l_low, opts.l_up)

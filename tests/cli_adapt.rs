@@ -269,3 +269,42 @@ fn a_vtu_output_is_refused_with_a_pointer_to_vtu_and_solb_is_a_metric() {
     let faces: std::collections::BTreeSet<i32> = back.tris().map(|f| back.tri_face(f)).collect();
     assert_eq!(faces.len(), 7, "the model's seven faces, by entity tag");
 }
+
+#[test]
+fn a_wall_metric_past_the_curvature_limit_is_warned_about_and_one_within_it_is_not() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out.msh");
+    // --max-tets 10 refuses either run after the metric is loaded: the warning comes first.
+    let run = |spec: &str| {
+        cadapt(&[
+            "adapt",
+            "--model",
+            &repo("models/cube_hole/cube_hole.step"),
+            "--mesh",
+            &repo("models/cube_hole/cube_hole_coarse.msh"),
+            "--metric",
+            spec,
+            "--max-tets",
+            "10",
+            "-o",
+            out.to_str().unwrap(),
+        ])
+    };
+    // R = 0.25: κ = HT² / (2 R HN) = 0.01 / 0.0005 = 20.
+    let past = run("wall:0.001,0.1,0.05");
+    let t = text(&past);
+    assert!(
+        t.contains("warning: metric wall:0.001,0.1,0.05: past the curvature limit")
+            && t.contains("= 20.000 > 1")
+            && t.contains("HN >= 2.000e-2"),
+        "{t}"
+    );
+    // κ = 0.8.
+    let within = run("wall:0.001,0.02,0.05,0.1");
+    assert!(
+        !text(&within).contains("curvature limit"),
+        "{}",
+        text(&within)
+    );
+    assert!(!past.status.success() && !within.status.success() && !out.exists());
+}

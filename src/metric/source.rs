@@ -98,6 +98,11 @@ pub trait MetricSource: Send + Sync {
     fn new_vertex(&self, x: DVec3, parents: &[(Metric, f64)]) -> Metric;
     /// Whether the field is known everywhere (analytic) rather than only at vertices.
     fn is_analytic(&self) -> bool;
+    /// What the user should know about the field before adapting to it (a request past what
+    /// the mesh can meet, say), one sentence each; none by default.
+    fn warnings(&self) -> Vec<String> {
+        Vec::new()
+    }
 }
 
 /// An analytic field: a metric at every physical point.
@@ -106,6 +111,10 @@ pub trait AnalyticMetric: Send + Sync {
     fn at(&self, x: DVec3) -> Metric;
     /// A short description.
     fn describe(&self) -> String;
+    /// [`MetricSource::warnings`]; none by default.
+    fn warnings(&self) -> Vec<String> {
+        Vec::new()
+    }
 }
 
 impl<A: AnalyticMetric> MetricSource for A {
@@ -131,6 +140,9 @@ impl<A: AnalyticMetric> MetricSource for A {
     }
     fn is_analytic(&self) -> bool {
         true
+    }
+    fn warnings(&self) -> Vec<String> {
+        AnalyticMetric::warnings(self)
     }
 }
 

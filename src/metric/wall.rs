@@ -244,6 +244,25 @@ impl AnalyticMetric for WallMetric<'_> {
             format!("wall:{},{},{},{}", self.hn, self.ht, self.w, self.hf)
         }
     }
+    /// Past the curvature limit ([`WallMetric::curvature_ratio`] above 1) a warning that
+    /// the tets on the wall cannot be both sized and well shaped, with the `HN` that would
+    /// be within it.
+    fn warnings(&self) -> Vec<String> {
+        let k = self.curvature_ratio();
+        if k > 1.0 {
+            vec![format!(
+                "{}: past the curvature limit (HT^2 kmax / (2 HN) = {k:.3} > 1): on the most \
+                 curved wall a chord HT long leaves the wall by more than HN, so tets there \
+                 cannot be both sized and well shaped and the loop may not converge; HN >= \
+                 {:.3e} or HT <= {:.3e} is within the limit",
+                AnalyticMetric::describe(self),
+                self.hn * k,
+                self.ht / k.sqrt()
+            )]
+        } else {
+            Vec::new()
+        }
+    }
 }
 
 /// Distance from `x` to the box `[min, max]` (0 inside), model units.
