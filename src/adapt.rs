@@ -73,6 +73,10 @@ pub struct Options {
     /// Optimization after the closing stage ([`crate::optimize`]): the η' it aims for (tets
     /// below it are listed). Default 0.7.
     pub optimize_target: f64,
+    /// Only the optimization stage: no coarsening, shape correction, refinement or
+    /// snapping (the mesh keeps its vertices, and its edges whatever their lengths; the
+    /// report's `stop` is `not_run`). Default false.
+    pub optimize_only: bool,
     /// Optimization passes; 0 turns the stage off. Default 1. Measured on `iso:0.025` on the
     /// cube (2 threads; share of tets with η' ≥ 0.7, optimization's time): none 23.3 %; one
     /// pass 30.5 %, about 5 s (a third of the run); two 32.6 %, about 10 s.
@@ -131,6 +135,7 @@ impl Default for Options {
             initial_rounds: 5,
             optimize_target: 0.7,
             optimize_passes: 1,
+            optimize_only: false,
             snap: SnapOptions::default(),
         }
     }
@@ -315,6 +320,8 @@ pub enum Stop {
     /// Every edge longer than `L_up` is one whose split snapping had to undo, with its
     /// neighbourhood unchanged since: nothing left to try ([`Report::stuck_edges`]).
     Stuck,
+    /// The loop did not run ([`Options::optimize_only`]).
+    NotRun,
 }
 
 /// Iterations of the refinement loop without a new lowest `L'_max` (lower by 0.1 %) after
@@ -828,12 +835,19 @@ impl<'s> Driver<'_, '_, 's> {
     /// Optimization ([`crate::optimize`]) under the loop's rules.
     fn optimize(&mut self) {
         let o = self.opts;
+        // Alone, on a mesh the loop did not size, no new edge may be longer than the longest
+        // one already there (or than L_up): the sizes are the mesh's.
+        let l_cap = if o.optimize_only {
+            self.measure().l_max.max(o.l_up)
+        } else {
+            o.l_up
+        };
         let rules = OptimizeRules {
             target: o.optimize_target,
             swap_below: o.sliver_threshold.max(0.5 * o.optimize_target),
             passes: o.optimize_passes,
             min_gain: 0.005,
-            l_cap: o.l_up,
+            l_cap,
             l_low: o.l_low,
             flat: o.flat,
         };
@@ -914,6 +928,12 @@ pub fn adapt<R: ProgressReply>(
         ],
         ..Default::default()
     };
+    let mut report = report;
+    if opts.optimize_passes > 0 {
+        report
+            .stages_run
+            .push("optimization (edge swaps and vertex smoothing)".into());
+    }
     let mut d = Driver {
         mesh,
         model,
@@ -923,13 +943,22 @@ pub fn adapt<R: ProgressReply>(
         unsnapped: Vec::new(),
         left_alone: LeftAlone::default(),
     };
-    d.first_stage();
-    let mut measured = d.refine_loop(&mut progress)?;
-    if measured.l_max <= opts.l_up && d.report.stop == Stop::Converged {
-        d.closing_stage();
+    let measured = if opts.optimize_only {
+        d.report.stages_run = vec!["optimization (edge swaps and vertex smoothing)".into()];
+        d.report.stop = Stop::NotRun;
         d.optimize();
-        measured = d.measure();
-    }
+        d.measure()
+    } else {
+        d.first_stage();
+        let measured = d.refine_loop(&mut progress)?;
+        if measured.l_max <= opts.l_up && d.report.stop == Stop::Converged {
+            d.closing_stage();
+            d.optimize();
+            d.measure()
+        } else {
+            measured
+        }
+    };
     let mut report = std::mem::take(&mut d.report);
     // A vertex left off its entity and then removed by coarsening is no failure.
     report.snap_failures = d
@@ -944,7 +973,9 @@ pub fn adapt<R: ProgressReply>(
         .count();
     report.l_max = measured.l_max;
     report.converged = measured.l_max <= opts.l_up;
-    if report.converged {
+    if opts.optimize_only {
+        // Nothing was asked of the lengths.
+    } else if report.converged {
         report.stop = Stop::Converged;
     } else {
         report.stuck_edges = d.stuck_edges(&measured.edges);

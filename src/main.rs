@@ -206,6 +206,23 @@ struct AdaptArgs {
     /// it are improved [default 0.7, in (0, 1]].
     #[arg(long, value_name = "Q")]
     optimize_target: Option<f64>,
+    /// Only optimize: swaps and smoothing of the given mesh, no coarsening, refinement or
+    /// snapping (its vertices and their number stay; exit 0 whatever its edge lengths).
+    #[arg(long)]
+    optimize_only: bool,
+    /// Smallest desired size in any direction, model units: the metric's eigenvalues are
+    /// clamped to at most 1/hmin², at the input's vertices and at every new one.
+    #[arg(long, value_name = "H")]
+    hmin: Option<f64>,
+    /// Largest desired size in any direction, model units (eigenvalues at least 1/hmax²).
+    #[arg(long, value_name = "H")]
+    hmax: Option<f64>,
+    /// Grade the metric at the input's vertices so that sizes grow by at most this factor
+    /// per unit metric length (> 1, as MMG3D's -hgrad; Alauzet's metric-space gradation,
+    /// which only refines); new vertices then interpolate the graded field, as MMG3D
+    /// interpolates its .sol [default: no gradation].
+    #[arg(long, value_name = "B")]
+    hgrad: Option<f64>,
     /// Worker threads [default: all cores]. The result does not depend on it.
     #[arg(long)]
     threads: Option<usize>,
@@ -799,6 +816,24 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
         }
         opts.optimize_target = q;
     }
+    opts.optimize_only = a.optimize_only;
+    for (name, h) in [("--hmin", a.hmin), ("--hmax", a.hmax)] {
+        if let Some(h) = h {
+            if !(h.is_finite() && h > 0.0) {
+                usage!("{name} {h} must be a positive number of model units");
+            }
+        }
+    }
+    if let (Some(lo), Some(hi)) = (a.hmin, a.hmax) {
+        if lo >= hi {
+            usage!("--hmin {lo} must be below --hmax {hi}");
+        }
+    }
+    if let Some(b) = a.hgrad {
+        if !(b.is_finite() && b > 1.0) {
+            usage!("--hgrad {b} must be a number above 1");
+        }
+    }
     let max_tets = match a.max_tets {
         Some(0) => usage!("--max-tets must be at least 1"),
         Some(n) => n,
@@ -830,6 +865,24 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
     for w in source.warnings() {
         eprintln!("cadapt: warning: metric {w}");
     }
+    let source: Box<dyn cadapt::metric::MetricSource + '_> = if a.hmin.is_some() || a.hmax.is_some()
+    {
+        Box::new(cadapt::metric::Bounded::new(source, a.hmin, a.hmax)?)
+    } else {
+        source
+    };
+    let source: Box<dyn cadapt::metric::MetricSource + '_> = match a.hgrad {
+        Some(beta) => {
+            let (graded, changed) =
+                cadapt::metric::VertexField::graded(source.as_ref(), &file.mesh, beta)?;
+            say!(
+                "gradation --hgrad {beta}: {changed} of {} vertex metrics made finer",
+                file.mesh.n_verts()
+            );
+            Box::new(graded)
+        }
+        None => source,
+    };
     let mut field = MeshMetric::new(source.as_ref(), &file.mesh)?;
     check_vertex_metrics(&source.describe(), &file.mesh, field.all())?;
     let estimate = estimated_tets(&file.mesh, field.all(), opts.l_low, opts.l_up)
@@ -916,6 +969,7 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
             cadapt::adapt::Stop::Stuck => "NOT converged: every edge left to split is one \
                  whose new vertex could not be placed on the CAD"
                 .to_string(),
+            cadapt::adapt::Stop::NotRun => "not refined (--optimize-only)".to_string(),
         },
         r.snap_failures,
         r.times.total,
@@ -1002,12 +1056,14 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
     }
     outputs.commit()?;
     say!("wrote {}", a.output.display());
-    Ok(if r.converged && r.snap_failures == 0 {
-        ExitCode::SUCCESS
-    } else {
-        eprintln!("cadapt: warning: the adaptation did not fully succeed (see above)");
-        ExitCode::FAILURE
-    })
+    Ok(
+        if (r.converged || opts.optimize_only) && r.snap_failures == 0 {
+            ExitCode::SUCCESS
+        } else {
+            eprintln!("cadapt: warning: the adaptation did not fully succeed (see above)");
+            ExitCode::FAILURE
+        },
+    )
 }
 
 fn metric_cmd(a: &MetricArgs) -> Result<ExitCode> {

@@ -308,3 +308,130 @@ fn a_wall_metric_past_the_curvature_limit_is_warned_about_and_one_within_it_is_n
     );
     assert!(!past.status.success() && !within.status.success() && !out.exists());
 }
+
+/// `adapt` of `models/cube_hole/MESH.msh` to `spec` with `extra` options: the exit status,
+/// the report and the printed text.
+fn adapt_report(mesh: &str, spec: &str, extra: &[&str]) -> (bool, serde_json::Value, String) {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out.msh");
+    let rep = dir.path().join("r.json");
+    let mesh = repo(&format!("models/cube_hole/{mesh}.msh"));
+    let mut args = vec![
+        "adapt",
+        "--model",
+        "",
+        "--mesh",
+        &mesh,
+        "--metric",
+        spec,
+        "-o",
+        out.to_str().unwrap(),
+        "--report",
+        rep.to_str().unwrap(),
+    ];
+    let model = repo("models/cube_hole/cube_hole.step");
+    args[2] = &model;
+    args.extend_from_slice(extra);
+    let o = cadapt(&args);
+    let r = std::fs::read_to_string(&rep)
+        .map(|s| serde_json::from_str(&s).unwrap())
+        .unwrap_or(serde_json::Value::Null);
+    (o.status.success(), r, text(&o))
+}
+
+fn tets(r: &serde_json::Value) -> u64 {
+    r["output"]["tets"].as_u64().unwrap()
+}
+
+#[test]
+fn hmin_and_hmax_bound_the_sizes_of_any_metric() {
+    let (ok, plain, t) = adapt_report("cube_hole_coarse", "iso:0.1", &[]);
+    assert!(ok, "{t}");
+    // --hmin 0.2 makes iso:0.1 iso:0.2: about 8× fewer tets.
+    let (ok, min, t) = adapt_report("cube_hole_coarse", "iso:0.1", &["--hmin", "0.2"]);
+    assert!(ok, "{t}");
+    assert!(
+        tets(&min) * 4 < tets(&plain),
+        "{} vs {}",
+        tets(&min),
+        tets(&plain)
+    );
+    assert_eq!(min["metric"], "iso:0.1 --hmin 0.2");
+    let (ok, iso2, _) = adapt_report("cube_hole_coarse", "iso:0.2", &[]);
+    assert!(ok);
+    let ratio = tets(&min) as f64 / tets(&iso2) as f64;
+    assert!((0.8..1.25).contains(&ratio), "{ratio}");
+    // --hmax 0.1 makes iso:0.2 iso:0.1, and the output's edges are in the band of the bounded
+    // metric.
+    let (ok, max, t) = adapt_report("cube_hole_coarse", "iso:0.2", &["--hmax", "0.1"]);
+    assert!(ok, "{t}");
+    assert!(
+        tets(&max) > 4 * tets(&iso2),
+        "{} vs {}",
+        tets(&max),
+        tets(&iso2)
+    );
+    assert!(max["output"]["length"]["max"].as_f64().unwrap() <= 2f64.sqrt());
+    // Bounds that cannot hold are usage errors.
+    let (ok, _, t) = adapt_report(
+        "cube_hole_coarse",
+        "iso:0.2",
+        &["--hmin", "0.3", "--hmax", "0.1"],
+    );
+    assert!(
+        !ok && t.contains("--hmin 0.3 must be below --hmax 0.1"),
+        "{t}"
+    );
+}
+
+#[test]
+fn hgrad_grades_the_input_metric_and_refines_away_from_the_wall() {
+    let spec = "wall:0.005,0.1,0.05";
+    let (ok, plain, t) = adapt_report("cube_hole_coarse", spec, &[]);
+    assert!(ok, "{t}");
+    let (ok, graded, t) = adapt_report("cube_hole_coarse", spec, &["--hgrad", "1.3"]);
+    assert!(ok, "{t}");
+    let changed: usize = t
+        .split("gradation --hgrad 1.3: ")
+        .nth(1)
+        .and_then(|s| s.split_whitespace().next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{t}"));
+    assert!(changed > 0, "{t}");
+    assert_eq!(graded["metric"], format!("{spec} --hgrad 1.3"));
+    // Gradation only refines: the sizes away from the wall shrink towards it.
+    assert!(
+        tets(&graded) > tets(&plain),
+        "{} vs {}",
+        tets(&graded),
+        tets(&plain)
+    );
+    let (ok, _, t) = adapt_report("cube_hole_coarse", spec, &["--hgrad", "1"]);
+    assert!(
+        !ok && t.contains("--hgrad 1 must be a number above 1"),
+        "{t}"
+    );
+}
+
+#[test]
+fn optimize_only_keeps_the_vertices_and_raises_the_shapes() {
+    let (ok, r, t) = adapt_report("cube_hole", "iso:0.1", &["--optimize-only"]);
+    assert!(ok, "{t}");
+    assert_eq!(r["stop"], "not_run");
+    assert_eq!(r["input"]["vertices"], r["output"]["vertices"]);
+    assert_eq!(r["operations"]["edge_splits"], 0);
+    assert_eq!(r["operations"]["edge_collapses"], 0);
+    let o = &r["optimization"];
+    let (before, after) = (
+        o["above_target_before"].as_f64().unwrap(),
+        o["above_target_after"].as_f64().unwrap(),
+    );
+    assert!(after > before && o["smoothed"].as_u64().unwrap() > 0, "{o}");
+    let q = |s: &str| r[s]["quality"]["min"].as_f64().unwrap();
+    assert!(
+        q("output") >= q("input"),
+        "{} < {}",
+        q("output"),
+        q("input")
+    );
+}

@@ -90,7 +90,7 @@ CASES = {
     },
 }
 DEFAULT_CASES = "shock,plane,wall,iso"
-STAGES = ("mark", "coarsen", "shape", "refine", "snap")
+STAGES = ("mark", "coarsen", "shape", "refine", "snap", "optimize")
 
 
 def log(msg):

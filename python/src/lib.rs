@@ -585,7 +585,8 @@ impl PyReport {
     fn snap_failures(&self) -> usize {
         self.snap_failures
     }
-    /// Why the loop ended: converged, stalled, iteration_cap or no_progress.
+    /// Why the loop ended: converged, stalled, stuck, iteration_cap, no_progress or
+    /// not_run (optimize_only).
     #[getter]
     fn stop(&self) -> &str {
         &self.stop
@@ -746,6 +747,9 @@ struct AdaptArgs {
     alpha: Option<f64>,
     max_iterations: Option<usize>,
     final_rounds: Option<usize>,
+    optimize_passes: Option<usize>,
+    optimize_target: Option<f64>,
+    optimize_only: Option<bool>,
     threads: Option<usize>,
     tol: Option<f64>,
     max_tets: Option<u64>,
@@ -758,6 +762,9 @@ const ADAPT_OPTIONS: &[&str] = &[
     "alpha",
     "max_iterations",
     "final_rounds",
+    "optimize_passes",
+    "optimize_target",
+    "optimize_only",
     "threads",
     "tol",
     "max_tets",
@@ -775,6 +782,9 @@ fn adapt_args(options: Option<&Bound<'_, PyDict>>) -> PyResult<AdaptArgs> {
             "alpha" => a.alpha = v.extract().map_err(bad)?,
             "max_iterations" => a.max_iterations = v.extract().map_err(bad)?,
             "final_rounds" => a.final_rounds = v.extract().map_err(bad)?,
+            "optimize_passes" => a.optimize_passes = v.extract().map_err(bad)?,
+            "optimize_target" => a.optimize_target = v.extract().map_err(bad)?,
+            "optimize_only" => a.optimize_only = v.extract().map_err(bad)?,
             "threads" => a.threads = v.extract().map_err(bad)?,
             "tol" => a.tol = v.extract().map_err(bad)?,
             "max_tets" => a.max_tets = v.extract().map_err(bad)?,
@@ -989,6 +999,18 @@ fn adapt(
     if let Some(n) = a.final_rounds {
         opts.final_rounds = n;
     }
+    if let Some(n) = a.optimize_passes {
+        opts.optimize_passes = n;
+    }
+    if let Some(q) = a.optimize_target {
+        if !(q > 0.0 && q <= 1.0) {
+            return Err(UsageError::new_err(format!(
+                "optimize_target {q} must be in (0, 1]"
+            )));
+        }
+        opts.optimize_target = q;
+    }
+    opts.optimize_only = a.optimize_only.unwrap_or(false);
     let max_tets = match a.max_tets {
         Some(0) => return Err(UsageError::new_err("max_tets must be at least 1")),
         Some(n) => n,

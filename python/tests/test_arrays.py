@@ -80,3 +80,21 @@ def test_adapt_arrays_in_and_out(cube_model):
     on_face = ent[:, 0] == 2
     assert np.isfinite(out.vertex_params[on_face]).all()
     assert np.isnan(out.vertex_params[ent[:, 0] == 3]).all()
+
+
+def test_optimize_only_keeps_the_vertices_and_the_options_are_checked(cube_model):
+    pts, tets = cube_grid(4)
+    # Jitter the interior points so that there is shape to gain.
+    rng = np.random.default_rng(7)
+    inner = np.all((pts > 1e-9) & (pts < 1 - 1e-9), axis=1)
+    pts = pts.copy()
+    pts[inner] += rng.uniform(-0.05, 0.05, size=(inner.sum(), 3))
+    mesh = cadapt.Mesh(pts, tets)
+    out, report = cadapt.adapt(cube_model, mesh, "iso:0.25", optimize_only=True)
+    d = report.to_dict()
+    assert report.stop == "not_run" and out.n_vertices == len(pts)
+    o = d["optimization"]
+    assert o["above_target_after"] > o["above_target_before"], o
+    assert cadapt.check(cube_model, out) == []
+    with pytest.raises(cadapt.UsageError, match="optimize_target 2"):
+        cadapt.adapt(cube_model, mesh, "iso:0.25", optimize_target=2.0)

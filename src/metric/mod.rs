@@ -1,7 +1,8 @@
 //! The metric field (seed section 2; DESIGN section 6): SPD tensors, edge length in metric
 //! space (eqs. 5-6), the metric mid-point (eq. 16), interpolation and intersection, and the
-//! sources a field comes from.
+//! sources a field comes from, bounded (`Bounded`) or graded (`VertexField::graded`) on request.
 
+mod bounded;
 mod length;
 mod load;
 mod source;
@@ -9,6 +10,7 @@ mod state;
 mod tensor;
 mod wall;
 
+pub use bounded::Bounded;
 pub use length::{edge_length, edge_length_quadrature, metric_midpoint, midpoint_parameter};
 pub use load::{load_metric, load_metric_with_model, LoadError};
 pub use source::{

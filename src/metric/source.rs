@@ -294,6 +294,37 @@ impl VertexField {
         }
         Ok(VertexField { origin, values })
     }
+    /// `source`'s metrics at `mesh`'s vertices graded over its edges with growth `beta`
+    /// (> 1: the largest size ratio per unit metric length, as MMG3D's `-hgrad`; Alauzet's
+    /// metric-space gradation, [`crate::solution::gradation::grade`], which only refines), as
+    /// a discrete field: new vertices interpolate it, as MMG3D interpolates its `.sol`.
+    /// Returns the field and the number of vertices whose metric the gradation made finer.
+    pub fn graded(
+        source: &dyn MetricSource,
+        mesh: &Mesh,
+        beta: f64,
+    ) -> Result<(Self, usize), SourceError> {
+        if !(beta.is_finite() && beta > 1.0) {
+            return Err(SourceError::BadSpec {
+                spec: source.describe(),
+                why: format!("--hgrad {beta} must be a number above 1"),
+            });
+        }
+        if mesh.n_verts() != mesh.vert_capacity() {
+            return Err(SourceError::CountMismatch {
+                origin: source.describe(),
+                found: mesh.n_verts(),
+                expected: mesh.vert_capacity(),
+            });
+        }
+        let mut values = source.vertex_metrics(mesh)?;
+        let before = values.clone();
+        crate::solution::gradation::grade(mesh, &mut values, beta);
+        let changed = before.iter().zip(&values).filter(|(a, b)| a != b).count();
+        let origin = format!("{} --hgrad {beta}", source.describe());
+        Ok((VertexField { origin, values }, changed))
+    }
+
     /// A field of isotropic sizes `h` (model units) in vertex order, each checked in
     /// [`SIZE_RANGE`].
     pub fn from_sizes(origin: impl Into<String>, sizes: &[f64]) -> Result<Self, SourceError> {

@@ -54,7 +54,7 @@ impl MetricEigen {
         self.values.map(|l| 1.0 / l.sqrt())
     }
     /// Rebuild the tensor from eigenpairs with eigenvalues transformed by `f`.
-    fn rebuild(&self, f: impl Fn(f64) -> f64) -> Metric {
+    pub(crate) fn rebuild(&self, f: impl Fn(f64) -> f64) -> Metric {
         let mut m = Matrix3::zeros();
         for i in 0..3 {
             let v = Vector3::new(self.vectors[i].x, self.vectors[i].y, self.vectors[i].z);
