@@ -446,12 +446,18 @@ fn select_shorter(
 /// Edges left alone by the refinement: a split of each was undone (snapping could not place
 /// its new vertex on the CAD and removed it). An edge is left alone while no tet around
 /// either end has changed since ([`Mesh::star_stamp`]): refining its neighbourhood, which
-/// the other edges' splits do, gives snapping room, and the edge is then tried again.
+/// the other edges' splits do, gives snapping room, and the edge is then tried again. After
+/// [`LEFT_ALONE_TRIES`] splits in vain it is left alone for the rest of the run (while both
+/// ends live): two such edges near one another otherwise take turns, each one's undone split
+/// changing the other's star, one split per iteration until the loop stops making progress.
 #[derive(Default)]
 struct LeftAlone {
-    /// (ends, their births, the clock when the split was undone).
-    edges: HashMap<[VertId; 2], ([u64; 2], u64)>,
+    /// (ends, their births, the clock when the split was last undone, splits undone).
+    edges: HashMap<[VertId; 2], ([u64; 2], u64, u32)>,
 }
+
+/// Splits of one edge undone by snapping after which it is left alone for good.
+pub const LEFT_ALONE_TRIES: u32 = 3;
 
 impl LeftAlone {
     fn key(a: VertId, b: VertId) -> [VertId; 2] {
@@ -467,7 +473,11 @@ impl LeftAlone {
         if mesh.is_vert_alive(a) && mesh.is_vert_alive(b) {
             let k = Self::key(a, b);
             let births = k.map(|v| mesh.vert_birth(v));
-            self.edges.insert(k, (births, mesh.clock()));
+            let tries = match self.edges.get(&k) {
+                Some((b0, _, n)) if *b0 == births => n + 1,
+                _ => 1,
+            };
+            self.edges.insert(k, (births, mesh.clock(), tries));
         }
     }
 
@@ -477,11 +487,11 @@ impl LeftAlone {
             return false;
         }
         let k = Self::key(a, b);
-        self.edges.get(&k).is_some_and(|(births, at)| {
+        self.edges.get(&k).is_some_and(|(births, at, tries)| {
             k.iter().zip(births).all(|(v, birth)| {
                 mesh.is_vert_alive(*v)
                     && mesh.vert_birth(*v) == *birth
-                    && mesh.star_stamp(*v) <= *at
+                    && (*tries >= LEFT_ALONE_TRIES || mesh.star_stamp(*v) <= *at)
             })
         })
     }
@@ -988,6 +998,31 @@ pub fn adapt<R: ProgressReply>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_edge_split_in_vain_three_times_is_left_alone_for_good() {
+        let mut m = crate::mesh::fixtures::kuhn_grid(2);
+        let [a, b] = m.edges()[0];
+        let t = m.vert_tets(a)[0];
+        let mut left = LeftAlone::default();
+        assert!(!left.holds(&m, a, b));
+        left.add(&m, a, b);
+        assert!(left.holds(&m, a, b) && left.holds(&m, b, a));
+        // A tet around an end changes: the edge is tried again.
+        m.renew_tet(t);
+        assert!(!left.holds(&m, a, b));
+        for _ in 1..LEFT_ALONE_TRIES {
+            left.add(&m, a, b);
+        }
+        m.renew_tet(t);
+        assert!(
+            left.holds(&m, a, b),
+            "left alone after {LEFT_ALONE_TRIES} tries"
+        );
+        // An edge never split in vain is not.
+        let c = m.tet(t).into_iter().find(|v| *v != a && *v != b).unwrap();
+        assert!(!left.holds(&m, a, c));
+    }
 
     #[test]
     fn options_follow_eq7_and_validate_alpha() {
