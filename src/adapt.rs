@@ -537,10 +537,15 @@ impl<'s> Driver<'_, '_, 's> {
         out
     }
 
-    /// Every edge measured in metric space (Fig. 6 lines 7 and 15).
+    /// Every edge measured in metric space (Fig. 6 lines 7 and 15), but those touching a
+    /// required model entity ([`Mesh::edge_touches_required`]): they are kept as they are,
+    /// so the loop neither marks them nor waits for them.
     fn measure(&mut self) -> Measured {
         self.timed(Stage::Mark, |d| {
-            let edges = measure_edges(d.mesh, d.field);
+            let mut edges = measure_edges(d.mesh, d.field);
+            if !d.mesh.required().is_empty() {
+                edges.retain(|(e, _)| !d.mesh.edge_touches_required(e[0], e[1]));
+            }
             let l_max = max_length(&edges);
             let l_max_free = if d.left_alone.edges.is_empty() {
                 l_max

@@ -93,6 +93,9 @@ pub struct Evaluation {
     pub min_length: f64,
     /// Whether every new cell's vertices lie in the closure of its entity (Fig. 14).
     pub classification_ok: bool,
+    /// Whether the cavity leaves the mesh of every required model entity as it is
+    /// ([`Mesh::required`]).
+    pub required_ok: bool,
     /// Whether the two sides of every slit face stay apart (see [`Cavity::keeps_slits`]);
     /// true on a mesh without slit faces.
     pub slit_ok: bool,
@@ -102,7 +105,7 @@ impl Evaluation {
     /// Whether applying leaves no inverted or flat tet, a valid classification and every
     /// slit open.
     pub fn is_valid(&self) -> bool {
-        self.min_volume > 0.0 && self.classification_ok && self.slit_ok
+        self.min_volume > 0.0 && self.classification_ok && self.required_ok && self.slit_ok
     }
 }
 
@@ -144,6 +147,10 @@ impl std::fmt::Display for Veto {
 
 /// The reason [`Evaluation::judge`] gives for a cavity that fails [`Cavity::keeps_slits`].
 pub const SEWS_SLIT: &str = "a new cell would join the two sides of a slit face";
+
+/// The veto of a cavity that would change the mesh of a required model entity
+/// ([`Mesh::required`], `adapt --required`).
+pub const CHANGES_REQUIRED: &str = "the mesh of a required model entity is kept as it is";
 
 /// Refusals counted by reason.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
@@ -253,6 +260,9 @@ impl Evaluation {
     pub fn judge(&self, rules: &Rules) -> Result<(), Veto> {
         if !self.classification_ok {
             return Err(Veto::Classification("a new cell leaves its model entity"));
+        }
+        if !self.required_ok {
+            return Err(Veto::Classification(CHANGES_REQUIRED));
         }
         if !self.slit_ok {
             return Err(Veto::Topology(SEWS_SLIT));
@@ -500,6 +510,7 @@ impl Cavity {
             max_length: 0.0,
             min_length: f64::INFINITY,
             classification_ok: true,
+            required_ok: self.keeps_required(mesh),
             slit_ok: self.keeps_slits(mesh),
         };
         // Under rules, a fault of classification or slits is named before any other, as
@@ -697,11 +708,49 @@ impl Cavity {
     fn first_fault(&self, mesh: &Mesh, e: &Evaluation) -> Option<Veto> {
         if !self.classification_ok(mesh) {
             Some(Veto::Classification("a new cell leaves its model entity"))
+        } else if !e.required_ok {
+            Some(Veto::Classification(CHANGES_REQUIRED))
         } else if !e.slit_ok {
             Some(Veto::Topology(SEWS_SLIT))
         } else {
             None
         }
+    }
+
+    /// Whether the cavity leaves the cells of every required model entity
+    /// ([`Mesh::required`]) as they are: it removes no tet of a required region, no triangle
+    /// of a required face, no segment of a required edge, and moves or removes no vertex
+    /// classified on a required entity or holding a triangle or segment of one. O(cells of
+    /// the cavity); true at once without required entities.
+    pub fn keeps_required(&self, mesh: &Mesh) -> bool {
+        if mesh.required().is_empty() {
+            return true;
+        }
+        let req = |e: GeomEntity| mesh.is_required(e);
+        let vertex_free = |v: VertId| {
+            mesh.vert_class(v).is_none_or(|c| !req(c))
+                && mesh
+                    .vert_tris(v)
+                    .iter()
+                    .all(|f| !req(GeomEntity::face(mesh.tri_face(*f))))
+                && mesh
+                    .vert_segs(v)
+                    .iter()
+                    .all(|g| !req(GeomEntity::edge(mesh.seg_edge(*g))))
+        };
+        self.remove_tets
+            .iter()
+            .all(|t| !req(GeomEntity::region(mesh.tet_region(*t))))
+            && self
+                .remove_tris
+                .iter()
+                .all(|f| !req(GeomEntity::face(mesh.tri_face(*f))))
+            && self
+                .remove_segs
+                .iter()
+                .all(|g| !req(GeomEntity::edge(mesh.seg_edge(*g))))
+            && self.move_verts.iter().all(|m| vertex_free(m.vert))
+            && self.remove_verts.iter().all(|v| vertex_free(*v))
     }
 
     /// Whether the cavity keeps every slit face of `mesh` open (see `mesh::slit`): each new
@@ -1137,6 +1186,7 @@ mod tests {
             max_length: 1.0,
             min_length: 1.0,
             classification_ok: true,
+            required_ok: true,
             slit_ok: true,
         };
         for quality in [

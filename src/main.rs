@@ -88,7 +88,7 @@ enum Command {
     Check(CheckArgs),
     /// Adapt a mesh of a CAD model to a metric (seed Fig. 6), snapping new boundary
     /// vertices onto the CAD.
-    Adapt(AdaptArgs),
+    Adapt(Box<AdaptArgs>),
     /// Build a metric from solution fields: Hessian recovery, Lp error equidistribution for
     /// a target number of tets or an error, size and anisotropy bounds, gradation.
     Metric(MetricArgs),
@@ -223,6 +223,12 @@ struct AdaptArgs {
     /// interpolates its .sol [default: no gradation].
     #[arg(long, value_name = "B")]
     hgrad: Option<f64>,
+    /// Model entities whose mesh is kept as it is, comma-separated: `face:N`, `edge:N`,
+    /// `region:N` (or `vertex:N`) by the CAD's tags, or the name of a physical group (all
+    /// its entities). Their tets, triangles, segments and vertices are not split,
+    /// collapsed, swapped or moved, and the loop does not wait for their edges.
+    #[arg(long, value_name = "LIST")]
+    required: Option<String>,
     /// Worker threads [default: all cores]. The result does not depend on it.
     #[arg(long)]
     threads: Option<usize>,
@@ -796,6 +802,63 @@ fn check_cmd(a: &CheckArgs) -> Result<ExitCode> {
     })
 }
 
+/// The entities `--required LIST` names: `face:N`, `edge:N`, `region:N`, `vertex:N` (also
+/// `solid:N`), each checked in `model`, or names of the mesh's physical groups.
+fn parse_required(
+    list: &str,
+    model: &dyn GeometricModel,
+    mesh: &Mesh,
+) -> Result<Vec<cadapt::geometry::GeomEntity>> {
+    use cadapt::geometry::GeomEntity;
+    let mut out = Vec::new();
+    for token in list.split(',').map(str::trim).filter(|t| !t.is_empty()) {
+        let by_kind = token.split_once(':').and_then(|(kind, tag)| {
+            let dim = match kind {
+                "vertex" => 0,
+                "edge" => 1,
+                "face" => 2,
+                "region" | "solid" => 3,
+                _ => return None,
+            };
+            Some((dim, tag.trim().parse::<i32>().ok()))
+        });
+        match by_kind {
+            Some((dim, Some(tag))) => {
+                let e = GeomEntity { dim, tag };
+                if !model.find(e) {
+                    anyhow::bail!("--required {token}: the model has no such entity");
+                }
+                out.push(e);
+            }
+            Some((_, None)) => anyhow::bail!("--required {token}: the tag is not an integer"),
+            None => {
+                let groups: Vec<_> = mesh
+                    .physical
+                    .all()
+                    .iter()
+                    .filter(|g| g.name == token)
+                    .collect();
+                if groups.is_empty() {
+                    anyhow::bail!(
+                        "--required {token}: neither face:N, edge:N, region:N, vertex:N nor \
+                         the name of one of the mesh's physical groups"
+                    );
+                }
+                for g in groups {
+                    out.extend(g.entities.iter().map(|t| GeomEntity {
+                        dim: g.dim,
+                        tag: *t,
+                    }));
+                }
+            }
+        }
+    }
+    if out.is_empty() {
+        anyhow::bail!("--required names no entity");
+    }
+    Ok(out)
+}
+
 fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
     let mut opts = Options::new(a.l_up, a.l_low, a.alpha).map_err(|e| UsageError(e.to_string()))?;
     if let Some(n) = a.max_iterations {
@@ -855,6 +918,22 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
     let (model, mut file, report) = load_and_classify(&a.input, true)?;
     if let Some(r) = &report {
         print_classify_report(r)?;
+    }
+    if let Some(list) = &a.required {
+        let required = parse_required(list, model.as_ref(), &file.mesh)?;
+        file.mesh.set_required(&required);
+        say!(
+            "required (kept as they are): {}",
+            required
+                .iter()
+                .map(|e| format!(
+                    "{} {}",
+                    ["vertex", "edge", "face", "region"][e.dim as usize],
+                    e.tag
+                ))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
     }
     let mut carried = Vec::new();
     for f in &a.field {

@@ -146,7 +146,8 @@ fn longest_edges(mesh: &Mesh, field: &MeshMetric, t: TetId) -> Vec<[VertId; 2]> 
         .collect()
 }
 
-/// Edges per listed tet whose swap is tried ([`longest_edges`]).
+/// Edges per listed tet whose swap is tried: its longest in metric space (a sliver's two
+/// nearly crossing edges and a cap's base are among them).
 pub const SWAP_EDGES_PER_TET: usize = 3;
 
 /// Optimize `mesh` under `rules` (see the module documentation). Every applied change keeps

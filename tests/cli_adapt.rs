@@ -435,3 +435,86 @@ fn optimize_only_keeps_the_vertices_and_raises_the_shapes() {
         q("input")
     );
 }
+
+/// The triangles of `mesh` on model face `face`, each as its sorted vertex coordinates.
+fn face_triangles(mesh: &cadapt::mesh::Mesh, face: i32) -> Vec<[[u64; 3]; 3]> {
+    let mut out: Vec<[[u64; 3]; 3]> = mesh
+        .tris()
+        .filter(|f| mesh.tri_face(*f) == face)
+        .map(|f| {
+            let mut p = mesh
+                .tri(f)
+                .map(|v| mesh.coord(v).to_array().map(f64::to_bits));
+            p.sort_unstable();
+            p
+        })
+        .collect();
+    out.sort_unstable();
+    out
+}
+
+#[test]
+fn required_faces_keep_their_mesh_while_the_rest_is_adapted() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out.msh");
+    let mesh = repo("models/cube_hole/cube_hole_coarse.msh");
+    let o = cadapt(&[
+        "adapt",
+        "--model",
+        &repo("models/cube_hole/cube_hole.step"),
+        "--mesh",
+        &mesh,
+        "--metric",
+        "iso:0.08",
+        "--required",
+        "face:1, face:7",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("required (kept as they are): face 1, face 7"));
+    let before = cadapt::io::read_mesh(Path::new(&mesh)).unwrap().mesh;
+    let after = cadapt::io::read_mesh(&out).unwrap().mesh;
+    for face in [1, 7] {
+        let (b, a) = (face_triangles(&before, face), face_triangles(&after, face));
+        assert!(!b.is_empty());
+        assert_eq!(a, b, "face {face} changed");
+    }
+    // The other faces were refined.
+    let other = |m: &cadapt::mesh::Mesh| (2..=6).map(|f| face_triangles(m, f).len()).sum::<usize>();
+    assert!(
+        other(&after) > 3 * other(&before),
+        "{} vs {}",
+        other(&after),
+        other(&before)
+    );
+    assert!(after.n_tets() > 5 * before.n_tets());
+    // Entities the model lacks, and names that are no group, are refused.
+    for (bad, want) in [
+        (
+            "face:99",
+            "--required face:99: the model has no such entity",
+        ),
+        ("face:x", "--required face:x: the tag is not an integer"),
+        ("inlet", "--required inlet: neither face:N"),
+    ] {
+        let o = cadapt(&[
+            "adapt",
+            "--model",
+            &repo("models/cube_hole/cube_hole.step"),
+            "--mesh",
+            &mesh,
+            "--metric",
+            "iso:0.08",
+            "--required",
+            bad,
+            "-o",
+            out.to_str().unwrap(),
+        ]);
+        assert!(
+            !o.status.success() && text(&o).contains(want),
+            "{}",
+            text(&o)
+        );
+    }
+}

@@ -96,6 +96,10 @@ pub struct Mesh {
     /// from the mesh file. Kept by adaptation; carried onto the new entities by
     /// classification; left alone by [`Mesh::clear_classification`].
     pub physical: PhysicalGroups,
+
+    /// Model entities whose cells adaptation keeps as they are (sorted, deduplicated):
+    /// see [`Mesh::set_required`].
+    required: Vec<GeomEntity>,
 }
 
 /// A vertex id pinned to one life of its slot: after the vertex is removed and the free list
@@ -453,6 +457,54 @@ impl Mesh {
         }
         self.n_tets += 1;
         t
+    }
+
+    /// Mark the model entities whose mesh every modification keeps as it is (`adapt
+    /// --required`, MMG3D's required entities): the tets of a required region, the triangles
+    /// of a required face and the segments of a required edge are never removed, and no
+    /// vertex on them moves or goes ([`crate::cavity::Cavity::keeps_required`]); an edge
+    /// touching one is never split ([`Mesh::edge_touches_required`]). Entity tags are the
+    /// mesh's classification's: set them after classifying.
+    pub fn set_required(&mut self, entities: &[GeomEntity]) {
+        let mut r = entities.to_vec();
+        r.sort_unstable();
+        r.dedup();
+        self.required = r;
+    }
+
+    /// The required model entities, sorted ([`Mesh::set_required`]).
+    pub fn required(&self) -> &[GeomEntity] {
+        &self.required
+    }
+
+    /// Whether model entity `e` is required. O(log required).
+    pub fn is_required(&self, e: GeomEntity) -> bool {
+        !self.required.is_empty() && self.required.binary_search(&e).is_ok()
+    }
+
+    /// Whether a split of edge `ab` would change the mesh of a required entity: a tet
+    /// around it in a required region, a triangle on it in a required face, a segment on it
+    /// in a required edge, or an end classified on a required entity. O(local); false at
+    /// once without required entities.
+    pub fn edge_touches_required(&self, a: VertId, b: VertId) -> bool {
+        if self.required.is_empty() {
+            return false;
+        }
+        [a, b]
+            .iter()
+            .any(|v| self.vert_class(*v).is_some_and(|c| self.is_required(c)))
+            || self
+                .edge_tets(a, b)
+                .iter()
+                .any(|t| self.is_required(GeomEntity::region(self.tet_region(*t))))
+            || self
+                .edge_tris(a, b)
+                .iter()
+                .any(|f| self.is_required(GeomEntity::face(self.tri_face(*f))))
+            || self
+                .edge_segs(a, b)
+                .iter()
+                .any(|g| self.is_required(GeomEntity::edge(self.seg_edge(*g))))
     }
 
     /// Make live tet `t` anew in its own slot, over the same vertices: a new birth (so its old
