@@ -49,6 +49,9 @@ macro_rules! say {
 }
 
 fn emit(args: fmt::Arguments) -> Result<()> {
+    if verbosity() == 0 {
+        return Ok(());
+    }
     let mut out = std::io::stdout().lock();
     match out.write_fmt(args).and_then(|()| out.flush()) {
         Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
@@ -74,6 +77,24 @@ fn emit(args: fmt::Arguments) -> Result<()> {
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// Print nothing on standard output (errors and warnings still go to standard error);
+    /// the same as -v 0.
+    #[arg(long, global = true)]
+    quiet: bool,
+    /// How much to print: 0 nothing on standard output, 1 the summaries (default), 2 also
+    /// `adapt`'s progress as a plain line per iteration on standard error, with or without
+    /// a terminal.
+    #[arg(short = 'v', long = "verbose", value_name = "N", global = true)]
+    verbosity: Option<u8>,
+}
+
+/// The process's verbosity, set once from the command line before any command runs (0:
+/// nothing on standard output; 1: summaries; 2: progress lines too). The one process-wide
+/// setting of the binary; the library has none.
+static VERBOSITY: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(1);
+
+fn verbosity() -> u8 {
+    VERBOSITY.load(std::sync::atomic::Ordering::Relaxed)
 }
 
 #[derive(Subcommand)]
@@ -979,11 +1000,18 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
             }
         );
     }
-    let tty = std::io::stderr().is_terminal();
+    // A live line on a terminal; with -v 2 a plain line per iteration, terminal or not.
+    let lines = verbosity() >= 2;
+    let tty = !lines && verbosity() >= 1 && std::io::stderr().is_terminal();
     let r = adapt(&mut file.mesh, model.as_ref(), &mut field, &opts, |it| {
         if tty {
             eprint!(
                 "\riteration {:>2}: L'max {:>9.3} -> split {:>8} edges, {:>9} tets",
+                it.iteration, it.l_max, it.splits, it.tets
+            );
+        } else if lines {
+            eprintln!(
+                "cadapt: iteration {}: L'max {:.3}, split {} edges, {} tets",
                 it.iteration, it.l_max, it.splits, it.tets
             );
         }
@@ -1287,6 +1315,19 @@ fn run(cli: &Cli) -> Result<ExitCode> {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    let level = match (cli.quiet, cli.verbosity) {
+        (true, Some(n)) if n > 0 => {
+            eprintln!("cadapt: error: --quiet and -v {n} contradict each other");
+            return ExitCode::from(2);
+        }
+        (true, _) => 0,
+        (false, Some(n)) if n > 2 => {
+            eprintln!("cadapt: error: -v {n}: the verbosity is 0, 1 or 2");
+            return ExitCode::from(2);
+        }
+        (false, n) => n.unwrap_or(1),
+    };
+    VERBOSITY.store(level, std::sync::atomic::Ordering::Relaxed);
     // A panic is a bug in cadapt, never the user's fault: report it as such, without the
     // default hook's backtrace noise, and exit non-zero.
     std::panic::set_hook(Box::new(|info| {

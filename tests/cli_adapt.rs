@@ -518,3 +518,53 @@ fn required_faces_keep_their_mesh_while_the_rest_is_adapted() {
         );
     }
 }
+
+#[test]
+fn quiet_prints_nothing_and_v2_prints_a_line_per_iteration() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out.msh");
+    let run = |extra: &[&str]| {
+        let mesh = repo("models/cube_hole/cube_hole_coarse.msh");
+        let model = repo("models/cube_hole/cube_hole.step");
+        let mut args = vec![
+            "adapt",
+            "--model",
+            &model,
+            "--mesh",
+            &mesh,
+            "--metric",
+            "iso:0.15",
+            "-o",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        cadapt(&args)
+    };
+    let loud = run(&[]);
+    assert!(loud.status.success() && !loud.stdout.is_empty());
+    for quiet in [&["--quiet"][..], &["-v", "0"]] {
+        let o = run(quiet);
+        assert!(
+            o.status.success() && o.stdout.is_empty(),
+            "{quiet:?}: {}",
+            text(&o)
+        );
+        assert!(out.exists());
+    }
+    let o = run(&["-v", "2"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    let lines = err
+        .lines()
+        .filter(|l| l.starts_with("cadapt: iteration "))
+        .count();
+    let r = run(&["--report", dir.path().join("r.json").to_str().unwrap()]);
+    assert!(r.status.success());
+    let rep: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("r.json")).unwrap()).unwrap();
+    assert_eq!(lines, rep["iterations"].as_array().unwrap().len(), "{err}");
+    assert!(lines > 0);
+    for bad in [&["--quiet", "-v", "1"][..], &["-v", "3"]] {
+        let o = run(bad);
+        assert_eq!(o.status.code(), Some(2), "{bad:?}: {}", text(&o));
+    }
+}
