@@ -502,6 +502,9 @@ fn stats(a: &StatsArgs) -> Result<ExitCode> {
     let vtu = stage(&mut outputs, a.vtu.as_deref())?;
     let sol = stage(&mut outputs, a.write_sol.as_deref())?;
     let plot_files = stage_plots(&mut outputs, a.plots.as_deref())?;
+    let mut inputs = vec![a.mesh.as_path(), Path::new(&a.metric)];
+    inputs.extend(a.model.as_deref());
+    outputs.refuse_inputs(&inputs)?;
     let model = a.model.as_deref().map(load_model).transpose()?;
     let file = io::read_mesh(&a.mesh)?;
     let source = load_metric_with_model(&a.metric, &a.mesh, &file, model.as_deref())?;
@@ -743,6 +746,7 @@ fn classify_cmd(a: &ClassifyArgs) -> Result<ExitCode> {
     check_output(&a.output)?;
     let mut outputs = Outputs::new();
     let out = outputs.add(&a.output)?;
+    outputs.refuse_inputs(&[&a.input.mesh, &a.input.model])?;
     let (model, mut file, report) = load_and_classify(&a.input, true)?;
     let Some(report) = report else {
         anyhow::bail!("classification did not run (a cadapt bug)");
@@ -800,6 +804,7 @@ fn classify_cmd(a: &ClassifyArgs) -> Result<ExitCode> {
 fn check_cmd(a: &CheckArgs) -> Result<ExitCode> {
     let mut outputs = Outputs::new();
     let json = stage(&mut outputs, a.json.as_deref())?;
+    outputs.refuse_inputs(&[&a.input.mesh, &a.input.model])?;
     let (model, mut file, report) = load_and_classify(&a.input, false)?;
     if let Some(r) = &report {
         say!("the mesh carried no classification; classified it first");
@@ -935,6 +940,13 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
     let vtu = stage(&mut outputs, a.vtu.as_deref())?;
     let report_out = stage(&mut outputs, a.report.as_deref())?;
     let plot_files = stage_plots(&mut outputs, a.plots.as_deref())?;
+    let mut inputs = vec![
+        a.input.mesh.as_path(),
+        a.input.model.as_path(),
+        Path::new(&a.metric),
+    ];
+    inputs.extend(a.field.iter().map(|f| f.as_path()));
+    outputs.refuse_inputs(&inputs)?;
 
     let (model, mut file, report) = load_and_classify(&a.input, true)?;
     if let Some(r) = &report {
@@ -1187,6 +1199,9 @@ fn metric_cmd(a: &MetricArgs) -> Result<ExitCode> {
     }
     let mut outputs = Outputs::new();
     let out = outputs.add(&a.output)?;
+    let mut inputs = vec![a.mesh.as_path()];
+    inputs.extend(a.field.iter().map(|f| f.as_path()));
+    outputs.refuse_inputs(&inputs)?;
     let file = io::read_mesh(&a.mesh)?;
     let mut fields = Vec::new();
     for f in &a.field {

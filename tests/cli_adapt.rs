@@ -568,3 +568,49 @@ fn quiet_prints_nothing_and_v2_prints_a_line_per_iteration() {
         assert_eq!(o.status.code(), Some(2), "{bad:?}: {}", text(&o));
     }
 }
+
+#[test]
+fn an_input_given_as_an_output_is_refused_and_left_as_it_was() {
+    let dir = tempfile::tempdir().unwrap();
+    let (mesh, model) = (dir.path().join("in.msh"), dir.path().join("m.step"));
+    std::fs::copy(repo("models/cube_hole/cube_hole_coarse.msh"), &mesh).unwrap();
+    std::fs::copy(repo("models/cube_hole/cube_hole.step"), &model).unwrap();
+    let link = dir.path().join("link.msh");
+    std::os::unix::fs::symlink(&mesh, &link).unwrap();
+    let before = [&mesh, &model].map(|p| std::fs::read(p).unwrap());
+    let (m, s) = (mesh.to_str().unwrap(), model.to_str().unwrap());
+    let other = dir.path().join("out.msh");
+    let o_ = other.to_str().unwrap();
+    let l = link.to_str().unwrap();
+    for args in [
+        vec![
+            "adapt", "--model", s, "--mesh", m, "--metric", "iso:0.2", "-o", m,
+        ],
+        vec![
+            "adapt", "--model", s, "--mesh", m, "--metric", "iso:0.2", "-o", o_, "--report", s,
+        ],
+        vec![
+            "adapt", "--model", s, "--mesh", m, "--metric", "iso:0.2", "-o", l,
+        ],
+        vec!["classify", "--model", s, "--mesh", m, "-o", m],
+        vec!["stats", "--mesh", m, "--metric", "iso:0.2", "--json", m],
+        vec!["check", "--model", s, "--mesh", m, "--json", s],
+    ] {
+        let o = cadapt(&args);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {}", text(&o));
+        assert!(
+            text(&o).contains("an output may not replace a file the command reads"),
+            "{}",
+            text(&o)
+        );
+        assert!(!other.exists(), "{args:?}");
+    }
+    assert_eq!(before, [&mesh, &model].map(|p| std::fs::read(p).unwrap()));
+    // No temporaries left beside them.
+    let left: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .filter(|n| n.to_string_lossy().starts_with(".cadapt-"))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
+}

@@ -137,6 +137,27 @@ impl Outputs {
         Ok(OutputId(self.staged.len() - 1))
     }
 
+    /// Refuse an output that is one of the command's `inputs` (through symlinks too): writing
+    /// it would replace a file the command reads (`-o in.msh`, `--report model.step`). Inputs
+    /// that do not exist (presets such as `iso:0.1`) are skipped.
+    pub fn refuse_inputs(&self, inputs: &[&Path]) -> Result<(), IoError> {
+        for input in inputs {
+            let Ok(key) = fs::canonicalize(input) else {
+                continue;
+            };
+            if let Some(out) = self.staged.iter().find(|s| s.key == key) {
+                return Err(IoError::new(
+                    &out.shown,
+                    format!(
+                        "is the input {}: an output may not replace a file the command reads",
+                        input.display()
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// The key and temporary of a regular-file output whose final path is `target`.
     fn stage_file(&self, path: &Path, target: &Path) -> Result<(PathBuf, Sink), IoError> {
         let name = target
