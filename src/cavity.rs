@@ -70,12 +70,21 @@ pub struct Cavity {
     /// again by later ones and by [`Cavity::apply`] (an analytic metric may cost a CAD
     /// projection per point). A cavity is not changed once evaluated.
     pub metrics: MetricCache,
+    /// The η' of each new tet (in [`Cavity::add_tets`] order) from the first evaluation
+    /// that measured them all, stored by [`Cavity::apply`] with the tets it makes instead
+    /// of measuring them again.
+    pub qualities: QualityCache,
 }
 
 /// The metrics a cavity's evaluation found for its new vertices, then its moved ones (see
 /// [`Cavity::metrics`]); empty until the first evaluation.
 #[derive(Clone, Debug, Default)]
 pub struct MetricCache(std::cell::OnceCell<Vec<Metric>>);
+
+/// The η' (signed, eq. 10) a cavity's evaluation found for its new tets (see
+/// [`Cavity::qualities`]); empty until an evaluation measures every new tet.
+#[derive(Clone, Debug, Default)]
+pub struct QualityCache(std::cell::OnceCell<Vec<f64>>);
 
 /// What a cavity would do, measured in metric space.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -551,9 +560,14 @@ impl Cavity {
             .iter()
             .map(|t| field.tet_quality(mesh, *t))
             .fold(f64::INFINITY, f64::min);
+        let cache = self.qualities.0.get().is_none();
+        let mut qualities = Vec::with_capacity(if cache { self.add_tets.len() } else { 0 });
         for ((tv, _), p) in self.add_tets.iter().zip(&positions) {
             let m = tv.map(metric);
             let q = MeshMetric::quality_of(*p, [&m[0], &m[1], &m[2], &m[3]], tv.map(aspect));
+            if cache {
+                qualities.push(q);
+            }
             e.worst_quality = e.worst_quality.min(q);
             let refused = match mode {
                 Mode::Full => None,
@@ -580,6 +594,9 @@ impl Cavity {
             if let Some(veto) = refused {
                 return Err(fault(&e, veto));
             }
+        }
+        if cache {
+            let _ = self.qualities.0.set(qualities);
         }
         if !matches!(mode, Mode::Judge(..)) {
             self.measure_edges(mesh, &metric, &mut e);
@@ -910,9 +927,13 @@ impl Cavity {
                 mesh.set_vert_class(mv.vert, mesh.vert_class(mv.vert), mv.params);
                 field.set(mv.vert, *m);
             }
-            for t in &self.remove_tets {
+            let qs = self.qualities.0.get();
+            for (k, t) in self.remove_tets.iter().enumerate() {
                 mesh.renew_tet(*t);
-                field.remember_tet(mesh, *t);
+                match qs {
+                    Some(qs) => field.remember_tet_quality(mesh, *t, qs[k]),
+                    None => field.remember_tet(mesh, *t),
+                }
             }
             out.tets = self.remove_tets;
             return out;
@@ -958,9 +979,13 @@ impl Cavity {
             }
             mesh.remove_seg(*s);
         }
-        for (tv, r) in &self.add_tets {
+        let qs = self.qualities.0.get();
+        for (k, (tv, r)) in self.add_tets.iter().enumerate() {
             let t = mesh.add_tet(tv.map(id), *r);
-            field.remember_tet(mesh, t);
+            match qs {
+                Some(qs) => field.remember_tet_quality(mesh, t, qs[k]),
+                None => field.remember_tet(mesh, t),
+            }
             out.tets.push(t);
         }
         let mut tris = Vec::new();

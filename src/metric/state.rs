@@ -123,6 +123,20 @@ impl<'s> MeshMetric<'s> {
         }
         self.tet_q[t.idx()] = (mesh.tet_handle(t).birth, q);
     }
+    /// Store `q` as the η' of live tet `t` of `mesh` under its birth: the value a cavity's
+    /// evaluation measured for it, from the same positions and metrics (debug builds check
+    /// it against a fresh measurement).
+    pub fn remember_tet_quality(&mut self, mesh: &Mesh, t: TetId, q: f64) {
+        debug_assert_eq!(
+            q.to_bits(),
+            self.quality(mesh, mesh.tet(t)).to_bits(),
+            "the η' a cavity measured for {t:?} is not the tet's"
+        );
+        if t.idx() >= self.tet_q.len() {
+            self.tet_q.resize(t.idx() + 1, (0, 0.0));
+        }
+        self.tet_q[t.idx()] = (mesh.tet_handle(t).birth, q);
+    }
     /// η' (signed) of the tet `verts` of `mesh`.
     pub fn quality(&self, mesh: &Mesh, verts: [VertId; 4]) -> f64 {
         eta(
