@@ -1058,6 +1058,19 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
         sh.type_i,
         sh.type_ii
     );
+    let op = &r.optimization;
+    if op.passes > 0 {
+        say!(
+            "optimization: {} swaps, {} vertices smoothed in {} passes; tets with η' >= {}: \
+             {:.1} % -> {:.1} %",
+            op.swaps,
+            op.smoothed,
+            op.passes,
+            opts.optimize_target,
+            100.0 * op.above_target_before,
+            100.0 * op.above_target_after
+        );
+    }
     say!(" iter    L'max    L'ref    splits  snapped  failed collapses      tets");
     for it in &r.iterations {
         say!(

@@ -25,6 +25,7 @@ use crate::cavity::{Cavity, QualityRule, Rules, VetoCounts};
 use crate::mesh::{Mesh, TetId, VertId, TET_EDGES};
 use crate::metric::MeshMetric;
 use crate::ops::{best_boundary_swap, best_edge_swap, smooth_vertex};
+use crate::stats::{quality_histogram, Histogram};
 use cadapt_geometry::GeometricModel;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -60,6 +61,11 @@ pub struct OptimizeStats {
     pub above_target_before: f64,
     /// The same after the last.
     pub above_target_after: f64,
+    /// The η' histogram of every tet before the first pass (ten bins on [0, 1]; None when
+    /// no pass ran).
+    pub quality_before: Option<Histogram>,
+    /// The same after the last pass.
+    pub quality_after: Option<Histogram>,
     /// Vertices judged for smoothing.
     pub smooth_judged: usize,
     /// Vertices moved.
@@ -85,8 +91,10 @@ impl OptimizeStats {
         if o.passes > 0 {
             if self.passes == 0 {
                 self.above_target_before = o.above_target_before;
+                self.quality_before.clone_from(&o.quality_before);
             }
             self.above_target_after = o.above_target_after;
+            self.quality_after.clone_from(&o.quality_after);
         }
         self.passes += o.passes;
         self.smooth_judged += o.smooth_judged;
@@ -175,6 +183,10 @@ pub fn optimize(
     };
     let mut share = share_above(mesh, field, rules.target);
     stats.above_target_before = share;
+    let histogram = |mesh: &Mesh, field: &MeshMetric| {
+        quality_histogram(mesh.tets().map(|t| field.tet_quality(mesh, t)))
+    };
+    stats.quality_before = Some(histogram(mesh, field));
     let mut memory = Refusals::default();
     for _ in 0..rules.passes {
         stats.passes += 1;
@@ -227,6 +239,7 @@ pub fn optimize(
         }
     }
     stats.above_target_after = share;
+    stats.quality_after = Some(histogram(mesh, field));
     stats
 }
 
@@ -557,11 +570,21 @@ mod tests {
             l_cap: l_max(&m, &field).max(2f64.sqrt()),
             ..rules()
         };
+        let n0 = m.n_tets();
         let s = optimize(&mut m, &mut field, &model, &rules);
         assert!(m.check().is_empty(), "{:?}", m.check());
         assert!(s.swaps > 0 && s.smoothed > 0, "{s:?}");
         assert!(s.above_target_after > s.above_target_before + 0.05, "{s:?}");
         assert_eq!(s.above_target_after, share_above(&m, &field, 0.7));
+        // The histograms count every tet, and more of them are in the top three bins after.
+        let (hb, ha) = (
+            s.quality_before.clone().unwrap(),
+            s.quality_after.clone().unwrap(),
+        );
+        let top = |h: &Histogram| h.counts[7..].iter().sum::<usize>();
+        assert_eq!(ha.counts.iter().sum::<usize>(), m.n_tets());
+        assert_eq!(hb.counts.iter().sum::<usize>(), n0);
+        assert!(top(&ha) > top(&hb), "{hb:?} -> {ha:?}");
         assert!(
             worst(&m, &field) >= worst0,
             "{} < {worst0}",

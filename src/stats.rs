@@ -46,6 +46,16 @@ impl Histogram {
     }
 }
 
+/// The η' histogram (ten bins of width 0.1 on [0, 1], as [`QualityStats::histogram`]) of
+/// `qualities`; inverted tets (η' ≤ 0) fall in the first bin.
+pub fn quality_histogram(qualities: impl IntoIterator<Item = f64>) -> Histogram {
+    let mut h = Histogram::new((0..10).map(|i| i as f64 / 10.0).collect());
+    for q in qualities {
+        h.add(q.clamp(0.0, 1.0));
+    }
+    h
+}
+
 /// Edge-length figures in metric space (eq. 6), dimensionless.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct LengthStats {
