@@ -817,7 +817,8 @@ impl<'s> Driver<'_, '_, 's> {
             .iter()
             .filter_map(|h| self.mesh.resolve_vert(*h))
             .collect();
-        let (_, short_made) = self.correct(&shape, Scope::AroundVertices(&moved));
+        let (s, short_made) = self.correct(&shape, Scope::AroundVertices(&moved));
+        self.report.loop_shape.merge(&s);
         let after = self.coarsen(&short_made, &coarsening);
         self.report.loop_coarsening.merge(&after);
         it.new_short_edges = new_short.len();

@@ -244,12 +244,13 @@ impl AnalyticMetric for WallMetric<'_> {
             format!("wall:{},{},{},{}", self.hn, self.ht, self.w, self.hf)
         }
     }
-    /// Past the curvature limit ([`WallMetric::curvature_ratio`] above 1) a warning that
-    /// the tets on the wall cannot be both sized and well shaped, with the `HN` that would
-    /// be within it.
+    /// Past the curvature limit ([`WallMetric::curvature_ratio`] above 1, beyond rounding) a
+    /// warning that the tets on the wall cannot be both sized and well shaped, with the `HN`
+    /// and `HT` that would be within it.
     fn warnings(&self) -> Vec<String> {
         let k = self.curvature_ratio();
-        if k > 1.0 {
+        // At κ = 1 to rounding (HT = sqrt(2 R HN) given exactly) the request is at the limit.
+        if k > 1.0 + 1e-9 {
             vec![format!(
                 "{}: past the curvature limit (HT^2 kmax / (2 HN) = {k:.3} > 1): on the most \
                  curved wall a chord HT long leaves the wall by more than HN, so tets there \
