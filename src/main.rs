@@ -1061,11 +1061,12 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
     let op = &r.optimization;
     if op.passes > 0 {
         say!(
-            "optimization: {} swaps, {} vertices smoothed in {} passes; tets with η' >= {}: \
+            "optimization: {} swaps, {} vertices smoothed in {} pass{}; tets with η' >= {}: \
              {:.1} % -> {:.1} %",
             op.swaps,
             op.smoothed,
             op.passes,
+            if op.passes == 1 { "" } else { "es" },
             opts.optimize_target,
             100.0 * op.above_target_before,
             100.0 * op.above_target_after
