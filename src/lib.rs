@@ -22,6 +22,7 @@ pub mod ops;
 pub mod optimize;
 pub mod quality;
 pub mod refine;
+pub mod required;
 pub mod shape;
 pub mod slit;
 pub mod sliver;

@@ -828,63 +828,6 @@ fn check_cmd(a: &CheckArgs) -> Result<ExitCode> {
     })
 }
 
-/// The entities `--required LIST` names: `face:N`, `edge:N`, `region:N`, `vertex:N` (also
-/// `solid:N`), each checked in `model`, or names of the mesh's physical groups.
-fn parse_required(
-    list: &str,
-    model: &dyn GeometricModel,
-    mesh: &Mesh,
-) -> Result<Vec<cadapt::geometry::GeomEntity>> {
-    use cadapt::geometry::GeomEntity;
-    let mut out = Vec::new();
-    for token in list.split(',').map(str::trim).filter(|t| !t.is_empty()) {
-        let by_kind = token.split_once(':').and_then(|(kind, tag)| {
-            let dim = match kind {
-                "vertex" => 0,
-                "edge" => 1,
-                "face" => 2,
-                "region" | "solid" => 3,
-                _ => return None,
-            };
-            Some((dim, tag.trim().parse::<i32>().ok()))
-        });
-        match by_kind {
-            Some((dim, Some(tag))) => {
-                let e = GeomEntity { dim, tag };
-                if !model.find(e) {
-                    anyhow::bail!("--required {token}: the model has no such entity");
-                }
-                out.push(e);
-            }
-            Some((_, None)) => anyhow::bail!("--required {token}: the tag is not an integer"),
-            None => {
-                let groups: Vec<_> = mesh
-                    .physical
-                    .all()
-                    .iter()
-                    .filter(|g| g.name == token)
-                    .collect();
-                if groups.is_empty() {
-                    anyhow::bail!(
-                        "--required {token}: neither face:N, edge:N, region:N, vertex:N nor \
-                         the name of one of the mesh's physical groups"
-                    );
-                }
-                for g in groups {
-                    out.extend(g.entities.iter().map(|t| GeomEntity {
-                        dim: g.dim,
-                        tag: *t,
-                    }));
-                }
-            }
-        }
-    }
-    if out.is_empty() {
-        anyhow::bail!("--required names no entity");
-    }
-    Ok(out)
-}
-
 fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
     let mut opts = Options::new(a.l_up, a.l_low, a.alpha).map_err(|e| UsageError(e.to_string()))?;
     if let Some(n) = a.max_iterations {
@@ -953,7 +896,8 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
         print_classify_report(r)?;
     }
     if let Some(list) = &a.required {
-        let required = parse_required(list, model.as_ref(), &file.mesh)?;
+        let required = cadapt::required::parse_required(list, model.as_ref(), &file.mesh.physical)
+            .map_err(anyhow::Error::msg)?;
         file.mesh.set_required(&required);
         say!(
             "required (kept as they are): {}",

@@ -750,6 +750,10 @@ struct AdaptArgs {
     optimize_passes: Option<usize>,
     optimize_target: Option<f64>,
     optimize_only: Option<bool>,
+    hmin: Option<f64>,
+    hmax: Option<f64>,
+    hgrad: Option<f64>,
+    required: Option<String>,
     threads: Option<usize>,
     tol: Option<f64>,
     max_tets: Option<u64>,
@@ -765,6 +769,10 @@ const ADAPT_OPTIONS: &[&str] = &[
     "optimize_passes",
     "optimize_target",
     "optimize_only",
+    "hmin",
+    "hmax",
+    "hgrad",
+    "required",
     "threads",
     "tol",
     "max_tets",
@@ -785,6 +793,16 @@ fn adapt_args(options: Option<&Bound<'_, PyDict>>) -> PyResult<AdaptArgs> {
             "optimize_passes" => a.optimize_passes = v.extract().map_err(bad)?,
             "optimize_target" => a.optimize_target = v.extract().map_err(bad)?,
             "optimize_only" => a.optimize_only = v.extract().map_err(bad)?,
+            "hmin" => a.hmin = v.extract().map_err(bad)?,
+            "hmax" => a.hmax = v.extract().map_err(bad)?,
+            "hgrad" => a.hgrad = v.extract().map_err(bad)?,
+            "required" => {
+                // A comma-separated string, as on the command line, or a list of names.
+                a.required = Some(match v.extract::<String>() {
+                    Ok(s) => s,
+                    Err(_) => v.extract::<Vec<String>>().map_err(bad)?.join(","),
+                })
+            }
             "threads" => a.threads = v.extract().map_err(bad)?,
             "tol" => a.tol = v.extract().map_err(bad)?,
             "max_tets" => a.max_tets = v.extract().map_err(bad)?,
@@ -1011,6 +1029,29 @@ fn adapt(
         opts.optimize_target = q;
     }
     opts.optimize_only = a.optimize_only.unwrap_or(false);
+    for (name, h) in [("hmin", a.hmin), ("hmax", a.hmax)] {
+        if let Some(h) = h {
+            if !(h.is_finite() && h > 0.0) {
+                return Err(UsageError::new_err(format!(
+                    "{name} {h} must be a positive number of model units"
+                )));
+            }
+        }
+    }
+    if let (Some(lo), Some(hi)) = (a.hmin, a.hmax) {
+        if lo >= hi {
+            return Err(UsageError::new_err(format!(
+                "hmin {lo} must be below hmax {hi}"
+            )));
+        }
+    }
+    if let Some(b) = a.hgrad {
+        if !(b.is_finite() && b > 1.0) {
+            return Err(UsageError::new_err(format!(
+                "hgrad {b} must be a number above 1"
+            )));
+        }
+    }
     let max_tets = match a.max_tets {
         Some(0) => return Err(UsageError::new_err("max_tets must be at least 1")),
         Some(n) => n,
@@ -1047,9 +1088,44 @@ fn adapt(
         },
         path: mesh.path.clone(),
     };
-    let holder = metric_source(kind, metric, &classified, Some(geom), &stop)?;
+    let mut holder = metric_source(kind, metric, &classified, Some(geom), &stop)?;
+    if a.hmin.is_some() || a.hmax.is_some() {
+        holder = match holder {
+            Source::Boxed(b) => Source::Boxed(Box::new(
+                cadapt::metric::Bounded::new(b, a.hmin, a.hmax).map_err(metric_err)?,
+            )),
+            Source::Callable(_) => {
+                return Err(UsageError::new_err(
+                    "hmin and hmax bound a SPEC or an array metric; a callable bounds its own \
+                     sizes",
+                ))
+            }
+        };
+    }
+    if let Some(beta) = a.hgrad {
+        let graded = VertexField::graded(holder.as_dyn(), &classified.file.mesh, beta);
+        let graded = match graded {
+            Ok((g, _)) => g,
+            Err(e) => {
+                return Err(match holder.failure() {
+                    Some(cause) => {
+                        let err = MetricError::new_err(format!("metric: {e}"));
+                        err.set_cause(py, Some(cause));
+                        err
+                    }
+                    None => metric_err(e),
+                })
+            }
+        };
+        holder = Source::Boxed(Box::new(graded));
+    }
     let source = holder.as_dyn();
     let mut m = classified.file.mesh;
+    if let Some(list) = &a.required {
+        let required = cadapt::required::parse_required(list, geom, &m.physical)
+            .map_err(UsageError::new_err)?;
+        m.set_required(&required);
+    }
     let mut field = match MeshMetric::new(source, &m) {
         Ok(f) => f,
         Err(e) => {

@@ -98,3 +98,40 @@ def test_optimize_only_keeps_the_vertices_and_the_options_are_checked(cube_model
     assert cadapt.check(cube_model, out) == []
     with pytest.raises(cadapt.UsageError, match="optimize_target 2"):
         cadapt.adapt(cube_model, mesh, "iso:0.25", optimize_target=2.0)
+
+
+def _face_triangles(m, face):
+    """The triangles of `m` on model face `face`, each as its sorted vertex coordinates."""
+    pts = m.points
+    tris = [tuple(sorted(tuple(pts[v]) for v in t)) for t, f in zip(m.triangles, m.triangle_faces) if f == face]
+    return sorted(tris)
+
+
+def test_size_bounds_gradation_and_required_entities(cube_model):
+    pts, tets = cube_grid(2)
+    mesh = cadapt.Mesh(pts, tets)
+    plain, _ = cadapt.adapt(cube_model, mesh, "iso:0.2")
+    # hmin 0.2 makes iso:0.1 iso:0.2.
+    bounded, r = cadapt.adapt(cube_model, mesh, "iso:0.1", hmin=0.2)
+    assert r.to_dict()["metric"] == "iso:0.1 --hmin 0.2"
+    assert 0.8 < bounded.n_tets / plain.n_tets < 1.25
+    with pytest.raises(cadapt.UsageError, match="hmin 0.3 must be below hmax 0.1"):
+        cadapt.adapt(cube_model, mesh, "iso:0.2", hmin=0.3, hmax=0.1)
+    with pytest.raises(cadapt.UsageError, match="callable"):
+        cadapt.adapt(cube_model, mesh, lambda p: np.full(len(p), 0.2), hmax=0.1)
+    # Gradation of a size jump at one vertex refines around it: more tets than without.
+    sizes = np.full(len(pts), 0.3)
+    sizes[0] = 0.02
+    sharp, _ = cadapt.adapt(cube_model, mesh, sizes)
+    graded, r = cadapt.adapt(cube_model, mesh, sizes, hgrad=1.3)
+    assert r.to_dict()["metric"] == "metric array --hgrad 1.3"
+    assert graded.n_tets > sharp.n_tets
+    # A required face keeps its triangles; the others are refined.
+    classified, _ = cadapt.classify(cube_model, mesh)
+    kept, r = cadapt.adapt(cube_model, mesh, "iso:0.15", required=["face:1"])
+    assert r.converged and r.snap_failures == 0
+    before = _face_triangles(classified, 1)
+    assert before and _face_triangles(kept, 1) == before
+    assert len(_face_triangles(kept, 2)) > 4 * len(_face_triangles(classified, 2))
+    with pytest.raises(cadapt.UsageError, match="face:99: the model has no such entity"):
+        cadapt.adapt(cube_model, mesh, "iso:0.15", required="face:99")
