@@ -21,8 +21,8 @@ def test_every_error_is_a_cadapt_error():
 
 def test_usage_errors(cube):
     model, mesh = cube
-    with pytest.raises(cadapt.UsageError, match="unknown option `hmax`"):
-        cadapt.adapt(model, mesh, "iso:0.3", hmax=1.0)
+    with pytest.raises(cadapt.UsageError, match="unknown option `h_max`"):
+        cadapt.adapt(model, mesh, "iso:0.3", h_max=1.0)
     with pytest.raises(cadapt.UsageError, match=r"alpha = 0.5 is outside \[√2/2, 1\]"):
         cadapt.adapt(model, mesh, "iso:0.3", alpha=0.5)
     with pytest.raises(cadapt.UsageError, match="threads must be at least 1"):
