@@ -331,6 +331,54 @@ fn judge_all<H: Sync, D: Send>(
     }
 }
 
+/// What applying one round's judgements did ([`apply_round`]).
+struct RoundApplied<H> {
+    /// Candidates whose region changed since the round began, in list order: they wait for
+    /// the next round.
+    stale: Vec<H>,
+    /// Judgements that held.
+    judged: usize,
+    /// Of those, cavities applied.
+    applied: usize,
+}
+
+/// Apply a round's judgements `found` (one per `taken` candidate) in list order: a
+/// candidate whose region changed since the round began is stale; else its cavity is
+/// applied, or its veto counted in `vetoes` and `refuse` remembers it.
+fn apply_round<H>(
+    mesh: &mut Mesh,
+    field: &mut MeshMetric,
+    taken: Vec<(H, Vec<VertId>)>,
+    found: Vec<Result<Cavity, crate::cavity::Veto>>,
+    vetoes: &mut VetoCounts,
+    mut refuse: impl FnMut(&Mesh, H),
+) -> RoundApplied<H> {
+    let began = mesh.clock();
+    let mut done = RoundApplied {
+        stale: Vec::new(),
+        judged: 0,
+        applied: 0,
+    };
+    for ((h, region), r) in taken.into_iter().zip(found) {
+        if !unchanged(mesh, &region, began) {
+            done.stale.push(h);
+            continue;
+        }
+        done.judged += 1;
+        match r {
+            Ok(c) => {
+                c.apply(mesh, field);
+                done.applied += 1;
+            }
+            Err(v) => {
+                vetoes.add(v);
+                refuse(mesh, h);
+            }
+        }
+    }
+    done
+}
+
 #[allow(clippy::too_many_arguments)]
 fn smooth_pass(
     mesh: &mut Mesh,
@@ -375,28 +423,13 @@ fn smooth_pass(
                     .and_then(|c| c.assess(m, f, rules).map(|_| c))
             })
         };
-        let began = mesh.clock();
-        let mut stale = Vec::new();
-        for ((h, region), r) in taken.into_iter().zip(found) {
-            if !unchanged(mesh, &region, began) {
-                stale.push(h);
-                continue;
-            }
-            stats.smooth_judged += 1;
-            match r {
-                Ok(c) => {
-                    c.apply(mesh, field);
-                    stats.smoothed += 1;
-                }
-                Err(v) => {
-                    stats.vetoes.add(v);
-                    memory.refuse_vert(mesh, h.id);
-                }
-            }
-        }
-        stats.stale += stale.len();
-        stale.append(&mut queue);
-        queue = stale;
+        let done = apply_round(mesh, field, taken, found, &mut stats.vetoes, |m, h| {
+            memory.refuse_vert(m, h.id)
+        });
+        stats.smooth_judged += done.judged;
+        stats.smoothed += done.applied;
+        stats.stale += done.stale.len();
+        queue = done.stale.into_iter().chain(queue).collect();
     }
 }
 
@@ -476,28 +509,13 @@ fn swap_pass(
                 swap_of(m, f, model, rules, h.map(|x| x.id))
             })
         };
-        let began = mesh.clock();
-        let mut stale = Vec::new();
-        for ((h, region), r) in taken.into_iter().zip(found) {
-            if !unchanged(mesh, &region, began) {
-                stale.push(h);
-                continue;
-            }
-            stats.swap_judged += 1;
-            match r {
-                Ok(c) => {
-                    c.apply(mesh, field);
-                    stats.swaps += 1;
-                }
-                Err(v) => {
-                    stats.vetoes.add(v);
-                    memory.refuse_edge(mesh, h.map(|x| x.id));
-                }
-            }
-        }
-        stats.stale += stale.len();
-        stale.append(&mut queue);
-        queue = stale;
+        let done = apply_round(mesh, field, taken, found, &mut stats.vetoes, |m, h| {
+            memory.refuse_edge(m, h.map(|x| x.id))
+        });
+        stats.swap_judged += done.judged;
+        stats.swaps += done.applied;
+        stats.stale += done.stale.len();
+        queue = done.stale.into_iter().chain(queue).collect();
     }
 }
 
