@@ -139,6 +139,11 @@ fn in_box(b: &[f64; 6], x: DVec3) -> bool {
     x.x >= b[0] && x.y >= b[1] && x.z >= b[2] && x.x <= b[3] && x.y <= b[4] && x.z <= b[5]
 }
 
+/// The largest tolerance a caller may give (`--tol`), as a fraction of the model's size
+/// ([`crate::model::model_size`]): a tolerance near the model's size puts every boundary
+/// vertex on a model vertex.
+pub const MAX_RELATIVE_TOL: f64 = 1e-2;
+
 /// The default distance tolerance for `model`: `max(1e-6 × model size, 10 × the largest
 /// entity tolerance)`, model units. It is what `check` holds vertices to; classification
 /// itself uses per-entity tolerances ([`ClassifyOptions::tolerance`]).

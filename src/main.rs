@@ -7,6 +7,7 @@
 use anyhow::{Context, Result};
 use cadapt::adapt::{adapt, Options};
 use cadapt::budget::{default_max_tets, estimated_tets};
+use cadapt::classify::MAX_RELATIVE_TOL;
 use cadapt::classify::{classify, ClassifyOptions, ClassifyReport};
 use cadapt::geometry::GeometricModel;
 use cadapt::geometry_check::{check_against_model, ModelCheckReport};
@@ -14,7 +15,7 @@ use cadapt::io::{self, OutputId, Outputs};
 use cadapt::mesh::Mesh;
 use cadapt::metric::MeshMetric;
 use cadapt::metric::{check_vertex_metrics, load_metric_with_model};
-use cadapt::model::load_model;
+use cadapt::model::{load_model, model_size};
 use cadapt::stats::cad_distance::{cad_distance, CadDistance};
 use cadapt::stats::mesh_stats;
 use cadapt::stats::metric_fields;
@@ -595,26 +596,6 @@ fn write_json(outputs: &mut Outputs, id: OutputId, value: &impl serde::Serialize
     Ok(())
 }
 
-/// The diagonal of the model's bounding box, model units (0 if it has no entities).
-fn model_size(model: &dyn GeometricModel) -> Result<f64> {
-    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
-    for dim in 0..4 {
-        for e in model.entities(dim) {
-            let b = model.bbox(e)?;
-            for k in 0..3 {
-                lo[k] = lo[k].min(b[k]);
-                hi[k] = hi[k].max(b[k + 3]);
-            }
-        }
-    }
-    let d2: f64 = (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum();
-    Ok(if d2.is_finite() { d2.sqrt() } else { 0.0 })
-}
-
-/// The largest `--tol` accepted, as a fraction of the model's size: a tolerance near the
-/// model's size puts every boundary vertex on a model vertex.
-const MAX_RELATIVE_TOL: f64 = 1e-2;
-
 /// Refuse a mesh whose tet complex is broken (inverted, duplicated or overlapping tets...)
 /// before classifying it, which would otherwise fail in ways that do not name the fault.
 fn validate_cells(path: &Path, mesh: &Mesh) -> Result<()> {
@@ -849,22 +830,9 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
         opts.optimize_target = q;
     }
     opts.optimize_only = a.optimize_only;
-    for (name, h) in [("--hmin", a.hmin), ("--hmax", a.hmax)] {
-        if let Some(h) = h {
-            if !(h.is_finite() && h > 0.0) {
-                usage!("{name} {h} must be a positive number of model units");
-            }
-        }
-    }
-    if let (Some(lo), Some(hi)) = (a.hmin, a.hmax) {
-        if lo >= hi {
-            usage!("--hmin {lo} must be below --hmax {hi}");
-        }
-    }
+    cadapt::metric::check_size_bounds(a.hmin, a.hmax, "--").map_err(UsageError)?;
     if let Some(b) = a.hgrad {
-        if !(b.is_finite() && b > 1.0) {
-            usage!("--hgrad {b} must be a number above 1");
-        }
+        cadapt::metric::check_gradation(b, "--").map_err(UsageError)?;
     }
     let max_tets = match a.max_tets {
         Some(0) => usage!("--max-tets must be at least 1"),

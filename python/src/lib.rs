@@ -6,7 +6,7 @@
 
 use cadapt::adapt::{adapt as run_adapt, AdaptError as DriverError, Options};
 use cadapt::budget::{default_max_tets, estimated_tets};
-use cadapt::classify::{classify as run_classify, ClassifyOptions};
+use cadapt::classify::{classify as run_classify, ClassifyOptions, MAX_RELATIVE_TOL};
 use cadapt::geometry::GeometricModel;
 use cadapt::geometry_check::check_against_model;
 use cadapt::io::{self, MeshFile};
@@ -15,6 +15,7 @@ use cadapt::metric::{
     check_vertex_metrics, load_metric_with_model, MeshMetric, Metric, MetricSource, SourceError,
     VertexField, SIZE_RANGE,
 };
+use cadapt::model::model_size;
 use glam::DVec3;
 use numpy::ndarray::{Array1, Array2};
 use numpy::{
@@ -151,21 +152,6 @@ impl PyModel {
             n(0)
         )
     }
-}
-
-fn model_size(model: &dyn GeometricModel) -> Result<f64, cadapt::geometry::GeomError> {
-    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
-    for dim in 0..4 {
-        for e in model.entities(dim) {
-            let b = model.bbox(e)?;
-            for k in 0..3 {
-                lo[k] = lo[k].min(b[k]);
-                hi[k] = hi[k].max(b[k + 3]);
-            }
-        }
-    }
-    let d2: f64 = (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum();
-    Ok(if d2.is_finite() { d2.sqrt() } else { 0.0 })
 }
 
 // ---------------------------------------------------------------- Mesh
@@ -826,9 +812,10 @@ fn check_tol(tol: Option<f64>, model: &dyn GeometricModel) -> PyResult<()> {
             )));
         }
         let size = model_size(model).map_err(model_err)?;
-        if t > 1e-2 * size {
+        if t > MAX_RELATIVE_TOL * size {
             return Err(UsageError::new_err(format!(
-                "tol {t} is not small against the model (size {size:.3e}): at most 1e-2 of it"
+                "tol {t} is not small against the model (size {size:.3e}): at most \
+                 {MAX_RELATIVE_TOL:e} of it"
             )));
         }
     }
@@ -1029,28 +1016,9 @@ fn adapt(
         opts.optimize_target = q;
     }
     opts.optimize_only = a.optimize_only.unwrap_or(false);
-    for (name, h) in [("hmin", a.hmin), ("hmax", a.hmax)] {
-        if let Some(h) = h {
-            if !(h.is_finite() && h > 0.0) {
-                return Err(UsageError::new_err(format!(
-                    "{name} {h} must be a positive number of model units"
-                )));
-            }
-        }
-    }
-    if let (Some(lo), Some(hi)) = (a.hmin, a.hmax) {
-        if lo >= hi {
-            return Err(UsageError::new_err(format!(
-                "hmin {lo} must be below hmax {hi}"
-            )));
-        }
-    }
+    cadapt::metric::check_size_bounds(a.hmin, a.hmax, "").map_err(UsageError::new_err)?;
     if let Some(b) = a.hgrad {
-        if !(b.is_finite() && b > 1.0) {
-            return Err(UsageError::new_err(format!(
-                "hgrad {b} must be a number above 1"
-            )));
-        }
+        cadapt::metric::check_gradation(b, "").map_err(UsageError::new_err)?;
     }
     let max_tets = match a.max_tets {
         Some(0) => return Err(UsageError::new_err("max_tets must be at least 1")),

@@ -7,6 +7,41 @@ use super::{Metric, MetricSource, SourceError};
 use crate::mesh::Mesh;
 use glam::DVec3;
 
+/// Why the size bounds `h_min`, `h_max` (model units; None: unbounded) cannot be used,
+/// naming them `{prefix}hmin` and `{prefix}hmax` (`--` on the command line): each given one
+/// must be finite and positive, and `h_min` below `h_max`.
+pub fn check_size_bounds(
+    h_min: Option<f64>,
+    h_max: Option<f64>,
+    prefix: &str,
+) -> Result<(), String> {
+    for (name, h) in [("hmin", h_min), ("hmax", h_max)] {
+        if let Some(h) = h {
+            if !(h.is_finite() && h > 0.0) {
+                return Err(format!(
+                    "{prefix}{name} {h} must be a positive number of model units"
+                ));
+            }
+        }
+    }
+    if let (Some(lo), Some(hi)) = (h_min, h_max) {
+        if lo >= hi {
+            return Err(format!("{prefix}hmin {lo} must be below {prefix}hmax {hi}"));
+        }
+    }
+    Ok(())
+}
+
+/// Why gradation `beta` cannot be used, naming it `{prefix}hgrad`: it must be a finite
+/// number above 1 ([`super::VertexField::graded`]).
+pub fn check_gradation(beta: f64, prefix: &str) -> Result<(), String> {
+    if beta.is_finite() && beta > 1.0 {
+        Ok(())
+    } else {
+        Err(format!("{prefix}hgrad {beta} must be a number above 1"))
+    }
+}
+
 /// A source whose desired sizes are bounded to `[h_min, h_max]` (model units). Either bound
 /// may be absent (0 and infinity).
 pub struct Bounded<'s> {
@@ -23,22 +58,10 @@ impl<'s> Bounded<'s> {
         h_min: Option<f64>,
         h_max: Option<f64>,
     ) -> Result<Self, SourceError> {
-        let bad = |why: String| SourceError::BadSpec {
+        check_size_bounds(h_min, h_max, "--").map_err(|why| SourceError::BadSpec {
             spec: inner.describe(),
             why,
-        };
-        for (name, h) in [("--hmin", h_min), ("--hmax", h_max)] {
-            if let Some(h) = h {
-                if !(h.is_finite() && h > 0.0) {
-                    return Err(bad(format!("{name} {h} must be a positive number")));
-                }
-            }
-        }
-        if let (Some(lo), Some(hi)) = (h_min, h_max) {
-            if lo >= hi {
-                return Err(bad(format!("--hmin {lo} must be below --hmax {hi}")));
-            }
-        }
+        })?;
         Ok(Bounded {
             h_min: h_min.unwrap_or(0.0),
             h_max: h_max.unwrap_or(f64::INFINITY),

@@ -10,7 +10,7 @@ mod state;
 mod tensor;
 mod wall;
 
-pub use bounded::Bounded;
+pub use bounded::{check_gradation, check_size_bounds, Bounded};
 pub use length::{edge_length, edge_length_quadrature, metric_midpoint, midpoint_parameter};
 pub use load::{load_metric, load_metric_with_model, LoadError};
 pub use source::{

@@ -304,12 +304,10 @@ impl VertexField {
         mesh: &Mesh,
         beta: f64,
     ) -> Result<(Self, usize), SourceError> {
-        if !(beta.is_finite() && beta > 1.0) {
-            return Err(SourceError::BadSpec {
-                spec: source.describe(),
-                why: format!("--hgrad {beta} must be a number above 1"),
-            });
-        }
+        super::check_gradation(beta, "--").map_err(|why| SourceError::BadSpec {
+            spec: source.describe(),
+            why,
+        })?;
         if mesh.n_verts() != mesh.vert_capacity() {
             return Err(SourceError::CountMismatch {
                 origin: source.describe(),
