@@ -1,10 +1,11 @@
 //! VTU output at scale, run by hand (`cargo bench --bench vtu`), never in CI: an n×n×n Kuhn
 //! grid (n = 55: 998,250 tets and its 36,300 boundary triangles) with the fields `adapt
 //! --vtu` writes under the seed's `shock:0.6` metric (η', shortest and longest metric edge
-//! per tet, two sizes per vertex), written in each encoding to a file (best of 3 runs,
+//! per tet, two sizes per vertex), written in each encoding to a file (best of 5 runs,
 //! flushed to the page cache, not synced) and read back by cadapt's reader. Set
 //! CADAPT_VTU_N to change n, or CADAPT_VTU_MESH (a mesh file) and CADAPT_VTU_METRIC (a
-//! SPEC, default `shock:0.6`) to measure another mesh, such as an adapted one.
+//! SPEC, default `shock:0.6`) to measure another mesh, such as an adapted one, and
+//! CADAPT_VTU_KEEP (a directory) to keep the written files there.
 
 use cadapt::io::vtu::{write_encoded_to, VtuEncoding};
 use std::io::{BufWriter, Write};
@@ -40,13 +41,17 @@ fn main() {
         mesh.n_tris(),
         rayon::current_num_threads()
     );
-    let dir = std::env::temp_dir().join(format!("cadapt-vtu-{}", std::process::id()));
+    let keep = std::env::var_os("CADAPT_VTU_KEEP");
+    let dir = match &keep {
+        Some(d) => std::path::PathBuf::from(d),
+        None => std::env::temp_dir().join(format!("cadapt-vtu-{}", std::process::id())),
+    };
     std::fs::create_dir_all(&dir).expect("temp dir");
     let mut rows = Vec::new();
     for enc in [VtuEncoding::Ascii, VtuEncoding::Raw, VtuEncoding::Zlib] {
         let path = dir.join(format!("{enc:?}.vtu"));
         let mut best = f64::INFINITY;
-        for _ in 0..3 {
+        for _ in 0..5 {
             let t = Instant::now();
             let f = std::fs::File::create(&path).expect("create");
             let mut w = BufWriter::with_capacity(1 << 20, f);
@@ -64,7 +69,7 @@ fn main() {
     }
     let (ascii_bytes, ascii_time) = (rows[0].1 as f64, rows[0].2);
     println!(
-        "| encoding | size | write (best of 3) | read back | size vs ASCII | write vs ASCII |"
+        "| encoding | size | write (best of 5) | read back | size vs ASCII | write vs ASCII |"
     );
     println!("|---|---|---|---|---|---|");
     for (enc, bytes, write, read) in &rows {
@@ -75,5 +80,7 @@ fn main() {
             ascii_time / write
         );
     }
-    let _ = std::fs::remove_dir_all(&dir);
+    if keep.is_none() {
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

@@ -10,6 +10,7 @@ use crate::mesh::{Mesh, VertHandle, VertId};
 use crate::metric::MeshMetric;
 use crate::ops::edge_entity;
 use crate::optimize::{optimize, OptimizeRules, OptimizeStats};
+use crate::progress::{Phase, Status};
 use crate::refine::{measure_edges, refine_edges, select_longer, RefinePass};
 use crate::shape::{correct_shapes, Scope, ShapeRules, ShapeStats};
 use crate::snap::{snap_vertices, SnapOptions, SnapStats};
@@ -516,13 +517,22 @@ struct Driver<'a, 'm, 's> {
     /// may remove such a vertex and its slot be reused).
     unsnapped: Vec<VertHandle>,
     left_alone: LeftAlone,
+    /// Where a watcher reads the run's progress ([`crate::progress`]).
+    status: Option<&'a Status>,
 }
 
 impl<'s> Driver<'_, '_, 's> {
     /// Run `f` as `stage`: its wall time goes to the report.
     fn timed<T>(&mut self, stage: Stage, f: impl FnOnce(&mut Self) -> T) -> T {
         let t = Instant::now();
+        if let Some(st) = self.status {
+            st.set_stage(Some(stage));
+        }
         let out = f(self);
+        if let Some(st) = self.status {
+            st.set_stage(None);
+            st.set_tets(self.mesh.n_tets());
+        }
         let s = t.elapsed().as_secs_f64();
         let times = &mut self.report.times;
         *match stage {
@@ -537,6 +547,14 @@ impl<'s> Driver<'_, '_, 's> {
         out
     }
 
+    /// Tell the watcher, if any, that `phase` begins.
+    fn phase(&self, phase: Phase) {
+        if let Some(st) = self.status {
+            st.set_phase(phase);
+            st.set_tets(self.mesh.n_tets());
+        }
+    }
+
     /// Every edge measured in metric space (Fig. 6 lines 7 and 15), but those touching a
     /// required model entity ([`Mesh::edge_touches_required`]): they are kept as they are,
     /// so the loop neither marks them nor waits for them.
@@ -547,6 +565,9 @@ impl<'s> Driver<'_, '_, 's> {
                 edges.retain(|(e, _)| !d.mesh.edge_touches_required(e[0], e[1]));
             }
             let l_max = max_length(&edges);
+            if let Some(st) = d.status {
+                st.set_l_max(l_max);
+            }
             let l_max_free = if d.left_alone.edges.is_empty() {
                 l_max
             } else {
@@ -567,7 +588,7 @@ impl<'s> Driver<'_, '_, 's> {
     /// Coarsening (Fig. 15) of `short` under `rules`.
     fn coarsen(&mut self, short: &[[VertId; 2]], rules: &CoarsenRules) -> CoarsenStats {
         self.timed(Stage::Coarsen, |d| {
-            let s = coarsen(d.mesh, d.field, d.model, short, rules);
+            let s = coarsen(d.mesh, d.field, d.model, short, rules, d.status);
             let ops = &mut d.report.operations;
             ops.edge_collapses += s.collapses;
             ops.swap_collapses += s.swap_collapses;
@@ -587,7 +608,7 @@ impl<'s> Driver<'_, '_, 's> {
     /// Shape correction (Fig. 21) of `scope` under `rules`; returns the new short edges too.
     fn correct(&mut self, rules: &ShapeRules, scope: Scope) -> (ShapeStats, Vec<[VertId; 2]>) {
         self.timed(Stage::Shape, |d| {
-            let (s, short) = correct_shapes(d.mesh, d.field, d.model, rules, scope);
+            let (s, short) = correct_shapes(d.mesh, d.field, d.model, rules, scope, d.status);
             d.report.operations.shape.merge(&s);
             d.report.operations.vetoes.merge(&s.vetoes);
             d.report
@@ -648,6 +669,7 @@ impl<'s> Driver<'_, '_, 's> {
     /// lengths); shape correction follows. Both repeat while coarsening still finds
     /// something to collapse, since corrected shapes free collapses that were refused.
     fn first_stage(&mut self) {
+        self.phase(Phase::First);
         let o = self.opts;
         let measured = self.measure();
         let l_cap = measured.l_max.max(o.l_up);
@@ -704,6 +726,7 @@ impl<'s> Driver<'_, '_, 's> {
         &mut self,
         progress: &mut impl FnMut(&Iteration) -> R,
     ) -> Result<Measured, AdaptError> {
+        self.phase(Phase::Loop);
         let o = self.opts;
         let mut retried = false;
         // Line 7 (and 15): one measurement of every edge gives both L'_max and the marks.
@@ -751,6 +774,9 @@ impl<'s> Driver<'_, '_, 's> {
             } else if self.report.iterations.len() - lowest_at >= NO_PROGRESS_ITERATIONS {
                 self.report.stop = Stop::NoProgress;
                 break;
+            }
+            if let Some(st) = self.status {
+                st.set_iteration(self.report.iterations.len() + 1);
             }
             let it = self.refine_iteration(&measured)?;
             if it.splits == 0 {
@@ -833,6 +859,7 @@ impl<'s> Driver<'_, '_, 's> {
     /// collapses were refused then) are offered once more, over the whole mesh, under the
     /// loop's rules (no shape drop, no edge beyond L_up): L'_max stays at most L_up.
     fn closing_stage(&mut self) {
+        self.phase(Phase::Closing);
         let (coarsening, shape) = self.loop_rules();
         for _ in 0..self.opts.final_rounds {
             let short = select_shorter(&self.measure().edges, self.opts.l_low, |_| true);
@@ -850,6 +877,7 @@ impl<'s> Driver<'_, '_, 's> {
 
     /// Optimization ([`crate::optimize`]) under the loop's rules.
     fn optimize(&mut self) {
+        self.phase(Phase::Optimize);
         let o = self.opts;
         // Alone, on a mesh the loop did not size, no new edge may be longer than the longest
         // one already there (or than L_up): the sizes are the mesh's.
@@ -868,7 +896,7 @@ impl<'s> Driver<'_, '_, 's> {
             flat: o.flat,
         };
         self.timed(Stage::Optimize, |d| {
-            let s = optimize(d.mesh, d.field, d.model, &rules);
+            let s = optimize(d.mesh, d.field, d.model, &rules, d.status);
             d.report.stages.optimize.add(
                 s.smooth_judged + s.swap_judged,
                 s.smoothed + s.swaps,
@@ -913,14 +941,35 @@ impl<'s> Driver<'_, '_, 's> {
 ///    and shape correction over the whole mesh;
 /// 4. optimization ([`crate::optimize`], past the seed): swaps and smoothing that raise η'
 ///    toward [`Options::optimize_target`] without taking an edge out of the band.
+///
+/// On return the mesh is compact and its ids are in space order
+/// ([`Mesh::reorder_for_locality`]), and `field` follows them: ids held before the call are
+/// invalid.
 pub fn adapt<R: ProgressReply>(
     mesh: &mut Mesh,
     model: &dyn GeometricModel,
     field: &mut MeshMetric,
     opts: &Options,
+    progress: impl FnMut(&Iteration) -> R,
+) -> Result<Report, AdaptError> {
+    adapt_watched(mesh, model, field, opts, None, progress)
+}
+
+/// [`adapt`], telling `status` (when given) what it is doing as it goes, for a watcher on
+/// another thread ([`crate::progress::watch`]). The result is the same with or without.
+pub fn adapt_watched<R: ProgressReply>(
+    mesh: &mut Mesh,
+    model: &dyn GeometricModel,
+    field: &mut MeshMetric,
+    opts: &Options,
+    status: Option<&Status>,
     mut progress: impl FnMut(&Iteration) -> R,
 ) -> Result<Report, AdaptError> {
     let start = Instant::now();
+    if let Some(st) = status {
+        st.set_l_up(opts.l_up);
+        st.set_tets(mesh.n_tets());
+    }
     let violations = mesh.check();
     if let Some(v) = violations.first() {
         return Err(AdaptError::InvalidInput(format!(
@@ -958,6 +1007,7 @@ pub fn adapt<R: ProgressReply>(
         report,
         unsnapped: Vec::new(),
         left_alone: LeftAlone::default(),
+        status,
     };
     let measured = if opts.optimize_only {
         d.report.stages_run = vec!["optimization (edge swaps and vertex smoothing)".into()];
@@ -996,8 +1046,16 @@ pub fn adapt<R: ProgressReply>(
     } else {
         report.stuck_edges = d.stuck_edges(&measured.edges);
     }
+    // Output ids in space order (vertices along a Hilbert curve, tets by lowest vertex).
+    let ids = d.mesh.reorder_for_locality();
+    d.field.remap(&ids);
+    let mesh_tets = d.mesh.n_tets();
     report.output = Some(mesh_stats(d.mesh, d.field.all(), opts.l_low, opts.l_up));
     report.times.total = start.elapsed().as_secs_f64();
+    if let Some(st) = status {
+        st.set_tets(mesh_tets);
+        st.set_phase(Phase::Done);
+    }
     Ok(report)
 }
 

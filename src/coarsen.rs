@@ -498,6 +498,7 @@ struct Coarsener<'a, 'm, 's> {
     tried: Vec<u8>,
     list: Vec<VertHandle>,
     stats: CoarsenStats,
+    status: Option<&'a crate::progress::Status>,
 }
 
 /// Coarsen around `short_edges` (Fig. 15 with Figs. 18-19's order, in rounds). Every applied
@@ -513,6 +514,7 @@ pub fn coarsen(
     model: &dyn GeometricModel,
     short_edges: &[[VertId; 2]],
     rules: &CoarsenRules,
+    status: Option<&crate::progress::Status>,
 ) -> CoarsenStats {
     let cap = mesh.vert_capacity();
     let mut c = Coarsener {
@@ -524,6 +526,7 @@ pub fn coarsen(
         tried: vec![0; cap],
         list: Vec::new(),
         stats: CoarsenStats::default(),
+        status,
     };
     // Fig. 15 lines 1-9.
     for e in short_edges {
@@ -650,6 +653,10 @@ impl Coarsener<'_, '_, '_> {
                 stale.append(&mut next);
                 stale.extend(rest);
                 queue = stale;
+                if let Some(st) = self.status {
+                    st.set_tets(self.mesh.n_tets());
+                    st.set_work(self.list.len().saturating_sub(queue.len()), self.list.len());
+                }
             }
             for v in touched.drain(..) {
                 self.tags[v.idx()] &= !NOT_COLLAPSIBLE;
@@ -794,7 +801,7 @@ mod tests {
         assert!(!short.is_empty());
         let rules = rules();
         let (t0, v0) = (m.n_tets(), m.n_verts());
-        let s = coarsen(&mut m, &mut field, &model, &short, &rules);
+        let s = coarsen(&mut m, &mut field, &model, &short, &rules, None);
         assert!(m.check().is_empty(), "{:?}", m.check());
         assert!(
             s.collapses > 0 && m.n_verts() == v0 - s.vertices_removed(),
@@ -810,7 +817,7 @@ mod tests {
         // Deterministic: the same input gives the same mesh.
         let mut m2 = fixtures::kuhn_grid(6);
         let mut f2 = MeshMetric::new(&src, &m2).unwrap();
-        let s2 = coarsen(&mut m2, &mut f2, &model, &short, &rules);
+        let s2 = coarsen(&mut m2, &mut f2, &model, &short, &rules, None);
         assert_eq!(s, s2);
         assert_eq!(m.tet_slots(), m2.tet_slots());
     }
@@ -828,7 +835,7 @@ mod tests {
                 let mut m = fixtures::kuhn_grid(16);
                 let mut field = MeshMetric::new(&src, &m).unwrap();
                 let short = short_edges(&m, &field);
-                let s = coarsen(&mut m, &mut field, &model, &short, &rules());
+                let s = coarsen(&mut m, &mut field, &model, &short, &rules(), None);
                 (m, s)
             })
         };

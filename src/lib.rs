@@ -20,6 +20,7 @@ pub mod metric;
 pub mod model;
 pub mod ops;
 pub mod optimize;
+pub mod progress;
 pub mod quality;
 pub mod refine;
 pub mod required;

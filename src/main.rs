@@ -5,7 +5,7 @@
 //! when killed by signal N (SIGINT, SIGTERM, SIGHUP), after removing unfinished outputs.
 
 use anyhow::{Context, Result};
-use cadapt::adapt::{adapt, Options};
+use cadapt::adapt::Options;
 use cadapt::budget::{default_max_tets, estimated_tets};
 use cadapt::classify::MAX_RELATIVE_TOL;
 use cadapt::classify::{classify, ClassifyOptions, ClassifyReport};
@@ -268,6 +268,34 @@ struct AdaptArgs {
     /// this existing directory.
     #[arg(long, value_name = "DIR")]
     plots: Option<PathBuf>,
+    /// Seconds between progress lines on standard error when it is not a terminal (a line
+    /// is also printed as each new phase is seen, polled every 0.1 s); on a terminal a live
+    /// bar is shown instead.
+    /// Nothing with --quiet.
+    #[arg(long, value_name = "S", default_value_t = 5.0, value_parser = positive_seconds)]
+    progress_every: f64,
+}
+
+/// The live progress bar of `adapt` on a terminal: elapsed time, how far the loop has
+/// brought the longest edge toward L_up, and the status line.
+fn progress_bar() -> indicatif::ProgressBar {
+    let b = indicatif::ProgressBar::new(1000);
+    let style = indicatif::ProgressStyle::with_template(
+        "{spinner} {elapsed_precise} [{bar:20}] {wide_msg}",
+    )
+    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+    .progress_chars("=> ");
+    b.set_style(style);
+    b.enable_steady_tick(std::time::Duration::from_millis(200));
+    b
+}
+
+/// A positive, finite number of seconds.
+fn positive_seconds(s: &str) -> std::result::Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
+        _ => Err(format!("`{s}` is not a positive number of seconds")),
+    }
 }
 
 /// How mesh outputs are written (`-o`), per format.
@@ -810,6 +838,8 @@ fn check_cmd(a: &CheckArgs) -> Result<ExitCode> {
 }
 
 fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
+    // Its clock is the command's: progress lines count from here.
+    let status = cadapt::progress::Status::new();
     let mut opts = Options::new(a.l_up, a.l_low, a.alpha).map_err(|e| UsageError(e.to_string()))?;
     if let Some(n) = a.max_iterations {
         if n == 0 {
@@ -924,25 +954,58 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
             }
         );
     }
-    // A live line on a terminal; with -v 2 a plain line per iteration, terminal or not.
+    // A live bar on a terminal, else a plain line as each phase begins and every
+    // --progress-every seconds; with -v 2 also a line per iteration; nothing with --quiet.
     let lines = verbosity() >= 2;
-    let tty = !lines && verbosity() >= 1 && std::io::stderr().is_terminal();
-    let r = adapt(&mut file.mesh, model.as_ref(), &mut field, &opts, |it| {
-        if tty {
-            eprint!(
-                "\riteration {:>2}: L'max {:>9.3} -> split {:>8} edges, {:>9} tets",
-                it.iteration, it.l_max, it.splits, it.tets
-            );
-        } else if lines {
-            eprintln!(
-                "cadapt: iteration {}: L'max {:.3}, split {} edges, {} tets",
-                it.iteration, it.l_max, it.splits, it.tets
-            );
-        }
-    })?;
-    if tty {
-        eprintln!();
+    let live = verbosity() >= 1;
+    let bar = (live && std::io::stderr().is_terminal()).then(progress_bar);
+    let r = cadapt::progress::watch(
+        &status,
+        std::time::Duration::from_millis(100),
+        if bar.is_some() {
+            std::time::Duration::from_millis(200)
+        } else {
+            std::time::Duration::from_secs_f64(a.progress_every)
+        },
+        |snap, _| {
+            if let Some(b) = &bar {
+                let at = match snap.phase {
+                    cadapt::progress::Phase::Starting | cadapt::progress::Phase::First => 0.0,
+                    cadapt::progress::Phase::Loop => snap.loop_fraction().unwrap_or(0.0),
+                    _ => 1.0,
+                };
+                b.set_position((1000.0 * at) as u64);
+                b.set_message(snap.brief());
+            } else if live {
+                eprintln!("cadapt: {:.1} s, {}", snap.elapsed, snap.describe());
+            }
+        },
+        || {
+            cadapt::adapt::adapt_watched(
+                &mut file.mesh,
+                model.as_ref(),
+                &mut field,
+                &opts,
+                Some(&status),
+                |it| {
+                    if lines {
+                        let line = format!(
+                            "cadapt: iteration {}: L'max {:.3}, split {} edges, {} tets",
+                            it.iteration, it.l_max, it.splits, it.tets
+                        );
+                        match &bar {
+                            Some(b) => b.println(line),
+                            None => eprintln!("{line}"),
+                        }
+                    }
+                },
+            )
+        },
+    );
+    if let Some(b) = &bar {
+        b.finish_and_clear();
     }
+    let r = r?;
     say!("stages run: {}", r.stages_run.join(", "));
     let c0 = &r.initial_coarsening;
     say!(
@@ -956,9 +1019,10 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
     );
     let sh = &r.operations.shape;
     say!(
-        "shape correction (Table 3): {} edge swaps, {} boundary swaps, {} split+relocate, \
+        "shape correction (sliver removal; the counts of the seed's Table 3): {} edge swaps, {} boundary swaps, {} split+relocate, \
          {} double split+collapse, {} split+collapse, {} face swaps, {} relocations, \
-         {} short-edge collapses; {} slivers of type I, {} of type II",
+         {} short-edge collapses; {} slivers of type I, {} of type II (Table 1: \
+         a tet with two opposite edges close, or a vertex close to the opposite face)",
         sh.edge_swaps,
         sh.boundary_swaps,
         sh.split_relocations,
@@ -984,6 +1048,11 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
             100.0 * op.above_target_after
         );
     }
+    say!(
+        "refinement loop, one line per iteration (L'max: the longest edge in metric space, 1 \
+         = the asked size; L'ref: edges longer than this were split; snapped/failed: new \
+         boundary vertices moved onto the CAD or left off it; collapses: short edges removed)"
+    );
     say!(" iter    L'max    L'ref    splits  snapped  failed collapses      tets");
     for it in &r.iterations {
         say!(
@@ -999,10 +1068,10 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
         );
     }
     say!(
-        "final L'max {:.4} ({}), snap failures {}, {:.2} s (mark {:.2}, coarsen {:.2}, shape {:.2}, refine {:.2}, snap {:.2})",
+        "final L'max (longest edge in metric space) {:.4} ({}), snap failures {}, {:.2} s (mark {:.2}, coarsen {:.2}, shape {:.2}, refine {:.2}, snap {:.2})",
         r.l_max,
         match r.stop {
-            cadapt::adapt::Stop::Converged => "<= L_up".to_string(),
+            cadapt::adapt::Stop::Converged => format!("<= L_up = {:.4}: converged", opts.l_up),
             cadapt::adapt::Stop::Stalled =>
                 "NOT converged: stalled, no marked edge could be split".to_string(),
             cadapt::adapt::Stop::IterationCap => "NOT converged: iteration cap".to_string(),

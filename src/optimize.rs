@@ -166,6 +166,7 @@ pub fn optimize(
     field: &mut MeshMetric,
     model: &dyn GeometricModel,
     rules: &OptimizeRules,
+    status: Option<&crate::progress::Status>,
 ) -> OptimizeStats {
     let mut stats = OptimizeStats::default();
     if rules.passes == 0 {
@@ -231,6 +232,9 @@ pub fn optimize(
             &mut memory,
             &mut stats,
         );
+        if let Some(st) = status {
+            st.set_tets(mesh.n_tets());
+        }
         let now = share_above(mesh, field, rules.target);
         let gain = now - share;
         share = now;
@@ -589,7 +593,7 @@ mod tests {
             ..rules()
         };
         let n0 = m.n_tets();
-        let s = optimize(&mut m, &mut field, &model, &rules);
+        let s = optimize(&mut m, &mut field, &model, &rules, None);
         assert!(m.check().is_empty(), "{:?}", m.check());
         assert!(s.swaps > 0 && s.smoothed > 0, "{s:?}");
         assert!(s.above_target_after > s.above_target_before + 0.05, "{s:?}");
@@ -628,7 +632,7 @@ mod tests {
             pool.install(|| {
                 let (mut m, model) = jittered(10);
                 let mut field = MeshMetric::new(&src, &m).unwrap();
-                let s = optimize(&mut m, &mut field, &model, &rules());
+                let s = optimize(&mut m, &mut field, &model, &rules(), None);
                 (m, s)
             })
         };

@@ -788,6 +788,7 @@ pub fn correct_shapes(
     model: &dyn GeometricModel,
     rules: &ShapeRules,
     scope: Scope,
+    status: Option<&crate::progress::Status>,
 ) -> (ShapeStats, Vec<[VertId; 2]>) {
     let mut c = Corrector {
         mesh,
@@ -902,6 +903,10 @@ pub fn correct_shapes(
             }
         }
         list = next;
+        if let Some(st) = status {
+            st.set_tets(c.mesh.n_tets());
+            st.set_work(ever.len().saturating_sub(list.len()), ever.len());
+        }
     }
     c.stats.left = ever
         .iter()
@@ -964,7 +969,7 @@ mod tests {
             l_sized: f64::INFINITY,
         };
         let vol: f64 = m.tets().map(|t| m.tet_volume(t)).sum();
-        let (s, _short) = correct_shapes(&mut m, &mut field, &model, &rules, Scope::All);
+        let (s, _short) = correct_shapes(&mut m, &mut field, &model, &rules, Scope::All, None);
         assert!(s.listed > 0 && s.applied() > 0, "{s:?}");
         assert!(s.type_i + s.type_ii > 0);
         let w1 = worst(&m, &field);
@@ -1055,7 +1060,8 @@ mod tests {
             pool.install(|| {
                 let mut m = scrambled_grid();
                 let mut field = MeshMetric::new(&src, &m).unwrap();
-                let (s, short) = correct_shapes(&mut m, &mut field, &model, &rules, Scope::All);
+                let (s, short) =
+                    correct_shapes(&mut m, &mut field, &model, &rules, Scope::All, None);
                 (m, s, short)
             })
         };

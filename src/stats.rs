@@ -320,7 +320,11 @@ impl fmt::Display for MeshStats {
         writeln!(f, "flat tets       {:>12}", self.flat_tets)?;
         writeln!(f, "min volume      {:>12.4e}", self.min_volume)?;
         let l = &self.length;
-        writeln!(f, "\nedge length in metric space (eq. 6)")?;
+        writeln!(
+            f,
+            "\nedge length in metric space (eq. 6; 1 = the size the metric asks, the band \
+             [L_low, L_up] is the goal)"
+        )?;
         writeln!(
             f,
             "  min {:.4}  max {:.4}  mean {:.4}",
@@ -351,7 +355,11 @@ impl fmt::Display for MeshStats {
             )?;
         }
         let q = &self.quality;
-        writeln!(f, "\nmean ratio cubed in metric space (eq. 10)")?;
+        writeln!(
+            f,
+            "\nelement shape: mean ratio cubed in metric space (η', eq. 10; 1 = a regular tet \
+             of the asked size, near 0 = flat, a sliver)"
+        )?;
         writeln!(
             f,
             "  min {:.4e}  mean {:.4}  > 0.1: {:6.2} %  > 0.2: {:6.2} %",

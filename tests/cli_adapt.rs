@@ -32,7 +32,10 @@ fn adapt_writes_mesh_vtu_and_report_and_the_mesh_passes_check() {
     ]);
     assert!(o.status.success(), "{}", text(&o));
     let t = text(&o);
-    assert!(t.contains("shape correction (Table 3)") && t.contains("coarsening"));
+    assert!(
+        t.contains("shape correction (sliver removal; the counts of the seed's Table 3)")
+            && t.contains("coarsening")
+    );
     let r: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&rep).unwrap()).unwrap();
     assert_eq!(r["snap_failures"], 0);
@@ -520,7 +523,7 @@ fn required_faces_keep_their_mesh_while_the_rest_is_adapted() {
 }
 
 #[test]
-fn quiet_prints_nothing_and_v2_prints_a_line_per_iteration() {
+fn progress_lines_without_a_terminal_nothing_when_quiet_and_a_line_per_iteration_with_v2() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out.msh");
     let run = |extra: &[&str]| {
@@ -542,10 +545,21 @@ fn quiet_prints_nothing_and_v2_prints_a_line_per_iteration() {
     };
     let loud = run(&[]);
     assert!(loud.status.success() && !loud.stdout.is_empty());
+    // Without a terminal, progress is plain lines on standard error: the first as the run
+    // starts, the last when it is done, the rest at phase changes and every few seconds.
+    let err = String::from_utf8_lossy(&loud.stderr);
+    let progress: Vec<&str> = err.lines().filter(|l| l.starts_with("cadapt: ")).collect();
+    assert!(
+        progress.first().is_some_and(|l| l.contains("starting"))
+            && progress
+                .last()
+                .is_some_and(|l| l.contains(", done; ") && l.contains(" tets")),
+        "{err}"
+    );
     for quiet in [&["--quiet"][..], &["-v", "0"]] {
         let o = run(quiet);
         assert!(
-            o.status.success() && o.stdout.is_empty(),
+            o.status.success() && o.stdout.is_empty() && o.stderr.is_empty(),
             "{quiet:?}: {}",
             text(&o)
         );
@@ -563,7 +577,12 @@ fn quiet_prints_nothing_and_v2_prints_a_line_per_iteration() {
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("r.json")).unwrap()).unwrap();
     assert_eq!(lines, rep["iterations"].as_array().unwrap().len(), "{err}");
     assert!(lines > 0);
-    for bad in [&["--quiet", "-v", "1"][..], &["-v", "3"]] {
+    for bad in [
+        &["--quiet", "-v", "1"][..],
+        &["-v", "3"],
+        &["--progress-every", "0"],
+        &["--progress-every", "nan"],
+    ] {
         let o = run(bad);
         assert_eq!(o.status.code(), Some(2), "{bad:?}: {}", text(&o));
     }

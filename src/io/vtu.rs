@@ -21,8 +21,12 @@ use crate::solution::Field;
 use std::io::{Read, Write};
 use std::path::Path;
 
-/// Named scalar fields to write. Each vector is indexed by id (tet id for `cell`, vertex id
-/// for `point`), of length at least the mesh's capacity; dead slots are skipped.
+/// Named scalar diagnostic fields to write (η', metric lengths, sizes). Each vector is indexed
+/// by id (tet id for `cell`, vertex id for `point`), of length at least the mesh's capacity;
+/// dead slots are skipped. They are written as `Float32` in every encoding: 7 significant
+/// digits are more than a plot or a threshold needs, and half the bytes of `Float64` (whose
+/// random low mantissa bits no compressor removes). Carried solution fields and the points
+/// stay `Float64`.
 #[derive(Clone, Debug, Default)]
 pub struct Fields {
     /// Per-tet fields.
@@ -60,6 +64,7 @@ impl std::str::FromStr for VtuEncoding {
 /// The values of one data array.
 enum Values {
     F64(Vec<f64>),
+    F32(Vec<f32>),
     I32(Vec<i32>),
     I64(Vec<i64>),
     U8(Vec<u8>),
@@ -69,6 +74,7 @@ impl Values {
     fn vtk_type(&self) -> &'static str {
         match self {
             Values::F64(_) => "Float64",
+            Values::F32(_) => "Float32",
             Values::I32(_) => "Int32",
             Values::I64(_) => "Int64",
             Values::U8(_) => "UInt8",
@@ -77,6 +83,7 @@ impl Values {
     fn byte_len(&self) -> usize {
         match self {
             Values::F64(v) => 8 * v.len(),
+            Values::F32(v) => 4 * v.len(),
             Values::I32(v) => 4 * v.len(),
             Values::I64(v) => 8 * v.len(),
             Values::U8(v) => v.len(),
@@ -98,25 +105,37 @@ impl Values {
         }
         match self {
             Values::F64(v) => stream!(v),
+            Values::F32(v) => stream!(v),
             Values::I32(v) => stream!(v),
             Values::I64(v) => stream!(v),
             Values::U8(v) => w.write_all(v)?,
         }
         Ok(())
     }
-    fn le_bytes(&self) -> Vec<u8> {
-        let mut out = Vec::with_capacity(self.byte_len());
+    /// Bytes per value.
+    fn value_size(&self) -> usize {
         match self {
-            Values::F64(v) => v
-                .iter()
-                .for_each(|x| out.extend_from_slice(&x.to_le_bytes())),
-            Values::I32(v) => v
-                .iter()
-                .for_each(|x| out.extend_from_slice(&x.to_le_bytes())),
-            Values::I64(v) => v
-                .iter()
-                .for_each(|x| out.extend_from_slice(&x.to_le_bytes())),
-            Values::U8(v) => out.extend_from_slice(v),
+            Values::F64(_) | Values::I64(_) => 8,
+            Values::F32(_) | Values::I32(_) => 4,
+            Values::U8(_) => 1,
+        }
+    }
+    /// The values `range` (value indices) little-endian.
+    fn le_bytes(&self, range: std::ops::Range<usize>) -> Vec<u8> {
+        let mut out = Vec::with_capacity(self.value_size() * range.len());
+        macro_rules! bytes {
+            ($v:expr) => {
+                $v[range]
+                    .iter()
+                    .for_each(|x| out.extend_from_slice(&x.to_le_bytes()))
+            };
+        }
+        match self {
+            Values::F64(v) => bytes!(v),
+            Values::F32(v) => bytes!(v),
+            Values::I32(v) => bytes!(v),
+            Values::I64(v) => bytes!(v),
+            Values::U8(v) => out.extend_from_slice(&v[range]),
         }
         out
     }
@@ -140,6 +159,7 @@ impl Values {
         }
         match self {
             Values::F64(v) => lines!(v, "{:?}"),
+            Values::F32(v) => lines!(v, "{:?}"),
             Values::I32(v) => lines!(v, "{}"),
             Values::I64(v) => lines!(v, "{}"),
             Values::U8(v) => lines!(v, "{}"),
@@ -173,19 +193,26 @@ impl Block {
             return Ok(Block::Raw(8 + a.values.byte_len()));
         }
         use rayon::prelude::*;
-        let raw = a.values.le_bytes();
-        // Blocks are compressed independently (VTK's layout), so in parallel; the output
-        // is the same for any thread count.
-        let compressed = raw
-            .par_chunks(ZLIB_BLOCK)
-            .map(|b| {
-                let mut z =
-                    flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::fast());
-                z.write_all(b)?;
+        let bytes = a.values.byte_len();
+        let per_block = ZLIB_BLOCK / a.values.value_size();
+        let n_values = bytes / a.values.value_size();
+        // Blocks are compressed independently (VTK's layout), so in parallel, each made
+        // little-endian by its own task; the output is the same for any thread count.
+        let compressed = (0..bytes.div_ceil(ZLIB_BLOCK))
+            .into_par_iter()
+            .map(|k| {
+                let raw = a
+                    .values
+                    .le_bytes(k * per_block..((k + 1) * per_block).min(n_values));
+                let mut z = flate2::write::ZlibEncoder::new(
+                    Vec::with_capacity(raw.len() / 2),
+                    flate2::Compression::fast(),
+                );
+                z.write_all(&raw)?;
                 z.finish()
             })
             .collect::<std::io::Result<Vec<Vec<u8>>>>()?;
-        let last = raw.len() % ZLIB_BLOCK;
+        let last = bytes % ZLIB_BLOCK;
         let mut out = Vec::new();
         for word in [compressed.len() as u64, ZLIB_BLOCK as u64, last as u64] {
             out.extend_from_slice(&word.to_le_bytes());
@@ -268,51 +295,63 @@ pub fn write_encoded_to(
             return Err(short("point", name));
         }
     }
-    let mut index = vec![0i64; mesh.vert_capacity()];
-    for (i, v) in mesh.verts().enumerate() {
-        index[v.idx()] = i as i64;
+    use rayon::prelude::*;
+    let verts: Vec<VertId> = mesh.verts().collect();
+    let tets: Vec<_> = mesh.tets().collect();
+    let tris: Vec<_> = mesh.tris().collect();
+    let mut index = vec![0usize; mesh.vert_capacity()];
+    for (i, v) in verts.iter().enumerate() {
+        index[v.idx()] = i;
     }
-    let (n_tets, n_tris) = (mesh.n_tets(), mesh.n_tris());
+    let (n_tets, n_tris) = (tets.len(), tris.len());
     let n_cells = n_tets + n_tris;
-    let wide = mesh.n_verts() > i32::MAX as usize || 4 * n_cells > i32::MAX as usize;
-    let ints = |v: Vec<i64>| {
+    let wide = verts.len() > i32::MAX as usize || 4 * n_cells > i32::MAX as usize;
+    // Connectivity and offsets, in the narrowest integer type that holds them.
+    let ids = |f: &(dyn Fn(usize) -> i64 + Sync), n: usize| {
         if wide {
-            Values::I64(v)
+            Values::I64((0..n).into_par_iter().map(f).collect())
         } else {
-            Values::I32(v.into_iter().map(|x| x as i32).collect())
+            Values::I32((0..n).into_par_iter().map(|k| f(k) as i32).collect())
         }
     };
     let points = Array {
         name: "Points".into(),
         components: 3,
         values: Values::F64(
-            mesh.verts()
-                .flat_map(|v| mesh.coord(v).to_array())
+            verts
+                .par_iter()
+                .flat_map_iter(|v| mesh.coord(*v).to_array())
                 .collect(),
         ),
     };
-    let mut conn = Vec::with_capacity(4 * n_tets + 3 * n_tris);
-    let mut offsets = Vec::with_capacity(n_cells);
-    for t in mesh.tets() {
-        conn.extend(mesh.tet(t).map(|v| index[v.idx()]));
-        offsets.push(conn.len() as i64);
-    }
-    for f in mesh.tris() {
-        conn.extend(mesh.tri(f).map(|v| index[v.idx()]));
-        offsets.push(conn.len() as i64);
-    }
+    let conn = |k: usize| -> i64 {
+        let id = if k < 4 * n_tets {
+            mesh.tet(tets[k / 4])[k % 4]
+        } else {
+            let k = k - 4 * n_tets;
+            mesh.tri(tris[k / 3])[k % 3]
+        };
+        index[id.idx()] as i64
+    };
+    let offset = |c: usize| -> i64 {
+        if c < n_tets {
+            4 * (c as i64 + 1)
+        } else {
+            4 * n_tets as i64 + 3 * (c - n_tets) as i64 + 3
+        }
+    };
     let mut types = vec![10u8; n_tets];
     types.resize(n_cells, 5);
     let cell_arrays = vec![
         Array {
             name: "connectivity".into(),
             components: 1,
-            values: ints(conn),
+            values: ids(&conn, 4 * n_tets + 3 * n_tris),
         },
         Array {
             name: "offsets".into(),
             components: 1,
-            values: ints(offsets),
+            values: ids(&offset, n_cells),
         },
         Array {
             name: "types".into(),
@@ -320,35 +359,35 @@ pub fn write_encoded_to(
             values: Values::U8(types),
         },
     ];
-    let entities: Vec<GeomEntity> = mesh
-        .tets()
-        .map(|t| GeomEntity::region(mesh.tet_region(t)))
-        .chain(mesh.tris().map(|f| GeomEntity::face(mesh.tri_face(f))))
+    let entities: Vec<GeomEntity> = tets
+        .par_iter()
+        .map(|t| GeomEntity::region(mesh.tet_region(*t)))
+        .chain(tris.par_iter().map(|f| GeomEntity::face(mesh.tri_face(*f))))
         .collect();
     let mut cell_data = vec![
         Array {
             name: "entity".into(),
             components: 1,
-            values: Values::I32(entities.iter().map(|e| e.tag).collect()),
+            values: Values::I32(entities.par_iter().map(|e| e.tag).collect()),
         },
         Array {
             name: "physical".into(),
             components: 1,
             values: Values::I32(
                 entities
-                    .iter()
+                    .par_iter()
                     .map(|e| mesh.physical.first_tag_of(*e).unwrap_or(0))
                     .collect(),
             ),
         },
     ];
     for (name, vals) in &fields.cell {
-        let mut v: Vec<f64> = mesh.tets().map(|t| vals[t.idx()]).collect();
-        v.resize(n_cells, f64::NAN);
+        let mut v: Vec<f32> = tets.par_iter().map(|t| vals[t.idx()] as f32).collect();
+        v.resize(n_cells, f32::NAN);
         cell_data.push(Array {
             name: name.clone(),
             components: 1,
-            values: Values::F64(v),
+            values: Values::F32(v),
         });
     }
     let mut point_data = Vec::new();
@@ -356,14 +395,14 @@ pub fn write_encoded_to(
         point_data.push(Array {
             name: name.clone(),
             components: 1,
-            values: Values::F64(mesh.verts().map(|v| vals[v.idx()]).collect()),
+            values: Values::F32(verts.par_iter().map(|v| vals[v.idx()] as f32).collect()),
         });
     }
     for f in solution {
         point_data.push(Array {
             name: f.name.clone(),
             components: f.components,
-            values: Values::F64(mesh.verts().flat_map(|v| f.at(v).to_vec()).collect()),
+            values: Values::F64(verts.iter().flat_map(|v| f.at(*v).to_vec()).collect()),
         });
     }
     let field_data: Vec<Array> = mesh
@@ -389,11 +428,12 @@ pub fn write_encoded_to(
     let appended: Vec<Vec<Block>> = if encoding == VtuEncoding::Ascii {
         Vec::new()
     } else {
+        // Every array's blocks at once, so small arrays do not leave a thread idle.
         sections
-            .iter()
+            .par_iter()
             .map(|(_, arrays)| {
                 arrays
-                    .iter()
+                    .par_iter()
                     .map(|a| Block::of(a, encoding))
                     .collect::<std::io::Result<Vec<_>>>()
             })

@@ -19,6 +19,7 @@ mod entities;
 pub mod fixtures;
 mod ids;
 mod physical;
+pub mod reorder;
 mod slit;
 mod topology;
 

@@ -137,6 +137,29 @@ impl<'s> MeshMetric<'s> {
         }
         self.tet_q[t.idx()] = (mesh.tet_handle(t).birth, q);
     }
+    /// Follow a renumbering of the mesh ([`Mesh::compact`], [`Mesh::reorder_for_locality`]):
+    /// every slot moves to its new id, dead ones are dropped.
+    pub fn remap(&mut self, map: &crate::mesh::Compaction) {
+        let nv = map.verts.iter().flatten().count();
+        let nt = map.tets.iter().flatten().count();
+        let mut metrics = vec![Metric::IDENTITY; nv];
+        let mut aspect = vec![1.0; nv];
+        for (old, new) in map.verts.iter().enumerate() {
+            if let (Some(new), Some(m)) = (new, self.metrics.get(old)) {
+                metrics[new.idx()] = *m;
+                aspect[new.idx()] = self.aspect[old];
+            }
+        }
+        let mut tet_q = vec![(0, 0.0); nt];
+        for (old, new) in map.tets.iter().enumerate() {
+            if let (Some(new), Some(q)) = (new, self.tet_q.get(old)) {
+                tet_q[new.idx()] = *q;
+            }
+        }
+        self.metrics = metrics;
+        self.aspect = aspect;
+        self.tet_q = tet_q;
+    }
     /// η' (signed) of the tet `verts` of `mesh`.
     pub fn quality(&self, mesh: &Mesh, verts: [VertId; 4]) -> f64 {
         eta(
