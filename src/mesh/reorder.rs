@@ -10,6 +10,7 @@
 
 use super::compact::Compaction;
 use super::{Mesh, SegId, TetId, TriId, VertId};
+use rayon::prelude::*;
 
 /// Bits per axis of the Hilbert index (3 × 21 = 63 bits of a `u64`).
 const HILBERT_BITS: u32 = 21;
@@ -60,8 +61,14 @@ pub fn hilbert_index(x: [u32; 3], bits: u32) -> u64 {
 }
 
 /// `v` reordered: entry `k` becomes the old entry `order[k]`.
-fn gather<T: Clone>(v: &mut Vec<T>, order: &[usize]) {
-    *v = order.iter().map(|&i| v[i].clone()).collect();
+fn gather<T: Clone + Send + Sync>(v: &mut Vec<T>, order: &[usize]) {
+    *v = order.par_iter().map(|&i| v[i].clone()).collect();
+}
+
+/// [`gather`] for lists, moved rather than cloned.
+fn gather_lists<T>(v: &mut Vec<Vec<T>>, order: &[usize]) {
+    let mut old = std::mem::take(v);
+    *v = order.iter().map(|&i| std::mem::take(&mut old[i])).collect();
 }
 
 /// The old-to-new map of `order` (new id `k` holds old id `order[k]`).
@@ -76,17 +83,17 @@ fn inverse(order: &[usize]) -> Vec<usize> {
 /// The order of `items` (each given by its vertices' new ids) by lowest vertex, then the
 /// others in increasing order, then old id.
 fn by_lowest_vertex<const N: usize>(items: &[[VertId; N]], new_vert: &[usize]) -> Vec<usize> {
-    let mut keys: Vec<([usize; N], usize)> = items
-        .iter()
+    let mut keys: Vec<([u32; N], u32)> = items
+        .par_iter()
         .enumerate()
         .map(|(i, vs)| {
-            let mut k = vs.map(|v| new_vert[v.idx()]);
+            let mut k = vs.map(|v| new_vert[v.idx()] as u32);
             k.sort_unstable();
-            (k, i)
+            (k, i as u32)
         })
         .collect();
-    keys.sort_unstable();
-    keys.into_iter().map(|(_, i)| i).collect()
+    keys.par_sort_unstable();
+    keys.into_iter().map(|(_, i)| i as usize).collect()
 }
 
 impl Mesh {
@@ -115,11 +122,11 @@ impl Mesh {
         };
         let mut vkeys: Vec<(u64, usize)> = self
             .coords
-            .iter()
+            .par_iter()
             .enumerate()
             .map(|(i, p)| (hilbert_index(cell(*p), HILBERT_BITS), i))
             .collect();
-        vkeys.sort_unstable();
+        vkeys.par_sort_unstable();
         let vorder: Vec<usize> = vkeys.into_iter().map(|(_, i)| i).collect();
         let new_vert = inverse(&vorder);
         let torder = by_lowest_vertex(&self.tet_verts, &new_vert);
@@ -131,9 +138,9 @@ impl Mesh {
         gather(&mut self.vert_class, &vorder);
         gather(&mut self.vert_params, &vorder);
         gather(&mut self.vert_alive, &vorder);
-        gather(&mut self.vert_tets, &vorder);
-        gather(&mut self.vert_tris, &vorder);
-        gather(&mut self.vert_segs, &vorder);
+        gather_lists(&mut self.vert_tets, &vorder);
+        gather_lists(&mut self.vert_tris, &vorder);
+        gather_lists(&mut self.vert_segs, &vorder);
         gather(&mut self.vert_birth, &vorder);
         gather(&mut self.vert_stamp, &vorder);
         gather(&mut self.tet_verts, &torder);
@@ -145,30 +152,24 @@ impl Mesh {
         gather(&mut self.seg_edge, &sorder);
 
         let mv = |v: VertId| VertId::from_idx(new_vert[v.idx()]);
-        for t in &mut self.tet_verts {
-            *t = t.map(mv);
-        }
-        for t in &mut self.tri_verts {
-            *t = t.map(mv);
-        }
-        for s in &mut self.seg_verts {
-            *s = s.map(mv);
-        }
-        for list in &mut self.vert_tets {
+        self.tet_verts.par_iter_mut().for_each(|t| *t = t.map(mv));
+        self.tri_verts.par_iter_mut().for_each(|t| *t = t.map(mv));
+        self.seg_verts.par_iter_mut().for_each(|s| *s = s.map(mv));
+        self.vert_tets.par_iter_mut().for_each(|list| {
             for t in list.iter_mut() {
                 *t = TetId::from_idx(new_tet[t.idx()]);
             }
-        }
-        for list in &mut self.vert_tris {
+        });
+        self.vert_tris.par_iter_mut().for_each(|list| {
             for f in list.iter_mut() {
                 *f = TriId::from_idx(new_tri[f.idx()]);
             }
-        }
-        for list in &mut self.vert_segs {
+        });
+        self.vert_segs.par_iter_mut().for_each(|list| {
             for s in list.iter_mut() {
                 *s = SegId::from_idx(new_seg[s.idx()]);
             }
-        }
+        });
         debug_assert_eq!(self.coords.len(), nv);
         let chain = |dense: Vec<Option<usize>>, new: &[usize]| -> Vec<Option<usize>> {
             dense.into_iter().map(|d| d.map(|i| new[i])).collect()
