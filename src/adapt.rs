@@ -66,10 +66,10 @@ pub struct Options {
     /// [`adapt`]): coarsening of every short edge without shape drop, then shape correction
     /// of every poor tet, repeated while a round changes something. 0 turns it off.
     /// Default 1: the loop's line 14 sees only the stars snapping moved, so poor tets that
-    /// refinement left elsewhere reach no shape correction without it. Measured (tets with
-    /// η' > 0.1, without → with one round): the sphere under `wall:0.005,0.05,0.05`
-    /// 89.7 % → 99.9 %, the seed's 4.1 36.4 % → 51.8 % (about 2.7× the time). A
-    /// second round adds under 0.3 points.
+    /// refinement left elsewhere reach no shape correction without it. Measured at 4a49f64
+    /// (tets with η' > 0.1, without → with one round): the sphere under
+    /// `wall:0.005,0.05,0.05` 89.7 % → 99.9 %, the seed's 4.1 36.4 % → 51.8 % (about 2.7×
+    /// the time). A second round adds under 0.3 points.
     pub final_rounds: usize,
     /// Optimization after the closing stage ([`crate::optimize`]): the η' it aims for (tets
     /// below it are listed). Default 0.7.
@@ -78,9 +78,10 @@ pub struct Options {
     /// snapping (the mesh keeps its vertices, and its edges whatever their lengths; the
     /// report's `stop` is `not_run`). Default false.
     pub optimize_only: bool,
-    /// Optimization passes; 0 turns the stage off. Default 1. Measured on `iso:0.025` on the
-    /// cube (2 threads; share of tets with η' ≥ 0.7, optimization's time): none 23.3 %; one
-    /// pass 30.5 %, about 5 s (a third of the run); two 32.6 %, about 10 s.
+    /// Optimization passes; 0 turns the stage off. Default 1. Measured at c44af0b on
+    /// `iso:0.025` on the cube (2 threads; share of tets with η' ≥ 0.7, optimization's
+    /// time): none 23.3 %; one pass 30.5 %, about 5 s (a third of the run); two 32.6 %,
+    /// about 10 s.
     pub optimize_passes: usize,
     /// Snapping limits.
     #[serde(skip)]
@@ -326,9 +327,10 @@ pub enum Stop {
 }
 
 /// Iterations of the refinement loop without a new lowest `L'_max` (lower by 0.1 %) after
-/// which it stops ([`Stop::NoProgress`]). On the seed's shock with `α = 0.8`, the default, a
-/// new low comes within 5 iterations of the last; with `α = 0.9` none comes after iteration
-/// 27, while the mesh grows to 153,466 tets by the 200-iteration cap.
+/// which it stops ([`Stop::NoProgress`]). Measured at 284992b on the seed's shock: with
+/// `α = 0.8`, the default, a new low comes within 5 iterations of the last; with `α = 0.9`
+/// none comes after iteration 27, while the mesh grows to 153,466 tets by the 200-iteration
+/// cap.
 pub const NO_PROGRESS_ITERATIONS: usize = 30;
 
 /// What [`adapt`] did.

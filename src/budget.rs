@@ -17,19 +17,19 @@ use rayon::prelude::*;
 pub const UNIT_TET_VOLUME: f64 = std::f64::consts::SQRT_2 / 12.0;
 
 /// Mean metric volume of a tet of an adapted mesh over that of the regular tet of unit edge
-/// (dimensionless). Measured on cadapt's outputs that meet their metric (`L'max <= L_up`,
-/// about 86 % of edges in `[0.7, 1.5]`): the cube at `iso:0.08` 0.636 (26,044 tets); the
-/// cube at a `cadapt metric` L2 metric of `tanh(20 (x+y+z-1.5)) + x²/2` for 20,000 and
-/// 80,000 tets 0.607 and 0.610 (32,641 and 129,268 tets); the mean of their √η' is 0.62-0.70.
-/// The bifurcation loop's four cycles, not used to set it, made 1.58-1.86 times the regular
-/// tet's estimate (0.54-0.63). A mesh far from its metric (the seed's shock at 4.1, with a
-/// third of its edges short) has smaller tets still (0.27).
+/// (dimensionless). Measured at 284992b on cadapt's outputs that meet their metric
+/// (`L'max <= L_up`, about 86 % of edges in `[0.7, 1.5]`): the cube at `iso:0.08` 0.636
+/// (26,044 tets); the cube at a `cadapt metric` L2 metric of `tanh(20 (x+y+z-1.5)) + x²/2` for
+/// 20,000 and 80,000 tets 0.607 and 0.610 (32,641 and 129,268 tets); the mean of their √η'
+/// is 0.62-0.70. The bifurcation loop's four cycles, not used to set it, made 1.58-1.86
+/// times the regular tet's estimate (0.54-0.63). A mesh far from its metric (the seed's
+/// shock at 4.1, with a third of its edges short) has smaller tets still (0.27).
 pub const ADAPTED_TET_VOLUME_FRACTION: f64 = 0.62;
 
-/// Memory one *estimated* tet costs an adaptation, bytes, for the default limit. Measured on
-/// the cube adapted to `iso:0.04` (one thread): 144 MB peak RSS for 262,092 output tets, 550 B
-/// each, where [`estimated_tets`] says 2.1e5: 690 B per estimated tet, rounded up for the
-/// adaptations that overshoot their estimate.
+/// Memory one *estimated* tet costs an adaptation, bytes, for the default limit. Measured
+/// at 82b51b1 on the cube adapted to `iso:0.04` (one thread): 144 MB peak RSS for 262,092
+/// output tets, 550 B each, where [`estimated_tets`] says 2.1e5: 690 B per estimated tet,
+/// rounded up for the adaptations that overshoot their estimate.
 pub const BYTES_PER_TET: u64 = 1024;
 
 /// The limit used when the machine's memory cannot be read.

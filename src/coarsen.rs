@@ -17,20 +17,21 @@
 //! to try it (the swap before a collapse, applied and undone) runs too. A decision is applied
 //! only if no tet of its region was added or removed since the round began
 //! ([`Mesh::star_stamp`] of the vertex and its neighbours); one that an earlier application
-//! made stale is judged again in the next round (on the seed's 4.1, 0.8 % of judgements;
-//! requiring disjoint regions outright instead cost 15 % of the run in marking them). Which
-//! vertices a round takes and which decisions go stale depend only on the mesh and the list,
-//! so the result does not depend on the number of threads (tested). Taken vertices are never
-//! neighbours, and a change tags its neighbours not collapsible until the sweep ends: the
-//! seed's order.
+//! made stale is judged again in the next round (at 8743a77, 0.8 % of judgements on the
+//! seed's 4.1; requiring disjoint regions outright instead cost 15 % of an `iso:0.025` run
+//! in marking them). Which vertices a round takes and which decisions go stale depend only
+//! on the mesh and the list, so the result does not depend on the number of threads
+//! (tested). Taken vertices are never neighbours, and a change tags its neighbours not
+//! collapsible until the sweep ends: the seed's order.
 //!
 //! **No refusal is judged twice.** A refused vertex is processed again only after a change
 //! beside it (a neighbour collapsed or moved) has tagged it unprocessed, and that change
 //! rebuilt tets of its region, which is all its processing reads: so the same judgement is
 //! never repeated within a run. Remembering refusals across runs (per vertex, until a tet of
-//! its region changes) was measured and dropped: on the seed's 4.1, 142 of 12,926 vertices
-//! of the closing coarsening were skipped, and since a new run tries each vertex's fallbacks
-//! again, skipping them lowered the share of tets with η' > 0.1 from 52.0 % to 51.3 %.
+//! its region changes) was measured and dropped: on the seed's 4.1 at 86f9fac, 142 of
+//! 12,926 vertices of the closing coarsening were skipped, and since a new run tries each
+//! vertex's fallbacks again, skipping them lowered the share of tets with η' > 0.1 from
+//! 52.0 % to 51.3 %.
 //!
 //! The dynamic list holds [`VertHandle`]s, so an entry whose vertex was collapsed never comes
 //! to mean the vertex that later reuses its slot. Tags are per vertex slot and O(1).
@@ -143,7 +144,7 @@ const NOT_COLLAPSIBLE: u8 = 4;
 /// so neighbours could otherwise re-tag each other forever), swap-collapse (whose cost is
 /// tens of evaluations) and merge at a point (three evaluations; retried at every sweep it
 /// cost the shock case 2.0 s of coarsening for 0.1 points more of edges in [0.7, 1.5] and
-/// 0.7 points more of tets with η' > 0.1).
+/// 0.7 points more of tets with η' > 0.1, measured at 5032ac8).
 const TRIED_RELOCATION: u8 = 1;
 const TRIED_SWAP: u8 = 2;
 const TRIED_MERGE: u8 = 4;

@@ -44,7 +44,8 @@ pub fn most_anisotropic(aspect: [f64; 4]) -> [bool; 4] {
 /// differ by round-off alone. Vertices on a wall under a wall-aligned metric tie with
 /// differently oriented metrics; with ties to the first listed vertex, listing the tets of an
 /// adapted cube_hole at 1:100 in another even order changed its share of η' > 0.1 from
-/// 74.60 % to 74.02 %. Without a finite aspect ratio, the first vertex.
+/// 74.60 % to 74.02 % (measured at 9a7e012). Without a finite aspect ratio, the first
+/// vertex.
 #[inline]
 fn measure(p: [DVec3; 4], metrics: [&Metric; 4], aspect: [f64; 4]) -> (usize, f64) {
     let tied = most_anisotropic(aspect);

@@ -32,8 +32,8 @@
 //! found still holds when its turn comes (on a mesh with slit faces, whose rule reads
 //! triangles beyond the stars, a round takes one tet). The rounds are made the same way for
 //! any number of threads, so the result does not depend on it (tested). With one tet per
-//! round this is the one-at-a-time order; measured on the seed's 4.1 the rounds change the
-//! figures by under 0.4 points.
+//! round this is the one-at-a-time order; measured on the seed's 4.1 at eb6732f, the rounds
+//! change the figures by under 0.4 points.
 
 use crate::cavity::{Cavity, MovedVertex, QualityRule, Rules, Undo, Veto, VetoCounts};
 use crate::mesh::{Mesh, TetHandle, TetId, VertId, TET_EDGES};

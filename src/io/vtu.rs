@@ -42,10 +42,10 @@ pub enum VtuEncoding {
     /// the fastest to write and read.
     #[default]
     Raw,
-    /// Appended binary, each array zlib-compressed in 64 KiB blocks (level 1: fast, and on
-    /// mesh data within a few percent of the best ratio).
+    /// Appended binary, each array zlib-compressed in 64 KiB blocks (level 1, the fastest).
     Zlib,
-    /// Text, one value after another (readable, about 2.5× the raw size).
+    /// Text, one value after another (readable; 1.8× the raw size on a 1M-tet adapted cube
+    /// and on a Kuhn grid, measured at ed763d2 with `cargo bench --bench vtu`).
     Ascii,
 }
 

@@ -2,7 +2,8 @@
 //! bounding box, then tets, triangles and segments by their lowest vertex. Neighbours in
 //! space get nearby ids, so a solver reading the output walks memory in order, and the
 //! connectivity arrays of binary outputs repeat byte patterns a compressor finds (zlib VTU:
-//! the connectivity of a 1.1M-tet adapted mesh shrinks from 9.5 to about 6 MB).
+//! the connectivity of a 1.1M-tet adapted cube shrinks from 9.5 to 5.1 MB, measured at
+//! 4418df7).
 //!
 //! Only ids change: positions, classification, parameters, vertex order within each tet
 //! (hence orientation), regions and faces are kept. The result depends on the mesh alone

@@ -343,10 +343,11 @@ fn build(mesh: &Mesh, remove: VertId, keep: VertId) -> Result<Cavity, Veto> {
 /// collapse followed by the relocation of the kept vertex, in one cavity). Offered where
 /// [`collapse_edge`] would invert a tet whichever end is kept: in the seed's shock front
 /// 1,176 of the 3,188 short edges in that state merge at an interior point without
-/// inverting. Both vertices must lie inside a region (so no boundary cell changes and no
-/// vertex leaves the CAD); the topological rules are [`collapse_edge`]'s, and `pos` must
-/// leave every re-attached and moved tet with a positive volume. Shape and metric lengths are
-/// the caller's to assess (the moved vertex's metric is re-evaluated there).
+/// inverting (measured at 02c179d). Both vertices must lie inside a region (so no boundary
+/// cell changes and no vertex leaves the CAD); the topological rules are
+/// [`collapse_edge`]'s, and `pos` must leave every re-attached and moved tet with a
+/// positive volume. Shape and metric lengths are the caller's to assess (the moved vertex's
+/// metric is re-evaluated there).
 pub fn collapse_edge_to(
     mesh: &Mesh,
     remove: VertId,

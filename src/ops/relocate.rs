@@ -26,7 +26,7 @@ pub enum RelocateGoal {
 /// Compass-search step sizes (each half the last). A boundary vertex, whose every trial costs
 /// a CAD projection, gets one for its quality and none (its projected centroid only) when
 /// coarsening lengthens its short edge: there one step cost 12 % of the shock case's run for
-/// a handful of relocations.
+/// a handful of relocations (measured at 92d2c30).
 const STEPS: usize = 4;
 
 /// The six axis directions of a compass search (physical space).
@@ -49,10 +49,10 @@ fn steps(on_model: bool, goal: RelocateGoal) -> usize {
 /// A move for [`RelocateGoal::WorstQuality`] must raise the star's worst η' by at least this
 /// fraction. Shape correction applies a relocation whenever it helps and lists the star's
 /// tets again, so moves of a fraction of a percent followed one another: on the seed's 4.1
-/// the closing stage applied 56,477 relocations for 26,346 listed tets. With 5 %: 32,751, the
-/// shape correction 35 % faster, and the same quality (52.1 % of tets with η' > 0.1 against
-/// 51.9 %; sphere under `wall:0.005,0.05,0.05` 99.94 % against 99.92 %, worst 0.037 against
-/// 0.008). With 20 %: 51.3 % on the shock.
+/// (measured at f29dc26) the closing stage applied 56,477 relocations for 26,346 listed
+/// tets. With 5 %: 32,751, the shape correction 35 % faster, and the same quality (52.1 %
+/// of tets with η' > 0.1 against 51.9 %; sphere under `wall:0.005,0.05,0.05` 99.94 %
+/// against 99.92 %, worst 0.037 against 0.008). With 20 %: 51.3 % on the shock.
 pub const MIN_QUALITY_GAIN: f64 = 0.05;
 
 /// Moves tried at one step size before it is halved.

@@ -9,7 +9,7 @@
 //! term, O(h³), divided by the O(h²) scale of the second-order unknowns. Measured on
 //! perturbed Kuhn grids (12³ and 24³ cells, `sin(2x + y) e^{1.5 z}`): the RMS error falls
 //! at order 1.35 inside and 1.00 on the boundary (asserted above 0.85); the largest
-//! interior error falls from 3.07 to 1.76.
+//! interior error falls from 3.07 to 1.76 (measured at 0d06afc).
 //!
 //! Coordinates are centred on `v` and divided by the patch radius before the fit, so the
 //! normal matrix is scale-free and its conditioning reflects the patch's shape only.
