@@ -18,6 +18,7 @@
 //! Cost: O(T log T) for the face and edge sorts, plus one projection per candidate vertex
 //! and face (in parallel), plus one point-in-solid query per tet component.
 
+use crate::fit::{mesh_bbox, BBox, Fit};
 use crate::mesh::{Face, GeomEntity, Mesh, ModelTopology, TetId, VertId, NO_PARAMS};
 use cadapt_geometry::{GeomError, GeometricModel, Params};
 use glam::DVec3;
@@ -31,9 +32,15 @@ pub enum ClassifyError {
     /// A vertex on the mesh boundary is on no model face.
     #[error(
         "vertex {vert} at {pos}: on the mesh boundary but on no model face within {tol:e} \
-         (does the mesh match the model?)"
+         (does the mesh match the model?); {fit}"
     )]
-    BoundaryVertexOffModel { vert: VertId, pos: DVec3, tol: f64 },
+    BoundaryVertexOffModel {
+        vert: VertId,
+        pos: DVec3,
+        tol: f64,
+        /// The mesh's and the model's boxes, and the likely cause.
+        fit: Box<Fit>,
+    },
     /// A boundary triangle's vertices share no model face.
     #[error("boundary triangle ({}, {}, {}) with centroid {pos}: its vertices share no model face", verts[0], verts[1], verts[2])]
     TriangleOnNoFace { verts: [VertId; 3], pos: DVec3 },
@@ -48,8 +55,13 @@ pub enum ClassifyError {
         faces: Vec<i32>,
     },
     /// A tet's centroid lies in no region.
-    #[error("tet {tet} with centroid {pos}: in no region of the model")]
-    TetInNoRegion { tet: TetId, pos: DVec3 },
+    #[error("tet {tet} with centroid {pos}: in no region of the model; {fit}")]
+    TetInNoRegion {
+        tet: TetId,
+        pos: DVec3,
+        /// The mesh's and the model's boxes, and the likely cause.
+        fit: Box<Fit>,
+    },
     /// A geometric query failed.
     #[error(transparent)]
     Geom(#[from] GeomError),
@@ -79,7 +91,20 @@ pub struct Agreement {
     pub tets: [usize; 2],
 }
 
+/// Below this share of agreeing vertices, triangles, segments or tets, a mesh file's tags
+/// do not follow the model's numbering (a mesh of the same part made from another export of
+/// it): `check` then checks the classification made from scratch, as `adapt` uses.
+pub const TAGS_MATCH_SHARE: f64 = 0.99;
+
 impl Agreement {
+    /// The lowest share of agreement over vertices, triangles, segments and tets (1 for
+    /// kinds the mesh has none of).
+    pub fn min_share(&self) -> f64 {
+        [self.vertices, self.triangles, self.segments, self.tets]
+            .iter()
+            .map(|[a, b]| if *b == 0 { 1.0 } else { *a as f64 / *b as f64 })
+            .fold(1.0, f64::min)
+    }
     /// Whether everything agrees.
     pub fn is_total(&self) -> bool {
         [self.vertices, self.triangles, self.segments, self.tets]
@@ -167,6 +192,8 @@ struct ModelIndex<'a> {
     model: &'a dyn GeometricModel,
     /// Bounding-box diagonal of the model, model units.
     size: f64,
+    /// The box of every entity of the model.
+    bbox: BBox,
     /// The largest OCCT tolerance of a vertex, edge or face, model units.
     max_occ_tol: f64,
     /// The user's tolerance, which replaces every per-entity one.
@@ -206,6 +233,7 @@ impl<'a> ModelIndex<'a> {
             }
         }
         let size = (hi - lo).length().max(f64::MIN_POSITIVE);
+        let bbox = [lo.x, lo.y, lo.z, hi.x, hi.y, hi.z];
         let floor = 1e-6 * size;
         let own = |e: GeomEntity| -> f64 {
             opts.tolerance
@@ -264,6 +292,7 @@ impl<'a> ModelIndex<'a> {
             up_edges.insert(v, edges);
         }
         Ok(ModelIndex {
+            bbox,
             model,
             size,
             max_occ_tol,
@@ -541,6 +570,10 @@ pub fn classify(
                     vert: *v,
                     pos: mesh.coord(*v),
                     tol,
+                    fit: Box::new(Fit {
+                        mesh: mesh_bbox(mesh),
+                        model: index.bbox,
+                    }),
                 })
             }
             None => {}
@@ -747,6 +780,10 @@ pub fn classify(
             ClassifyError::TetInNoRegion {
                 tet: first,
                 pos: (p[0] + p[1] + p[2] + p[3]) / 4.0,
+                fit: Box::new(Fit {
+                    mesh: mesh_bbox(mesh),
+                    model: index.bbox,
+                }),
             }
         })?;
         mesh.set_tet_region(t, r.tag);

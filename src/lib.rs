@@ -14,6 +14,7 @@ pub mod budget;
 pub mod cavity;
 pub mod classify;
 pub mod coarsen;
+pub mod fit;
 pub mod geometry_check;
 pub mod io;
 pub mod metric;

@@ -216,7 +216,7 @@ struct AdaptArgs {
     max_iterations: Option<usize>,
     /// Rounds of the closing stage once L'max ≤ L_up: coarsening of every short edge, then
     /// shape correction of every tet below η' 0.2, over the whole mesh [default 1; 0 skips
-    /// it, for speed: about 2.7× faster on the seed's 4.1, with fewer well-shaped tets].
+    /// it: faster, with fewer well-shaped tets].
     #[arg(long, value_name = "N")]
     final_rounds: Option<usize>,
     /// Optimization after the closing stage (swaps and vertex smoothing of the tets below
@@ -814,10 +814,40 @@ fn check_cmd(a: &CheckArgs) -> Result<ExitCode> {
     let mut outputs = Outputs::new();
     let json = stage(&mut outputs, a.json.as_deref())?;
     outputs.refuse_inputs(&[&a.input.mesh, &a.input.model])?;
-    let (model, mut file, report) = load_and_classify(&a.input, false)?;
+    let (model, mut file, mut report) = load_and_classify(&a.input, false)?;
     if let Some(r) = &report {
         say!("the mesh carried no classification; classified it first");
         print_classify_report(r)?;
+    } else {
+        // The file's tags are checked as they are if they follow the model's numbering; a
+        // mesh made from another export of the part has tags of its own, and is checked as
+        // classified from scratch, as adapt would use it.
+        let mut fresh = file.mesh.clone();
+        let opts = ClassifyOptions {
+            tolerance: a.input.tol,
+        };
+        match classify(&mut fresh, model.as_ref(), &opts) {
+            Ok(r)
+                if r.agreement
+                    .is_some_and(|g| g.min_share() < cadapt::classify::TAGS_MATCH_SHARE) =>
+            {
+                say!(
+                    "the mesh file's entity tags do not follow the model's numbering (at most \
+                     {:.2} % agree): checking the mesh classified from scratch, as adapt does",
+                    100.0 * r.agreement.map_or(0.0, |g| g.min_share())
+                );
+                print_classify_report(&r)?;
+                file.mesh = fresh;
+                report = Some(r);
+            }
+            Ok(_) => {}
+            Err(e) => eprintln!(
+                "cadapt: warning: {} could not be classified onto {} from scratch ({e}); \
+                 checking the file's own tags",
+                a.input.mesh.display(),
+                a.input.model.display()
+            ),
+        }
     }
     let tol = match (a.input.tol, &report) {
         (Some(t), _) => t,

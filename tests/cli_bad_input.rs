@@ -745,3 +745,48 @@ fn split_embedded_on_a_model_without_embedded_faces() {
     expect(&c, &a, 1, "has no face embedded in a solid");
     assert!(!Path::new(&c.p("c.msh")).exists());
 }
+
+/// The cube's mesh with every vertex moved by `f`.
+fn moved_cube(f: impl Fn(glam::DVec3) -> glam::DVec3) -> Mesh {
+    let mut m = common::read("models/cube/cube.msh").mesh;
+    for v in m.verts().collect::<Vec<_>>() {
+        m.set_coord(v, f(m.coord(v)));
+    }
+    m
+}
+
+#[test]
+fn a_mesh_in_other_units_or_placed_elsewhere_gets_both_boxes_and_the_likely_cause() {
+    let c = Case::new();
+    let cases: [(&str, Mesh, &str); 3] = [
+        (
+            "metres.msh",
+            moved_cube(|x| x * 1e-3),
+            "the model is 1e3 times the other's size: the two are likely in different length \
+             units (for example the model in mm, the mesh in m)",
+        ),
+        (
+            "inches.msh",
+            moved_cube(|x| x / 25.4),
+            "likely the model in mm, the mesh in inches",
+        ),
+        (
+            "shifted.msh",
+            moved_cube(|x| x + glam::DVec3::new(5.0, 0.0, 0.0)),
+            "the two are the same size but the mesh's centre is (5.0000e0, 0.0000e0, \
+             0.0000e0) away from the model's",
+        ),
+    ];
+    for (name, m, cause) in cases {
+        let p = c.mesh(name, &m);
+        let mut a = adapt(&c, "iso:0.2", &[]);
+        a[4] = p.clone();
+        let o = expect(&c, &a, 1, cause);
+        let t = text(&o);
+        assert!(
+            t.contains("mesh bounding box [") && t.contains(", model's [") && t.contains(name),
+            "{t}"
+        );
+        assert!(!Path::new(&c.p("out.msh")).exists());
+    }
+}

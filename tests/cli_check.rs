@@ -259,7 +259,54 @@ fn a_non_manifold_step_read_first_in_a_process_keeps_its_solids() {
     assert!(o.status.success(), "{}", text(&o));
     let t = text(&o);
     assert!(t.contains("region 1:") && t.contains("region 2:"), "{t}");
-    // With the BREP's numbering the mesh does not match the STEP's, and check says so.
+    // With the BREP's numbering the mesh's tags do not follow the STEP's: check says so and
+    // checks the mesh classified from scratch (issue 22 item 5).
     let o = cadapt(&["check", "--model", step, "--mesh", &mesh("two_boxes")]);
-    assert_eq!(o.status.code(), Some(1));
+    let t = text(&o);
+    assert!(
+        o.status.success() && t.contains("do not follow the model's numbering"),
+        "{t}"
+    );
+}
+
+#[test]
+fn check_reclassifies_a_mesh_whose_tags_follow_another_numbering_and_says_so() {
+    // The cube's mesh with its model faces renumbered (tag f becomes f mod 6 + 1), as a
+    // mesh made from another export of the same part would carry.
+    let mut m = common::read("models/cube/cube.msh").mesh;
+    let renumber = |f: i32| f % 6 + 1;
+    for f in m.tris().collect::<Vec<_>>() {
+        let t = m.tri_face(f);
+        m.set_tri_face(f, renumber(t));
+    }
+    for v in m.verts().collect::<Vec<_>>() {
+        if let Some(e) = m.vert_class(v).filter(|e| e.dim == 2) {
+            let p = m.vert_params(v);
+            m.set_vert_class(v, Some(GeomEntity::face(renumber(e.tag))), p);
+        }
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("renumbered.msh");
+    cadapt::io::msh::write(&path, &m, cadapt::io::msh::Encoding::Ascii).unwrap();
+    let o = cadapt(&[
+        "check",
+        "--model",
+        &cad("cube"),
+        "--mesh",
+        path.to_str().unwrap(),
+    ]);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    assert!(
+        t.contains("the mesh file's entity tags do not follow the model's numbering")
+            && t.contains("agreement with the mesh file's tags"),
+        "{t}"
+    );
+    // The mesh as committed follows the model's numbering: checked as it is, no note.
+    let o = cadapt(&["check", "--model", &cad("cube"), "--mesh", &mesh("cube")]);
+    assert!(
+        o.status.success() && !text(&o).contains("do not follow"),
+        "{}",
+        text(&o)
+    );
 }
