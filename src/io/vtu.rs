@@ -175,6 +175,9 @@ struct Array {
     values: Values,
 }
 
+/// An array whose first block deflates to more than this share of its size is stored.
+const STORE_ABOVE: f64 = 0.85;
+
 /// Bytes per zlib block, before compression.
 const ZLIB_BLOCK: usize = 1 << 16;
 
@@ -196,22 +199,41 @@ impl Block {
         let bytes = a.values.byte_len();
         let per_block = ZLIB_BLOCK / a.values.value_size();
         let n_values = bytes / a.values.value_size();
+        let block = |k: usize| {
+            a.values
+                .le_bytes(k * per_block..((k + 1) * per_block).min(n_values))
+        };
+        let deflate = |raw: &[u8], level: flate2::Compression| {
+            let mut z = flate2::write::ZlibEncoder::new(Vec::with_capacity(raw.len() / 2), level);
+            z.write_all(raw)?;
+            z.finish()
+        };
+        // An array whose first block deflate barely shrinks (coordinates, η') is stored in
+        // zlib's uncompressed blocks: a readable zlib stream at memcpy speed, for a few
+        // percent of size.
+        let first = block(0);
+        let trial = deflate(&first, flate2::Compression::fast())?;
+        let level = if trial.len() as f64 > STORE_ABOVE * first.len() as f64 {
+            flate2::Compression::none()
+        } else {
+            flate2::Compression::fast()
+        };
+        let first = if level == flate2::Compression::fast() {
+            trial
+        } else {
+            deflate(&first, level)?
+        };
         // Blocks are compressed independently (VTK's layout), so in parallel, each made
         // little-endian by its own task; the output is the same for any thread count.
-        let compressed = (0..bytes.div_ceil(ZLIB_BLOCK))
+        let rest = (1..bytes.div_ceil(ZLIB_BLOCK).max(1))
             .into_par_iter()
-            .map(|k| {
-                let raw = a
-                    .values
-                    .le_bytes(k * per_block..((k + 1) * per_block).min(n_values));
-                let mut z = flate2::write::ZlibEncoder::new(
-                    Vec::with_capacity(raw.len() / 2),
-                    flate2::Compression::fast(),
-                );
-                z.write_all(&raw)?;
-                z.finish()
-            })
+            .map(|k| deflate(&block(k), level))
             .collect::<std::io::Result<Vec<Vec<u8>>>>()?;
+        let compressed: Vec<Vec<u8>> = if bytes == 0 {
+            Vec::new()
+        } else {
+            std::iter::once(first).chain(rest).collect()
+        };
         let last = bytes % ZLIB_BLOCK;
         let mut out = Vec::new();
         for word in [compressed.len() as u64, ZLIB_BLOCK as u64, last as u64] {
