@@ -245,6 +245,12 @@ struct AdaptArgs {
     /// interpolates its .sol [default: no gradation].
     #[arg(long, value_name = "B")]
     hgrad: Option<f64>,
+    /// Chordal bound, model units (as MMG3D's -hausd): near the model's curved faces the
+    /// desired size is at most sqrt(6 D k⁻¹) / L_up (k the largest principal curvature at
+    /// the nearest face point), growing by 0.3 per unit distance into the volume, so that
+    /// boundary triangles stay within about D of their faces [default: no bound].
+    #[arg(long, value_name = "D")]
+    hausd: Option<f64>,
     /// Model entities whose mesh is kept as it is, comma-separated: `face:N`, `edge:N`,
     /// `region:N` (or `vertex:N`) by the CAD's tags, or the name of a physical group (all
     /// its entities). Their tets, triangles, segments and vertices are not split,
@@ -264,9 +270,10 @@ struct AdaptArgs {
     /// written as $NodeData in OUT.msh and as point data in the VTU.
     #[arg(long, value_name = "F")]
     field: Vec<PathBuf>,
-    /// Write the adapted mesh's edge-length and η' histograms (seed Fig. 32) as SVG into
-    /// this existing directory.
-    #[arg(long, value_name = "DIR")]
+    /// Write the adapted mesh's edge-length and η' histograms (seed Fig. 32) as SVG: into
+    /// this directory if it exists (edge-lengths.svg, quality.svg), else as
+    /// PLOTS-edge-lengths.svg and PLOTS-quality.svg.
+    #[arg(long, value_name = "PLOTS")]
     plots: Option<PathBuf>,
     /// Seconds between progress lines on standard error when it is not a terminal (a line
     /// is also printed as each new phase is seen, polled every 0.1 s); on a terminal a live
@@ -440,9 +447,11 @@ struct StatsArgs {
     /// The mesh (.msh 4.1/2.2, .mesh, .meshb or .vtu).
     #[arg(long)]
     mesh: PathBuf,
-    /// The metric: shock:T, iso:H, a .sol/.solb or a .msh with $NodeData.
+    /// The metric: shock:T, iso:H, a .sol/.solb or a .msh with $NodeData. Without it only
+    /// the counts, the tets' volumes and the edge lengths in model units are given (and the
+    /// CAD distance with --model); --vtu, --plots and --write-sol need it.
     #[arg(long, value_name = "SPEC")]
-    metric: String,
+    metric: Option<String>,
     /// Also write the figures as JSON to this file.
     #[arg(long, value_name = "OUT")]
     json: Option<PathBuf>,
@@ -453,9 +462,10 @@ struct StatsArgs {
     /// How the VTU's arrays are stored: raw (appended binary), zlib or ascii.
     #[arg(long, value_name = "ENC", default_value = "raw")]
     vtu_format: io::vtu::VtuEncoding,
-    /// Write the edge-length and η' histograms (seed Fig. 32) as SVG into this existing
-    /// directory.
-    #[arg(long, value_name = "DIR")]
+    /// Write the edge-length and η' histograms (seed Fig. 32) as SVG: into this directory
+    /// if it exists (edge-lengths.svg, quality.svg), else as PLOTS-edge-lengths.svg and
+    /// PLOTS-quality.svg.
+    #[arg(long, value_name = "PLOTS")]
     plots: Option<PathBuf>,
     /// Write the metric evaluated at the mesh's vertices as a Medit .sol or binary .solb
     /// (type 3 tensors, in the mesh file's vertex order), for another mesher such as MMG3D.
@@ -496,13 +506,11 @@ struct PlotOutputs {
 
 /// Stage the files of `--plots DIR` (see [`plots`]); the directory must exist.
 fn stage_plots(outputs: &mut Outputs, dir: Option<&Path>) -> Result<Option<PlotOutputs>> {
-    let Some(dir) = dir else { return Ok(None) };
-    if !dir.is_dir() {
-        anyhow::bail!("--plots {}: not an existing directory", dir.display());
-    }
+    let Some(target) = dir else { return Ok(None) };
+    let (lengths, quality) = plots::plot_paths(target).map_err(|e| anyhow::anyhow!(e))?;
     Ok(Some(PlotOutputs {
-        lengths: outputs.add(&dir.join(plots::LENGTH_FILE))?,
-        quality: outputs.add(&dir.join(plots::QUALITY_FILE))?,
+        lengths: outputs.add(&lengths)?,
+        quality: outputs.add(&quality)?,
     }))
 }
 
@@ -524,28 +532,86 @@ fn write_plots(
     Ok(())
 }
 
+/// `stats` without a metric: what a mesh is, in model units.
+#[derive(serde::Serialize)]
+struct CountsJson {
+    vertices: usize,
+    tets: usize,
+    edges: usize,
+    boundary_faces: usize,
+    triangles: usize,
+    segments: usize,
+    inverted_tets: usize,
+    min_volume: f64,
+    /// Edge lengths in model units.
+    edge_length: [f64; 3],
+    #[serde(skip_serializing_if = "Option::is_none")]
+    cad_distance: Option<CadDistanceJson>,
+}
+
 fn stats(a: &StatsArgs) -> Result<ExitCode> {
+    if a.metric.is_none() {
+        for (given, what) in [
+            (a.vtu.is_some(), "--vtu"),
+            (a.plots.is_some(), "--plots"),
+            (a.write_sol.is_some(), "--write-sol"),
+        ] {
+            if given {
+                usage!("{what} needs --metric (its fields are measured in the metric)");
+            }
+        }
+    }
     let (l_low, l_up) = a.band.resolve()?;
     let mut outputs = Outputs::new();
     let json = stage(&mut outputs, a.json.as_deref())?;
     let vtu = stage(&mut outputs, a.vtu.as_deref())?;
     let sol = stage(&mut outputs, a.write_sol.as_deref())?;
     let plot_files = stage_plots(&mut outputs, a.plots.as_deref())?;
-    let mut inputs = vec![a.mesh.as_path(), Path::new(&a.metric)];
+    let mut inputs = vec![a.mesh.as_path()];
+    inputs.extend(a.metric.as_deref().map(Path::new));
     inputs.extend(a.model.as_deref());
     outputs.refuse_inputs(&inputs)?;
     let model = a.model.as_deref().map(load_model).transpose()?;
     let file = io::read_mesh(&a.mesh)?;
-    let source = load_metric_with_model(&a.metric, &a.mesh, &file, model.as_deref())?;
+    // Without a metric, the identity: lengths in model units, and no figure of the metric.
+    let unit = cadapt::metric::Isotropic::new(1.0)?;
+    let source: Box<dyn cadapt::metric::MetricSource + '_> = match &a.metric {
+        Some(spec) => load_metric_with_model(spec, &a.mesh, &file, model.as_deref())?,
+        None => Box::new(unit),
+    };
     let metrics = source.vertex_metrics(&file.mesh)?;
     check_vertex_metrics(&source.describe(), &file.mesh, &metrics)?;
     let s = mesh_stats(&file.mesh, &metrics, l_low, l_up);
-    say!(
-        "mesh   {}\nmetric {}\n",
-        a.mesh.display(),
-        source.describe()
-    );
-    say!("{}", s.to_string().trim_end());
+    if a.metric.is_some() {
+        say!(
+            "mesh   {}\nmetric {}\n",
+            a.mesh.display(),
+            source.describe()
+        );
+        say!("{}", s.to_string().trim_end());
+    } else {
+        say!(
+            "mesh   {}\nmetric none given: counts and lengths in model units\n",
+            a.mesh.display()
+        );
+        say!(
+            "vertices        {:>12}\ntetrahedra      {:>12}\nedges           {:>12}\n\
+             boundary faces  {:>12}\ntriangles       {:>12}\nsegments        {:>12}\n\
+             inverted tets   {:>12}\nmin volume      {:>12.4e}\n\
+             edge length     min {:.4e}  max {:.4e}  mean {:.4e} (model units)",
+            s.vertices,
+            s.tets,
+            s.edges,
+            s.boundary_faces,
+            s.triangles,
+            s.segments,
+            s.inverted_tets,
+            s.min_volume,
+            s.length.min,
+            s.length.max,
+            s.length.mean
+        );
+    }
     let cad = match (&model, &a.model) {
         (Some(model), Some(path)) => {
             let distance = cad_distance(&file.mesh, model.as_ref()).with_context(|| {
@@ -570,11 +636,27 @@ fn stats(a: &StatsArgs) -> Result<ExitCode> {
         _ => None,
     };
     if let Some(id) = json {
-        let out = StatsJson {
-            stats: &s,
-            cad_distance: cad,
-        };
-        write_json(&mut outputs, id, &out)?;
+        if a.metric.is_some() {
+            let out = StatsJson {
+                stats: &s,
+                cad_distance: cad,
+            };
+            write_json(&mut outputs, id, &out)?;
+        } else {
+            let out = CountsJson {
+                vertices: s.vertices,
+                tets: s.tets,
+                edges: s.edges,
+                boundary_faces: s.boundary_faces,
+                triangles: s.triangles,
+                segments: s.segments,
+                inverted_tets: s.inverted_tets,
+                min_volume: s.min_volume,
+                edge_length: [s.length.min, s.length.max, s.length.mean],
+                cad_distance: cad,
+            };
+            write_json(&mut outputs, id, &out)?;
+        }
     }
     if let Some(id) = sol {
         let tensors: Vec<[f64; 6]> = file.mesh.verts().map(|v| metrics[v.idx()].0).collect();
@@ -891,6 +973,11 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
     }
     opts.optimize_only = a.optimize_only;
     cadapt::metric::check_size_bounds(a.hmin, a.hmax, "--").map_err(UsageError)?;
+    if let Some(d) = a.hausd {
+        if !(d.is_finite() && d > 0.0) {
+            usage!("--hausd {d} must be a positive number of model units");
+        }
+    }
     if let Some(b) = a.hgrad {
         cadapt::metric::check_gradation(b, "--").map_err(UsageError)?;
     }
@@ -946,15 +1033,23 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
     }
     let before = (!carried.is_empty()).then(|| file.mesh.clone());
     let source = load_metric_with_model(&a.metric, &a.input.mesh, &file, Some(model.as_ref()))?;
-    for w in source.warnings() {
-        eprintln!("cadapt: warning: metric {w}");
-    }
     let source: Box<dyn cadapt::metric::MetricSource + '_> = if a.hmin.is_some() || a.hmax.is_some()
     {
         Box::new(cadapt::metric::Bounded::new(source, a.hmin, a.hmax)?)
     } else {
         source
     };
+    let source: Box<dyn cadapt::metric::MetricSource + '_> = match a.hausd {
+        Some(d) => {
+            let c = cadapt::metric::Chordal::new(source, model.as_ref(), d, opts.l_up)?;
+            say!("chordal bound --hausd {d} model units, on the model's curved faces");
+            Box::new(c)
+        }
+        None => source,
+    };
+    for w in source.warnings() {
+        eprintln!("cadapt: warning: metric {w}");
+    }
     let source: Box<dyn cadapt::metric::MetricSource + '_> = match a.hgrad {
         Some(beta) => {
             let (graded, changed) =

@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::cadapt;
+use common::{cadapt, repo_arg, text};
 use glam::DVec3;
 use nalgebra::{Matrix3, Vector3};
 use serde_json::Value;
@@ -378,9 +378,77 @@ fn stats_writes_plots_a_sol_and_the_distance_to_the_cad() {
         "--json",
         &p("never.json"),
         "--plots",
-        &p("no-such-dir"),
+        &p("no-such-dir/run"),
     ]);
     assert_eq!(out.status.code(), Some(1));
-    assert!(common::text(&out).contains("no-such-dir"));
+    assert!(common::text(&out).contains("no-such-dir/run"));
     assert!(!dir.path().join("never.json").exists());
+}
+
+#[test]
+fn stats_without_a_metric_gives_the_counts_in_model_units() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("c.json");
+    let mesh = repo_arg("models/cube/cube.msh");
+    let o = cadapt(&["stats", "--mesh", &mesh, "--json", json.to_str().unwrap()]);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    assert!(
+        t.contains("metric none given") && t.contains("(model units)"),
+        "{t}"
+    );
+    let c: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(c["tets"].as_u64(), Some(4891));
+    assert_eq!(c["inverted_tets"].as_u64(), Some(0));
+    let [min, max, mean] = [0, 1, 2].map(|k| c["edge_length"][k].as_f64().unwrap());
+    // The unit cube's Gmsh mesh: edges between 0 and the diagonal, none longer.
+    assert!(
+        0.0 < min && min <= mean && mean <= max && max < 3f64.sqrt(),
+        "{c}"
+    );
+    assert!(c.get("quality").is_none(), "no η' without a metric: {c}");
+    for needs in [
+        ["--plots", "."],
+        ["--vtu", "x.vtu"],
+        ["--write-sol", "x.sol"],
+    ] {
+        let mut a = vec!["stats", "--mesh", &mesh];
+        a.extend(needs);
+        let o = cadapt(&a);
+        assert_eq!(o.status.code(), Some(2), "{needs:?}: {}", text(&o));
+        assert!(text(&o).contains("needs --metric"), "{}", text(&o));
+    }
+}
+
+#[test]
+fn plots_go_into_a_directory_or_under_a_prefix() {
+    let dir = tempfile::tempdir().unwrap();
+    let mesh = repo_arg("models/cube/cube.msh");
+    let prefix = dir.path().join("run1");
+    let o = cadapt(&[
+        "stats",
+        "--mesh",
+        &mesh,
+        "--metric",
+        "iso:0.2",
+        "--plots",
+        prefix.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    for f in ["run1-edge-lengths.svg", "run1-quality.svg"] {
+        assert!(dir.path().join(f).is_file(), "{f}");
+    }
+    assert!(!dir.path().join("edge-lengths.svg").exists());
+    let o = cadapt(&[
+        "stats",
+        "--mesh",
+        &mesh,
+        "--metric",
+        "iso:0.2",
+        "--plots",
+        dir.path().join("missing/run2").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("neither an existing directory nor a file prefix"));
 }

@@ -438,10 +438,12 @@ def adapt(model: Model, mesh: Mesh, metric: MetricLike, *, plots: Union[str, os.
 
     Options are the CLI's, by name: ``l_up``, ``l_low``, ``alpha``, ``max_iterations``,
     ``final_rounds``, ``optimize_passes``, ``optimize_target``, ``optimize_only``,
-    ``hmin``, ``hmax`` (not with a callable metric), ``hgrad``, ``required`` (a string
+    ``hmin``, ``hmax``, ``hausd`` (these three not with a callable metric), ``hgrad``,
+    ``required`` (a string
     ``"face:1,edge:4"`` or a list of such names and physical group names), ``threads``,
-    ``tol``, ``max_tets``; ``plots`` is an existing
-    directory for the Fig. 32 histograms (``edge-lengths.svg``, ``quality.svg``).
+    ``tol``, ``max_tets``; ``plots`` is where the Fig. 32 histograms go: an existing
+    directory (``edge-lengths.svg``, ``quality.svg`` in it) or a file prefix in one
+    (``PREFIX-edge-lengths.svg``, ``PREFIX-quality.svg``).
 
     An adaptation that did not converge or left vertices off the CAD is not an error: see
     ``report.converged`` and ``report.snap_failures``.

@@ -739,6 +739,7 @@ struct AdaptArgs {
     hmin: Option<f64>,
     hmax: Option<f64>,
     hgrad: Option<f64>,
+    hausd: Option<f64>,
     required: Option<String>,
     threads: Option<usize>,
     tol: Option<f64>,
@@ -758,6 +759,7 @@ const ADAPT_OPTIONS: &[&str] = &[
     "hmin",
     "hmax",
     "hgrad",
+    "hausd",
     "required",
     "threads",
     "tol",
@@ -782,6 +784,7 @@ fn adapt_args(options: Option<&Bound<'_, PyDict>>) -> PyResult<AdaptArgs> {
             "hmin" => a.hmin = v.extract().map_err(bad)?,
             "hmax" => a.hmax = v.extract().map_err(bad)?,
             "hgrad" => a.hgrad = v.extract().map_err(bad)?,
+            "hausd" => a.hausd = v.extract().map_err(bad)?,
             "required" => {
                 // A comma-separated string, as on the command line, or a list of names.
                 a.required = Some(match v.extract::<String>() {
@@ -1020,6 +1023,13 @@ fn adapt(
     if let Some(b) = a.hgrad {
         cadapt::metric::check_gradation(b, "").map_err(UsageError::new_err)?;
     }
+    if let Some(d) = a.hausd {
+        if !(d.is_finite() && d > 0.0) {
+            return Err(UsageError::new_err(format!(
+                "hausd {d} must be a positive number of model units"
+            )));
+        }
+    }
     let max_tets = match a.max_tets {
         Some(0) => return Err(UsageError::new_err("max_tets must be at least 1")),
         Some(n) => n,
@@ -1036,12 +1046,8 @@ fn adapt(
         None => None,
     };
     if let Some(dir) = &plots {
-        if !dir.is_dir() {
-            return Err(FileError::new_err(format!(
-                "plots {}: not an existing directory",
-                dir.display()
-            )));
-        }
+        // Checked before adapting.
+        cadapt::stats::plots::plot_paths(dir).map_err(FileError::new_err)?;
     }
     let geom = model.model.as_ref();
     check_tol(a.tol, geom)?;
@@ -1066,6 +1072,18 @@ fn adapt(
                 return Err(UsageError::new_err(
                     "hmin and hmax bound a SPEC or an array metric; a callable bounds its own \
                      sizes",
+                ))
+            }
+        };
+    }
+    if let Some(d) = a.hausd {
+        holder = match holder {
+            Source::Boxed(b) => Source::Boxed(Box::new(
+                cadapt::metric::Chordal::new(b, geom, d, opts.l_up).map_err(metric_err)?,
+            )),
+            Source::Callable(_) => {
+                return Err(UsageError::new_err(
+                    "hausd bounds a SPEC or an array metric; a callable bounds its own sizes",
                 ))
             }
         };
@@ -1173,8 +1191,9 @@ fn adapt(
         let seed = p::seed_figures_for(&report.metric);
         let title = format!("adapted — metric {}", report.metric);
         let mut outputs = io::Outputs::new();
-        let l = outputs.add(&dir.join(p::LENGTH_FILE)).map_err(file_err)?;
-        let q = outputs.add(&dir.join(p::QUALITY_FILE)).map_err(file_err)?;
+        let (lp, qp) = p::plot_paths(&dir).map_err(FileError::new_err)?;
+        let l = outputs.add(&lp).map_err(file_err)?;
+        let q = outputs.add(&qp).map_err(file_err)?;
         let (ls, qs) = (
             p::length_svg(&s, seed.as_ref(), &title),
             p::quality_svg(&s, seed.as_ref(), &title),
@@ -1250,17 +1269,12 @@ fn stats(
     let s = py.detach(|| cadapt::stats::mesh_stats(mesh.mesh(), &metrics, lo, up));
     if let Some(dir) = plots {
         use cadapt::stats::plots as p;
-        if !dir.is_dir() {
-            return Err(FileError::new_err(format!(
-                "plots {}: not an existing directory",
-                dir.display()
-            )));
-        }
         let seed = p::seed_figures_for(&source.describe());
         let title = format!("metric {}", source.describe());
         let mut outputs = io::Outputs::new();
-        let l = outputs.add(&dir.join(p::LENGTH_FILE)).map_err(file_err)?;
-        let q = outputs.add(&dir.join(p::QUALITY_FILE)).map_err(file_err)?;
+        let (lp, qp) = p::plot_paths(&dir).map_err(FileError::new_err)?;
+        let l = outputs.add(&lp).map_err(file_err)?;
+        let q = outputs.add(&qp).map_err(file_err)?;
         let (ls, qs) = (
             p::length_svg(&s, seed.as_ref(), &title),
             p::quality_svg(&s, seed.as_ref(), &title),

@@ -2,7 +2,12 @@
 //!
 //! An id is an index into the mesh's arrays. Ids stay valid across additions and removals
 //! (removed slots go to a free list and may be reused by a later addition) and become
-//! invalid only at [`crate::mesh::Mesh::compact`], which returns the old-to-new maps.
+//! invalid only at [`crate::mesh::Mesh::compact`] (and
+//! [`crate::mesh::Mesh::reorder_for_locality`]), which return the old-to-new maps.
+//!
+//! Ids are displayed numbered from 1 (`VertId(0)` prints as `1`): a mesh read from a file
+//! has its entities in the file's order, so messages name them as Medit and Gmsh number
+//! them. `Debug` shows the raw index.
 
 macro_rules! id_type {
     ($(#[$doc:meta])* $name:ident) => {
@@ -30,7 +35,7 @@ macro_rules! id_type {
 
         impl std::fmt::Display for $name {
             fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-                write!(f, "{}", self.0)
+                write!(f, "{}", u64::from(self.0) + 1)
             }
         }
     };
@@ -52,3 +57,16 @@ id_type!(
     /// A stored segment (a mesh edge classified on a model edge).
     SegId
 );
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ids_display_from_one_and_debug_raw() {
+        assert_eq!(VertId(0).to_string(), "1");
+        assert_eq!(TetId(41).to_string(), "42");
+        assert_eq!(VertId(u32::MAX).to_string(), "4294967296");
+        assert_eq!(format!("{:?}", VertId(0)), "VertId(0)");
+    }
+}

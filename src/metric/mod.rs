@@ -3,6 +3,7 @@
 //! sources a field comes from, bounded (`Bounded`) or graded (`VertexField::graded`) on request.
 
 mod bounded;
+mod chordal;
 mod length;
 mod load;
 mod source;
@@ -11,6 +12,7 @@ mod tensor;
 mod wall;
 
 pub use bounded::{check_gradation, check_size_bounds, Bounded};
+pub use chordal::{Chordal, GROWTH as CHORDAL_GROWTH};
 pub use length::{edge_length, edge_length_quadrature, metric_midpoint, midpoint_parameter};
 pub use load::{load_metric, load_metric_with_model, LoadError};
 pub use source::{
@@ -19,4 +21,4 @@ pub use source::{
 };
 pub use state::MeshMetric;
 pub use tensor::{Metric, MetricEigen, MetricError};
-pub use wall::{parse_wall, WallFoot, WallMetric};
+pub use wall::{parse_wall, CurvedFaces, WallFoot, WallMetric};

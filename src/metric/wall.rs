@@ -24,17 +24,23 @@ use super::{AnalyticMetric, Metric, SourceError, SIZE_RANGE};
 use cadapt_geometry::{GeomEntity, GeometricModel};
 use glam::DVec3;
 
-/// The wall-aligned metric of the module documentation, over a borrowed model.
-pub struct WallMetric<'m> {
+/// A model's non-planar faces, and the nearest point of them to any point: what the wall
+/// metric follows and what the chordal bound ([`super::Chordal`]) measures curvature on.
+pub struct CurvedFaces<'m> {
     model: &'m dyn GeometricModel,
     /// The non-planar faces with their bounding boxes `[min, max]`, model units.
     walls: Vec<(GeomEntity, [DVec3; 2])>,
+    /// The largest |principal curvature| sampled on the walls, 1 / model units.
+    max_curvature: f64,
+}
+
+/// The wall-aligned metric of the module documentation, over a borrowed model.
+pub struct WallMetric<'m> {
+    faces: CurvedFaces<'m>,
     hn: f64,
     ht: f64,
     hf: f64,
     w: f64,
-    /// The largest |principal curvature| sampled on the walls, 1 / model units.
-    max_curvature: f64,
 }
 
 /// Where the nearest wall is, for [`WallMetric::nearest_wall`].
@@ -48,6 +54,8 @@ pub struct WallFoot {
     pub normal: DVec3,
     /// Distance from the query point, model units.
     pub distance: f64,
+    /// The closest point's parameters on the face.
+    pub params: cadapt_geometry::Params,
 }
 
 /// Samples per parameter direction when deciding whether a face is planar.
@@ -105,7 +113,28 @@ impl<'m> WallMetric<'m> {
                 SIZE_RANGE.0, SIZE_RANGE.1
             )));
         }
-        let geom = |e: cadapt_geometry::GeomError| bad(format!("the model: {e}"));
+        let faces = CurvedFaces::of(model).map_err(|e| bad(format!("the model: {e}")))?;
+        if faces.walls.is_empty() {
+            return Err(bad(
+                "the model has no curved face to align the metric to".into()
+            ));
+        }
+        Ok(WallMetric {
+            faces,
+            hn,
+            ht,
+            hf,
+            w,
+        })
+    }
+}
+
+impl<'m> CurvedFaces<'m> {
+    /// The faces of `model` whose principal curvatures, sampled on a 5 × 5 grid of their
+    /// parameter range, are not all below `1e-9 / size` (size: the model's bounding-box
+    /// diagonal); degenerate faces left out. May be empty.
+    pub fn of(model: &'m dyn GeometricModel) -> Result<Self, cadapt_geometry::GeomError> {
+        let geom = |e: cadapt_geometry::GeomError| e;
         let mut lo = DVec3::INFINITY;
         let mut hi = DVec3::NEG_INFINITY;
         let mut faces = Vec::new();
@@ -129,33 +158,41 @@ impl<'m> WallMetric<'m> {
                 k_max = k_max.max(k);
             }
         }
-        if walls.is_empty() {
-            return Err(bad(
-                "the model has no curved face to align the metric to".into()
-            ));
-        }
-        Ok(WallMetric {
+        Ok(CurvedFaces {
             model,
             walls,
-            hn,
-            ht,
-            hf,
-            w,
             max_curvature: k_max,
         })
     }
 
+    /// The faces (in tag order).
+    pub fn faces(&self) -> Vec<GeomEntity> {
+        self.walls.iter().map(|w| w.0).collect()
+    }
+
+    /// The largest |principal curvature| sampled on them, 1 / model units.
+    pub fn max_curvature(&self) -> f64 {
+        self.max_curvature
+    }
+
+    /// The model they are faces of.
+    pub fn model(&self) -> &'m dyn GeometricModel {
+        self.model
+    }
+}
+
+impl WallMetric<'_> {
     /// κ = HT² / (2 R HN) at the most curved point sampled on the walls (R = 1 / |k|max):
     /// the normal part, in normal sizes, of a chord one tangential size long between two
     /// points of the wall. Above 1 the tets on the wall cannot be both sized and well shaped
     /// (ARCHITECTURE's "The curvature limit"). Dimensionless.
     pub fn curvature_ratio(&self) -> f64 {
-        self.ht * self.ht * self.max_curvature / (2.0 * self.hn)
+        self.ht * self.ht * self.faces.max_curvature / (2.0 * self.hn)
     }
 
     /// The faces the metric follows (those found non-planar), in tag order.
     pub fn walls(&self) -> Vec<GeomEntity> {
-        self.walls.iter().map(|w| w.0).collect()
+        self.faces.faces()
     }
 
     /// The desired size along the wall normal at distance `d` from the wall, model units.
@@ -172,6 +209,15 @@ impl<'m> WallMetric<'m> {
     /// than the best distance so far are skipped; ties go to the lower tag). None if every
     /// projection failed.
     pub fn nearest_wall(&self, x: DVec3) -> Option<WallFoot> {
+        self.faces.nearest(x)
+    }
+}
+
+impl CurvedFaces<'_> {
+    /// The closest point of the faces to `x` (faces whose bounding box is farther than the
+    /// best distance so far are skipped; ties go to the lower tag). None if every
+    /// projection failed, or the normal is undefined at a point on them.
+    pub fn nearest(&self, x: DVec3) -> Option<WallFoot> {
         let mut order: Vec<(f64, usize)> = self
             .walls
             .iter()
@@ -195,6 +241,7 @@ impl<'m> WallMetric<'m> {
                     point: p,
                     normal: DVec3::ZERO,
                     distance: d,
+                    params,
                 };
                 best = Some((foot, params));
             }

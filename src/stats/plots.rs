@@ -14,6 +14,33 @@ pub const LENGTH_FILE: &str = "edge-lengths.svg";
 /// File name of the η' histogram inside a `--plots` directory.
 pub const QUALITY_FILE: &str = "quality.svg";
 
+/// The two files `--plots TARGET` writes, edge lengths then η': inside TARGET when it is an
+/// existing directory ([`LENGTH_FILE`], [`QUALITY_FILE`]), else TARGET as a prefix
+/// (`TARGET-edge-lengths.svg`, `TARGET-quality.svg`) in a directory that must exist, so that
+/// several meshes' plots can share one.
+pub fn plot_paths(
+    target: &std::path::Path,
+) -> Result<(std::path::PathBuf, std::path::PathBuf), String> {
+    if target.is_dir() {
+        return Ok((target.join(LENGTH_FILE), target.join(QUALITY_FILE)));
+    }
+    let parent = match target.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => std::path::Path::new("."),
+    };
+    let name = target.file_name().map(|n| n.to_string_lossy().into_owned());
+    match name {
+        Some(n) if parent.is_dir() => Ok((
+            parent.join(format!("{n}-{LENGTH_FILE}")),
+            parent.join(format!("{n}-{QUALITY_FILE}")),
+        )),
+        _ => Err(format!(
+            "--plots {}: neither an existing directory nor a file prefix in one",
+            target.display()
+        )),
+    }
+}
+
 /// Height of the plotting area, SVG user units (pixels).
 pub const PLOT_HEIGHT: f64 = 260.0;
 const PLOT_WIDTH: f64 = 620.0;

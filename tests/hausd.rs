@@ -1,0 +1,101 @@
+//! `adapt --hausd D` (issue 22 item 3): the chordal bound keeps every boundary triangle of a
+//! curved model within D of its face, and the deviation follows D. Measured by `check`,
+//! which samples each boundary triangle's centroid and edge mid-points against the face.
+
+mod common;
+
+use common::{cadapt, repo_arg, text};
+
+/// Adapt the sphere (radius 0.5) to `iso:0.3`, with `--hausd` when given; the check report.
+fn adapt_and_check(dir: &std::path::Path, hausd: Option<&str>) -> serde_json::Value {
+    let tag = hausd.unwrap_or("none");
+    let out = dir.join(format!("sphere-{tag}.msh"));
+    let json = dir.join(format!("check-{tag}.json"));
+    let model = repo_arg("models/sphere/sphere.step");
+    let mut args = vec![
+        "adapt",
+        "--model",
+        &model,
+        "--mesh",
+        "",
+        "--metric",
+        "iso:0.3",
+        "-o",
+        out.to_str().unwrap(),
+    ];
+    let mesh = repo_arg("models/sphere/sphere.msh");
+    args[4] = &mesh;
+    if let Some(d) = hausd {
+        args.extend(["--hausd", d]);
+    }
+    let o = cadapt(&args);
+    assert!(o.status.success(), "{tag}: {}", text(&o));
+    if hausd.is_some() {
+        assert!(text(&o).contains("chordal bound --hausd"), "{}", text(&o));
+    }
+    let o = cadapt(&[
+        "check",
+        "--model",
+        &model,
+        "--mesh",
+        out.to_str().unwrap(),
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{tag}: {}", text(&o));
+    serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap()
+}
+
+#[test]
+fn the_chordal_deviation_stays_below_hausd_and_halves_with_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let chord = |r: &serde_json::Value| r["max_chord_error"].as_f64().unwrap();
+    let volume_error =
+        |r: &serde_json::Value| r["volumes"][0]["relative_error"].as_f64().unwrap().abs();
+    let free = adapt_and_check(dir.path(), None);
+    let d = 0.004;
+    let coarse = adapt_and_check(dir.path(), Some("0.004"));
+    let fine = adapt_and_check(dir.path(), Some("0.002"));
+    // Without the bound, iso:0.3 on a sphere of radius 0.5 cuts chords far deeper than D.
+    assert!(chord(&free) > 2.0 * d, "{}", chord(&free));
+    assert!(chord(&coarse) < d, "{} against {d}", chord(&coarse));
+    assert!(
+        chord(&fine) < d / 2.0,
+        "{} against {}",
+        chord(&fine),
+        d / 2.0
+    );
+    let ratio = chord(&fine) / chord(&coarse);
+    assert!(
+        (0.35..=0.65).contains(&ratio),
+        "halving D: deviation ratio {ratio}"
+    );
+    // The volume follows: the chords cut off less of the ball.
+    assert!(
+        volume_error(&fine) < volume_error(&coarse) && volume_error(&coarse) < volume_error(&free),
+        "{} {} {}",
+        volume_error(&free),
+        volume_error(&coarse),
+        volume_error(&fine)
+    );
+    // A bound that is not a positive length is a usage error.
+    let o = cadapt(&[
+        "adapt",
+        "--model",
+        &repo_arg("models/sphere/sphere.step"),
+        "--mesh",
+        &repo_arg("models/sphere/sphere.msh"),
+        "--metric",
+        "iso:0.3",
+        "-o",
+        dir.path().join("x.msh").to_str().unwrap(),
+        "--hausd",
+        "0",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains("--hausd 0 must be a positive"),
+        "{}",
+        text(&o)
+    );
+}
