@@ -52,7 +52,7 @@ pub struct Options {
     /// Refinement iterations before the driver stops and reports.
     pub max_iterations: usize,
     /// Fig. 6 lines 1-2 may lower shape, but not below this η' (unless a tet was already
-    /// worse): the first coarsening's floor. Default 0.1.
+    /// worse): the first coarsening's floor. Default 0.02.
     pub coarsen_floor: f64,
     /// A tet with η' below this counts as flat, and no modification creates one except in
     /// place of a flatter tet (`cavity::Rules::flat_limit`). Default 1e-6.

@@ -46,6 +46,40 @@ pub struct ModelCheckReport {
     pub max_chord_over_bound: f64,
     /// Per-region volumes.
     pub volumes: Vec<RegionVolume>,
+    /// Total area of the boundary and interface triangles, model units².
+    pub boundary_area: f64,
+    /// The chordal bound the boundary was held to ([`ModelCheckReport::hold_to_chordal_bound`]),
+    /// model units; None when not asked.
+    pub chordal_bound: Option<f64>,
+}
+
+impl ModelCheckReport {
+    /// Hold the boundary to the chordal bound `hausd` (model units, as `adapt --hausd`): a
+    /// violation when the largest sampled distance of a boundary triangle from its face
+    /// passes it, or a region's volume is off its solid's by more than the bound lets the
+    /// chords cut off (twice `(hausd + tolerance)` times the boundary's area).
+    pub fn hold_to_chordal_bound(&mut self, hausd: f64) {
+        self.chordal_bound = Some(hausd);
+        // NaN fails too.
+        if self.max_chord_error.is_nan() || self.max_chord_error > hausd {
+            self.violations.push(format!(
+                "a boundary triangle is {:.3e} from its model face, past the chordal bound \
+                 {hausd:e} (at its centroid or an edge mid-point)",
+                self.max_chord_error
+            ));
+        }
+        let allowed = 2.0 * (hausd + self.tolerance) * self.boundary_area;
+        for v in &self.volumes {
+            let off = (v.mesh - v.cad).abs();
+            if off.is_nan() || off > allowed + 1e-9 * v.cad.abs() {
+                self.violations.push(format!(
+                    "region {}: mesh volume {:.6e} is off the CAD volume {:.6e} by {off:.1e}, \
+                     more than the chordal bound {hausd:e} allows ({allowed:.1e})",
+                    v.region, v.mesh, v.cad
+                ));
+            }
+        }
+    }
 }
 
 impl ModelCheckReport {
@@ -202,6 +236,8 @@ pub fn check_against_model(
         max_chord_error_relative: max_rel,
         max_chord_over_bound: max_over,
         volumes,
+        boundary_area: area,
+        chordal_bound: None,
     })
 }
 

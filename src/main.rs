@@ -361,7 +361,8 @@ fn parse_refs(s: &str) -> Result<io::medit::Refs, String> {
 fn check_output(path: &Path) -> Result<()> {
     if io::extension(path) == "vtu" {
         usage!(
-            "-o {}: VTU keeps no classification, so it cannot be the adapted mesh; give -o              OUT.msh (or .mesh, .meshb) and add --vtu {} for ParaView",
+            "-o {}: VTU keeps no classification, so it cannot be the adapted mesh; give -o \
+             OUT.msh (or .mesh, .meshb) and add --vtu {} for ParaView",
             path.display(),
             path.display()
         );
@@ -410,6 +411,11 @@ struct ClassifyArgs {
 struct CheckArgs {
     #[command(flatten)]
     input: ModelMesh,
+    /// Hold the boundary to this chordal bound, model units (as adapt --hausd): fail when a
+    /// boundary triangle's centroid or edge mid-point is farther from its face, or a
+    /// region's volume is off its solid's by more than such chords cut off.
+    #[arg(long, value_name = "D")]
+    hausd: Option<f64>,
     /// Also write the report as JSON to this file.
     #[arg(long, value_name = "OUT")]
     json: Option<PathBuf>,
@@ -806,9 +812,11 @@ fn print_check_report(r: &ModelCheckReport) -> Result<()> {
         r.tolerance
     );
     say!(
-        "chord error of boundary triangles: max {:.3e} ({:.3e} of the triangle's longest edge)",
+        "chord error of boundary triangles: max {:.3e} ({:.3e} of the triangle's longest edge){}",
         r.max_chord_error,
-        r.max_chord_error_relative
+        r.max_chord_error_relative,
+        r.chordal_bound
+            .map_or(String::new(), |d| format!("; chordal bound {d:e}"))
     );
     for v in &r.volumes {
         say!(
@@ -893,6 +901,11 @@ fn classify_cmd(a: &ClassifyArgs) -> Result<ExitCode> {
 }
 
 fn check_cmd(a: &CheckArgs) -> Result<ExitCode> {
+    if let Some(d) = a.hausd {
+        if !(d.is_finite() && d > 0.0) {
+            usage!("--hausd {d} must be a positive number of model units");
+        }
+    }
     let mut outputs = Outputs::new();
     let json = stage(&mut outputs, a.json.as_deref())?;
     outputs.refuse_inputs(&[&a.input.mesh, &a.input.model])?;
@@ -936,7 +949,10 @@ fn check_cmd(a: &CheckArgs) -> Result<ExitCode> {
         (None, Some(r)) => r.tolerance,
         (None, None) => cadapt::classify::default_tolerance(model.as_ref())?,
     };
-    let r = check_against_model(&mut file.mesh, model.as_ref(), tol)?;
+    let mut r = check_against_model(&mut file.mesh, model.as_ref(), tol)?;
+    if let Some(d) = a.hausd {
+        r.hold_to_chordal_bound(d);
+    }
     print_check_report(&r)?;
     if let Some(id) = json {
         write_json(&mut outputs, id, &r)?;

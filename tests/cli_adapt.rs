@@ -242,7 +242,11 @@ fn a_vtu_output_is_refused_with_a_pointer_to_vtu_and_solb_is_a_metric() {
         bad.to_str().unwrap(),
     ]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
-    assert!(text(&o).contains("add --vtu"), "{}", text(&o));
+    assert!(
+        text(&o).contains("give -o OUT.msh (or .mesh, .meshb) and add --vtu"),
+        "{}",
+        text(&o)
+    );
     assert!(!bad.exists());
     // A binary .solb of sizes as the metric, a .meshb out with physical references.
     let n = common::read("models/cube_hole/cube_hole_coarse.msh")

@@ -78,6 +78,22 @@ fn the_chordal_deviation_stays_below_hausd_and_halves_with_it() {
         volume_error(&coarse),
         volume_error(&fine)
     );
+    // check holds a mesh to a chordal bound: the coarse input fails one the adapted mesh
+    // meets, naming the chord.
+    let sphere = repo_arg("models/sphere/sphere.step");
+    let input = repo_arg("models/sphere/sphere.msh");
+    let adapted = dir.path().join("sphere-0.002.msh");
+    for (mesh, pass) in [(input.as_str(), false), (adapted.to_str().unwrap(), true)] {
+        let o = cadapt(&[
+            "check", "--model", &sphere, "--mesh", mesh, "--hausd", "0.002",
+        ]);
+        let t = text(&o);
+        assert_eq!(o.status.success(), pass, "{mesh}: {t}");
+        assert!(t.contains("chordal bound 2e-3"), "{t}");
+        if !pass {
+            assert!(t.contains("past the chordal bound 2e-3"), "{t}");
+        }
+    }
     // A bound that is not a positive length is a usage error.
     let o = cadapt(&[
         "adapt",
