@@ -310,3 +310,47 @@ fn check_reclassifies_a_mesh_whose_tags_follow_another_numbering_and_says_so() {
         text(&o)
     );
 }
+
+#[test]
+fn a_vertex_on_its_faces_surface_but_outside_its_trim_fails_the_check() {
+    // cube_hole's top face z = 1 is the plane trimmed by the hole of radius 0.25 around
+    // (0.5, 0.5). Its vertex nearest the hole, moved along the plane to just inside the
+    // circle, is on the face's surface but outside its trim.
+    use cadapt::geometry_check::check_against_model;
+    let model = cadapt::model::load_model(&common::cad("cube_hole")).unwrap();
+    let mut m = common::read("models/cube_hole/cube_hole.msh").mesh;
+    let size = cadapt::model::model_size(model.as_ref()).unwrap();
+    let tol = 1e-6 * size;
+    let clean = check_against_model(&mut m.clone(), model.as_ref(), tol).unwrap();
+    assert!(
+        clean.violations.is_empty(),
+        "{:?}",
+        clean.violations.first()
+    );
+    let centre = glam::DVec2::new(0.5, 0.5);
+    let r =
+        |v: cadapt::mesh::VertId, m: &cadapt::mesh::Mesh| (m.coord(v).truncate() - centre).length();
+    let v = m
+        .verts()
+        .filter(|v| m.vert_class(*v).is_some_and(|e| e.dim == 2))
+        .filter(|v| (m.coord(*v).z - 1.0).abs() < 1e-12)
+        .min_by(|a, b| r(*a, &m).total_cmp(&r(*b, &m)))
+        .expect("a vertex on the top face");
+    let x = m.coord(v);
+    let dir = (x.truncate() - centre).normalize();
+    let inside = centre + dir * (0.25 - 0.01);
+    m.set_coord(v, glam::DVec3::new(inside.x, inside.y, 1.0));
+    let report = check_against_model(&mut m, model.as_ref(), tol).unwrap();
+    let named = format!("vertex {v} at");
+    let hit = report
+        .violations
+        .iter()
+        .find(|s| s.starts_with(&named) && s.contains("from it"));
+    assert!(hit.is_some(), "{:?}", report.violations);
+    // Its distance to the trimmed face is its distance to the hole's rim, about 0.01.
+    assert!(
+        report.max_vertex_distance > 0.009,
+        "{}",
+        report.max_vertex_distance
+    );
+}
