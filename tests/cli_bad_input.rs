@@ -790,3 +790,32 @@ fn a_mesh_in_other_units_or_placed_elsewhere_gets_both_boxes_and_the_likely_caus
         assert!(!Path::new(&c.p("out.msh")).exists());
     }
 }
+
+#[test]
+fn a_chord_across_a_split_hole_is_refused_naming_its_faces_length_and_the_remedy() {
+    // Gmsh's default mesh of the pump spans each half of its small split holes by one chord
+    // that both halves' triangles share (issue 22 item 4): refused, with what to do.
+    let c = Case::new();
+    let a = args(&[
+        "adapt",
+        "--model",
+        &repo("models/realcad/918_pump_carter_sup_21_03_2006.stp")
+            .display()
+            .to_string(),
+        "--mesh",
+        &repo("models/realcad/pump_default.msh")
+            .display()
+            .to_string(),
+        "--metric",
+        "iso:20",
+        "-o",
+        &c.p("out.msh"),
+    ]);
+    let o = expect(&c, &a, 1, "MeshSizeFromCurvature");
+    let t = text(&o);
+    assert!(
+        t.contains(": model faces [") && t.contains(" long: ") && t.contains("small hole"),
+        "{t}"
+    );
+    assert!(!Path::new(&c.p("out.msh")).exists());
+}

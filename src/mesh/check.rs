@@ -59,7 +59,16 @@ pub enum Violation {
     SegmentDuplicate { seg: SegId, other: SegId },
     /// An edge where triangles of two model faces meet, or where one model face ends, lies on
     /// a model edge but carries no segment.
-    CurveEdgeWithoutSegment { edge: [VertId; 2] },
+    CurveEdgeWithoutSegment {
+        /// The edge's ends.
+        edge: [VertId; 2],
+        /// The model faces of its triangles.
+        faces: Vec<i32>,
+        /// Its length, model units.
+        length: f64,
+        /// Its mid-point, model units.
+        at: glam::DVec3,
+    },
     /// A vertex where two model edges meet, or where one ends, is not on a model vertex.
     CurveEndNotModelVertex { vert: VertId },
     /// A vertex of a classified mesh has no classification.
@@ -145,10 +154,20 @@ impl fmt::Display for Violation {
             SegmentDuplicate { seg, other } => {
                 write!(f, "segment {seg}: duplicates segment {other}")
             }
-            CurveEdgeWithoutSegment { edge } => write!(
+            CurveEdgeWithoutSegment {
+                edge,
+                faces,
+                length,
+                at,
+            } => write!(
                 f,
-                "edge ({}, {}): on a model edge (model faces meet or end there) but no segment",
-                edge[0], edge[1]
+                "edge ({}, {}) at ({:.6e}, {:.6e}, {:.6e}), {length:.3e} long: model faces \
+                 {faces:?} meet or end there but no segment lies on it. If no model edge runs \
+                 there, it is a chord across a feature smaller than the mesh (a small hole or \
+                 slot split into faces, as Gmsh's default mesh leaves it): remesh finer there, \
+                 for example with Gmsh's Mesh.MeshSizeFromCurvature = 12 or a smaller \
+                 Mesh.MeshSizeMax",
+                edge[0], edge[1], at.x, at.y, at.z
             ),
             CurveEndNotModelVertex { vert } => write!(
                 f,
@@ -599,8 +618,13 @@ impl Mesh {
             let ends = group.chunk_by(|a, b| a.1 == b.1).any(|g| g.len() == 1);
             if (distinct > 1 || ends) && !has_seg(group[0].0) {
                 let k = group[0].0;
+                let edge = [VertId((k >> 32) as u32), VertId(k as u32)];
+                let [p, q] = edge.map(|v| self.coord(v));
                 out.push(Violation::CurveEdgeWithoutSegment {
-                    edge: [VertId((k >> 32) as u32), VertId(k as u32)],
+                    edge,
+                    faces: group.chunk_by(|a, b| a.1 == b.1).map(|g| g[0].1).collect(),
+                    length: p.distance(q),
+                    at: 0.5 * (p + q),
                 });
             }
         }
