@@ -1058,7 +1058,12 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
     let source: Box<dyn cadapt::metric::MetricSource + '_> = match a.hausd {
         Some(d) => {
             let c = cadapt::metric::Chordal::new(source, model.as_ref(), d, opts.l_up)?;
-            say!("chordal bound --hausd {d} model units, on the model's curved faces");
+            if c.curved_faces() > 0 {
+                say!(
+                    "chordal bound --hausd {d} model units, on the model's {} curved faces",
+                    c.curved_faces()
+                );
+            }
             Box::new(c)
         }
         None => source,

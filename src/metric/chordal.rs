@@ -62,6 +62,11 @@ impl<'s, 'm> Chordal<'s, 'm> {
         })
     }
 
+    /// How many curved faces the bound measures curvature on (0: it changes nothing).
+    pub fn curved_faces(&self) -> usize {
+        self.faces.faces().len()
+    }
+
     /// The chordal size bound at `x` (model units; infinite away from every curved face or
     /// where the curvature is zero).
     pub fn size_at(&self, x: DVec3) -> f64 {
