@@ -300,9 +300,10 @@ pub enum Event {
 }
 
 /// Run `work` while a second thread reads `status` every `poll` and calls `show` on every
-/// phase change and whenever `every` has passed since it last did. Returns `work`'s result
-/// once the watcher has stopped (it is called one last time, at [`Phase::Done`], if the
-/// phase reached it).
+/// phase change and whenever `every` has passed since it last did. `work` starts after the
+/// first call, which shows the phase the status is in then; the last call, after `work`
+/// returns, shows the phase it ended in (such as [`Phase::Done`]) if not shown yet. Returns
+/// `work`'s result once the watcher has stopped.
 pub fn watch<T>(
     status: &Status,
     poll: Duration,
@@ -311,6 +312,9 @@ pub fn watch<T>(
     work: impl FnOnce() -> T,
 ) -> T {
     let stop = AtomicBool::new(false);
+    // The work waits for the watcher's first report, so that it always shows the phase the
+    // run starts in.
+    let started = AtomicBool::new(false);
     std::thread::scope(|scope| {
         let watcher = scope.spawn(|| {
             let mut last_phase = None;
@@ -322,6 +326,7 @@ pub fn watch<T>(
                     last_phase = Some(snap.phase);
                     last_shown = Instant::now();
                     show(&snap, Event::Phase);
+                    started.store(true, Relaxed);
                 } else if last_shown.elapsed() >= every && !finished {
                     last_shown = Instant::now();
                     show(&snap, Event::Tick);
@@ -332,6 +337,9 @@ pub fn watch<T>(
                 std::thread::sleep(poll);
             }
         });
+        while !started.load(Relaxed) && !watcher.is_finished() {
+            std::thread::yield_now();
+        }
         let out = work();
         stop.store(true, Relaxed);
         let _ = watcher.join();
