@@ -102,13 +102,10 @@ impl Mesh {
     /// from the ids before the call to those after it; every id held before is invalid.
     pub fn reorder_for_locality(&mut self) -> Compaction {
         let dense = self.compact();
-        let nv = self.coords.len();
-        let (lo, hi) = self.coords.iter().fold(
-            (
-                glam::DVec3::splat(f64::INFINITY),
-                glam::DVec3::splat(f64::NEG_INFINITY),
-            ),
-            |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+        let b = crate::fit::mesh_bbox(self);
+        let (lo, hi) = (
+            glam::DVec3::new(b[0], b[1], b[2]),
+            glam::DVec3::new(b[3], b[4], b[5]),
         );
         let cells = f64::from((1u32 << HILBERT_BITS) - 1);
         let scale = (hi - lo).max_element();
@@ -133,25 +130,64 @@ impl Mesh {
         let torder = by_lowest_vertex(&self.tet_verts, &new_vert);
         let forder = by_lowest_vertex(&self.tri_verts, &new_vert);
         let sorder = by_lowest_vertex(&self.seg_verts, &new_vert);
-        let (new_tet, new_tri, new_seg) = (inverse(&torder), inverse(&forder), inverse(&sorder));
+        let [new_vert, new_tet, new_tri, new_seg] =
+            self.permute(&vorder, &torder, &forder, &sorder);
+        // Old ids map through compaction, then through the permutation.
+        fn chain<I: Copy>(
+            dense: &[Option<I>],
+            idx: impl Fn(I) -> usize,
+            new: &[usize],
+        ) -> Vec<Option<usize>> {
+            dense.iter().map(|d| d.map(|i| new[idx(i)])).collect()
+        }
+        Compaction {
+            verts: chain(&dense.verts, VertId::idx, &new_vert)
+                .into_iter()
+                .map(|i| i.map(VertId::from_idx))
+                .collect(),
+            tets: chain(&dense.tets, TetId::idx, &new_tet)
+                .into_iter()
+                .map(|i| i.map(TetId::from_idx))
+                .collect(),
+            tris: chain(&dense.tris, TriId::idx, &new_tri)
+                .into_iter()
+                .map(|i| i.map(TriId::from_idx))
+                .collect(),
+            segs: chain(&dense.segs, SegId::idx, &new_seg)
+                .into_iter()
+                .map(|i| i.map(SegId::from_idx))
+                .collect(),
+        }
+    }
 
-        gather(&mut self.coords, &vorder);
-        gather(&mut self.vert_class, &vorder);
-        gather(&mut self.vert_params, &vorder);
-        gather(&mut self.vert_alive, &vorder);
-        gather_lists(&mut self.vert_tets, &vorder);
-        gather_lists(&mut self.vert_tris, &vorder);
-        gather_lists(&mut self.vert_segs, &vorder);
-        gather(&mut self.vert_birth, &vorder);
-        gather(&mut self.vert_stamp, &vorder);
-        gather(&mut self.tet_verts, &torder);
-        gather(&mut self.tet_region, &torder);
-        gather(&mut self.tet_birth, &torder);
-        gather(&mut self.tri_verts, &forder);
-        gather(&mut self.tri_face, &forder);
-        gather(&mut self.seg_verts, &sorder);
-        gather(&mut self.seg_edge, &sorder);
-
+    /// Renumber a compact mesh: new vertex `k` is old vertex `vorder[k]`, and likewise for
+    /// tets, triangles and segments. Every per-entity array and every id in the connectivity
+    /// and adjacency follows; returns the old-to-new index maps (vertices, tets, triangles,
+    /// segments).
+    fn permute(
+        &mut self,
+        vorder: &[usize],
+        torder: &[usize],
+        forder: &[usize],
+        sorder: &[usize],
+    ) -> [Vec<usize>; 4] {
+        let [new_vert, new_tet, new_tri, new_seg] = [vorder, torder, forder, sorder].map(inverse);
+        gather(&mut self.coords, vorder);
+        gather(&mut self.vert_class, vorder);
+        gather(&mut self.vert_params, vorder);
+        gather(&mut self.vert_alive, vorder);
+        gather_lists(&mut self.vert_tets, vorder);
+        gather_lists(&mut self.vert_tris, vorder);
+        gather_lists(&mut self.vert_segs, vorder);
+        gather(&mut self.vert_birth, vorder);
+        gather(&mut self.vert_stamp, vorder);
+        gather(&mut self.tet_verts, torder);
+        gather(&mut self.tet_region, torder);
+        gather(&mut self.tet_birth, torder);
+        gather(&mut self.tri_verts, forder);
+        gather(&mut self.tri_face, forder);
+        gather(&mut self.seg_verts, sorder);
+        gather(&mut self.seg_edge, sorder);
         let mv = |v: VertId| VertId::from_idx(new_vert[v.idx()]);
         self.tet_verts.par_iter_mut().for_each(|t| *t = t.map(mv));
         self.tri_verts.par_iter_mut().for_each(|t| *t = t.map(mv));
@@ -171,40 +207,7 @@ impl Mesh {
                 *s = SegId::from_idx(new_seg[s.idx()]);
             }
         });
-        debug_assert_eq!(self.coords.len(), nv);
-        let chain = |dense: Vec<Option<usize>>, new: &[usize]| -> Vec<Option<usize>> {
-            dense.into_iter().map(|d| d.map(|i| new[i])).collect()
-        };
-        Compaction {
-            verts: chain(
-                dense.verts.iter().map(|v| v.map(|v| v.idx())).collect(),
-                &new_vert,
-            )
-            .into_iter()
-            .map(|i| i.map(VertId::from_idx))
-            .collect(),
-            tets: chain(
-                dense.tets.iter().map(|t| t.map(|t| t.idx())).collect(),
-                &new_tet,
-            )
-            .into_iter()
-            .map(|i| i.map(TetId::from_idx))
-            .collect(),
-            tris: chain(
-                dense.tris.iter().map(|t| t.map(|t| t.idx())).collect(),
-                &new_tri,
-            )
-            .into_iter()
-            .map(|i| i.map(TriId::from_idx))
-            .collect(),
-            segs: chain(
-                dense.segs.iter().map(|s| s.map(|s| s.idx())).collect(),
-                &new_seg,
-            )
-            .into_iter()
-            .map(|i| i.map(SegId::from_idx))
-            .collect(),
-        }
+        [new_vert, new_tet, new_tri, new_seg]
     }
 }
 
@@ -252,8 +255,8 @@ mod tests {
     #[test]
     fn reordering_keeps_the_mesh_and_improves_locality() {
         let mut m = fixtures::kuhn_grid(6);
-        // Scramble the ids first: move every vertex's and tet's data through a reversal
-        // and a stride, so the fixture's own good order is lost.
+        // Scramble the vertex ids first (a stride through them), so the fixture's own good
+        // order is lost.
         let n = m.coords.len();
         let scramble: Vec<usize> = (0..n).map(|k| (k * 7919) % n).collect();
         assert_eq!(
@@ -266,26 +269,9 @@ mod tests {
             "the stride is a permutation"
         );
         let mut shuffled = m.clone();
-        let new_of = inverse(&scramble);
-        gather(&mut shuffled.coords, &scramble);
-        gather(&mut shuffled.vert_class, &scramble);
-        gather(&mut shuffled.vert_params, &scramble);
-        gather(&mut shuffled.vert_alive, &scramble);
-        gather(&mut shuffled.vert_tets, &scramble);
-        gather(&mut shuffled.vert_tris, &scramble);
-        gather(&mut shuffled.vert_segs, &scramble);
-        gather(&mut shuffled.vert_birth, &scramble);
-        gather(&mut shuffled.vert_stamp, &scramble);
-        let mv = |v: VertId| VertId::from_idx(new_of[v.idx()]);
-        for t in &mut shuffled.tet_verts {
-            *t = t.map(mv);
-        }
-        for t in &mut shuffled.tri_verts {
-            *t = t.map(mv);
-        }
-        for s in &mut shuffled.seg_verts {
-            *s = s.map(mv);
-        }
+        let same = |n: usize| (0..n).collect::<Vec<_>>();
+        let (nt, nf, ns) = (m.tet_verts.len(), m.tri_verts.len(), m.seg_verts.len());
+        shuffled.permute(&scramble, &same(nt), &same(nf), &same(ns));
         assert!(shuffled.check().is_empty());
         let before = mean_tet_id_spread(&shuffled);
 
