@@ -902,9 +902,7 @@ fn classify_cmd(a: &ClassifyArgs) -> Result<ExitCode> {
 
 fn check_cmd(a: &CheckArgs) -> Result<ExitCode> {
     if let Some(d) = a.hausd {
-        if !(d.is_finite() && d > 0.0) {
-            usage!("--hausd {d} must be a positive number of model units");
-        }
+        cadapt::metric::check_hausd(d, "--").map_err(UsageError)?;
     }
     let mut outputs = Outputs::new();
     let json = stage(&mut outputs, a.json.as_deref())?;
@@ -990,9 +988,7 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
     opts.optimize_only = a.optimize_only;
     cadapt::metric::check_size_bounds(a.hmin, a.hmax, "--").map_err(UsageError)?;
     if let Some(d) = a.hausd {
-        if !(d.is_finite() && d > 0.0) {
-            usage!("--hausd {d} must be a positive number of model units");
-        }
+        cadapt::metric::check_hausd(d, "--").map_err(UsageError)?;
     }
     if let Some(b) = a.hgrad {
         cadapt::metric::check_gradation(b, "--").map_err(UsageError)?;

@@ -1024,11 +1024,7 @@ fn adapt(
         cadapt::metric::check_gradation(b, "").map_err(UsageError::new_err)?;
     }
     if let Some(d) = a.hausd {
-        if !(d.is_finite() && d > 0.0) {
-            return Err(UsageError::new_err(format!(
-                "hausd {d} must be a positive number of model units"
-            )));
-        }
+        cadapt::metric::check_hausd(d, "").map_err(UsageError::new_err)?;
     }
     let max_tets = match a.max_tets {
         Some(0) => return Err(UsageError::new_err("max_tets must be at least 1")),

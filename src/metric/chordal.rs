@@ -27,6 +27,18 @@ use glam::DVec3;
 /// gradation 1.3.
 pub const GROWTH: f64 = 0.3;
 
+/// Why the chordal bound `hausd` cannot be used, naming it `{prefix}hausd` (`--` on the
+/// command line): it must be a positive, finite number of model units.
+pub fn check_hausd(hausd: f64, prefix: &str) -> Result<(), String> {
+    if hausd.is_finite() && hausd > 0.0 {
+        Ok(())
+    } else {
+        Err(format!(
+            "{prefix}hausd {hausd} must be a positive number of model units"
+        ))
+    }
+}
+
 /// A source whose sizes near curved faces keep boundary triangles within `hausd` of them.
 pub struct Chordal<'s, 'm> {
     inner: Box<dyn MetricSource + 's>,
@@ -48,11 +60,7 @@ impl<'s, 'm> Chordal<'s, 'm> {
             spec: format!("{} --hausd {hausd}", inner.describe()),
             why,
         };
-        if !(hausd.is_finite() && hausd > 0.0) {
-            return Err(bad(
-                "the chordal bound must be a positive number of model units".into(),
-            ));
-        }
+        check_hausd(hausd, "--").map_err(bad)?;
         let faces = CurvedFaces::of(model).map_err(|e| bad(format!("the model: {e}")))?;
         Ok(Chordal {
             inner,
