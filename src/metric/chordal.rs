@@ -5,7 +5,7 @@
 //! its mid-point, and an equilateral triangle of side `a` by `k a² / 6` at its centroid. An
 //! adapted edge may be `L_up` times its desired size `h` (default √2), so the centroid stays
 //! within `D` when `h ≤ √(6 D / k) / L_up`. At a point `x` whose nearest curved face point `p`
-//! (the faces of [`CurvedFaces`], through [`GeometricModel::closest_point`]) has largest
+//! (the faces of [`CurvedFaces`], through [`CurvedFaces::nearest_point`]) has largest
 //! |principal curvature| `k` and lies `d` away, the bound is
 //!
 //! ```text
@@ -78,7 +78,7 @@ impl<'s, 'm> Chordal<'s, 'm> {
     /// The chordal size bound at `x` (model units; infinite away from every curved face or
     /// where the curvature is zero).
     pub fn size_at(&self, x: DVec3) -> f64 {
-        let Some(foot) = self.faces.nearest(x) else {
+        let Some(foot) = self.faces.nearest_point(x) else {
             return f64::INFINITY;
         };
         let k = self

@@ -21,4 +21,4 @@ pub use source::{
 };
 pub use state::MeshMetric;
 pub use tensor::{Metric, MetricEigen, MetricError};
-pub use wall::{parse_wall, CurvedFaces, WallFoot, WallMetric};
+pub use wall::{parse_wall, CurvedFaces, FacePoint, WallFoot, WallMetric};

@@ -43,6 +43,19 @@ pub struct WallMetric<'m> {
     w: f64,
 }
 
+/// The closest point of a set of faces, for [`CurvedFaces::nearest_point`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FacePoint {
+    /// The face.
+    pub face: GeomEntity,
+    /// The closest point on it, model units.
+    pub point: DVec3,
+    /// Its parameters on the face.
+    pub params: cadapt_geometry::Params,
+    /// Distance from the query point, model units.
+    pub distance: f64,
+}
+
 /// Where the nearest wall is, for [`WallMetric::nearest_wall`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct WallFoot {
@@ -215,9 +228,9 @@ impl WallMetric<'_> {
 
 impl CurvedFaces<'_> {
     /// The closest point of the faces to `x` (faces whose bounding box is farther than the
-    /// best distance so far are skipped; ties go to the lower tag). None if every
-    /// projection failed, or the normal is undefined at a point on them.
-    pub fn nearest(&self, x: DVec3) -> Option<WallFoot> {
+    /// best distance so far are skipped; ties go to the lower tag), without its normal. None
+    /// if every projection failed.
+    pub fn nearest_point(&self, x: DVec3) -> Option<FacePoint> {
         let mut order: Vec<(f64, usize)> = self
             .walls
             .iter()
@@ -225,40 +238,50 @@ impl CurvedFaces<'_> {
             .map(|(i, (_, b))| (box_distance(x, b), i))
             .collect();
         order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        let mut best: Option<(WallFoot, [f64; 2])> = None;
+        let mut best: Option<FacePoint> = None;
         for (bd, i) in order {
-            if best.as_ref().is_some_and(|b| bd > b.0.distance) {
+            if best.as_ref().is_some_and(|b| bd > b.distance) {
                 break;
             }
             let face = self.walls[i].0;
-            let Ok((p, params)) = self.model.closest_point(face, x, None) else {
+            let Ok((point, params)) = self.model.closest_point(face, x, None) else {
                 continue;
             };
-            let d = p.distance(x);
-            if best.as_ref().is_none_or(|b| d < b.0.distance) {
-                let foot = WallFoot {
+            let distance = point.distance(x);
+            if best.as_ref().is_none_or(|b| distance < b.distance) {
+                best = Some(FacePoint {
                     face,
-                    point: p,
-                    normal: DVec3::ZERO,
-                    distance: d,
+                    point,
                     params,
-                };
-                best = Some((foot, params));
+                    distance,
+                });
             }
         }
-        let (mut foot, params) = best?;
+        best
+    }
+
+    /// [`CurvedFaces::nearest_point`] with the face's unit normal there. None also where the
+    /// normal is undefined at a point on the faces.
+    pub fn nearest(&self, x: DVec3) -> Option<WallFoot> {
+        let p = self.nearest_point(x)?;
         let n = self
             .model
-            .normal(foot.face, params, None)
+            .normal(p.face, p.params, None)
             .ok()
             .filter(|n| n.is_finite() && (n.length() - 1.0).abs() < 1e-6);
-        foot.normal = match n {
+        let normal = match n {
             Some(n) => n,
             // A singular point of the surface (a sphere's pole): the distance gradient.
-            None if foot.distance > 0.0 => (x - foot.point) / foot.distance,
+            None if p.distance > 0.0 => (x - p.point) / p.distance,
             None => return None,
         };
-        Some(foot)
+        Some(WallFoot {
+            face: p.face,
+            point: p.point,
+            normal,
+            distance: p.distance,
+            params: p.params,
+        })
     }
 }
 
