@@ -8,16 +8,19 @@ use crate::mesh::Mesh;
 /// An axis-aligned box: `[x0, y0, z0, x1, y1, z1]`, model units.
 pub type BBox = [f64; 6];
 
-/// The box of every live vertex of `mesh` (inverted, all infinite, for an empty mesh).
+/// The empty box (inverted, all infinite), which growing by any point makes that point's.
+pub const EMPTY_BBOX: BBox = [
+    f64::INFINITY,
+    f64::INFINITY,
+    f64::INFINITY,
+    f64::NEG_INFINITY,
+    f64::NEG_INFINITY,
+    f64::NEG_INFINITY,
+];
+
+/// The box of every live vertex of `mesh` ([`EMPTY_BBOX`] for an empty mesh).
 pub fn mesh_bbox(mesh: &Mesh) -> BBox {
-    let mut b = [
-        f64::INFINITY,
-        f64::INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::NEG_INFINITY,
-        f64::NEG_INFINITY,
-    ];
+    let mut b = EMPTY_BBOX;
     for v in mesh.verts() {
         let p = mesh.coord(v).to_array();
         for k in 0..3 {
@@ -28,7 +31,8 @@ pub fn mesh_bbox(mesh: &Mesh) -> BBox {
     b
 }
 
-fn diagonal(b: &BBox) -> f64 {
+/// The length of the box's diagonal, model units.
+pub fn diagonal(b: &BBox) -> f64 {
     (0..3)
         .map(|k| (b[k + 3] - b[k]).powi(2))
         .sum::<f64>()

@@ -1355,15 +1355,7 @@ fn metric_cmd(a: &MetricArgs) -> Result<ExitCode> {
         }
         fields.retain(|f| a.name.contains(&f.name));
     }
-    let (mut lo, mut hi) = (
-        glam::DVec3::splat(f64::INFINITY),
-        glam::DVec3::splat(f64::NEG_INFINITY),
-    );
-    for v in file.mesh.verts() {
-        lo = lo.min(file.mesh.coord(v));
-        hi = hi.max(file.mesh.coord(v));
-    }
-    let diag = (hi - lo).length();
+    let diag = cadapt::fit::diagonal(&cadapt::fit::mesh_bbox(&file.mesh));
     let o = ErrorMetricOptions {
         norm: a.norm,
         target: match (a.target_tets, a.error) {

@@ -761,14 +761,7 @@ fn read_v2(c: &mut Cursor) -> Result<MeshFile, IoError> {
 fn entities_for_output(mesh: &Mesh, vert_entity: &[GeomEntity]) -> Vec<EntityRecord> {
     let mut boxes: BTreeMap<GeomEntity, [f64; 6]> = BTreeMap::new();
     let mut grow = |e: GeomEntity, x: DVec3| {
-        let b = boxes.entry(e).or_insert([
-            f64::INFINITY,
-            f64::INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::NEG_INFINITY,
-            f64::NEG_INFINITY,
-        ]);
+        let b = boxes.entry(e).or_insert(crate::fit::EMPTY_BBOX);
         for k in 0..3 {
             b[k] = b[k].min(x[k]);
             b[k + 3] = b[k + 3].max(x[k]);
