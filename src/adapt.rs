@@ -18,7 +18,7 @@ use crate::stats::{mesh_stats, MeshStats};
 use cadapt_geometry::{GeomError, GeometricModel};
 use rayon::prelude::*;
 use serde::Serialize;
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::time::Instant;
 use thiserror::Error;
 
@@ -297,9 +297,10 @@ pub struct StuckEdge {
     pub entity: String,
     /// Its metric length (eq. 6).
     pub length: f64,
-    /// Whether the refinement left it alone: a split of it was undone (snapping could not
-    /// place the new vertex on the CAD) and no tet around it has changed since.
-    pub left_alone: bool,
+    /// Why the refinement left it alone, if it did: its split was undone (by snapping, or
+    /// by the iteration's coarsening or shape correction) and no tet around it has changed
+    /// since, or that happened [`LEFT_ALONE_TRIES`] times.
+    pub left_alone: Option<InVain>,
 }
 
 /// Stuck edges named in a report, at most.
@@ -317,10 +318,13 @@ pub enum Stop {
     /// The iteration cap was reached with `L'_max > L_up`.
     IterationCap,
     /// `L'_max` reached no new low in [`NO_PROGRESS_ITERATIONS`] iterations: the splits
-    /// make edges as long as those they split (the seed's shock under `α = 0.9`).
+    /// make edges as long as those they split (the seed's shock under `α = 0.9` did, until
+    /// a stall made the loop mark every long edge, [`STALL_ITERATIONS`]).
     NoProgress,
     /// Every edge longer than `L_up` is one whose split snapping had to undo, with its
-    /// neighbourhood unchanged since: nothing left to try ([`Report::stuck_edges`]).
+    /// neighbourhood unchanged since, or, with every long edge marked
+    /// ([`STALL_ITERATIONS`]), their number made no new low in that many iterations: those
+    /// left are split and remade each time ([`Report::stuck_edges`] names them).
     Stuck,
     /// The loop did not run ([`Options::optimize_only`]).
     NotRun,
@@ -332,6 +336,22 @@ pub enum Stop {
 /// none comes after iteration 27, while the mesh grows to 153,466 tets by the 200-iteration
 /// cap.
 pub const NO_PROGRESS_ITERATIONS: usize = 30;
+
+/// Iterations without a new lowest `L'_max` after which the loop marks every edge longer
+/// than `L_up` (`L'_ref = L_up`) until a new low: a few edges whose splits come to nothing
+/// (remade by coarsening, or undone by snapping, each time with new vertices) would
+/// otherwise hold `L'_ref` above the rest of the mesh, refined one edge per iteration. Six,
+/// above the gaps of the default α's runs (a new low at least every 5 iterations, see
+/// [`NO_PROGRESS_ITERATIONS`]): the seed's shock is unchanged by it (31,587 tets), and
+/// under `--alpha 0.9` it converges in 68 iterations where it used to give up after 54.
+/// With 3 (tried in the benchmark before settling), the shock's band fell from 72.6 % to
+/// 70.8 %.
+pub const STALL_ITERATIONS: usize = 6;
+
+/// Iterations with every long edge marked ([`STALL_ITERATIONS`]) in which their number
+/// makes no new low, after which the loop stops ([`Stop::Stuck`]): those left are split
+/// and remade each time.
+pub const STUCK_ITERATIONS: usize = 10;
 
 /// What [`adapt`] did.
 #[derive(Clone, Debug, Default, Serialize)]
@@ -455,11 +475,40 @@ fn select_shorter(
 /// changing the other's star, one split per iteration until the loop stops making progress.
 #[derive(Default)]
 struct LeftAlone {
-    /// (ends, their births, the clock when the split was last undone, splits undone).
-    edges: HashMap<[VertId; 2], ([u64; 2], u64, u32)>,
+    /// (ends, their births, the clock when the split was last undone, splits in vain, why).
+    edges: HashMap<[VertId; 2], ([u64; 2], u64, u32, InVain)>,
+    /// The edges marked by the last [`REMARK_WINDOW`] iterations, by their ends' handles,
+    /// newest last: an edge marked again was remade after its split.
+    recent: std::collections::VecDeque<HashSet<[VertHandle; 2]>>,
 }
 
-/// Splits of one edge undone by snapping after which it is left alone for good.
+/// Iterations over which an edge marked again counts as split in vain: cycles of that many
+/// iterations (a split, then a collapse elsewhere that remakes the edge) are caught.
+const REMARK_WINDOW: usize = 3;
+
+/// Why a split of an edge was in vain: the edge is there again after the iteration.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InVain {
+    /// Snapping could not place the new boundary vertex on the CAD, and removed it.
+    SnapUndone,
+    /// Coarsening or shape correction removed the vertex its split made, remaking the
+    /// edge (its children were too short, or spoiled shape).
+    Remade,
+}
+
+impl std::fmt::Display for InVain {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            InVain::SnapUndone => "its split was undone: the new vertex could not be snapped",
+            InVain::Remade => {
+                "its split was undone: coarsening or shape correction removed the new vertex"
+            }
+        })
+    }
+}
+
+/// Splits of one edge in vain after which it is left alone for good.
 pub const LEFT_ALONE_TRIES: u32 = 3;
 
 impl LeftAlone {
@@ -471,32 +520,68 @@ impl LeftAlone {
         }
     }
 
-    /// Record the edge `ab` (both alive) as split in vain now.
-    fn add(&mut self, mesh: &Mesh, a: VertId, b: VertId) {
+    /// Record the edge `ab` (both alive) as split in vain now, for `why`.
+    fn add(&mut self, mesh: &Mesh, a: VertId, b: VertId, why: InVain) {
         if mesh.is_vert_alive(a) && mesh.is_vert_alive(b) {
             let k = Self::key(a, b);
             let births = k.map(|v| mesh.vert_birth(v));
             let tries = match self.edges.get(&k) {
-                Some((b0, _, n)) if *b0 == births => n + 1,
+                Some((b0, _, n, _)) if *b0 == births => n + 1,
                 _ => 1,
             };
-            self.edges.insert(k, (births, mesh.clock(), tries));
+            self.edges.insert(k, (births, mesh.clock(), tries, why));
         }
     }
 
-    /// Whether edge `ab` is left alone now.
-    fn holds(&self, mesh: &Mesh, a: VertId, b: VertId) -> bool {
+    /// Note the edges marked in this iteration. One marked in one of the last
+    /// [`REMARK_WINDOW`] iterations too, with the same two vertices, was remade after its
+    /// split (the vertex its split made was removed): it is recorded as split in vain, so
+    /// that after [`LEFT_ALONE_TRIES`] such cycles it is left alone for good.
+    fn marked(&mut self, mesh: &Mesh, marked: &[[VertId; 2]]) {
+        let now: HashSet<[VertHandle; 2]> = marked
+            .iter()
+            .map(|&[a, b]| Self::key(a, b).map(|v| mesh.vert_handle(v)))
+            .collect();
+        let again: Vec<[VertHandle; 2]> = now
+            .iter()
+            .filter(|k| self.recent.iter().any(|r| r.contains(*k)))
+            .copied()
+            .collect();
+        for [a, b] in again {
+            let why = match self.edges.get(&[a.id, b.id]) {
+                Some((births, _, _, InVain::SnapUndone)) if *births == [a.birth, b.birth] => {
+                    InVain::SnapUndone
+                }
+                _ => InVain::Remade,
+            };
+            self.add(mesh, a.id, b.id, why);
+        }
+        if self.recent.len() == REMARK_WINDOW {
+            self.recent.pop_front();
+        }
+        self.recent.push_back(now);
+    }
+
+    /// Why edge `ab` is left alone now, if it is.
+    fn why(&self, mesh: &Mesh, a: VertId, b: VertId) -> Option<InVain> {
         if self.edges.is_empty() {
-            return false;
+            return None;
         }
         let k = Self::key(a, b);
-        self.edges.get(&k).is_some_and(|(births, at, tries)| {
-            k.iter().zip(births).all(|(v, birth)| {
+        let (births, at, tries, why) = self.edges.get(&k)?;
+        k.iter()
+            .zip(births)
+            .all(|(v, birth)| {
                 mesh.is_vert_alive(*v)
                     && mesh.vert_birth(*v) == *birth
                     && (*tries >= LEFT_ALONE_TRIES || mesh.star_stamp(*v) <= *at)
             })
-        })
+            .then_some(*why)
+    }
+
+    /// Whether edge `ab` is left alone now.
+    fn holds(&self, mesh: &Mesh, a: VertId, b: VertId) -> bool {
+        self.why(mesh, a, b).is_some()
     }
 }
 
@@ -506,6 +591,8 @@ struct Measured {
     edges: Vec<([VertId; 2], f64)>,
     l_max: f64,
     l_max_free: f64,
+    /// Edges longer than `L_up` not left alone.
+    long_free: usize,
 }
 
 /// The Fig. 6 driver's state: the mesh, the metric and what the run has reported so far.
@@ -570,19 +657,21 @@ impl<'s> Driver<'_, '_, 's> {
             if let Some(st) = d.status {
                 st.set_l_max(l_max);
             }
-            let l_max_free = if d.left_alone.edges.is_empty() {
-                l_max
+            let l_up = d.opts.l_up;
+            let (l_max_free, long_free) = edges
+                .iter()
+                .filter(|(e, l)| *l > l_up && !d.left_alone.holds(d.mesh, e[0], e[1]))
+                .fold((0.0, 0), |(m, n), e| (nan_max(m, e.1), n + 1));
+            let l_max_free = if long_free == 0 {
+                l_max.min(l_up)
             } else {
-                edges
-                    .iter()
-                    .filter(|(e, _)| !d.left_alone.holds(d.mesh, e[0], e[1]))
-                    .map(|e| e.1)
-                    .fold(0.0, nan_max)
+                l_max_free
             };
             Measured {
                 edges,
                 l_max,
                 l_max_free,
+                long_free,
             }
         })
     }
@@ -641,7 +730,7 @@ impl<'s> Driver<'_, '_, 's> {
         let mut moved = Vec::new();
         for (v, [a, b]) in pass.new_boundary.iter().zip(&pass.boundary_parents) {
             if !self.mesh.is_vert_alive(*v) {
-                self.left_alone.add(self.mesh, *a, *b);
+                self.left_alone.add(self.mesh, *a, *b, InVain::SnapUndone);
             } else if !failed.contains(v) {
                 moved.push(self.mesh.vert_handle(*v));
             }
@@ -735,6 +824,7 @@ impl<'s> Driver<'_, '_, 's> {
         let mut measured = self.measure();
         self.report.stop = Stop::Converged;
         let (mut lowest, mut lowest_at) = (f64::INFINITY, 0usize);
+        let (mut fewest_long, mut fewest_at) = (usize::MAX, 0usize);
         loop {
             if measured.l_max.is_nan() {
                 return Err(AdaptError::InvalidInput(
@@ -780,7 +870,20 @@ impl<'s> Driver<'_, '_, 's> {
             if let Some(st) = self.status {
                 st.set_iteration(self.report.iterations.len() + 1);
             }
-            let it = self.refine_iteration(&measured)?;
+            // A stalled L'_max (held by a few edges whose splits come to nothing) must not
+            // hold L'_ref above the rest of the mesh: after STALL_ITERATIONS without a new
+            // low, every edge longer than L_up is marked.
+            let stalled = self.report.iterations.len() - lowest_at >= STALL_ITERATIONS;
+            // Once every long edge is marked, the loop ends when their number makes no new
+            // low: those left are split and remade, or undone, each time.
+            if stalled && measured.long_free < fewest_long {
+                fewest_long = measured.long_free;
+                fewest_at = self.report.iterations.len();
+            } else if stalled && self.report.iterations.len() - fewest_at >= STUCK_ITERATIONS {
+                self.report.stop = Stop::Stuck;
+                break;
+            }
+            let it = self.refine_iteration(&measured, stalled)?;
             if it.splits == 0 {
                 self.report.stop = Stop::Stalled;
                 break;
@@ -799,13 +902,22 @@ impl<'s> Driver<'_, '_, 's> {
         Ok(measured)
     }
 
-    /// One refinement iteration, Fig. 6 lines 9-14, from `measured`.
-    fn refine_iteration(&mut self, measured: &Measured) -> Result<Iteration, AdaptError> {
+    /// One refinement iteration, Fig. 6 lines 9-14, from `measured`; `stalled`: mark every
+    /// edge longer than `L_up` (`L'_ref = L_up`).
+    fn refine_iteration(
+        &mut self,
+        measured: &Measured,
+        stalled: bool,
+    ) -> Result<Iteration, AdaptError> {
         let o = self.opts;
         let it_start = Instant::now();
         // Line 9. With α = 1, L'_ref = L'_max, and the longest edges are marked themselves.
         let l_max = measured.l_max_free;
-        let l_ref = (o.alpha * l_max).max(o.l_up);
+        let l_ref = if stalled {
+            o.l_up
+        } else {
+            (o.alpha * l_max).max(o.l_up)
+        };
         let threshold = if l_ref >= l_max {
             f64::from_bits(l_max.to_bits() - 1) // the next float below (l_max > 0)
         } else {
@@ -814,6 +926,7 @@ impl<'s> Driver<'_, '_, 's> {
         let marked = self.timed(Stage::Mark, |d| {
             let mut marked = select_longer(&measured.edges, threshold);
             marked.retain(|[a, b]| !d.left_alone.holds(d.mesh, *a, *b));
+            d.left_alone.marked(d.mesh, &marked);
             marked
         });
         let clock = self.mesh.clock();
@@ -923,7 +1036,7 @@ impl<'s> Driver<'_, '_, 's> {
                 entity: edge_entity(self.mesh, *a, *b)
                     .map_or_else(|| "no model entity".to_string(), |e| e.to_string()),
                 length: *l,
-                left_alone: self.left_alone.holds(self.mesh, *a, *b),
+                left_alone: self.left_alone.why(self.mesh, *a, *b),
             })
             .collect()
     }
@@ -1072,13 +1185,13 @@ mod tests {
         let t = m.vert_tets(a)[0];
         let mut left = LeftAlone::default();
         assert!(!left.holds(&m, a, b));
-        left.add(&m, a, b);
+        left.add(&m, a, b, InVain::Remade);
         assert!(left.holds(&m, a, b) && left.holds(&m, b, a));
         // A tet around an end changes: the edge is tried again.
         m.renew_tet(t);
         assert!(!left.holds(&m, a, b));
         for _ in 1..LEFT_ALONE_TRIES {
-            left.add(&m, a, b);
+            left.add(&m, a, b, InVain::Remade);
         }
         m.renew_tet(t);
         assert!(
@@ -1088,6 +1201,36 @@ mod tests {
         // An edge never split in vain is not.
         let c = m.tet(t).into_iter().find(|v| *v != a && *v != b).unwrap();
         assert!(!left.holds(&m, a, c));
+    }
+
+    #[test]
+    fn an_edge_marked_again_with_the_same_ends_is_split_in_vain() {
+        let m = crate::mesh::fixtures::kuhn_grid(2);
+        let edges = m.edges();
+        let (e, f) = (edges[0], edges[1]);
+        let mut left = LeftAlone::default();
+        left.marked(&m, &[e, f]);
+        assert!(!left.holds(&m, e[0], e[1]), "marked once: not in vain");
+        // Marked again (its split's vertex was removed, remaking it): in vain, and left
+        // alone while its neighbourhood does not change.
+        left.marked(&m, &[e]);
+        assert_eq!(left.why(&m, e[0], e[1]), Some(InVain::Remade));
+        assert!(!left.holds(&m, f[0], f[1]));
+        // f, marked in the first of these calls, marked again REMARK_WINDOW calls later
+        // still counts.
+        for _ in 2..REMARK_WINDOW {
+            left.marked(&m, &[]);
+        }
+        left.marked(&m, &[f]);
+        assert!(left.holds(&m, f[0], f[1]));
+        // After a gap longer than the window it does not.
+        let g = edges[2];
+        left.marked(&m, &[g]);
+        for _ in 0..REMARK_WINDOW {
+            left.marked(&m, &[]);
+        }
+        left.marked(&m, &[g]);
+        assert!(!left.holds(&m, g[0], g[1]));
     }
 
     #[test]

@@ -1222,8 +1222,9 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
                  edges as long as those they split; a smaller --alpha may converge",
                 cadapt::adapt::NO_PROGRESS_ITERATIONS
             ),
-            cadapt::adapt::Stop::Stuck => "NOT converged: every edge left to split is one \
-                 whose new vertex could not be placed on the CAD"
+            cadapt::adapt::Stop::Stuck => "NOT converged: the edges left to split are ones \
+                 whose splits come to nothing (the new vertex could not be placed on the CAD, \
+                 or was removed again), named below"
                 .to_string(),
             cadapt::adapt::Stop::NotRun => "not refined (--optimize-only)".to_string(),
         },
@@ -1247,11 +1248,8 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
                 "  L' {:.3} on {}{}, from ({:.6}, {:.6}, {:.6}) to ({:.6}, {:.6}, {:.6})",
                 e.length,
                 e.entity,
-                if e.left_alone {
-                    " (its split was undone: the new vertex could not be snapped)"
-                } else {
-                    ""
-                },
+                e.left_alone
+                    .map_or_else(String::new, |why| format!(" ({why})")),
                 e.ends[0][0],
                 e.ends[0][1],
                 e.ends[0][2],

@@ -187,11 +187,13 @@ fn bad_inputs_are_refused_and_leave_no_output() {
     assert_eq!(cadapt(&a).status.code(), Some(2));
 }
 
-/// A refinement loop whose longest edge stops falling ends early with a message, instead of
-/// growing the mesh until the iteration cap: the seed's shock under `--alpha 0.9`, where
-/// splits near the front remake edges as long as those they split.
+/// A refinement loop whose longest edge stops falling marks every edge longer than L_up
+/// ([`cadapt::adapt::STALL_ITERATIONS`] iterations after its last new low) and converges,
+/// where it used to split a few edges per iteration until it gave up after 30: the seed's
+/// shock under `--alpha 0.9`, where splits near the front remake edges as long as those
+/// they split.
 #[test]
-fn a_loop_without_progress_stops_early_and_says_why() {
+fn a_loop_without_progress_marks_every_long_edge_and_converges() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out.msh");
     let rep = dir.path().join("r.json");
@@ -210,18 +212,18 @@ fn a_loop_without_progress_stops_early_and_says_why() {
         "--report",
         rep.to_str().unwrap(),
     ]);
-    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
-    assert!(
-        text(&o).contains("no new low in 30 iterations"),
-        "{}",
-        text(&o)
-    );
+    assert!(o.status.success(), "{}", text(&o));
     let r: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&rep).unwrap()).unwrap();
-    assert_eq!(r["stop"], "no_progress");
-    assert_eq!(r["converged"], false);
-    let iterations = r["iterations"].as_array().unwrap().len();
-    assert!((31..100).contains(&iterations), "{iterations} iterations");
+    assert_eq!(r["stop"], "converged");
+    let l_up = r["options"]["l_up"].as_f64().unwrap();
+    let its = r["iterations"].as_array().unwrap();
+    assert!(its.len() < 100, "{} iterations", its.len());
+    // Some iteration marked every long edge although alpha * L'max was above L_up.
+    let jumped = its.iter().any(|it| {
+        it["l_ref"].as_f64().unwrap() == l_up && 0.9 * it["l_max"].as_f64().unwrap() > l_up
+    });
+    assert!(jumped, "no iteration marked every edge longer than L_up");
 }
 
 #[test]
