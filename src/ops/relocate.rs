@@ -151,6 +151,53 @@ impl StarTet {
     }
 }
 
+impl StarTet {
+    /// η' with the moved vertex at `x` and its gradient in `x` (model units⁻¹), in the tied
+    /// metric giving the lowest η'. From eq. 10, `η' = c V² / S³` with `V` the volume
+    /// (linear in `x`) and `S` the sum of squared metric edge lengths (quadratic in `x`):
+    /// `∇η' = η' (2 ∇V / V − 3 ∇S / S)`.
+    fn quality_and_gradient(&self, x: DVec3) -> (f64, DVec3) {
+        let v = self.normal.dot(x - self.others[0]) / 6.0;
+        let mut best = (f64::INFINITY, DVec3::ZERO);
+        for (m, scale, fixed) in &self.metrics[..self.n] {
+            let d = self.others.map(|o| x - o);
+            let s = fixed + m.quad(d[0]) + m.quad(d[1]) + m.quad(d[2]);
+            if s <= 0.0 || v == 0.0 {
+                return (0.0, DVec3::ZERO);
+            }
+            let q = scale * v * v / (s * s * s) * v.signum();
+            if q < best.0 {
+                let [a, b, c, e, f, g] = m.0;
+                let sum = d[0] + d[1] + d[2];
+                let grad_s = 2.0
+                    * DVec3::new(
+                        a * sum.x + b * sum.y + e * sum.z,
+                        b * sum.x + c * sum.y + f * sum.z,
+                        e * sum.x + f * sum.y + g * sum.z,
+                    );
+                let grad_v = self.normal / 6.0;
+                best = (q, q * (2.0 * grad_v / v - 3.0 * grad_s / s));
+            }
+        }
+        best
+    }
+}
+
+/// Gradient-ascent steps of [`relocate_vertex`] for an interior vertex under
+/// [`RelocateGoal::WorstQuality`]: each goes along the gradient of the star's worst tet
+/// ([`StarTet::quality_and_gradient`]), with a line search that starts at half the shortest
+/// edge, halves up to 5 times until the star's worst η' rises, and grows by 1.5 after a
+/// step taken. In place of the compass search (6 directions, 4 step sizes, up to 4 moves
+/// each). Measured in one benchmark run each way (`benches/mmg`, 2 threads, a642ec3 and
+/// this change; the host's speed drifted by up to 26 % between the runs, see MMG3D's times),
+/// compass → gradient: shock 9.14 → 7.43 s, 72.6 → 73.6 % of edges in the band, worst η'
+/// 9.4e-5 → 3.4e-4, η' > 0.1 52.0 → 51.9 %; plane 4.04 → 3.20 s, 98.4 → 98.6 %, worst
+/// 0.194 → 0.206; wall 24.3 → 20.5 s, 87.8 → 88.4 %, worst 5.1e-4 → 5.0e-4, η' > 0.1
+/// 99.0 → 98.7 %, η' > 0.7 10.3 → 10.7 %; iso 16.1 → 12.5 s, worst 0.162 → 0.167, η' > 0.7
+/// 30.5 → 30.6 %. Interleaved single-thread shock runs: 9.02 → 8.32 s (mean of 3). 6
+/// steps gave 51.95 % and 20 gave 51.80 % η' > 0.1 on the shock (worst 2.8e-4, 2.0e-5).
+const GRADIENT_STEPS: usize = 12;
+
 /// The star of `v` as [`StarTet`]s.
 pub(super) fn star(mesh: &Mesh, field: &MeshMetric, v: VertId) -> Vec<StarTet> {
     let asp = field.aspect(v);
@@ -232,8 +279,11 @@ impl Objective<'_> {
 /// The cavity moving `v` to a point that improves `goal` over its star, or why there is
 /// none: a model vertex, or no trial point better than where it is (for
 /// [`RelocateGoal::WorstQuality`], by [`MIN_QUALITY_GAIN`]). The caller assesses the
-/// cavity (its rules decide whether the move is worth it). Cost: about 100 star evaluations,
-/// plus one closest-point query per trial for a boundary vertex.
+/// cavity (its rules decide whether the move is worth it). The search: the centroid of the
+/// neighbours, then for an interior vertex and the quality goal [`GRADIENT_STEPS`] steps up
+/// the worst tet's gradient (at most 6 star evaluations and one gradient sweep each), and
+/// otherwise a compass search (about 100 star evaluations, plus one closest-point query per
+/// trial for a boundary vertex).
 pub fn relocate_vertex(
     mesh: &Mesh,
     field: &MeshMetric,
@@ -291,7 +341,43 @@ pub fn relocate_vertex(
         .fold(f64::INFINITY, f64::min)
         * 0.25;
     let dirs = COMPASS;
-    for _ in 0..steps(on_model, goal) {
+    // An interior vertex climbs the gradient of its star's worst tet; a vertex on a model
+    // entity (each trial a projection) and the edge-length goal keep the compass search.
+    let gradient = !on_model && goal == RelocateGoal::WorstQuality;
+    if gradient {
+        let mut s = step * 2.0;
+        for _ in 0..GRADIENT_STEPS {
+            let Some((_, g)) = objective
+                .star
+                .iter()
+                .map(|t| t.quality_and_gradient(x))
+                .min_by(|p, q| p.0.total_cmp(&q.0))
+            else {
+                break;
+            };
+            let Some(dir) = g.try_normalize() else {
+                break;
+            };
+            let bound = fx * (1.0 + 1e-9);
+            let mut moved = false;
+            for _ in 0..5 {
+                let y = x + dir * s;
+                let fy = objective.at(y, bound);
+                if fy > bound {
+                    (x, fx) = (y, fy);
+                    moved = true;
+                    s *= 1.5;
+                    break;
+                }
+                s *= 0.5;
+            }
+            if !moved {
+                break;
+            }
+        }
+    }
+    let compass_steps = if gradient { 0 } else { steps(on_model, goal) };
+    for _ in 0..compass_steps {
         for _ in 0..MOVES_PER_STEP {
             let mut improved = false;
             for d in dirs {
@@ -356,6 +442,36 @@ mod tests {
     use cadapt_geometry::analytic::AxisBox;
 
     use crate::mesh::fixtures::vertex_at as find;
+
+    #[test]
+    fn a_star_tets_gradient_matches_finite_differences() {
+        let m = Metric([4.0, 0.3, 9.0, -0.2, 0.5, 100.0]);
+        let m2 = Metric([9.0, -0.3, 4.0, 0.2, 0.5, 100.0]);
+        let p = [
+            DVec3::new(0.1, 0.0, 0.05),
+            DVec3::new(1.0, 0.2, 0.0),
+            DVec3::new(0.3, 0.9, 0.1),
+            DVec3::new(0.2, 0.3, 0.8),
+        ];
+        for slot in 0..4 {
+            for tied in [[true, false, false, false], [true, false, true, false]] {
+                let s = StarTet::new(p, slot, [&m2, &m, &m, &m], tied);
+                for x in [p[slot], DVec3::new(0.4, 0.4, 0.3), p[slot] * 0.9] {
+                    let (q, g) = s.quality_and_gradient(x);
+                    assert!((q - s.quality(x)).abs() <= 1e-12 * q.abs().max(1e-12));
+                    let h = 1e-7;
+                    for d in [DVec3::X, DVec3::Y, DVec3::Z] {
+                        let fd = (s.quality(x + d * h) - s.quality(x - d * h)) / (2.0 * h);
+                        assert!(
+                            (fd - g.dot(d)).abs() <= 1e-5 * g.length().max(1e-6),
+                            "slot {slot} {d}: {fd} vs {}",
+                            g.dot(d)
+                        );
+                    }
+                }
+            }
+        }
+    }
 
     #[test]
     fn a_star_tet_measures_as_mean_ratio_cubed_at_every_slot() {
