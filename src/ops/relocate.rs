@@ -196,7 +196,7 @@ impl StarTet {
 /// 99.0 → 98.7 %, η' > 0.7 10.3 → 10.7 %; iso 16.1 → 12.5 s, worst 0.162 → 0.167, η' > 0.7
 /// 30.5 → 30.6 %. Interleaved single-thread shock runs: 9.02 → 8.32 s (mean of 3). 6
 /// steps gave 51.95 % and 20 gave 51.80 % η' > 0.1 on the shock (worst 2.8e-4, 2.0e-5).
-const GRADIENT_STEPS: usize = 12;
+pub const GRADIENT_STEPS: usize = 12;
 
 /// The star of `v` as [`StarTet`]s.
 pub(super) fn star(mesh: &Mesh, field: &MeshMetric, v: VertId) -> Vec<StarTet> {
