@@ -13,7 +13,9 @@ pub use boundary_swap::{best_boundary_swap, BoundarySwap};
 pub(crate) use collapse::check_entities_keep_cells;
 pub use collapse::{collapse_edge, collapse_edge_to, collapse_edge_within, MAX_NORMAL_TURN_DEG};
 pub use face::{face_swap_2_3, face_tets, face_tri, split_face};
-pub use relocate::{planar_face, relocate_vertex, RelocateGoal, COMPASS, MIN_QUALITY_GAIN};
+pub use relocate::{
+    planar_face, relocate_vertex, RelocateGoal, COMPASS, GRADIENT_STEPS, MIN_QUALITY_GAIN,
+};
 pub use smooth::{smooth_vertex, MIN_SUM_GAIN, RELAXATION};
 pub use split::{split_edge, split_parameter};
 pub use swap::{best_edge_swap, triangulations, EdgeSwap};
