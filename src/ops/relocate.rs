@@ -185,7 +185,7 @@ impl StarTet {
 
 /// Gradient-ascent steps of [`relocate_vertex`] for an interior vertex under
 /// [`RelocateGoal::WorstQuality`]: each goes along the gradient of the star's worst tet
-/// ([`StarTet::quality_and_gradient`]), with a line search that starts at half the shortest
+/// (`StarTet::quality_and_gradient`), with a line search that starts at half the shortest
 /// edge, halves up to 5 times until the star's worst η' rises, and grows by 1.5 after a
 /// step taken. In place of the compass search (6 directions, 4 step sizes, up to 4 moves
 /// each). Measured in one benchmark run each way (`benches/mmg`, 2 threads, a642ec3 and
