@@ -223,10 +223,12 @@ pub(super) fn star(mesh: &Mesh, field: &MeshMetric, v: VertId) -> Vec<StarTet> {
 /// The worst η' of `star` with its vertex at `x`, or `NEG_INFINITY` when a tet inverts. Once
 /// a tet's η' is at most `bound` the value is returned at once (the caller only wants to know
 /// whether `x` beats `bound`); that tet's index goes to `first`, which is tried first next
-/// time: the tet that failed one trial point is likely to fail the next one.
+/// time: the tet that failed one trial point is likely to fail the next one. After a full
+/// pass `first` is the worst tet's index.
 fn worst_quality(star: &[StarTet], x: DVec3, bound: f64, first: &mut usize) -> f64 {
     let n = star.len();
     let mut worst = f64::INFINITY;
+    let mut argmin = *first;
     for k in 0..n {
         let i = (*first + k) % n;
         let s = &star[i];
@@ -235,12 +237,17 @@ fn worst_quality(star: &[StarTet], x: DVec3, bound: f64, first: &mut usize) -> f
             *first = i;
             return f64::NEG_INFINITY;
         }
-        worst = worst.min(q);
+        if q < worst {
+            (worst, argmin) = (q, i);
+        }
         if worst <= bound {
             *first = i;
             return worst;
         }
     }
+    // A full pass: the worst tet comes first next time (and is the one whose gradient the
+    // search climbs).
+    *first = argmin;
     worst
 }
 
@@ -346,15 +353,14 @@ pub fn relocate_vertex(
     let gradient = !on_model && goal == RelocateGoal::WorstQuality;
     if gradient {
         let mut s = step * 2.0;
+        // A full pass at x leaves its worst tet in `objective.first`, as every accepted
+        // step's does.
+        objective.at(x, f64::NEG_INFINITY);
         for _ in 0..GRADIENT_STEPS {
-            let Some((_, g)) = objective
-                .star
-                .iter()
-                .map(|t| t.quality_and_gradient(x))
-                .min_by(|p, q| p.0.total_cmp(&q.0))
-            else {
+            let Some(worst) = objective.star.get(objective.first) else {
                 break;
             };
+            let (_, g) = worst.quality_and_gradient(x);
             let Some(dir) = g.try_normalize() else {
                 break;
             };
