@@ -447,12 +447,12 @@ fn swap_of(
     rules: &Rules,
     [a, b]: [VertId; 2],
 ) -> Result<Cavity, crate::cavity::Veto> {
-    if !mesh.edge_segs(a, b).is_empty() {
+    if mesh.has_edge_seg(a, b) {
         return Err(crate::cavity::Veto::Classification(
             "an edge on a model edge is never swapped",
         ));
     }
-    let cavity = if mesh.edge_tris(a, b).is_empty() {
+    let cavity = if !mesh.has_edge_tri(a, b) {
         best_edge_swap(mesh, field, a, b)?.cavity
     } else {
         best_boundary_swap(mesh, field, model, a, b)?.cavity

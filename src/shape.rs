@@ -308,7 +308,7 @@ impl Judge<'_, '_> {
 
     /// The swap of edge `ab`: interior or on a model face.
     fn edge_swap(&mut self, a: VertId, b: VertId) -> Option<(Cavity, Kind)> {
-        let on_face = !self.mesh.edge_tris(a, b).is_empty();
+        let on_face = self.mesh.has_edge_tri(a, b);
         let r = if on_face {
             best_boundary_swap(self.mesh, self.field, self.model, a, b)
                 .map(|s| (s.cavity, Kind::BoundarySwap))
@@ -916,7 +916,7 @@ pub fn correct_shapes(
     let mut short = std::mem::take(&mut c.short);
     short.sort_unstable();
     short.dedup();
-    short.retain(|[a, b]| c.mesh.is_vert_alive(*a) && !c.mesh.edge_tets(*a, *b).is_empty());
+    short.retain(|[a, b]| c.mesh.is_vert_alive(*a) && c.mesh.has_edge(*a, *b));
     (c.stats, short)
 }
 

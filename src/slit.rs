@@ -220,7 +220,7 @@ fn split_chords(
         let inside = |v: VertId| mesh.vert_class(v) == Some(GeomEntity::face(tag));
         for (a, b) in [(0, 1), (1, 2), (0, 2)] {
             let (x, y) = (tv[a].min(tv[b]), tv[a].max(tv[b]));
-            if !inside(x) && !inside(y) && mesh.edge_segs(x, y).is_empty() {
+            if !inside(x) && !inside(y) && !mesh.has_edge_seg(x, y) {
                 chords.push(([x, y], tag));
             }
         }

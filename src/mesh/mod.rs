@@ -423,6 +423,22 @@ impl Mesh {
             .filter(|t| self.tet(*t).contains(&b))
             .collect()
     }
+    /// Whether some tet uses both `a` and `b` (`ab` is an edge of the mesh), without
+    /// collecting them. O(adjacency of `a`).
+    #[inline]
+    pub fn has_edge(&self, a: VertId, b: VertId) -> bool {
+        self.vert_tets(a).iter().any(|t| self.tet(*t).contains(&b))
+    }
+    /// Whether some triangle uses both `a` and `b` (`ab` lies on a model face or edge).
+    #[inline]
+    pub fn has_edge_tri(&self, a: VertId, b: VertId) -> bool {
+        self.vert_tris(a).iter().any(|f| self.tri(*f).contains(&b))
+    }
+    /// Whether a segment joins `a` and `b` (`ab` lies on a model edge).
+    #[inline]
+    pub fn has_edge_seg(&self, a: VertId, b: VertId) -> bool {
+        self.vert_segs(a).iter().any(|s| self.seg(*s).contains(&b))
+    }
     /// Triangles that use both `a` and `b`.
     pub fn edge_tris(&self, a: VertId, b: VertId) -> Vec<TriId> {
         self.vert_tris(a)

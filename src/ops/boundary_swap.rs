@@ -41,7 +41,7 @@ pub fn best_boundary_swap(
     a: VertId,
     b: VertId,
 ) -> Result<BoundarySwap, Veto> {
-    if !mesh.edge_segs(a, b).is_empty() {
+    if mesh.has_edge_seg(a, b) {
         return Err(Veto::Classification(
             "an edge on a model edge is not swapped",
         ));
@@ -59,7 +59,7 @@ pub fn best_boundary_swap(
             .expect("a triangle on ab has a third vertex")
     };
     let (p, q) = (apex(tris[0]), apex(tris[1]));
-    if !mesh.edge_tets(p, q).is_empty() {
+    if mesh.has_edge(p, q) {
         return Err(Veto::Topology("the new edge already exists"));
     }
     let Some(ring) = mesh.edge_ring(a, b) else {

@@ -363,7 +363,7 @@ pub fn collapse_edge_to(
     if !pos.is_finite() {
         return Err(Veto::Geometry("the merge point is not finite"));
     }
-    if remove == keep || mesh.edge_tets(remove, keep).is_empty() {
+    if remove == keep || !mesh.has_edge(remove, keep) {
         return Err(Veto::Topology("not an edge"));
     }
     check_volumes(mesh, remove, keep, pos)?;

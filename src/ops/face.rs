@@ -59,7 +59,7 @@ pub fn face_swap_2_3(mesh: &Mesh, f: [VertId; 3]) -> Result<Cavity, Veto> {
     let d = t1[apex_index(t1, f)];
     let t2 = mesh.tet(tets[1]);
     let e = t2[apex_index(t2, f)];
-    if !mesh.edge_tets(d, e).is_empty() {
+    if mesh.has_edge(d, e) {
         return Err(Veto::Topology("the new edge already exists"));
     }
     // Replacing one face vertex of the positive tet (f, d) by e gives the three new tets,

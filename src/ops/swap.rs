@@ -69,7 +69,7 @@ pub fn best_edge_swap(
     a: VertId,
     b: VertId,
 ) -> Result<EdgeSwap, Veto> {
-    if !mesh.edge_tris(a, b).is_empty() || !mesh.edge_segs(a, b).is_empty() {
+    if mesh.has_edge_tri(a, b) || mesh.has_edge_seg(a, b) {
         return Err(Veto::Classification("a boundary edge is not swapped here"));
     }
     let Some(ring) = mesh.edge_ring(a, b) else {
@@ -89,7 +89,7 @@ pub fn best_edge_swap(
         .iter()
         .map(|t| field.tet_quality(mesh, *t))
         .fold(f64::INFINITY, f64::min);
-    let exists_edge = |i: usize, j: usize| !mesh.edge_tets(r[i], r[j]).is_empty();
+    let exists_edge = |i: usize, j: usize| mesh.has_edge(r[i], r[j]);
     let exists_face = |[i, j, k]: [usize; 3]| {
         mesh.vert_tets(r[i]).iter().any(|t| {
             let tv = mesh.tet(*t);

@@ -515,9 +515,8 @@ pub fn repair_step(
         .collect();
     edges.sort();
     edges.dedup();
-    let interior_edge = |mesh: &Mesh, [a, b]: [VertId; 2]| {
-        mesh.edge_tris(a, b).is_empty() && mesh.edge_segs(a, b).is_empty()
-    };
+    let interior_edge =
+        |mesh: &Mesh, [a, b]: [VertId; 2]| !mesh.has_edge_tri(a, b) && !mesh.has_edge_seg(a, b);
 
     // 1. Relocation.
     for &w in &others {
