@@ -411,16 +411,7 @@ fn packed(v: V) -> u32 {
     }
 }
 
-#[inline]
-fn unpacked(x: u32) -> V {
-    if x > NEW_BASE - (1 << 16) {
-        V::New((NEW_BASE - x) as usize)
-    } else {
-        V::Old(VertId(x))
-    }
-}
-
-/// The edge `{a, b}` as one integer, for sorting and searching only.
+/// The edge `{a, b}` as one integer, for sets and searching only.
 #[inline]
 fn edge_key(a: V, b: V) -> u64 {
     let (a, b) = (packed(a), packed(b));
@@ -428,10 +419,48 @@ fn edge_key(a: V, b: V) -> u64 {
     (u64::from(lo) << 32) | u64::from(hi)
 }
 
-/// The edge an [`edge_key`] names.
-#[inline]
-fn edge_of_key(k: u64) -> (V, V) {
-    (unpacked((k >> 32) as u32), unpacked(k as u32))
+/// A set of [`edge_key`]s by open addressing with linear probing, sized once for at most
+/// `n` keys (at most half full). No key is `u64::MAX` (an edge's two ends differ).
+struct KeySet(Vec<u64>);
+
+impl KeySet {
+    const EMPTY: u64 = u64::MAX;
+    fn with_room(n: usize) -> Self {
+        KeySet(vec![Self::EMPTY; (2 * n).next_power_of_two().max(8)])
+    }
+    #[inline]
+    fn slot(&self, k: u64) -> usize {
+        (k.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 32) as usize & (self.0.len() - 1)
+    }
+    /// Add `k`; whether it was not there.
+    #[inline]
+    fn insert(&mut self, k: u64) -> bool {
+        let mask = self.0.len() - 1;
+        let mut i = self.slot(k);
+        loop {
+            match self.0[i] {
+                Self::EMPTY => {
+                    self.0[i] = k;
+                    return true;
+                }
+                x if x == k => return false,
+                _ => i = (i + 1) & mask,
+            }
+        }
+    }
+    /// Whether `k` is in.
+    #[inline]
+    fn contains(&self, k: u64) -> bool {
+        let mask = self.0.len() - 1;
+        let mut i = self.slot(k);
+        loop {
+            match self.0[i] {
+                Self::EMPTY => return false,
+                x if x == k => return true,
+                _ => i = (i + 1) & mask,
+            }
+        }
+    }
 }
 
 /// How far [`Cavity::evaluate_until`] goes before it refuses.
@@ -647,39 +676,32 @@ impl Cavity {
             V::New(_) => true,
             V::Old(x) => self.moved(x).is_some(),
         };
-        let mut old_edges: Vec<u64> = self
-            .remove_tets
-            .iter()
-            .flat_map(|t| {
-                let tv = mesh.tet(*t);
-                TET_EDGES.map(|[a, b]| edge_key(V::Old(tv[a]), V::Old(tv[b])))
-            })
-            .collect();
-        old_edges.sort_unstable();
-        old_edges.dedup();
-        // New edges by key: max and min lengths do not depend on the order they are
-        // measured in.
-        let mut edges: Vec<u64> = Vec::with_capacity(6 * self.add_tets.len());
-        for (tv, _) in &self.add_tets {
+        // Old and new edges in small open-addressing sets (a cavity has tens of edges):
+        // sorting them cost 4.4 % of the planar case's instructions.
+        let mut old_edges = KeySet::with_room(6 * self.remove_tets.len());
+        for t in &self.remove_tets {
+            let tv = mesh.tet(*t);
             for [a, b] in TET_EDGES {
-                let k = edge_key(tv[a], tv[b]);
-                if changed(tv[a]) || changed(tv[b]) || old_edges.binary_search(&k).is_err() {
-                    edges.push(k);
-                }
+                old_edges.insert(edge_key(V::Old(tv[a]), V::Old(tv[b])));
             }
         }
-        edges.sort_unstable();
-        edges.dedup();
-        for k in edges {
-            let (x, y) = edge_of_key(k);
-            let l = crate::metric::edge_length(
-                self.pos(mesh, x),
-                self.pos(mesh, y),
-                &metric(x),
-                &metric(y),
-            );
-            e.max_length = e.max_length.max(l);
-            e.min_length = e.min_length.min(l);
+        // Each new edge measured once; max and min lengths do not depend on the order.
+        let mut seen = KeySet::with_room(6 * self.add_tets.len());
+        for (tv, _) in &self.add_tets {
+            for [a, b] in TET_EDGES {
+                let (x, y) = (tv[a], tv[b]);
+                let k = edge_key(x, y);
+                if (changed(x) || changed(y) || !old_edges.contains(k)) && seen.insert(k) {
+                    let l = crate::metric::edge_length(
+                        self.pos(mesh, x),
+                        self.pos(mesh, y),
+                        &metric(x),
+                        &metric(y),
+                    );
+                    e.max_length = e.max_length.max(l);
+                    e.min_length = e.min_length.min(l);
+                }
+            }
         }
     }
 
