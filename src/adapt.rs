@@ -520,14 +520,22 @@ impl LeftAlone {
         }
     }
 
-    /// Record the edge `ab` (both alive) as split in vain now, for `why`.
+    /// Record the edge `ab` (both alive) as split in vain now, for `why`; an edge whose
+    /// split snapping once undid keeps that reason.
     fn add(&mut self, mesh: &Mesh, a: VertId, b: VertId, why: InVain) {
         if mesh.is_vert_alive(a) && mesh.is_vert_alive(b) {
             let k = Self::key(a, b);
             let births = k.map(|v| mesh.vert_birth(v));
-            let tries = match self.edges.get(&k) {
-                Some((b0, _, n, _)) if *b0 == births => n + 1,
-                _ => 1,
+            let (tries, why) = match self.edges.get(&k) {
+                Some((b0, _, n, was)) if *b0 == births => (
+                    n + 1,
+                    if *was == InVain::SnapUndone {
+                        *was
+                    } else {
+                        why
+                    },
+                ),
+                _ => (1, why),
             };
             self.edges.insert(k, (births, mesh.clock(), tries, why));
         }
@@ -548,13 +556,7 @@ impl LeftAlone {
             .copied()
             .collect();
         for [a, b] in again {
-            let why = match self.edges.get(&[a.id, b.id]) {
-                Some((births, _, _, InVain::SnapUndone)) if *births == [a.birth, b.birth] => {
-                    InVain::SnapUndone
-                }
-                _ => InVain::Remade,
-            };
-            self.add(mesh, a.id, b.id, why);
+            self.add(mesh, a.id, b.id, InVain::Remade);
         }
         if self.recent.len() == REMARK_WINDOW {
             self.recent.pop_front();
@@ -876,12 +878,14 @@ impl<'s> Driver<'_, '_, 's> {
             let stalled = self.report.iterations.len() - lowest_at >= STALL_ITERATIONS;
             // Once every long edge is marked, the loop ends when their number makes no new
             // low: those left are split and remade, or undone, each time.
-            if stalled && measured.long_free < fewest_long {
-                fewest_long = measured.long_free;
-                fewest_at = self.report.iterations.len();
-            } else if stalled && self.report.iterations.len() - fewest_at >= STUCK_ITERATIONS {
-                self.report.stop = Stop::Stuck;
-                break;
+            if stalled {
+                if measured.long_free < fewest_long {
+                    fewest_long = measured.long_free;
+                    fewest_at = self.report.iterations.len();
+                } else if self.report.iterations.len() - fewest_at >= STUCK_ITERATIONS {
+                    self.report.stop = Stop::Stuck;
+                    break;
+                }
             }
             let it = self.refine_iteration(&measured, stalled)?;
             if it.splits == 0 {
