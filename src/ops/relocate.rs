@@ -336,10 +336,15 @@ pub fn relocate_vertex(
     let f0 = objective.at(x0, f64::NEG_INFINITY);
     let centroid = nbrs.iter().fold(DVec3::ZERO, |s, w| s + mesh.coord(*w)) / nbrs.len() as f64;
     let (mut x, mut params, mut fx) = (x0, p0, f0);
+    // Whether `objective.first` is the worst tet at `x`: the full pass at x0 left it there,
+    // as does every evaluation that beats its bound (a full pass too).
+    let mut worst_at_x = true;
     if let Some((c, pc)) = place(centroid, p0) {
         let fc = objective.at(c, fx);
         if fc > fx {
             (x, params, fx) = (c, pc, fc);
+        } else {
+            worst_at_x = false;
         }
     }
     let mut step = nbrs
@@ -353,9 +358,9 @@ pub fn relocate_vertex(
     let gradient = !on_model && goal == RelocateGoal::WorstQuality;
     if gradient {
         let mut s = step * 2.0;
-        // A full pass at x leaves its worst tet in `objective.first`, as every accepted
-        // step's does.
-        objective.at(x, f64::NEG_INFINITY);
+        if !worst_at_x {
+            objective.at(x, f64::NEG_INFINITY);
+        }
         for _ in 0..GRADIENT_STEPS {
             let Some(worst) = objective.star.get(objective.first) else {
                 break;
