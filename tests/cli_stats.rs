@@ -425,30 +425,24 @@ fn stats_without_a_metric_gives_the_counts_in_model_units() {
 fn plots_go_into_a_directory_or_under_a_prefix() {
     let dir = tempfile::tempdir().unwrap();
     let mesh = repo_arg("models/cube/cube.msh");
-    let prefix = dir.path().join("run1");
-    let o = cadapt(&[
-        "stats",
-        "--mesh",
-        &mesh,
-        "--metric",
-        "iso:0.2",
-        "--plots",
-        prefix.to_str().unwrap(),
-    ]);
+    let plots_to = |target: &std::path::Path| {
+        cadapt(&[
+            "stats",
+            "--mesh",
+            &mesh,
+            "--metric",
+            "iso:0.2",
+            "--plots",
+            target.to_str().unwrap(),
+        ])
+    };
+    let o = plots_to(&dir.path().join("run1"));
     assert!(o.status.success(), "{}", text(&o));
     for f in ["run1-edge-lengths.svg", "run1-quality.svg"] {
         assert!(dir.path().join(f).is_file(), "{f}");
     }
     assert!(!dir.path().join("edge-lengths.svg").exists());
-    let o = cadapt(&[
-        "stats",
-        "--mesh",
-        &mesh,
-        "--metric",
-        "iso:0.2",
-        "--plots",
-        dir.path().join("missing/run2").to_str().unwrap(),
-    ]);
+    let o = plots_to(&dir.path().join("missing/run2"));
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     assert!(text(&o).contains("neither an existing directory nor a file prefix"));
 }

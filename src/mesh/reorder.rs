@@ -137,26 +137,18 @@ impl Mesh {
             dense: &[Option<I>],
             idx: impl Fn(I) -> usize,
             new: &[usize],
-        ) -> Vec<Option<usize>> {
-            dense.iter().map(|d| d.map(|i| new[idx(i)])).collect()
+            from_idx: impl Fn(usize) -> I,
+        ) -> Vec<Option<I>> {
+            dense
+                .iter()
+                .map(|d| d.map(|i| from_idx(new[idx(i)])))
+                .collect()
         }
         Compaction {
-            verts: chain(&dense.verts, VertId::idx, &new_vert)
-                .into_iter()
-                .map(|i| i.map(VertId::from_idx))
-                .collect(),
-            tets: chain(&dense.tets, TetId::idx, &new_tet)
-                .into_iter()
-                .map(|i| i.map(TetId::from_idx))
-                .collect(),
-            tris: chain(&dense.tris, TriId::idx, &new_tri)
-                .into_iter()
-                .map(|i| i.map(TriId::from_idx))
-                .collect(),
-            segs: chain(&dense.segs, SegId::idx, &new_seg)
-                .into_iter()
-                .map(|i| i.map(SegId::from_idx))
-                .collect(),
+            verts: chain(&dense.verts, VertId::idx, &new_vert, VertId::from_idx),
+            tets: chain(&dense.tets, TetId::idx, &new_tet, TetId::from_idx),
+            tris: chain(&dense.tris, TriId::idx, &new_tri, TriId::from_idx),
+            segs: chain(&dense.segs, SegId::idx, &new_seg, SegId::from_idx),
         }
     }
 
