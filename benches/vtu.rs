@@ -5,7 +5,8 @@
 //! flushed to the page cache, not synced) and read back by cadapt's reader. Set
 //! CADAPT_VTU_N to change n, or CADAPT_VTU_MESH (a mesh file) and CADAPT_VTU_METRIC (a
 //! SPEC, default `shock:0.6`) to measure another mesh, such as an adapted one, and
-//! CADAPT_VTU_KEEP (a directory) to keep the written files there.
+//! CADAPT_VTU_KEEP (a directory) to keep the written files there. CADAPT_VTU_ONLY (an
+//! encoding: ascii, raw or zlib) writes only that one, for a profile of it.
 
 use cadapt::io::vtu::{write_encoded_to, VtuEncoding};
 use std::io::{BufWriter, Write};
@@ -48,7 +49,11 @@ fn main() {
     };
     std::fs::create_dir_all(&dir).expect("temp dir");
     let mut rows = Vec::new();
-    for enc in [VtuEncoding::Ascii, VtuEncoding::Raw, VtuEncoding::Zlib] {
+    let encodings = match std::env::var("CADAPT_VTU_ONLY") {
+        Ok(e) => vec![e.parse::<VtuEncoding>().expect("CADAPT_VTU_ONLY")],
+        Err(_) => vec![VtuEncoding::Ascii, VtuEncoding::Raw, VtuEncoding::Zlib],
+    };
+    for enc in encodings {
         let path = dir.join(format!("{enc:?}.vtu"));
         let mut best = f64::INFINITY;
         for _ in 0..5 {
@@ -67,7 +72,11 @@ fn main() {
         assert_eq!(back.mesh.n_tets(), mesh.n_tets());
         rows.push((enc, bytes, best, read));
     }
-    let (ascii_bytes, ascii_time) = (rows[0].1 as f64, rows[0].2);
+    // Ratios to ASCII, NaN when it was not written.
+    let (ascii_bytes, ascii_time) = match rows.iter().find(|r| r.0 == VtuEncoding::Ascii) {
+        Some(r) => (r.1 as f64, r.2),
+        None => (f64::NAN, f64::NAN),
+    };
     println!(
         "| encoding | size | write (best of 5) | read back | size vs ASCII | write vs ASCII |"
     );

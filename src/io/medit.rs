@@ -285,9 +285,10 @@ impl Records {
             Refs::Auto => groups.has_dim(dim),
         };
         let by_dim = [physical(0), physical(1), physical(2), physical(3)];
+        let first_tags = groups.first_tags();
         let reference = |e: GeomEntity| {
             if by_dim[e.dim as usize] {
-                groups.first_tag_of(e).unwrap_or(0)
+                first_tags.get(&e).copied().unwrap_or(0)
             } else {
                 e.tag
             }

@@ -61,16 +61,56 @@ impl std::str::FromStr for VtuEncoding {
     }
 }
 
-/// The values of one data array.
-enum Values {
-    F64(Vec<f64>),
-    F32(Vec<f32>),
-    I32(Vec<i32>),
-    I64(Vec<i64>),
-    U8(Vec<u8>),
+/// A run of an array's values, made on demand: `fill(start, out)` writes values
+/// `start..start + out.len()` into `out`. Arrays are made a run at a time where they are
+/// written or compressed, never whole: a 1M-tet mesh's arrays would be some 55 MB of fresh
+/// memory, whose page faults alone cost as much as making the values.
+type Fill<'a, T> = Box<dyn Fn(usize, &mut [T]) + Sync + 'a>;
+
+/// The values of one data array: how many, and how to make any run of them.
+struct Gen<'a, T> {
+    len: usize,
+    fill: Fill<'a, T>,
 }
 
-impl Values {
+impl<'a, T: Copy + Sync + 'a> Gen<'a, T> {
+    /// `len` values, value `k` being `at(k)`.
+    fn new(len: usize, at: impl Fn(usize) -> T + Sync + 'a) -> Self {
+        Gen {
+            len,
+            fill: Box::new(move |start, out| {
+                for (j, o) in out.iter_mut().enumerate() {
+                    *o = at(start + j);
+                }
+            }),
+        }
+    }
+    /// The values of `v`.
+    fn of(v: Vec<T>) -> Self
+    where
+        T: Send,
+    {
+        Gen {
+            len: v.len(),
+            fill: Box::new(move |start, out| out.copy_from_slice(&v[start..start + out.len()])),
+        }
+    }
+}
+
+/// The values of one data array, by type.
+enum Values<'a> {
+    F64(Gen<'a, f64>),
+    F32(Gen<'a, f32>),
+    I32(Gen<'a, i32>),
+    I64(Gen<'a, i64>),
+    U8(Gen<'a, u8>),
+}
+
+/// Values made per run: enough for a few KiB of bytes, and a whole number of lines of up
+/// to this many components.
+const RUN: usize = 1 << 10;
+
+impl Values<'_> {
     fn vtk_type(&self) -> &'static str {
         match self {
             Values::F64(_) => "Float64",
@@ -80,35 +120,53 @@ impl Values {
             Values::U8(_) => "UInt8",
         }
     }
-    fn byte_len(&self) -> usize {
+    /// Number of values.
+    fn len(&self) -> usize {
         match self {
-            Values::F64(v) => 8 * v.len(),
-            Values::F32(v) => 4 * v.len(),
-            Values::I32(v) => 4 * v.len(),
-            Values::I64(v) => 8 * v.len(),
-            Values::U8(v) => v.len(),
+            Values::F64(g) => g.len,
+            Values::F32(g) => g.len,
+            Values::I32(g) => g.len,
+            Values::I64(g) => g.len,
+            Values::U8(g) => g.len,
         }
+    }
+    fn byte_len(&self) -> usize {
+        self.value_size() * self.len()
     }
     /// The values little-endian to `w`, through a small buffer.
     fn write_le(&self, w: &mut dyn Write) -> std::io::Result<()> {
-        const CHUNK: usize = 1 << 13;
-        let mut buf = Vec::with_capacity(8 * CHUNK);
+        self.le_chunks(0..self.len(), &mut |c| w.write_all(c))
+    }
+    /// The values `range` (value indices) little-endian, handed to `f` a few KiB at a
+    /// time, through buffers on the stack: no allocation.
+    fn le_chunks(
+        &self,
+        range: std::ops::Range<usize>,
+        f: &mut dyn FnMut(&[u8]) -> std::io::Result<()>,
+    ) -> std::io::Result<()> {
         macro_rules! stream {
-            ($v:expr) => {
-                for c in $v.chunks(CHUNK) {
-                    buf.clear();
-                    c.iter()
-                        .for_each(|x| buf.extend_from_slice(&x.to_le_bytes()));
-                    w.write_all(&buf)?;
+            ($g:expr, $t:ty) => {{
+                const SIZE: usize = std::mem::size_of::<$t>();
+                let mut vals = [<$t>::default(); RUN];
+                let mut buf = [0u8; RUN * SIZE];
+                let mut at = range.start;
+                while at < range.end {
+                    let n = RUN.min(range.end - at);
+                    ($g.fill)(at, &mut vals[..n]);
+                    for (x, out) in vals[..n].iter().zip(buf.chunks_exact_mut(SIZE)) {
+                        out.copy_from_slice(&x.to_le_bytes());
+                    }
+                    f(&buf[..n * SIZE])?;
+                    at += n;
                 }
-            };
+            }};
         }
         match self {
-            Values::F64(v) => stream!(v),
-            Values::F32(v) => stream!(v),
-            Values::I32(v) => stream!(v),
-            Values::I64(v) => stream!(v),
-            Values::U8(v) => w.write_all(v)?,
+            Values::F64(g) => stream!(g, f64),
+            Values::F32(g) => stream!(g, f32),
+            Values::I32(g) => stream!(g, i32),
+            Values::I64(g) => stream!(g, i64),
+            Values::U8(g) => stream!(g, u8),
         }
         Ok(())
     }
@@ -120,59 +178,49 @@ impl Values {
             Values::U8(_) => 1,
         }
     }
-    /// The values `range` (value indices) little-endian.
-    fn le_bytes(&self, range: std::ops::Range<usize>) -> Vec<u8> {
-        let mut out = Vec::with_capacity(self.value_size() * range.len());
-        macro_rules! bytes {
-            ($v:expr) => {
-                $v[range]
-                    .iter()
-                    .for_each(|x| out.extend_from_slice(&x.to_le_bytes()))
-            };
-        }
-        match self {
-            Values::F64(v) => bytes!(v),
-            Values::F32(v) => bytes!(v),
-            Values::I32(v) => bytes!(v),
-            Values::I64(v) => bytes!(v),
-            Values::U8(v) => out.extend_from_slice(&v[range]),
-        }
-        out
-    }
     /// The values as text, `per_line` to a line.
     fn write_ascii(&self, w: &mut dyn Write, per_line: usize) -> std::io::Result<()> {
         let per_line = per_line.max(1);
+        // Runs of whole lines.
+        let run = per_line * RUN.div_ceil(per_line);
         macro_rules! lines {
-            ($v:expr, $fmt:literal) => {
-                for chunk in $v.chunks(per_line) {
-                    let mut first = true;
-                    for x in chunk {
-                        if !first {
-                            w.write_all(b" ")?;
+            ($g:expr, $t:ty, $fmt:literal) => {{
+                let mut vals = vec![<$t>::default(); run];
+                let mut at = 0;
+                while at < $g.len {
+                    let n = run.min($g.len - at);
+                    ($g.fill)(at, &mut vals[..n]);
+                    for line in vals[..n].chunks(per_line) {
+                        let mut first = true;
+                        for x in line {
+                            if !first {
+                                w.write_all(b" ")?;
+                            }
+                            write!(w, $fmt, x)?;
+                            first = false;
                         }
-                        write!(w, $fmt, x)?;
-                        first = false;
+                        w.write_all(b"\n")?;
                     }
-                    w.write_all(b"\n")?;
+                    at += n;
                 }
-            };
+            }};
         }
         match self {
-            Values::F64(v) => lines!(v, "{:?}"),
-            Values::F32(v) => lines!(v, "{:?}"),
-            Values::I32(v) => lines!(v, "{}"),
-            Values::I64(v) => lines!(v, "{}"),
-            Values::U8(v) => lines!(v, "{}"),
+            Values::F64(g) => lines!(g, f64, "{:?}"),
+            Values::F32(g) => lines!(g, f32, "{:?}"),
+            Values::I32(g) => lines!(g, i32, "{}"),
+            Values::I64(g) => lines!(g, i64, "{}"),
+            Values::U8(g) => lines!(g, u8, "{}"),
         }
         Ok(())
     }
 }
 
 /// One data array to write.
-struct Array {
+struct Array<'a> {
     name: String,
     components: usize,
-    values: Values,
+    values: Values<'a>,
 }
 
 /// An array whose first block deflates to more than this share of its size is stored.
@@ -181,13 +229,107 @@ const STORE_ABOVE: f64 = 0.85;
 /// Bytes per zlib block, before compression.
 const ZLIB_BLOCK: usize = 1 << 16;
 
-/// One array's appended block: raw blocks are streamed from the values when written;
-/// compressed ones are made first (their size goes in the header).
+/// One array's appended block: raw and stored ones are streamed from the values when
+/// written; deflated ones are made first (their size goes in the header).
 enum Block {
     /// Raw: a `UInt64` byte count, then the values; this many bytes in all.
     Raw(usize),
-    /// zlib: VTK's header words, the compressed sizes, then the compressed blocks.
-    Zlib(Vec<u8>),
+    /// zlib: VTK's header words and the compressed sizes, then the compressed blocks.
+    Zlib {
+        header: Vec<u8>,
+        blocks: Vec<Vec<u8>>,
+    },
+    /// zlib whose blocks are stored, not deflated (an array deflate barely shrinks): VTK's
+    /// header words and sizes, and each block's Adler-32; each block's zlib stream is made
+    /// from the values as it is written ([`stored_len`] bytes).
+    Stored {
+        header: Vec<u8>,
+        adlers: Vec<u32>,
+        /// Bytes in all: the header and every block's stream.
+        len: usize,
+    },
+}
+
+/// The header of a zlib stream of deflate's stored blocks (CMF 0x78: deflate, 32 KiB
+/// window; FLG 0x01: the fastest level, check bits making CMF·256 + FLG a multiple of 31).
+const ZLIB_STORED_HEADER: [u8; 2] = [0x78, 0x01];
+
+/// Bytes of a stored block of deflate: at most this many (its length field is 16 bits).
+const STORED_MAX: usize = u16::MAX as usize;
+
+/// Bytes of the zlib stream of `n` bytes in stored blocks: the 2-byte header, 5 bytes per
+/// stored block (one at least, for `n` = 0), the bytes, the 4-byte Adler-32.
+fn stored_len(n: usize) -> usize {
+    2 + 5 * n.div_ceil(STORED_MAX).max(1) + n + 4
+}
+
+/// The zlib stream of `bytes` in stored blocks, with its Adler-32 `adler`, to `w`.
+fn write_stored(w: &mut dyn Write, bytes: &[u8], adler: u32) -> std::io::Result<()> {
+    w.write_all(&ZLIB_STORED_HEADER)?;
+    let pieces = bytes.chunks(STORED_MAX).count().max(1);
+    let mut chunks = bytes.chunks(STORED_MAX);
+    for k in 0..pieces {
+        let c = chunks.next().unwrap_or(&[]);
+        let len = c.len() as u16;
+        // BFINAL on the last block; BTYPE 00 (stored); then LEN and its complement.
+        w.write_all(&[u8::from(k + 1 == pieces)])?;
+        w.write_all(&len.to_le_bytes())?;
+        w.write_all(&(!len).to_le_bytes())?;
+        w.write_all(c)?;
+    }
+    w.write_all(&adler.to_be_bytes())
+}
+
+/// A deflate implementation, at its fastest level that compresses. Measured on a 1.13M-tet
+/// adapted mesh's arrays at this commit's parent, one thread: connectivity (18.3 MB)
+/// 4.70 MB in 0.10 s by libdeflate, 5.07 MB in 0.15 s by miniz_oxide; offsets (4.6 MB)
+/// 3.03 MB and 1.35 MB in 0.04 s each. So each array takes the one whose first block
+/// comes out smaller.
+#[derive(Clone, Copy)]
+enum Codec {
+    /// libdeflate level 1 (its level 0 does not compress).
+    Libdeflate,
+    /// miniz_oxide (flate2's backend) level 1.
+    Miniz,
+}
+
+/// One task's compressor and buffer, reused across the blocks it deflates.
+struct Deflater {
+    libdeflate: libdeflater::Compressor,
+    /// The block being deflated, little-endian.
+    raw: Vec<u8>,
+}
+
+impl Deflater {
+    fn new() -> Self {
+        let level = libdeflater::CompressionLvl::new(1).unwrap_or_default();
+        Deflater {
+            libdeflate: libdeflater::Compressor::new(level),
+            raw: Vec::with_capacity(ZLIB_BLOCK),
+        }
+    }
+    /// `raw` as one zlib stream.
+    fn deflate(&mut self, codec: Codec) -> std::io::Result<Vec<u8>> {
+        match codec {
+            Codec::Libdeflate => {
+                let mut out = vec![0u8; self.libdeflate.zlib_compress_bound(self.raw.len())];
+                let n = self
+                    .libdeflate
+                    .zlib_compress(&self.raw, &mut out)
+                    .map_err(|e| std::io::Error::other(format!("zlib: {e}")))?;
+                out.truncate(n);
+                Ok(out)
+            }
+            Codec::Miniz => {
+                let mut z = flate2::write::ZlibEncoder::new(
+                    Vec::with_capacity(self.raw.len() / 2),
+                    flate2::Compression::fast(),
+                );
+                z.write_all(&self.raw)?;
+                z.finish()
+            }
+        }
+    }
 }
 
 impl Block {
@@ -198,64 +340,120 @@ impl Block {
         use rayon::prelude::*;
         let bytes = a.values.byte_len();
         let per_block = ZLIB_BLOCK / a.values.value_size();
-        let n_values = bytes / a.values.value_size();
-        let block = |k: usize| {
-            a.values
-                .le_bytes(k * per_block..((k + 1) * per_block).min(n_values))
+        let n_values = a.values.len();
+        let n_blocks = if bytes == 0 {
+            0
+        } else {
+            bytes.div_ceil(ZLIB_BLOCK)
         };
-        let deflate = |raw: &[u8], level: flate2::Compression| {
-            let mut z = flate2::write::ZlibEncoder::new(Vec::with_capacity(raw.len() / 2), level);
-            z.write_all(raw)?;
-            z.finish()
+        let range = |k: usize| k * per_block..((k + 1) * per_block).min(n_values);
+        // Each task's block, made little-endian, then deflated at the fastest level by the
+        // codec its first block chose.
+        let deflate = |(codec, task): &mut (Codec, Deflater), k: usize| {
+            task.raw.clear();
+            a.values.le_chunks(range(k), &mut |c| {
+                task.raw.extend_from_slice(c);
+                Ok(())
+            })?;
+            task.deflate(*codec)
+        };
+        let last = bytes % ZLIB_BLOCK;
+        let header = |sizes: &mut dyn Iterator<Item = usize>| {
+            let mut out = Vec::with_capacity(8 * (3 + n_blocks));
+            for word in [n_blocks as u64, ZLIB_BLOCK as u64, last as u64] {
+                out.extend_from_slice(&word.to_le_bytes());
+            }
+            for size in sizes {
+                out.extend_from_slice(&(size as u64).to_le_bytes());
+            }
+            out
         };
         // An array whose first block deflate barely shrinks (coordinates, η') is stored in
         // zlib's uncompressed blocks: a readable zlib stream at memcpy speed, for a few
-        // percent of size.
-        let first = block(0);
-        let trial = deflate(&first, flate2::Compression::fast())?;
-        let level = if trial.len() as f64 > STORE_ABOVE * first.len() as f64 {
-            flate2::Compression::none()
-        } else {
-            flate2::Compression::fast()
-        };
-        let first = if level == flate2::Compression::fast() {
-            trial
-        } else {
-            deflate(&first, level)?
-        };
-        // Blocks are compressed independently (VTK's layout), so in parallel, each made
-        // little-endian by its own task; the output is the same for any thread count.
-        let rest = (1..bytes.div_ceil(ZLIB_BLOCK).max(1))
+        // percent of size. Blocks are compressed independently (VTK's layout), so in
+        // parallel, each made little-endian by its own task; the output is the same for
+        // any thread count.
+        // The first block is deflated by both codecs; the smaller output chooses the
+        // codec of the other blocks.
+        let mut first = None;
+        let mut codec = Codec::Libdeflate;
+        if n_blocks > 0 {
+            let mut task = (Codec::Libdeflate, Deflater::new());
+            let by_libdeflate = deflate(&mut task, 0)?;
+            let by_miniz = task.1.deflate(Codec::Miniz)?;
+            first = Some(if by_miniz.len() < by_libdeflate.len() {
+                codec = Codec::Miniz;
+                by_miniz
+            } else {
+                by_libdeflate
+            });
+        }
+        let block_bytes = |k: usize| range(k).len() * a.values.value_size();
+        if first
+            .as_ref()
+            .is_some_and(|f| f.len() as f64 > STORE_ABOVE * block_bytes(0) as f64)
+        {
+            let adlers = (0..n_blocks)
+                .into_par_iter()
+                .map(|k| {
+                    let mut adler = adler2::Adler32::new();
+                    a.values.le_chunks(range(k), &mut |c| {
+                        adler.write_slice(c);
+                        Ok(())
+                    })?;
+                    Ok(adler.checksum())
+                })
+                .collect::<std::io::Result<Vec<u32>>>()?;
+            let sizes: Vec<usize> = (0..n_blocks).map(|k| stored_len(block_bytes(k))).collect();
+            let header = header(&mut sizes.iter().copied());
+            let len = header.len() + sizes.iter().sum::<usize>();
+            return Ok(Block::Stored {
+                header,
+                adlers,
+                len,
+            });
+        }
+        let rest = (1..n_blocks.max(1))
             .into_par_iter()
-            .map(|k| deflate(&block(k), level))
+            .map_init(|| (codec, Deflater::new()), deflate)
             .collect::<std::io::Result<Vec<Vec<u8>>>>()?;
-        let compressed: Vec<Vec<u8>> = if bytes == 0 {
-            Vec::new()
-        } else {
-            std::iter::once(first).chain(rest).collect()
-        };
-        let last = bytes % ZLIB_BLOCK;
-        let mut out = Vec::new();
-        for word in [compressed.len() as u64, ZLIB_BLOCK as u64, last as u64] {
-            out.extend_from_slice(&word.to_le_bytes());
-        }
-        for c in &compressed {
-            out.extend_from_slice(&(c.len() as u64).to_le_bytes());
-        }
-        for c in &compressed {
-            out.extend_from_slice(c);
-        }
-        Ok(Block::Zlib(out))
+        let blocks: Vec<Vec<u8>> = first.into_iter().chain(rest).collect();
+        let header = header(&mut blocks.iter().map(Vec::len));
+        Ok(Block::Zlib { header, blocks })
     }
     fn len(&self) -> usize {
         match self {
             Block::Raw(n) => *n,
-            Block::Zlib(b) => b.len(),
+            Block::Zlib { header, blocks } => {
+                header.len() + blocks.iter().map(Vec::len).sum::<usize>()
+            }
+            Block::Stored { len, .. } => *len,
         }
     }
     fn write(&self, a: &Array, w: &mut dyn Write) -> std::io::Result<()> {
         match self {
-            Block::Zlib(b) => w.write_all(b),
+            Block::Zlib { header, blocks } => {
+                w.write_all(header)?;
+                blocks.iter().try_for_each(|b| w.write_all(b))
+            }
+            Block::Stored { header, adlers, .. } => {
+                w.write_all(header)?;
+                let per_block = ZLIB_BLOCK / a.values.value_size();
+                let n_values = a.values.len();
+                let mut buf = Vec::with_capacity(ZLIB_BLOCK);
+                for (k, adler) in adlers.iter().enumerate() {
+                    buf.clear();
+                    a.values.le_chunks(
+                        k * per_block..((k + 1) * per_block).min(n_values),
+                        &mut |c| {
+                            buf.extend_from_slice(c);
+                            Ok(())
+                        },
+                    )?;
+                    write_stored(w, &buf, *adler)?;
+                }
+                Ok(())
+            }
             Block::Raw(_) => {
                 w.write_all(&(a.values.byte_len() as u64).to_le_bytes())?;
                 a.values.write_le(w)
@@ -329,102 +527,126 @@ pub fn write_encoded_to(
     let n_cells = n_tets + n_tris;
     let wide = verts.len() > i32::MAX as usize || 4 * n_cells > i32::MAX as usize;
     // Connectivity and offsets, in the narrowest integer type that holds them.
-    let ids = |f: &(dyn Fn(usize) -> i64 + Sync), n: usize| {
-        if wide {
-            Values::I64((0..n).into_par_iter().map(f).collect())
-        } else {
-            Values::I32((0..n).into_par_iter().map(|k| f(k) as i32).collect())
-        }
-    };
-    let points = Array {
-        name: "Points".into(),
-        components: 3,
-        values: Values::F64(
-            verts
-                .par_iter()
-                .flat_map_iter(|v| mesh.coord(*v).to_array())
-                .collect(),
-        ),
-    };
-    let conn = |k: usize| -> i64 {
+    let conn = |k: usize| {
         let id = if k < 4 * n_tets {
             mesh.tet(tets[k / 4])[k % 4]
         } else {
             let k = k - 4 * n_tets;
             mesh.tri(tris[k / 3])[k % 3]
         };
-        index[id.idx()] as i64
+        index[id.idx()]
     };
-    let offset = |c: usize| -> i64 {
+    let offset = |c: usize| {
         if c < n_tets {
-            4 * (c as i64 + 1)
+            4 * (c + 1)
         } else {
-            4 * n_tets as i64 + 3 * (c - n_tets) as i64 + 3
+            4 * n_tets + 3 * (c - n_tets) + 3
         }
     };
-    let mut types = vec![10u8; n_tets];
-    types.resize(n_cells, 5);
+    let n_conn = 4 * n_tets + 3 * n_tris;
+    let (conn, offsets) = if wide {
+        (
+            Values::I64(Gen::new(n_conn, move |k| conn(k) as i64)),
+            Values::I64(Gen::new(n_cells, move |c| offset(c) as i64)),
+        )
+    } else {
+        (
+            Values::I32(Gen::new(n_conn, move |k| conn(k) as i32)),
+            Values::I32(Gen::new(n_cells, move |c| offset(c) as i32)),
+        )
+    };
+    let points = Array {
+        name: "Points".into(),
+        components: 3,
+        values: Values::F64(Gen::new(3 * verts.len(), |k| {
+            mesh.coord(verts[k / 3]).to_array()[k % 3]
+        })),
+    };
     let cell_arrays = vec![
         Array {
             name: "connectivity".into(),
             components: 1,
-            values: ids(&conn, 4 * n_tets + 3 * n_tris),
+            values: conn,
         },
         Array {
             name: "offsets".into(),
             components: 1,
-            values: ids(&offset, n_cells),
+            values: offsets,
         },
         Array {
             name: "types".into(),
             components: 1,
-            values: Values::U8(types),
+            values: Values::U8(Gen::new(n_cells, move |c| if c < n_tets { 10 } else { 5 })),
         },
     ];
-    let entities: Vec<GeomEntity> = tets
-        .par_iter()
-        .map(|t| GeomEntity::region(mesh.tet_region(*t)))
-        .chain(tris.par_iter().map(|f| GeomEntity::face(mesh.tri_face(*f))))
-        .collect();
+    let entity = |c: usize| {
+        if c < n_tets {
+            GeomEntity::region(mesh.tet_region(tets[c]))
+        } else {
+            GeomEntity::face(mesh.tri_face(tris[c - n_tets]))
+        }
+    };
+    let first_tags = mesh.physical.first_tags();
     let mut cell_data = vec![
         Array {
             name: "entity".into(),
             components: 1,
-            values: Values::I32(entities.par_iter().map(|e| e.tag).collect()),
+            values: Values::I32(Gen::new(n_cells, move |c| entity(c).tag)),
         },
         Array {
             name: "physical".into(),
             components: 1,
-            values: Values::I32(
-                entities
-                    .par_iter()
-                    .map(|e| mesh.physical.first_tag_of(*e).unwrap_or(0))
-                    .collect(),
-            ),
+            // Cells come in long runs of one entity: each run's tag is looked up once.
+            values: Values::I32(Gen {
+                len: n_cells,
+                fill: Box::new(move |start, out| {
+                    let mut last: Option<(GeomEntity, i32)> = None;
+                    for (j, o) in out.iter_mut().enumerate() {
+                        let e = entity(start + j);
+                        *o = match last {
+                            Some((l, tag)) if l == e => tag,
+                            _ => {
+                                let tag = first_tags.get(&e).copied().unwrap_or(0);
+                                last = Some((e, tag));
+                                tag
+                            }
+                        };
+                    }
+                }),
+            }),
         },
     ];
     for (name, vals) in &fields.cell {
-        let mut v: Vec<f32> = tets.par_iter().map(|t| vals[t.idx()] as f32).collect();
-        v.resize(n_cells, f32::NAN);
+        let tets = &tets;
         cell_data.push(Array {
             name: name.clone(),
             components: 1,
-            values: Values::F32(v),
+            values: Values::F32(Gen::new(n_cells, move |c| {
+                if c < n_tets {
+                    vals[tets[c].idx()] as f32
+                } else {
+                    f32::NAN
+                }
+            })),
         });
     }
     let mut point_data = Vec::new();
     for (name, vals) in &fields.point {
+        let verts = &verts;
         point_data.push(Array {
             name: name.clone(),
             components: 1,
-            values: Values::F32(verts.par_iter().map(|v| vals[v.idx()] as f32).collect()),
+            values: Values::F32(Gen::new(verts.len(), move |k| vals[verts[k].idx()] as f32)),
         });
     }
     for f in solution {
+        let (verts, c) = (&verts, f.components);
         point_data.push(Array {
             name: f.name.clone(),
             components: f.components,
-            values: Values::F64(verts.iter().flat_map(|v| f.at(*v).to_vec()).collect()),
+            values: Values::F64(Gen::new(c * verts.len(), move |k| {
+                f.at(verts[k / c])[k % c]
+            })),
         });
     }
     let field_data: Vec<Array> = mesh
@@ -435,7 +657,7 @@ pub fn write_encoded_to(
         .map(|g| Array {
             name: g.name.clone(),
             components: 1,
-            values: Values::I32(vec![g.tag, g.dim as i32]),
+            values: Values::I32(Gen::of(vec![g.tag, g.dim as i32])),
         })
         .collect();
 
@@ -1050,6 +1272,82 @@ mod tests {
             assert_eq!(pd[1].2, want, "{enc:?}");
         }
         assert!(sizes[1] < sizes[0], "zlib smaller than raw: {sizes:?}");
+    }
+
+    /// Pseudo-random values (a linear congruential sequence): what deflate cannot shrink.
+    fn noise(n: usize) -> Vec<f64> {
+        let mut x = 0x2545_f491_4f6c_dd1du64;
+        (0..n)
+            .map(|_| {
+                x = x.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+                f64::from_bits(0x3ff0_0000_0000_0000 | (x >> 12))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn stored_streams_are_zlib_of_their_stated_length_and_checksum() {
+        use std::io::Read;
+        for n in [
+            0,
+            1,
+            STORED_MAX,
+            STORED_MAX + 1,
+            ZLIB_BLOCK,
+            3 * STORED_MAX + 7,
+        ] {
+            let data: Vec<u8> = (0..n).map(|k| (k * 7 + k / 251) as u8).collect();
+            let mut z = Vec::new();
+            write_stored(&mut z, &data, adler2::adler32_slice(&data)).unwrap();
+            assert_eq!(z.len(), stored_len(n), "n = {n}");
+            let mut back = Vec::new();
+            flate2::read::ZlibDecoder::new(&z[..])
+                .read_to_end(&mut back)
+                .unwrap();
+            assert_eq!(back, data, "n = {n}");
+            // The decoder checks the checksum: a wrong one is refused.
+            let mut bad = Vec::new();
+            write_stored(&mut bad, &data, adler2::adler32_slice(&data) ^ 1).unwrap();
+            let mut sink = Vec::new();
+            let refused = flate2::read::ZlibDecoder::new(&bad[..]).read_to_end(&mut sink);
+            assert!(refused.is_err(), "n = {n}: a wrong Adler-32 was accepted");
+        }
+    }
+
+    #[test]
+    fn zlib_blocks_decode_to_the_values_whether_stored_or_deflated() {
+        use std::io::Read;
+        let n = ZLIB_BLOCK / 8 * 3 + 100; // three whole blocks and a partial one
+        for (values, stored) in [(noise(n), true), (vec![0.5; n], false)] {
+            let a = Array {
+                name: "x".into(),
+                components: 1,
+                values: Values::F64(Gen::of(values.clone())),
+            };
+            let block = Block::of(&a, VtuEncoding::Zlib).unwrap();
+            assert_eq!(matches!(block, Block::Stored { .. }), stored);
+            let mut out = Vec::new();
+            block.write(&a, &mut out).unwrap();
+            assert_eq!(out.len(), block.len());
+            let word = |k: usize| u64::from_le_bytes(out[8 * k..8 * k + 8].try_into().unwrap());
+            let (blocks, size, last) = (word(0) as usize, word(1) as usize, word(2) as usize);
+            assert_eq!((blocks, size, last), (4, ZLIB_BLOCK, 8 * n % ZLIB_BLOCK));
+            let mut at = 8 * (3 + blocks);
+            let mut back = Vec::new();
+            for k in 0..blocks {
+                let len = word(3 + k) as usize;
+                flate2::read::ZlibDecoder::new(&out[at..at + len])
+                    .read_to_end(&mut back)
+                    .unwrap();
+                at += len;
+            }
+            assert_eq!(at, out.len());
+            let back: Vec<f64> = back
+                .chunks_exact(8)
+                .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+                .collect();
+            assert_eq!(back, values);
+        }
     }
 
     #[test]

@@ -118,6 +118,20 @@ impl PhysicalGroups {
             .map(|g| g.tag)
     }
 
+    /// [`Self::first_tag_of`] of every entity in some group, for writers that look up one
+    /// tag per cell: a hash lookup instead of a search through every group.
+    pub fn first_tags(&self) -> HashMap<GeomEntity, i32> {
+        let mut map = HashMap::new();
+        // Groups are sorted by (dim, tag): the first group seen holding an entity has its
+        // lowest tag.
+        for g in &self.groups {
+            for &t in &g.entities {
+                map.entry(GeomEntity::new(g.dim, t)).or_insert(g.tag);
+            }
+        }
+        map
+    }
+
     /// Whether some entity of dimension `dim` is in a group.
     pub fn has_dim(&self, dim: u8) -> bool {
         self.groups
@@ -168,6 +182,14 @@ mod tests {
         assert_eq!(g.tags_of(GeomEntity::face(3)), vec![10, 11]);
         assert_eq!(g.first_tag_of(GeomEntity::face(1)), Some(10));
         assert_eq!(g.first_tag_of(GeomEntity::face(2)), None);
+        let map = g.first_tags();
+        for e in [
+            GeomEntity::face(1),
+            GeomEntity::face(2),
+            GeomEntity::region(1),
+        ] {
+            assert_eq!(map.get(&e).copied(), g.first_tag_of(e), "{e:?}");
+        }
         assert_eq!(g.all()[0].name, "walls");
         assert_eq!(g.all()[0].entities, vec![1, 3]);
         // Face 1 became 7 and face 3 became 8 and 9 (split); region 1 kept its tag.
