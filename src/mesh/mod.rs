@@ -301,15 +301,15 @@ impl Mesh {
             .iter()
             .map(|t| {
                 let tv = self.tet(*t);
-                let rest: Vec<VertId> = tv.iter().copied().filter(|x| *x != a && *x != b).collect();
-                let (c, d) = (rest[0], rest[1]);
-                if parity_of(tv, [a, b, c, d]) {
+                let mut rest = tv.iter().copied().filter(|x| *x != a && *x != b);
+                let (c, d) = (rest.next()?, rest.next()?);
+                Some(if parity_of(tv, [a, b, c, d]) {
                     [c, d]
                 } else {
                     [d, c]
-                }
+                })
             })
-            .collect();
+            .collect::<Option<_>>()?;
         // Start at a tet whose first ring vertex ends no other tet (an open fan's start).
         let start = (0..tets.len())
             .find(|&i| !others.iter().any(|o| o[1] == others[i][0]))

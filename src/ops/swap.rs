@@ -89,7 +89,12 @@ pub fn best_edge_swap(
         .iter()
         .map(|t| field.tet_quality(mesh, *t))
         .fold(f64::INFINITY, f64::min);
-    let exists_edge = |i: usize, j: usize| mesh.has_edge(r[i], r[j]);
+    // Whether diagonal `ij` of the ring is already an edge, asked once per diagonal (a
+    // 7-ring's 35 triangles ask about its 14 diagonals 70 times).
+    let mut edge_memo = [[None::<bool>; MAX_RING]; MAX_RING];
+    let mut exists_edge = |i: usize, j: usize| {
+        *edge_memo[i.min(j)][i.max(j)].get_or_insert_with(|| mesh.has_edge(r[i], r[j]))
+    };
     let exists_face = |[i, j, k]: [usize; 3]| {
         mesh.vert_tets(r[i]).iter().any(|t| {
             let tv = mesh.tet(*t);
