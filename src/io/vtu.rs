@@ -281,7 +281,7 @@ fn write_stored(w: &mut dyn Write, bytes: &[u8], adler: u32) -> std::io::Result<
 }
 
 /// A deflate implementation, at its fastest level that compresses. Measured on a 1.13M-tet
-/// adapted mesh's arrays at this commit's parent, one thread: connectivity (18.3 MB)
+/// adapted mesh's arrays at 85c2a37, one thread: connectivity (18.3 MB)
 /// 4.70 MB in 0.10 s by libdeflate, 5.07 MB in 0.15 s by miniz_oxide; offsets (4.6 MB)
 /// 3.03 MB and 1.35 MB in 0.04 s each. So each array takes the one whose first block
 /// comes out smaller.
