@@ -170,6 +170,11 @@ impl Values<'_> {
         }
         Ok(())
     }
+    /// The value indices of zlib block `k` ([`ZLIB_BLOCK`] bytes each, the last one short).
+    fn block_range(&self, k: usize) -> std::ops::Range<usize> {
+        let per_block = ZLIB_BLOCK / self.value_size();
+        k * per_block..((k + 1) * per_block).min(self.len())
+    }
     /// Bytes per value.
     fn value_size(&self) -> usize {
         match self {
@@ -260,13 +265,18 @@ const STORED_MAX: usize = u16::MAX as usize;
 /// Bytes of the zlib stream of `n` bytes in stored blocks: the 2-byte header, 5 bytes per
 /// stored block (one at least, for `n` = 0), the bytes, the 4-byte Adler-32.
 fn stored_len(n: usize) -> usize {
-    2 + 5 * n.div_ceil(STORED_MAX).max(1) + n + 4
+    2 + 5 * stored_pieces(n) + n + 4
+}
+
+/// Stored blocks of deflate holding `n` bytes: one at least, for `n` = 0.
+fn stored_pieces(n: usize) -> usize {
+    n.div_ceil(STORED_MAX).max(1)
 }
 
 /// The zlib stream of `bytes` in stored blocks, with its Adler-32 `adler`, to `w`.
 fn write_stored(w: &mut dyn Write, bytes: &[u8], adler: u32) -> std::io::Result<()> {
     w.write_all(&ZLIB_STORED_HEADER)?;
-    let pieces = bytes.chunks(STORED_MAX).count().max(1);
+    let pieces = stored_pieces(bytes.len());
     let mut chunks = bytes.chunks(STORED_MAX);
     for k in 0..pieces {
         let c = chunks.next().unwrap_or(&[]);
@@ -339,14 +349,8 @@ impl Block {
         }
         use rayon::prelude::*;
         let bytes = a.values.byte_len();
-        let per_block = ZLIB_BLOCK / a.values.value_size();
-        let n_values = a.values.len();
-        let n_blocks = if bytes == 0 {
-            0
-        } else {
-            bytes.div_ceil(ZLIB_BLOCK)
-        };
-        let range = |k: usize| k * per_block..((k + 1) * per_block).min(n_values);
+        let n_blocks = bytes.div_ceil(ZLIB_BLOCK);
+        let range = |k: usize| a.values.block_range(k);
         // Each task's block, made little-endian, then deflated at the fastest level by the
         // codec its first block chose.
         let deflate = |(codec, task): &mut (Codec, Deflater), k: usize| {
@@ -368,11 +372,6 @@ impl Block {
             }
             out
         };
-        // An array whose first block deflate barely shrinks (coordinates, η') is stored in
-        // zlib's uncompressed blocks: a readable zlib stream at memcpy speed, for a few
-        // percent of size. Blocks are compressed independently (VTK's layout), so in
-        // parallel, each made little-endian by its own task; the output is the same for
-        // any thread count.
         // The first block is deflated by both codecs; the smaller output chooses the
         // codec of the other blocks.
         let mut first = None;
@@ -389,6 +388,11 @@ impl Block {
             });
         }
         let block_bytes = |k: usize| range(k).len() * a.values.value_size();
+        // An array whose first block deflate barely shrinks (coordinates, η') is stored in
+        // zlib's uncompressed blocks: a readable zlib stream at memcpy speed, for a few
+        // percent of size. Blocks are compressed independently (VTK's layout), so in
+        // parallel, each made little-endian by its own task; the output is the same for
+        // any thread count.
         if first
             .as_ref()
             .is_some_and(|f| f.len() as f64 > STORE_ABOVE * block_bytes(0) as f64)
@@ -438,18 +442,13 @@ impl Block {
             }
             Block::Stored { header, adlers, .. } => {
                 w.write_all(header)?;
-                let per_block = ZLIB_BLOCK / a.values.value_size();
-                let n_values = a.values.len();
                 let mut buf = Vec::with_capacity(ZLIB_BLOCK);
                 for (k, adler) in adlers.iter().enumerate() {
                     buf.clear();
-                    a.values.le_chunks(
-                        k * per_block..((k + 1) * per_block).min(n_values),
-                        &mut |c| {
-                            buf.extend_from_slice(c);
-                            Ok(())
-                        },
-                    )?;
+                    a.values.le_chunks(a.values.block_range(k), &mut |c| {
+                        buf.extend_from_slice(c);
+                        Ok(())
+                    })?;
                     write_stored(w, &buf, *adler)?;
                 }
                 Ok(())
