@@ -607,6 +607,40 @@ OccProjection project_face(const OccModel::Impl& m, int32_t tag, const gp_Pnt& p
   return OccProjection{opt(best.q), bu, bv, best.d};
 }
 
+// The local foot of p on the untrimmed surface of face `tag` by Newton from (hu, hv), or on
+// an elementary surface from its closed-form foot: [x, y, z, u, v, distance, inside] with
+// inside 1 when the foot lies in the trim; empty when Newton fails.
+rust::Vec<double> surface_foot(const OccModel::Impl& m, int32_t tag, const gp_Pnt& p,
+                               bool has_hint, double hu, double hv) {
+  const TopoDS_Face& face = TopoDS::Face(m.get(2, tag));
+  const OccModel::Impl::FaceFrame& fr = m.face_frame[tag - 1];
+  double scale = m.face_size[tag - 1];
+  double su = hu, sv = hv;
+  bool has_start = has_hint && std::isfinite(hu) && std::isfinite(hv);
+  if (is_elementary(fr.kind) && fr.elementary) {
+    elementary_params(*fr.elementary, p, su, sv);
+    has_start = std::isfinite(su) && std::isfinite(sv);
+  }
+  rust::Vec<double> out;
+  if (!has_start) return out;
+  Foot f;
+  bool ok = false;
+  if (fr.rigid) {
+    gp_Pnt local = p.Transformed(fr.inverse);
+    ok = newton_surface(*fr.surf, fr.up, fr.vp, local, su, sv, scale, f);
+    if (ok) f.q.Transform(fr.trsf);
+  } else {
+    BRepAdaptor_Surface as(face, false);
+    ok = newton_surface(AdaptorEval{as}, fr.up, fr.vp, p, su, sv, scale, f);
+  }
+  if (!ok) return out;
+  double u = into_box(f.u, fr.up, fr.uper, fr.u0, fr.u1);
+  double v = into_box(f.v, fr.vp, fr.vper, fr.v0, fr.v1);
+  for (double c : {f.q.X(), f.q.Y(), f.q.Z(), u, v, f.d}) out.push_back(c);
+  out.push_back(inside_trim(m, tag, u, v) ? 1.0 : 0.0);
+  return out;
+}
+
 }  // namespace
 
 std::unique_ptr<OccModel> occ_load(rust::Str path) {
@@ -919,6 +953,37 @@ rust::Vec<double> occ_curvature(const OccModel& model, int32_t face, double u, d
     rust::Vec<double> out;
     out.push_back(p.MinCurvature());
     out.push_back(p.MaxCurvature());
+    return out;
+  });
+}
+
+rust::Vec<double> occ_surface_foot(const OccModel& model, int32_t face, OccPoint x,
+                                   bool has_hint, double hu, double hv) {
+  return guard([&] {
+    const OccModel::Impl& m = model.impl();
+    m.get(2, face);
+    return surface_foot(m, face, gp_Pnt(x.x, x.y, x.z), has_hint, hu, hv);
+  });
+}
+
+rust::Vec<double> occ_curvature_frame(const OccModel& model, int32_t face, double u, double v) {
+  return guard([&] {
+    const OccModel::Impl& m = model.impl();
+    BRepAdaptor_Surface a(TopoDS::Face(m.get(2, face)), false);
+    BRepLProp_SLProps p(a, u, v, 2, 1e-9);
+    rust::Vec<double> out;
+    out.push_back(p.MinCurvature());
+    out.push_back(p.MaxCurvature());
+    // At an umbilic point (a sphere, a plane) every direction is principal: none given.
+    if (!p.IsUmbilic()) {
+      gp_Dir dmax, dmin;
+      p.CurvatureDirections(dmax, dmin);
+      for (const gp_Dir& d : {dmin, dmax}) {
+        out.push_back(d.X());
+        out.push_back(d.Y());
+        out.push_back(d.Z());
+      }
+    }
     return out;
   });
 }

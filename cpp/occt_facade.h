@@ -51,6 +51,14 @@ rust::Vec<double> occ_reparam(const OccModel& m, int32_t edge, double t, int32_t
 int32_t occ_classify_point(const OccModel& m, int32_t solid, OccPoint x, double tol);
 double occ_tolerance(const OccModel& m, int32_t dim, int32_t tag);
 rust::Vec<double> occ_curvature(const OccModel& m, int32_t face, double u, double v);
+// The local foot of x on face's untrimmed surface, by Newton from the hint (or, on an
+// elementary surface, from its closed-form foot): [x, y, z, u, v, distance, inside (0/1)],
+// empty when there is no start or Newton fails. No global search: cheap.
+rust::Vec<double> occ_surface_foot(const OccModel& m, int32_t face, OccPoint x, bool has_hint,
+                                   double hu, double hv);
+// [k_min, k_max] and, unless the point is umbilic, the unit principal directions of k_min
+// then k_max (3 components each), in model coordinates.
+rust::Vec<double> occ_curvature_frame(const OccModel& m, int32_t face, double u, double v);
 double occ_volume(const OccModel& m, int32_t solid);
 rust::Vec<int32_t> occ_internal(const OccModel& m, int32_t dim, int32_t tag);
 // Distance of x to entity (dim, tag) by BRepExtrema_DistShapeShape: for tests that check

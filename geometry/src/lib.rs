@@ -17,4 +17,4 @@ mod model;
 pub mod occt;
 
 pub use entity::{GeomEntity, ModelDim};
-pub use model::{GeomError, GeometricModel, Params, Query};
+pub use model::{CurvatureFrame, GeomError, GeometricModel, Params, Query, SurfaceFoot};

@@ -22,6 +22,27 @@ pub enum GeomError {
     Kernel(String),
 }
 
+/// A local foot on a face's untrimmed surface ([`GeometricModel::surface_foot`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SurfaceFoot {
+    /// The foot, model units.
+    pub point: DVec3,
+    /// Its parameters.
+    pub params: Params,
+    /// Whether it lies inside the face's trim (or on its boundary).
+    pub inside: bool,
+}
+
+/// The principal curvatures of a face at a point and their directions.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CurvatureFrame {
+    /// `[k_min, k_max]`, model units⁻¹ (signed as the kernel gives them).
+    pub k: [f64; 2],
+    /// Unit tangent directions of `k[0]` and `k[1]`, model coordinates; None at an umbilic
+    /// point (every direction principal) or where the backend does not give them.
+    pub directions: Option<[DVec3; 2]>,
+}
+
 /// The optional queries of [`GeometricModel`], for [`GeometricModel::supports`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Query {
@@ -166,6 +187,33 @@ pub trait GeometricModel: Send + Sync {
     fn curvature(&self, e: GeomEntity, params: Params) -> Result<[f64; 2], GeomError> {
         let _ = (e, params);
         Err(GeomError::Unsupported(Query::Curvature))
+    }
+
+    /// The local foot of `x` on face `e`'s untrimmed surface, by Newton from `hint` (or a
+    /// closed form), and whether it lies inside the face's trim: a cheap, local answer where
+    /// [`GeometricModel::closest_point`] is global and trimmed. None when no foot was found
+    /// (no start, no convergence). By default the trimmed closest point, inside.
+    fn surface_foot(
+        &self,
+        e: GeomEntity,
+        x: DVec3,
+        hint: Option<Params>,
+    ) -> Result<Option<SurfaceFoot>, GeomError> {
+        let (point, params) = self.closest_point(e, x, hint)?;
+        Ok(Some(SurfaceFoot {
+            point,
+            params,
+            inside: true,
+        }))
+    }
+
+    /// Principal curvatures of face `e` at `params` with their directions
+    /// ([`CurvatureFrame`]). By default [`GeometricModel::curvature`] without directions.
+    fn curvature_frame(&self, e: GeomEntity, params: Params) -> Result<CurvatureFrame, GeomError> {
+        Ok(CurvatureFrame {
+            k: self.curvature(e, params)?,
+            directions: None,
+        })
     }
 
     /// Whether `e` is degenerate (an edge collapsed to a point, such as a sphere's pole); a

@@ -63,6 +63,15 @@ pub(crate) mod bridge {
         fn occ_classify_point(m: &OccModel, solid: i32, x: OccPoint, tol: f64) -> Result<i32>;
         fn occ_tolerance(m: &OccModel, dim: i32, tag: i32) -> Result<f64>;
         fn occ_curvature(m: &OccModel, face: i32, u: f64, v: f64) -> Result<Vec<f64>>;
+        fn occ_surface_foot(
+            m: &OccModel,
+            face: i32,
+            x: OccPoint,
+            has_hint: bool,
+            hu: f64,
+            hv: f64,
+        ) -> Result<Vec<f64>>;
+        fn occ_curvature_frame(m: &OccModel, face: i32, u: f64, v: f64) -> Result<Vec<f64>>;
         fn occ_volume(m: &OccModel, solid: i32) -> Result<f64>;
         fn occ_internal(m: &OccModel, dim: i32, tag: i32) -> Result<Vec<i32>>;
         fn occ_reference_distance(m: &OccModel, dim: i32, tag: i32, x: OccPoint) -> Result<f64>;

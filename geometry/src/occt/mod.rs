@@ -8,7 +8,7 @@
 #[allow(unsafe_code)]
 mod ffi;
 
-use crate::{GeomEntity, GeomError, GeometricModel, Params, Query};
+use crate::{CurvatureFrame, GeomEntity, GeomError, GeometricModel, Params, Query, SurfaceFoot};
 use ffi::bridge::{self, OccPoint};
 use glam::DVec3;
 use std::path::Path;
@@ -287,6 +287,34 @@ impl GeometricModel for OccModel {
         self.need_dim(e, &[2], Query::Curvature)?;
         let k = bridge::occ_curvature(self.raw(), e.tag, params[0], params[1]).map_err(kernel)?;
         Ok([k[0], k[1]])
+    }
+
+    fn surface_foot(
+        &self,
+        e: GeomEntity,
+        x: DVec3,
+        hint: Option<Params>,
+    ) -> Result<Option<SurfaceFoot>, GeomError> {
+        self.need_dim(e, &[2], Query::ClosestPoint)?;
+        let (has, h) = split_hint(hint);
+        let r =
+            bridge::occ_surface_foot(self.raw(), e.tag, p3(x), has, h[0], h[1]).map_err(kernel)?;
+        Ok((r.len() == 7).then(|| SurfaceFoot {
+            point: DVec3::new(r[0], r[1], r[2]),
+            params: [r[3], r[4]],
+            inside: r[6] > 0.5,
+        }))
+    }
+
+    fn curvature_frame(&self, e: GeomEntity, params: Params) -> Result<CurvatureFrame, GeomError> {
+        self.need_dim(e, &[2], Query::Curvature)?;
+        let k =
+            bridge::occ_curvature_frame(self.raw(), e.tag, params[0], params[1]).map_err(kernel)?;
+        let dir = |i: usize| DVec3::new(k[i], k[i + 1], k[i + 2]);
+        Ok(CurvatureFrame {
+            k: [k[0], k[1]],
+            directions: (k.len() == 8).then(|| [dir(2), dir(5)]),
+        })
     }
 
     fn is_degenerate(&self, e: GeomEntity) -> bool {
