@@ -4,6 +4,7 @@
 //! triangles, and mesh volume against CAD volume per region.
 
 use crate::mesh::{GeomEntity, Mesh, ModelTopology, VertId};
+use crate::metric::ChordalBound;
 use cadapt_geometry::{GeomError, GeometricModel};
 use glam::DVec3;
 use rayon::prelude::*;
@@ -49,33 +50,84 @@ pub struct ModelCheckReport {
     /// Total area of the boundary and interface triangles, model units².
     pub boundary_area: f64,
     /// The chordal bound the boundary was held to ([`ModelCheckReport::hold_to_chordal_bound`]),
-    /// model units; None when not asked.
-    pub chordal_bound: Option<f64>,
+    /// in words; None when not asked.
+    pub chordal_bound: Option<String>,
+    /// The largest ratio of a boundary triangle's sampled distance from its face to the
+    /// chordal bound's allowed deviation there (≤ 1 passes); None when not held to one.
+    pub max_chord_over_hausd: Option<f64>,
+    /// Per boundary triangle: its area (model units²), its largest sampled distance from its
+    /// face (model units), the face's largest |principal curvature| at that sample (1 /
+    /// model units, 0 on planes) and the regions on its sides.
+    #[serde(skip)]
+    triangles: Vec<TriangleChord>,
+}
+
+/// One boundary triangle's figures for the chordal bound (model units).
+#[derive(Clone, Debug)]
+struct TriangleChord {
+    area: f64,
+    chord: f64,
+    curvature: f64,
+    regions: [Option<i32>; 2],
 }
 
 impl ModelCheckReport {
-    /// Hold the boundary to the chordal bound `hausd` (model units, as `adapt --hausd`): a
-    /// violation when the largest sampled distance of a boundary triangle from its face
-    /// passes it, or a region's volume is off its solid's by more than the bound lets the
-    /// chords cut off (twice `(hausd + tolerance)` times the boundary's area).
-    pub fn hold_to_chordal_bound(&mut self, hausd: f64) {
-        self.chordal_bound = Some(hausd);
-        // NaN fails too.
-        if self.max_chord_error.is_nan() || self.max_chord_error > hausd {
+    /// Hold the boundary to the chordal bound `bound` (as `adapt --hausd`; nothing when
+    /// off): a violation when a boundary triangle's sampled distance from its face passes
+    /// the deviation the bound allows at the face's curvature there (plus the tolerance), or
+    /// a region's volume is off its solid's by more than twice what its boundary triangles'
+    /// allowed deviations times their areas could cut off.
+    pub fn hold_to_chordal_bound(&mut self, bound: ChordalBound) {
+        if bound == ChordalBound::Off {
+            return;
+        }
+        self.chordal_bound = Some(bound.describe());
+        let tol = self.tolerance;
+        let mut worst: f64 = 0.0;
+        let mut worst_at = None;
+        let mut allowed: std::collections::HashMap<i32, f64> = Default::default();
+        for t in &self.triangles {
+            let dev = bound.deviation(t.curvature);
+            // NaN fails too.
+            let over = if t.chord.is_nan() {
+                f64::INFINITY
+            } else {
+                t.chord / (dev + tol)
+            };
+            if over > worst {
+                worst = over;
+                worst_at = Some(t);
+            }
+            // What the triangle may cut off: no more than its allowed deviation, nor more
+            // than the mesh's largest chord error where the bound is infinite (a plane).
+            let cut = t.area * (dev.min(self.max_chord_error) + tol);
+            for r in t.regions.iter().flatten() {
+                *allowed.entry(*r).or_insert(0.0) += cut;
+            }
+        }
+        self.max_chord_over_hausd = Some(worst);
+        if worst > 1.0 {
+            let t = worst_at.expect("a worst triangle");
             self.violations.push(format!(
-                "a boundary triangle is {:.3e} from its model face, past the chordal bound \
-                 {hausd:e} (at its centroid or an edge mid-point)",
-                self.max_chord_error
+                "a boundary triangle is {:.3e} from its model face, {worst:.2} times the chordal \
+                 bound {} allows there ({:.3e}, at its centroid or an edge mid-point)",
+                t.chord,
+                bound.describe(),
+                bound.deviation(t.curvature)
             ));
         }
-        let allowed = 2.0 * (hausd + self.tolerance) * self.boundary_area;
         for v in &self.volumes {
+            let allowed = 2.0 * allowed.get(&v.region).copied().unwrap_or(0.0);
             let off = (v.mesh - v.cad).abs();
             if off.is_nan() || off > allowed + 1e-9 * v.cad.abs() {
                 self.violations.push(format!(
-                    "region {}: mesh volume {:.6e} is off the CAD volume {:.6e} by {off:.1e}, \
-                     more than the chordal bound {hausd:e} allows ({allowed:.1e})",
-                    v.region, v.mesh, v.cad
+                    "region {}: mesh volume {:.6e} is off the CAD volume {:.6e} by {off:.1e} \
+                     ({:+.2} %), more than the chordal bound {} allows ({allowed:.1e})",
+                    v.region,
+                    v.mesh,
+                    v.cad,
+                    100.0 * v.relative_error,
+                    bound.describe()
                 ));
             }
         }
@@ -141,7 +193,7 @@ pub fn check_against_model(
         .tris()
         .filter(|f| model.find(GeomEntity::face(mesh.tri_face(*f))))
         .collect();
-    let chords: Vec<Result<(f64, f64, f64), GeomError>> = tris
+    let chords: Vec<Result<(f64, f64, f64, f64), GeomError>> = tris
         .par_iter()
         .map(|f| {
             let verts = mesh.tri(*f);
@@ -164,25 +216,44 @@ pub fn check_against_model(
                 0.5 * (p[1] + p[2]),
                 0.5 * (p[0] + p[2]),
             ];
-            let (mut worst, mut over): (f64, f64) = (0.0, 0.0);
+            let (mut worst, mut over, mut k): (f64, f64, f64) = (0.0, 0.0, 0.0);
             for s in samples {
-                let d = model.closest_point(face, s, hint)?.0.distance(s);
+                let (q, uv) = model.closest_point(face, s, hint)?;
+                let d = q.distance(s);
                 let bound = p
                     .iter()
                     .map(|q| q.distance(s))
                     .fold(f64::INFINITY, f64::min);
-                worst = worst.max(d);
+                if d >= worst {
+                    worst = d;
+                    k = model
+                        .curvature(face, uv)
+                        .map(|c| c[0].abs().max(c[1].abs()))
+                        .unwrap_or(0.0);
+                }
                 over = over.max(d / (bound + tol));
             }
-            Ok((worst, worst / longest.max(f64::MIN_POSITIVE), over))
+            Ok((worst, worst / longest.max(f64::MIN_POSITIVE), over, k))
         })
         .collect();
     let (mut max_chord, mut max_rel, mut max_over) = (0.0f64, 0.0f64, 0.0f64);
-    for c in chords {
-        let (a, r, o) = c?;
+    let mut triangles = Vec::with_capacity(tris.len());
+    for (f, c) in tris.iter().zip(chords) {
+        let (a, r, o, k) = c?;
         max_chord = max_chord.max(a);
         max_rel = max_rel.max(r);
         max_over = max_over.max(o);
+        let p = mesh.tri(*f).map(|v| mesh.coord(v));
+        let mut regions = [None; 2];
+        for (slot, t) in regions.iter_mut().zip(mesh.tri_tets(*f)) {
+            *slot = Some(mesh.tet_region(t));
+        }
+        triangles.push(TriangleChord {
+            area: 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length(),
+            chord: a,
+            curvature: if k.is_finite() { k } else { 0.0 },
+            regions,
+        });
     }
     if max_over > 1.0 {
         violations.push(format!(
@@ -238,6 +309,8 @@ pub fn check_against_model(
         volumes,
         boundary_area: area,
         chordal_bound: None,
+        max_chord_over_hausd: None,
+        triangles,
     })
 }
 

@@ -13,8 +13,8 @@ use cadapt::geometry::GeometricModel;
 use cadapt::geometry_check::{check_against_model, ModelCheckReport};
 use cadapt::io::{self, OutputId, Outputs};
 use cadapt::mesh::Mesh;
-use cadapt::metric::MeshMetric;
 use cadapt::metric::{check_vertex_metrics, load_metric_with_model};
+use cadapt::metric::{ChordalBound, MeshMetric};
 use cadapt::model::{load_model, model_size};
 use cadapt::stats::cad_distance::{cad_distance, CadDistance};
 use cadapt::stats::mesh_stats;
@@ -245,12 +245,15 @@ struct AdaptArgs {
     /// interpolates its .sol [default: no gradation].
     #[arg(long, value_name = "B")]
     hgrad: Option<f64>,
-    /// Chordal bound, model units (as MMG3D's -hausd): near the model's curved faces the
-    /// desired size is at most sqrt(6 D k⁻¹) / L_up (k the largest principal curvature at
-    /// the nearest face point), growing by 0.3 per unit distance into the volume, so that
-    /// boundary triangles stay within about D of their faces [default: no bound].
-    #[arg(long, value_name = "D")]
-    hausd: Option<f64>,
+    /// Chordal bound (as MMG3D's -hausd): `D` in model units, `auto` (0.5 % of the local
+    /// radius of curvature 1/k, so a hole or bolt of any size keeps its section within
+    /// 0.5 %), or `none`. Near the model's curved faces the desired size across each
+    /// principal direction is at most sqrt(6 D / k) / L_up (k that direction's curvature at
+    /// the face's closest point; the normal takes the smaller), growing by 0.3 per unit
+    /// distance into the volume, so that boundary triangles stay within about D of their
+    /// faces. Faces given to --required are left out.
+    #[arg(long, value_name = "D", default_value = "none")]
+    hausd: String,
     /// Model entities whose mesh is kept as it is, comma-separated: `face:N`, `edge:N`,
     /// `region:N` (or `vertex:N`) by the CAD's tags, or the name of a physical group (all
     /// its entities). Their tets, triangles, segments and vertices are not split,
@@ -411,11 +414,12 @@ struct ClassifyArgs {
 struct CheckArgs {
     #[command(flatten)]
     input: ModelMesh,
-    /// Hold the boundary to this chordal bound, model units (as adapt --hausd): fail when a
-    /// boundary triangle's centroid or edge mid-point is farther from its face, or a
-    /// region's volume is off its solid's by more than such chords cut off.
-    #[arg(long, value_name = "D")]
-    hausd: Option<f64>,
+    /// Hold the boundary to this chordal bound (as adapt --hausd: `D` in model units,
+    /// `auto` for 0.5 % of the local radius of curvature, or `none`): fail when a boundary
+    /// triangle's centroid or edge mid-point is farther from its face, or a region's volume
+    /// is off its solid's by more than such chords cut off.
+    #[arg(long, value_name = "D", default_value = "none")]
+    hausd: String,
     /// Also write the report as JSON to this file.
     #[arg(long, value_name = "OUT")]
     json: Option<PathBuf>,
@@ -815,8 +819,10 @@ fn print_check_report(r: &ModelCheckReport) -> Result<()> {
         "chord error of boundary triangles: max {:.3e} ({:.3e} of the triangle's longest edge){}",
         r.max_chord_error,
         r.max_chord_error_relative,
-        r.chordal_bound
-            .map_or(String::new(), |d| format!("; chordal bound {d:e}"))
+        match (&r.chordal_bound, r.max_chord_over_hausd) {
+            (Some(b), Some(x)) => format!("; chordal bound {b}, at most {x:.3} of it"),
+            _ => String::new(),
+        }
     );
     for v in &r.volumes {
         say!(
@@ -901,9 +907,7 @@ fn classify_cmd(a: &ClassifyArgs) -> Result<ExitCode> {
 }
 
 fn check_cmd(a: &CheckArgs) -> Result<ExitCode> {
-    if let Some(d) = a.hausd {
-        cadapt::metric::check_hausd(d, "--").map_err(UsageError)?;
-    }
+    let hausd = ChordalBound::parse(&a.hausd, "--").map_err(UsageError)?;
     let mut outputs = Outputs::new();
     let json = stage(&mut outputs, a.json.as_deref())?;
     outputs.refuse_inputs(&[&a.input.mesh, &a.input.model])?;
@@ -948,9 +952,7 @@ fn check_cmd(a: &CheckArgs) -> Result<ExitCode> {
         (None, None) => cadapt::classify::default_tolerance(model.as_ref())?,
     };
     let mut r = check_against_model(&mut file.mesh, model.as_ref(), tol)?;
-    if let Some(d) = a.hausd {
-        r.hold_to_chordal_bound(d);
-    }
+    r.hold_to_chordal_bound(hausd);
     print_check_report(&r)?;
     if let Some(id) = json {
         write_json(&mut outputs, id, &r)?;
@@ -987,9 +989,7 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
     }
     opts.optimize_only = a.optimize_only;
     cadapt::metric::check_size_bounds(a.hmin, a.hmax, "--").map_err(UsageError)?;
-    if let Some(d) = a.hausd {
-        cadapt::metric::check_hausd(d, "--").map_err(UsageError)?;
-    }
+    let hausd = ChordalBound::parse(&a.hausd, "--").map_err(UsageError)?;
     if let Some(b) = a.hgrad {
         cadapt::metric::check_gradation(b, "--").map_err(UsageError)?;
     }
@@ -1022,8 +1022,9 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
     if let Some(r) = &report {
         print_classify_report(r)?;
     }
+    let mut required = Vec::new();
     if let Some(list) = &a.required {
-        let required = cadapt::required::parse_required(list, model.as_ref(), &file.mesh.physical)
+        required = cadapt::required::parse_required(list, model.as_ref(), &file.mesh.physical)
             .map_err(anyhow::Error::msg)?;
         file.mesh.set_required(&required);
         say!(
@@ -1045,25 +1046,23 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
     }
     let before = (!carried.is_empty()).then(|| file.mesh.clone());
     let source = load_metric_with_model(&a.metric, &a.input.mesh, &file, Some(model.as_ref()))?;
+    // The chordal bound first, so that --hmin and --hmax bound it too (as MMG3D's -hmin
+    // overrides its -hausd).
+    let (source, curved) =
+        cadapt::metric::Chordal::wrap(source, model.as_ref(), hausd, opts.l_up, &required)?;
     let source: Box<dyn cadapt::metric::MetricSource + '_> = if a.hmin.is_some() || a.hmax.is_some()
     {
         Box::new(cadapt::metric::Bounded::new(source, a.hmin, a.hmax)?)
     } else {
         source
     };
-    let source: Box<dyn cadapt::metric::MetricSource + '_> = match a.hausd {
-        Some(d) => {
-            let c = cadapt::metric::Chordal::new(source, model.as_ref(), d, opts.l_up)?;
-            if c.curved_faces() > 0 {
-                say!(
-                    "chordal bound --hausd {d} model units, on the model's {} curved faces",
-                    c.curved_faces()
-                );
-            }
-            Box::new(c)
-        }
-        None => source,
-    };
+    if curved > 0 {
+        say!(
+            "chordal bound --hausd {}: {}, on the model's {curved} curved faces",
+            a.hausd,
+            hausd.describe()
+        );
+    }
     for w in source.warnings() {
         eprintln!("cadapt: warning: metric {w}");
     }

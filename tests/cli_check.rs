@@ -354,3 +354,36 @@ fn a_vertex_on_its_faces_surface_but_outside_its_trim_fails_the_check() {
         report.max_vertex_distance
     );
 }
+
+/// `check --hausd auto` holds the boundary to 0.5 % of the local radius of curvature: Gmsh's
+/// coarse mesh of cube_hole (chords across the hole 6.5 times that) fails it and names the
+/// bound, where the plain check passes.
+#[test]
+fn a_chord_past_the_relative_chordal_bound_fails_check() {
+    let args = |h: &'static str| {
+        vec![
+            "check".to_string(),
+            "--model".to_string(),
+            cad("cube_hole"),
+            "--mesh".to_string(),
+            mesh("cube_hole"),
+            "--hausd".to_string(),
+            h.to_string(),
+        ]
+    };
+    let run = |h| {
+        let a = args(h);
+        cadapt(&a.iter().map(String::as_str).collect::<Vec<_>>())
+    };
+    let o = run("none");
+    assert!(o.status.success(), "{}", text(&o));
+    let o = run("auto");
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(
+        text(&o).contains("times the chordal bound 0.5 % of the local radius of curvature"),
+        "{}",
+        text(&o)
+    );
+    let o = run("0");
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+}

@@ -89,9 +89,12 @@ fn the_chordal_deviation_stays_below_hausd_and_halves_with_it() {
         ]);
         let t = text(&o);
         assert_eq!(o.status.success(), pass, "{mesh}: {t}");
-        assert!(t.contains("chordal bound 2e-3"), "{t}");
+        assert!(t.contains("chordal bound 0.002 model units"), "{t}");
         if !pass {
-            assert!(t.contains("past the chordal bound 2e-3"), "{t}");
+            assert!(
+                t.contains("times the chordal bound 0.002 model units allows there"),
+                "{t}"
+            );
         }
     }
     // A bound that is not a positive length is a usage error.

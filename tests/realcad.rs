@@ -272,3 +272,65 @@ fn every_model_adapts_to_an_anisotropic_sol_metric_onto_the_cad() {
     }
     assert!(failed.is_empty(), "{failed:#?}");
 }
+
+/// Adapt as1 to `iso:H` (H a third of its mesh size, 4.4, against bolts and rods of radius
+/// 5) under `bound`; the largest |relative volume error| over its 18 solids and the check
+/// held to `bound`.
+fn as1_volumes(
+    bound: cadapt::metric::ChordalBound,
+) -> (f64, cadapt::geometry_check::ModelCheckReport) {
+    let (model, mut m, man) = load("as1");
+    classify_as_gmsh("as1", &model, &mut m);
+    let h = man["mesh_size"].as_f64().unwrap() / 3.0;
+    let src: Box<dyn cadapt::metric::MetricSource> =
+        Box::new(cadapt::metric::Isotropic::new(h).unwrap());
+    let (src, curved) =
+        cadapt::metric::Chordal::wrap(src, &model, bound, 2f64.sqrt(), &[]).unwrap();
+    if bound != cadapt::metric::ChordalBound::Off {
+        assert_eq!(curved, 70, "as1's cylinders, tori and B-spline faces");
+    }
+    let mut field = cadapt::metric::MeshMetric::new(src.as_ref(), &m).unwrap();
+    let r = cadapt::adapt::adapt(
+        &mut m,
+        &model,
+        &mut field,
+        &cadapt::adapt::Options::default(),
+        |_| {},
+    )
+    .unwrap();
+    assert!(r.converged, "L'max {}", r.l_max);
+    assert_eq!(r.snap_failures, 0);
+    let diag = diagonal(&model);
+    let mut c = cadapt::geometry_check::check_against_model(&mut m, &model, 1e-9 * diag).unwrap();
+    c.hold_to_chordal_bound(bound);
+    let worst = c
+        .volumes
+        .iter()
+        .map(|v| v.relative_error.abs())
+        .fold(0.0, f64::max);
+    println!(
+        "as1 {bound:?}: {} tets, worst region volume error {:.3} %, chord error {:.3e}",
+        m.n_tets(),
+        100.0 * worst,
+        c.max_chord_error
+    );
+    (worst, c)
+}
+
+/// Issue 22 item 3: with `--hausd auto` (0.5 % of the local radius) every part of the
+/// assembly keeps its volume within 1 % although the asked size is near the parts' radius;
+/// without a bound the mid-size parts lose about a tenth.
+#[test]
+fn as1_keeps_every_part_within_one_percent_under_the_relative_chordal_bound() {
+    use cadapt::metric::ChordalBound;
+    let (plain, _) = as1_volumes(ChordalBound::Off);
+    assert!(plain > 0.05, "without a bound: {plain}");
+    let (bounded, c) = as1_volumes(ChordalBound::DEFAULT);
+    assert!(bounded <= 0.01, "{bounded}");
+    assert!(
+        c.passes(),
+        "{:?}",
+        &c.violations[..c.violations.len().min(3)]
+    );
+    assert!(c.max_chord_over_hausd.unwrap() <= 1.0);
+}

@@ -182,7 +182,12 @@ def run_cadapt(case, metric, passes, work, threads):
     for k in range(1, passes + 1):
         out = work / f"cadapt-t{threads}-{k}.mesh"
         report = work / f"cadapt-t{threads}-{k}-report.json"
-        cmd = [CADAPT, "adapt", "--model", case["model"], "--mesh", mesh, "--metric", metric, "-o", out]
+        # The same work as MMG3D's: its default -hausd (0.01 of the unit box it scales the
+        # mesh into) asks nothing finer than these metrics on the cube and cube_hole, so
+        # cadapt's chordal bound stays off (its default; `auto` would refine cube_hole's
+        # hole to 0.5 % of its radius).
+        cmd = [CADAPT, "adapt", "--model", case["model"], "--mesh", mesh, "--metric", metric,
+               "--hausd", "none", "-o", out]
         sec, p, mb = run(cmd + ["--report", report, "--threads", threads])
         total += sec
         peak = max(peak, mb)

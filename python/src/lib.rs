@@ -739,7 +739,8 @@ struct AdaptArgs {
     hmin: Option<f64>,
     hmax: Option<f64>,
     hgrad: Option<f64>,
-    hausd: Option<f64>,
+    /// `--hausd` as given: a number of model units, `"auto"` or `"none"`; None: none.
+    hausd: Option<String>,
     required: Option<String>,
     threads: Option<usize>,
     tol: Option<f64>,
@@ -784,7 +785,13 @@ fn adapt_args(options: Option<&Bound<'_, PyDict>>) -> PyResult<AdaptArgs> {
             "hmin" => a.hmin = v.extract().map_err(bad)?,
             "hmax" => a.hmax = v.extract().map_err(bad)?,
             "hgrad" => a.hgrad = v.extract().map_err(bad)?,
-            "hausd" => a.hausd = v.extract().map_err(bad)?,
+            "hausd" => {
+                // A number of model units, or "auto" / "none" as on the command line.
+                a.hausd = Some(match v.extract::<f64>() {
+                    Ok(d) => d.to_string(),
+                    Err(_) => v.extract::<String>().map_err(bad)?,
+                })
+            }
             "required" => {
                 // A comma-separated string, as on the command line, or a list of names.
                 a.required = Some(match v.extract::<String>() {
@@ -1023,9 +1030,11 @@ fn adapt(
     if let Some(b) = a.hgrad {
         cadapt::metric::check_gradation(b, "").map_err(UsageError::new_err)?;
     }
-    if let Some(d) = a.hausd {
-        cadapt::metric::check_hausd(d, "").map_err(UsageError::new_err)?;
-    }
+    let hausd = a
+        .hausd
+        .as_deref()
+        .map(|s| cadapt::metric::ChordalBound::parse(s, "").map_err(UsageError::new_err))
+        .transpose()?;
     let max_tets = match a.max_tets {
         Some(0) => return Err(UsageError::new_err("max_tets must be at least 1")),
         Some(n) => n,
@@ -1059,6 +1068,32 @@ fn adapt(
         path: mesh.path.clone(),
     };
     let mut holder = metric_source(kind, metric, &classified, Some(geom), &stop)?;
+    // Faces kept as they are take no chordal bound (their mesh cannot follow it).
+    let kept = match &a.required {
+        Some(list) => cadapt::required::parse_required(list, geom, &classified.file.mesh.physical)
+            .map_err(UsageError::new_err)?,
+        None => Vec::new(),
+    };
+    // The chordal bound first, so that hmin and hmax bound it too.
+    holder = match (holder, hausd) {
+        (Source::Boxed(b), bound) => Source::Boxed(
+            cadapt::metric::Chordal::wrap(
+                b,
+                geom,
+                bound.unwrap_or(cadapt::metric::ChordalBound::Off),
+                opts.l_up,
+                &kept,
+            )
+            .map_err(metric_err)?
+            .0,
+        ),
+        (Source::Callable(_), Some(b)) if b != cadapt::metric::ChordalBound::Off => {
+            return Err(UsageError::new_err(
+                "hausd bounds a SPEC or an array metric; a callable bounds its own sizes",
+            ))
+        }
+        (c, _) => c,
+    };
     if a.hmin.is_some() || a.hmax.is_some() {
         holder = match holder {
             Source::Boxed(b) => Source::Boxed(Box::new(
@@ -1068,18 +1103,6 @@ fn adapt(
                 return Err(UsageError::new_err(
                     "hmin and hmax bound a SPEC or an array metric; a callable bounds its own \
                      sizes",
-                ))
-            }
-        };
-    }
-    if let Some(d) = a.hausd {
-        holder = match holder {
-            Source::Boxed(b) => Source::Boxed(Box::new(
-                cadapt::metric::Chordal::new(b, geom, d, opts.l_up).map_err(metric_err)?,
-            )),
-            Source::Callable(_) => {
-                return Err(UsageError::new_err(
-                    "hausd bounds a SPEC or an array metric; a callable bounds its own sizes",
                 ))
             }
         };

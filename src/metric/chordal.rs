@@ -1,21 +1,32 @@
-//! A chordal bound on any metric source (`adapt --hausd D`, MMG3D's `-hausd`): near a curved
-//! face the desired size is at most what keeps a boundary triangle within `D` of the face.
+//! A chordal bound on any metric source (`adapt --hausd`, MMG3D's `-hausd`): near a curved
+//! face the desired size is at most what keeps a boundary triangle within a deviation `D` of
+//! the face.
 //!
 //! A chord of length `a` across a surface of curvature `k` leaves it by about `k a² / 8` at
 //! its mid-point, and an equilateral triangle of side `a` by `k a² / 6` at its centroid. An
 //! adapted edge may be `L_up` times its desired size `h` (default √2), so the centroid stays
-//! within `D` when `h ≤ √(6 D / k) / L_up`. At a point `x` whose nearest curved face point `p`
-//! (the faces of [`CurvedFaces`], through [`CurvedFaces::nearest_point`]) has largest
-//! |principal curvature| `k` and lies `d` away, the bound is
+//! within `D` when `h ≤ √(6 D / k) / L_up`. At a point `x`, over the closest points `p_f` of
+//! each curved face `f` (the faces of [`CurvedFaces`]), with largest |principal curvature|
+//! `k_f` there and `d_f = |x − p_f|`, the bound is
 //!
 //! ```text
-//! h_c(x) = √(6 D / k) / L_up + GROWTH · d
+//! h_c(x) = min_f  √(6 D(k_f) / k_f) / L_up + GROWTH · d_f
 //! ```
 //!
-//! isotropic, intersected with the source's metric (the smaller size in every direction):
-//! exact on the wall, graded linearly into the volume. Edges' own curvature (a curved
-//! outline of a planar face) is not measured: such an edge is bounded only through the
-//! curved faces it borders. Model units throughout.
+//! (found by branch and bound, [`CurvedFaces::min_over_faces`]: a small hole just beyond a
+//! large cylinder still bounds the sizes around it), isotropic, intersected with the source's metric (the smaller size in every direction):
+//! exact on the wall, graded linearly into the volume. `D(k)` is [`ChordalBound::deviation`]:
+//! a fixed `D` (`--hausd D`, model units), or by default `ε / k`, a fraction `ε` of the local
+//! radius of curvature ([`ChordalBound::DEFAULT`], `ε` = [`DEFAULT_RELATIVE`]).
+//!
+//! Why the relative default is safe for volumes: with `D = ε R` the longest allowed chord is
+//! `a = L_up h = √(6 ε) R`, and a polygon of chords `a` inscribed in a circle of radius `R`
+//! misses `a² / (6 R²) = ε` of its area. A cylinder, bolt or hole of any radius, however much
+//! smaller than the requested size, keeps its cross-section within `ε` (0.5 %), where a fixed
+//! `D` either leaves a small feature a prism or refines the large ones for nothing. It asks
+//! for `√(6 ε) / L_up ≈ 0.12 R` on the wall (about 51 edges round a full circle), and nothing
+//! on planes. Edges' own curvature (a curved outline of a planar face) is not measured: such
+//! an edge is bounded only through the curved faces it borders. Model units throughout.
 
 use super::{CurvedFaces, Metric, MetricSource, SourceError};
 use crate::mesh::Mesh;
@@ -26,6 +37,10 @@ use glam::DVec3;
 /// of neighbouring tets then differ by about this factor plus one, MMG3D's default
 /// gradation 1.3.
 pub const GROWTH: f64 = 0.3;
+
+/// The default relative chordal deviation `ε`: boundary triangles within `ε` times the
+/// local radius of curvature of their face (0.5 %; see the module's doc for why).
+pub const DEFAULT_RELATIVE: f64 = 0.005;
 
 /// Why the chordal bound `hausd` cannot be used, naming it `{prefix}hausd` (`--` on the
 /// command line): it must be a positive, finite number of model units.
@@ -39,35 +54,133 @@ pub fn check_hausd(hausd: f64, prefix: &str) -> Result<(), String> {
     }
 }
 
-/// A source whose sizes near curved faces keep boundary triangles within `hausd` of them.
+/// How far a boundary triangle may leave its curved face (`--hausd`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ChordalBound {
+    /// No bound: the metric alone sizes the boundary (`--hausd none`).
+    Off,
+    /// At most this distance, model units (`--hausd D`), everywhere.
+    Absolute(f64),
+    /// At most this fraction of the local radius of curvature `1 / k` (dimensionless).
+    Relative(f64),
+}
+
+impl ChordalBound {
+    /// `--hausd auto`: [`DEFAULT_RELATIVE`] of the local radius of curvature (not yet the
+    /// command's default, which is none: see the README's chordal bound paragraph).
+    pub const DEFAULT: ChordalBound = ChordalBound::Relative(DEFAULT_RELATIVE);
+
+    /// Parse `--hausd` (`{prefix}hausd` in messages): `auto` ([`ChordalBound::DEFAULT`]),
+    /// `none`, or a positive number of model units.
+    pub fn parse(s: &str, prefix: &str) -> Result<Self, String> {
+        match s.trim() {
+            "auto" => Ok(Self::DEFAULT),
+            "none" | "off" => Ok(Self::Off),
+            t => {
+                let d: f64 = t.parse().map_err(|_| {
+                    format!(
+                        "{prefix}hausd {t}: expected auto, none or a positive number of model \
+                         units"
+                    )
+                })?;
+                check_hausd(d, prefix)?;
+                Ok(Self::Absolute(d))
+            }
+        }
+    }
+
+    /// The allowed deviation from a face of curvature `k` (1 / model units) where the bound
+    /// applies, model units (infinite when off, or relative on a flat face).
+    pub fn deviation(&self, k: f64) -> f64 {
+        match *self {
+            Self::Off => f64::INFINITY,
+            Self::Absolute(d) => d,
+            Self::Relative(e) if k > 0.0 => e / k,
+            Self::Relative(_) => f64::INFINITY,
+        }
+    }
+
+    /// As `--hausd` takes it: `auto` for the default, `none`, or the number of model units
+    /// (a relative bound other than the default: `rel:ε`).
+    pub fn spec(&self) -> String {
+        match *self {
+            Self::Off => "none".to_string(),
+            Self::Absolute(d) => format!("{d}"),
+            b if b == Self::DEFAULT => "auto".to_string(),
+            Self::Relative(e) => format!("rel:{e}"),
+        }
+    }
+
+    /// In words, for reports: `0.002 model units` or `0.5 % of the local radius of curvature`.
+    pub fn describe(&self) -> String {
+        match *self {
+            Self::Off => "none".to_string(),
+            Self::Absolute(d) => format!("{d} model units"),
+            Self::Relative(e) => format!("{} % of the local radius of curvature", 100.0 * e),
+        }
+    }
+}
+
+/// A source whose sizes near curved faces keep boundary triangles within the bound's
+/// deviation of them.
 pub struct Chordal<'s, 'm> {
     inner: Box<dyn MetricSource + 's>,
     faces: CurvedFaces<'m>,
-    hausd: f64,
+    bound: ChordalBound,
     l_up: f64,
 }
 
 impl<'s, 'm> Chordal<'s, 'm> {
-    /// Bound `inner` by the chordal deviation `hausd` (model units, positive and finite)
-    /// from `model`'s curved faces, for edges up to `l_up` times their desired size.
+    /// Bound `inner` by the chordal `bound` from `model`'s curved faces, for edges up to
+    /// `l_up` times their desired size. An absolute deviation must be positive and finite,
+    /// a relative one in (0, 1); [`ChordalBound::Off`] is refused (do not wrap the source).
     pub fn new(
         inner: Box<dyn MetricSource + 's>,
         model: &'m dyn GeometricModel,
-        hausd: f64,
+        bound: ChordalBound,
         l_up: f64,
     ) -> Result<Self, SourceError> {
         let bad = |why: String| SourceError::BadSpec {
-            spec: format!("{} --hausd {hausd}", inner.describe()),
+            spec: format!("{} --hausd {}", inner.describe(), bound.describe()),
             why,
         };
-        check_hausd(hausd, "--").map_err(bad)?;
+        match bound {
+            ChordalBound::Off => return Err(bad("no bound to apply".to_string())),
+            ChordalBound::Absolute(d) => check_hausd(d, "--").map_err(bad)?,
+            ChordalBound::Relative(e) if !(e > 0.0 && e < 1.0) => {
+                return Err(bad(format!("a relative deviation {e} must be in (0, 1)")))
+            }
+            ChordalBound::Relative(_) => {}
+        }
         let faces = CurvedFaces::of(model).map_err(|e| bad(format!("the model: {e}")))?;
         Ok(Chordal {
             inner,
             faces,
-            hausd,
+            bound,
             l_up,
         })
+    }
+
+    /// Bound `inner` as `bound` says, or return it as it is when the bound is off; the
+    /// number of curved faces measured (0 when off or none). The faces in `kept` (those the
+    /// mesh keeps as they are, `--required`) are not measured: their mesh cannot follow.
+    pub fn wrap(
+        inner: Box<dyn MetricSource + 's>,
+        model: &'m dyn GeometricModel,
+        bound: ChordalBound,
+        l_up: f64,
+        kept: &[cadapt_geometry::GeomEntity],
+    ) -> Result<(Box<dyn MetricSource + 's>, usize), SourceError>
+    where
+        'm: 's,
+    {
+        if bound == ChordalBound::Off {
+            return Ok((inner, 0));
+        }
+        let mut c = Chordal::new(inner, model, bound, l_up)?;
+        c.faces = c.faces.without(kept);
+        let n = c.curved_faces();
+        Ok((Box::new(c), n))
     }
 
     /// How many curved faces the bound measures curvature on (0: it changes nothing).
@@ -75,42 +188,123 @@ impl<'s, 'm> Chordal<'s, 'm> {
         self.faces.faces().len()
     }
 
-    /// The chordal size bound at `x` (model units; infinite away from every curved face or
-    /// where the curvature is zero).
-    pub fn size_at(&self, x: DVec3) -> f64 {
-        let Some(foot) = self.faces.nearest_point(x) else {
-            return f64::INFINITY;
-        };
-        let k = self
-            .faces
-            .model()
-            .curvature(foot.face, foot.params)
-            .map(|c| c[0].abs().max(c[1].abs()))
-            .unwrap_or(self.faces.max_curvature());
-        if !(k.is_finite() && k > 0.0) {
-            return f64::INFINITY;
+    /// The size on the wall that keeps chords across curvature `k` (1 / model units) within
+    /// the bound, when the point's largest |principal curvature| is `k_max` (which sets a
+    /// relative deviation), model units; infinite where `k` is zero.
+    fn on_wall(&self, k: f64, k_max: f64) -> f64 {
+        if k.is_finite() && k > 0.0 {
+            (6.0 * self.bound.deviation(k_max) / k).sqrt() / self.l_up
+        } else {
+            f64::INFINITY
         }
-        (6.0 * self.hausd / k).sqrt() / self.l_up + GROWTH * foot.distance
     }
 
-    /// `m` intersected with the bound at `x`.
+    /// The smallest size any point of a face whose sampled largest curvature is `k_max` can
+    /// ask at distance `d` from the face's box: the sampled curvature is doubled in case the
+    /// grid missed the peak.
+    fn lower(&self, k_max: f64, d: f64) -> f64 {
+        self.on_wall(2.0 * k_max, 2.0 * k_max) + GROWTH * d
+    }
+
+    /// The bound's principal sizes at a face point `p` (model units, graded by its distance)
+    /// with their directions: `(sizes, Some(directions))` along the two principal directions
+    /// and the normal, the normal taking the smaller tangential size; `(sizes, None)`
+    /// isotropic (all three the smallest) where the directions are undefined.
+    fn face_sizes(&self, p: &super::wall::FacePoint) -> ([f64; 3], Option<[DVec3; 3]>) {
+        let model = self.faces.model();
+        let frame = model.curvature_frame(p.face, p.params);
+        let (k, dirs) = match frame {
+            Ok(f) => ([f.k[0].abs(), f.k[1].abs()], f.directions),
+            Err(_) => ([self.faces.max_curvature(); 2], None),
+        };
+        let k_max = k[0].max(k[1]);
+        let g = GROWTH * p.distance;
+        let h = [self.on_wall(k[0], k_max) + g, self.on_wall(k[1], k_max) + g];
+        let hn = h[0].min(h[1]);
+        match dirs {
+            Some([d0, d1]) => {
+                let n = d0.cross(d1);
+                if n.length() > 0.5 {
+                    return ([h[0], h[1], hn], Some([d0, d1, n.normalize()]));
+                }
+                ([hn; 3], None)
+            }
+            None => ([hn; 3], None),
+        }
+    }
+
+    /// The smallest chordal size at `x` (model units): over the curved faces, the size
+    /// across the most curved direction at the face's closest point plus [`GROWTH`] times
+    /// the distance to it; infinite away from every curved face. Faces that cannot give
+    /// less than `cap` are not measured (the answer is then `cap` or more).
+    pub fn size_at_most(&self, x: DVec3, cap: f64) -> f64 {
+        self.faces.search(
+            x,
+            |k, d| self.lower(k, d),
+            cap,
+            |p| {
+                self.face_sizes(p)
+                    .0
+                    .iter()
+                    .fold(f64::INFINITY, |a, h| a.min(*h))
+            },
+        )
+    }
+
+    /// The chordal size bound at `x`, model units ([`Chordal::size_at_most`] with no cap).
+    pub fn size_at(&self, x: DVec3) -> f64 {
+        self.size_at_most(x, f64::INFINITY)
+    }
+
+    /// `m` intersected with the bound of every curved face near `x`: at each face's closest
+    /// point, sizes across the principal directions that keep chords within the bound
+    /// (none along a direction of zero curvature, a cylinder's axis), the normal taking the
+    /// smaller, graded by the distance. Faces whose smallest size cannot pass the
+    /// intersection's largest are skipped.
     fn bound(&self, x: DVec3, m: Metric) -> Metric {
-        let h = self.size_at(x);
-        if !h.is_finite() {
-            return m;
-        }
-        let l = 1.0 / (h * h);
-        // Only where the bound asks for more than `m` in some direction.
-        if m.eigen().values.iter().all(|v| *v >= l) {
-            return m;
-        }
-        m.intersect(&Metric([l, 0.0, l, 0.0, 0.0, l]))
+        let largest = |m: &Metric| {
+            1.0 / m
+                .eigen()
+                .values
+                .iter()
+                .fold(f64::INFINITY, |a, v| a.min(*v))
+                .sqrt()
+        };
+        let mut acc = m;
+        let cap = largest(&acc);
+        self.faces.search(
+            x,
+            |k, d| self.lower(k, d),
+            cap,
+            |p| {
+                let cap = largest(&acc);
+                let (h, dirs) = self.face_sizes(p);
+                if h.iter().all(|h| *h >= cap) {
+                    return cap;
+                }
+                // Unbounded directions take the intersection's largest size: no change.
+                let h = h.map(|h| h.min(cap));
+                let face = match dirs {
+                    Some(d) => Metric::from_sizes(d, h),
+                    None => Metric::isotropic(h[0]),
+                };
+                if let Ok(f) = face {
+                    acc = acc.intersect(&f);
+                }
+                largest(&acc)
+            },
+        );
+        acc
     }
 }
 
 impl MetricSource for Chordal<'_, '_> {
     fn describe(&self) -> String {
-        format!("{} --hausd {}", self.inner.describe(), self.hausd)
+        format!(
+            "{} --hausd {}",
+            self.inner.describe(),
+            self.bound.describe()
+        )
     }
     fn vertex_metrics(&self, mesh: &Mesh) -> Result<Vec<Metric>, SourceError> {
         use rayon::prelude::*;
@@ -132,10 +326,12 @@ impl MetricSource for Chordal<'_, '_> {
     fn warnings(&self) -> Vec<String> {
         let mut w = self.inner.warnings();
         if self.faces.faces().is_empty() {
-            w.push(format!(
-                "--hausd {}: the model has no curved face, so the chordal bound changes nothing",
-                self.hausd
-            ));
+            if let ChordalBound::Absolute(d) = self.bound {
+                w.push(format!(
+                    "--hausd {d}: the model has no curved face, so the chordal bound changes \
+                     nothing"
+                ));
+            }
         }
         w
     }
@@ -153,7 +349,7 @@ mod tests {
             .join("models/cube_hole/cube_hole.step");
         let model = OccModel::load(&path).unwrap();
         let iso = Box::new(Isotropic::new(0.1).unwrap());
-        let c = Chordal::new(iso, &model, 1e-3, 2f64.sqrt()).unwrap();
+        let c = Chordal::new(iso, &model, ChordalBound::Absolute(1e-3), 2f64.sqrt()).unwrap();
         // cube_hole: the unit cube less a cylinder of radius 0.25 along z through its centre.
         let on_wall = DVec3::new(0.5 + 0.25, 0.5, 0.5);
         let want = (6.0 * 1e-3 * 0.25f64).sqrt() / 2f64.sqrt();
@@ -164,15 +360,43 @@ mod tests {
         );
         let away = DVec3::new(0.5 + 0.35, 0.5, 0.5);
         assert!((c.size_at(away) - (want + GROWTH * 0.1)).abs() < 1e-6);
-        // Where the bound is finer than the source, it wins; where coarser (0.156 at the
-        // corner below), the source.
+        // Where the bound is finer than the source, it wins across the curvature (round
+        // the hole and along the normal); along the axis, where the wall is straight, the
+        // source's 0.1 stays. Where the bound is coarser (0.156 at the corner below), the
+        // source everywhere.
         let m = c.new_vertex(on_wall, &[]);
-        let sizes = m.eigen().values.map(|l| 1.0 / l.sqrt());
-        assert!(sizes.iter().all(|h| (h - want).abs() < 1e-6), "{sizes:?}");
+        let size = |d: DVec3| 1.0 / m.length(d);
+        assert!((size(DVec3::Z) - 0.1).abs() < 1e-9, "{}", size(DVec3::Z));
+        assert!((size(DVec3::X) - want).abs() < 1e-6, "{}", size(DVec3::X));
+        assert!((size(DVec3::Y) - want).abs() < 1e-6, "{}", size(DVec3::Y));
         let far = DVec3::new(0.98, 0.98, 0.5);
         let m = c.new_vertex(far, &[]);
         let sizes = m.eigen().values.map(|l| 1.0 / l.sqrt());
         assert!(sizes.iter().all(|h| (h - 0.1).abs() < 1e-9), "{sizes:?}");
-        assert!(Chordal::new(Box::new(Isotropic::new(0.2).unwrap()), &model, 0.0, 1.4).is_err());
+        let iso = || Box::new(Isotropic::new(0.2).unwrap());
+        assert!(Chordal::new(iso(), &model, ChordalBound::Absolute(0.0), 1.4).is_err());
+        assert!(Chordal::new(iso(), &model, ChordalBound::Off, 1.4).is_err());
+        // Relative: 0.5 % of the hole's radius, the same size on a hole of any radius
+        // relative to it.
+        let c = Chordal::new(iso(), &model, ChordalBound::DEFAULT, 2f64.sqrt()).unwrap();
+        let want = (6.0 * DEFAULT_RELATIVE).sqrt() * 0.25 / 2f64.sqrt();
+        assert!((c.size_at(on_wall) - want).abs() < 1e-6 * want);
+    }
+
+    #[test]
+    fn hausd_parses_auto_none_and_model_units() {
+        assert_eq!(ChordalBound::parse("auto", "--"), Ok(ChordalBound::DEFAULT));
+        assert_eq!(ChordalBound::parse("none", "--"), Ok(ChordalBound::Off));
+        assert_eq!(
+            ChordalBound::parse("0.01", "--"),
+            Ok(ChordalBound::Absolute(0.01))
+        );
+        for bad in ["0", "-1", "nan", "inf", "x"] {
+            let e = ChordalBound::parse(bad, "--").unwrap_err();
+            assert!(e.contains("--hausd"), "{e}");
+        }
+        assert_eq!(ChordalBound::DEFAULT.deviation(4.0), DEFAULT_RELATIVE / 4.0);
+        assert_eq!(ChordalBound::DEFAULT.deviation(0.0), f64::INFINITY);
+        assert_eq!(ChordalBound::Absolute(0.1).deviation(4.0), 0.1);
     }
 }

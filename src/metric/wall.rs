@@ -30,6 +30,12 @@ pub struct CurvedFaces<'m> {
     model: &'m dyn GeometricModel,
     /// The non-planar faces with their bounding boxes `[min, max]`, model units.
     walls: Vec<(GeomEntity, [DVec3; 2])>,
+    /// Each wall's largest |principal curvature| sampled on a grid, 1 / model units.
+    wall_curvature: Vec<f64>,
+    /// Each wall's points on a [`HINT_SAMPLES`]² grid of its parameter range that lie inside
+    /// its trim, with their parameters: the start of a projection near them, and the
+    /// stand-in foot where the local one leaves the trim (model units).
+    wall_samples: Vec<Vec<(DVec3, cadapt_geometry::Params)>>,
     /// The largest |principal curvature| sampled on the walls, 1 / model units.
     max_curvature: f64,
 }
@@ -73,6 +79,10 @@ pub struct WallFoot {
 
 /// Samples per parameter direction when deciding whether a face is planar.
 const PLANARITY_SAMPLES: usize = 5;
+
+/// Samples per parameter direction of a wall's grid of projection starts: Newton from the
+/// nearest of them instead of OCCT's own grid search per projection.
+const HINT_SAMPLES: usize = 12;
 
 impl<'m> WallMetric<'m> {
     /// The metric of sizes `hn` (normal, at the wall) and `ht` (tangential, and both
@@ -160,6 +170,8 @@ impl<'m> CurvedFaces<'m> {
         }
         let size = (hi - lo).length();
         let mut walls = Vec::new();
+        let mut wall_curvature = Vec::new();
+        let mut wall_samples = Vec::new();
         let mut k_max = 0.0f64;
         for (f, b) in faces {
             if model.is_degenerate(f) {
@@ -168,14 +180,30 @@ impl<'m> CurvedFaces<'m> {
             let k = max_curvature(model, f).map_err(geom)?;
             if k * size > 1e-9 {
                 walls.push((f, b));
+                wall_curvature.push(k);
+                wall_samples.push(grid_points(model, f, HINT_SAMPLES));
                 k_max = k_max.max(k);
             }
         }
         Ok(CurvedFaces {
             model,
             walls,
+            wall_curvature,
+            wall_samples,
             max_curvature: k_max,
         })
+    }
+
+    /// Leave the faces in `skip` out (faces the mesh keeps as they are, say).
+    pub fn without(mut self, skip: &[GeomEntity]) -> Self {
+        let keep: Vec<bool> = self.walls.iter().map(|w| !skip.contains(&w.0)).collect();
+        let mut it = keep.iter();
+        self.walls.retain(|_| *it.next().unwrap());
+        let mut it = keep.iter();
+        self.wall_curvature.retain(|_| *it.next().unwrap());
+        let mut it = keep.iter();
+        self.wall_samples.retain(|_| *it.next().unwrap());
+        self
     }
 
     /// The faces (in tag order).
@@ -260,6 +288,63 @@ impl CurvedFaces<'_> {
         best
     }
 
+    /// Visit the closest points `p` of the faces to `x` by branch and bound: faces are taken
+    /// in increasing `lower(k, d)`, where `k` is the face's largest sampled |principal
+    /// curvature| and `d` the distance from `x` to its bounding box, while `lower` is below
+    /// `cap`; `visit(p)` returns the new `cap` (never more than the old). `lower` must not
+    /// exceed what `visit` could make of that face (it may, where the sampling missed a more
+    /// curved spot). `p` is the local foot on the surface by Newton from the face's in-trim
+    /// grid point nearest `x` ([`GeometricModel::surface_foot`], no global search), or that
+    /// grid point where the foot leaves the trim. Returns the final `cap`.
+    pub fn search(
+        &self,
+        x: DVec3,
+        lower: impl Fn(f64, f64) -> f64,
+        mut cap: f64,
+        mut visit: impl FnMut(&FacePoint) -> f64,
+    ) -> f64 {
+        let mut order: Vec<(f64, usize)> = self
+            .walls
+            .iter()
+            .zip(&self.wall_curvature)
+            .enumerate()
+            .map(|(i, ((_, b), k))| (lower(*k, box_distance(x, b)), i))
+            .filter(|(lb, _)| *lb < cap)
+            .collect();
+        order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        for (lb, i) in order {
+            if lb >= cap {
+                break;
+            }
+            let face = self.walls[i].0;
+            let nearest = self.wall_samples[i]
+                .iter()
+                .min_by(|a, b| a.0.distance_squared(x).total_cmp(&b.0.distance_squared(x)));
+            // The local foot from the nearest sample; where it leaves the trim, the sample
+            // itself (farther than the true closest point by at most a grid cell, so the
+            // bound is a little looser there, never tighter). A face too narrow for any
+            // sample of the grid is projected onto in full.
+            let (point, params) = match nearest {
+                Some(&(sample, uv)) => match self.model.surface_foot(face, x, Some(uv)) {
+                    Ok(Some(f)) if f.inside => (f.point, f.params),
+                    _ => (sample, uv),
+                },
+                None => match self.model.closest_point(face, x, None) {
+                    Ok(f) => f,
+                    Err(_) => continue,
+                },
+            };
+            let p = FacePoint {
+                face,
+                point,
+                params,
+                distance: point.distance(x),
+            };
+            cap = cap.min(visit(&p));
+        }
+        cap
+    }
+
     /// [`CurvedFaces::nearest_point`] with the face's unit normal there. None also where the
     /// normal is undefined at a point on the faces.
     pub fn nearest(&self, x: DVec3) -> Option<WallFoot> {
@@ -339,6 +424,37 @@ impl AnalyticMetric for WallMetric<'_> {
 /// Distance from `x` to the box `[min, max]` (0 inside), model units.
 fn box_distance(x: DVec3, b: &[DVec3; 2]) -> f64 {
     (b[0] - x).max(x - b[1]).max(DVec3::ZERO).length()
+}
+
+/// The points of face `f` on an `n`² grid of its parameter range (cell centres) inside its
+/// trim, with their parameters.
+fn grid_points(
+    model: &dyn GeometricModel,
+    f: GeomEntity,
+    n: usize,
+) -> Vec<(DVec3, cadapt_geometry::Params)> {
+    let Ok(r) = model.range(f) else {
+        return Vec::new();
+    };
+    let mut out = Vec::with_capacity(n * n);
+    for i in 0..n {
+        for j in 0..n {
+            let s = (i as f64 + 0.5) / n as f64;
+            let t = (j as f64 + 0.5) / n as f64;
+            let uv = [
+                r[0][0] + s * (r[0][1] - r[0][0]),
+                r[1][0] + t * (r[1][1] - r[1][0]),
+            ];
+            let Ok(x) = model.eval(f, uv) else { continue };
+            // Kept where the face holds it: inside the trim.
+            if let Ok(Some(foot)) = model.surface_foot(f, x, Some(uv)) {
+                if foot.inside && foot.point.distance(x) <= 1e-9 * (1.0 + x.length()) {
+                    out.push((x, uv));
+                }
+            }
+        }
+    }
+    out
 }
 
 /// The largest |principal curvature| of face `f` over a grid of its parameter range.
