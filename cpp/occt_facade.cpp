@@ -943,20 +943,6 @@ double occ_tolerance(const OccModel& model, int32_t dim, int32_t tag) {
   });
 }
 
-rust::Vec<double> occ_curvature(const OccModel& model, int32_t face, double u, double v) {
-  return guard([&] {
-    const OccModel::Impl& m = model.impl();
-    BRepAdaptor_Surface a(TopoDS::Face(m.get(2, face)), false);
-    BRepLProp_SLProps p(a, u, v, 2, 1e-9);
-    // Where curvature is undefined (a sphere's pole) OCCT raises LProp_NotDefined, which
-    // guard() turns into an error for Rust.
-    rust::Vec<double> out;
-    out.push_back(p.MinCurvature());
-    out.push_back(p.MaxCurvature());
-    return out;
-  });
-}
-
 rust::Vec<double> occ_surface_foot(const OccModel& model, int32_t face, OccPoint x,
                                    bool has_hint, double hu, double hv) {
   return guard([&] {
@@ -971,6 +957,8 @@ rust::Vec<double> occ_curvature_frame(const OccModel& model, int32_t face, doubl
     const OccModel::Impl& m = model.impl();
     BRepAdaptor_Surface a(TopoDS::Face(m.get(2, face)), false);
     BRepLProp_SLProps p(a, u, v, 2, 1e-9);
+    // Where curvature is undefined (a sphere's pole) OCCT raises LProp_NotDefined, which
+    // guard() turns into an error for Rust.
     rust::Vec<double> out;
     out.push_back(p.MinCurvature());
     out.push_back(p.MaxCurvature());

@@ -50,7 +50,6 @@ rust::Vec<double> occ_reparam(const OccModel& m, int32_t edge, double t, int32_t
                               bool has_hint, double hu, double hv);
 int32_t occ_classify_point(const OccModel& m, int32_t solid, OccPoint x, double tol);
 double occ_tolerance(const OccModel& m, int32_t dim, int32_t tag);
-rust::Vec<double> occ_curvature(const OccModel& m, int32_t face, double u, double v);
 // The local foot of x on face's untrimmed surface, by Newton from the hint (or, on an
 // elementary surface, from its closed-form foot): [x, y, z, u, v, distance, inside (0/1)],
 // empty when there is no start or Newton fails. No global search: cheap.

@@ -145,6 +145,30 @@ fn write_anisotropic_sol(path: &std::path::Path, n: usize, h: f64) {
     std::fs::write(path, s).unwrap();
 }
 
+/// Adapt `m` on `model` to `src` with the default options.
+fn adapt_to(
+    m: &mut Mesh,
+    model: &OccModel,
+    src: &dyn cadapt::metric::MetricSource,
+) -> Result<cadapt::adapt::Report, cadapt::adapt::AdaptError> {
+    let mut field = cadapt::metric::MeshMetric::new(src, m).unwrap();
+    cadapt::adapt::adapt(
+        m,
+        model,
+        &mut field,
+        &cadapt::adapt::Options::default(),
+        |_| {},
+    )
+}
+
+/// The largest |relative volume error| over the regions of a check.
+fn worst_volume_error(c: &cadapt::geometry_check::ModelCheckReport) -> f64 {
+    c.volumes
+        .iter()
+        .map(|v| v.relative_error.abs())
+        .fold(0.0, f64::max)
+}
+
 /// Classify, check, adapt to `spec` (`iso:H` or `aniso`) and check again; print the figures
 /// and return what failed, so that one run reports on every model.
 fn adapt_and_measure(name: &str, spec: &str, h: f64) -> Vec<String> {
@@ -173,23 +197,11 @@ fn adapt_and_measure(name: &str, spec: &str, h: f64) -> Vec<String> {
         node_data: Vec::new(),
     };
     let src = cadapt::metric::load_metric(&spec, std::path::Path::new("in.msh"), &file).unwrap();
-    let mut field = cadapt::metric::MeshMetric::new(src.as_ref(), &m).unwrap();
-    let r = cadapt::adapt::adapt(
-        &mut m,
-        &model,
-        &mut field,
-        &cadapt::adapt::Options::default(),
-        |_| {},
-    )
-    .unwrap_or_else(|e| panic!("{name} {kind}: {e}"));
+    let r = adapt_to(&mut m, &model, src.as_ref()).unwrap_or_else(|e| panic!("{name} {kind}: {e}"));
     let out = r.output.as_ref().unwrap();
     let d = measure_distances(&model, &m, 1e-9 * diag);
     let c = cadapt::geometry_check::check_against_model(&mut m, &model, 1e-9 * diag).unwrap();
-    let vol = c
-        .volumes
-        .iter()
-        .map(|v| v.relative_error.abs())
-        .fold(0.0, f64::max);
+    let vol = worst_volume_error(&c);
     println!(
         "{name:15} {kind:5} {:>7} tets  L'max {:.3}  snap failures {:>2}  snap {:.2} of {:.2} s \
          ({:.0} %)  {} boundary vertices, max distance {:.1e} × diagonal, {} off  \
@@ -284,30 +296,18 @@ fn as1_volumes(
     let h = man["mesh_size"].as_f64().unwrap() / 3.0;
     let src: Box<dyn cadapt::metric::MetricSource> =
         Box::new(cadapt::metric::Isotropic::new(h).unwrap());
-    let (src, curved) =
-        cadapt::metric::Chordal::wrap(src, &model, bound, 2f64.sqrt(), &[]).unwrap();
+    let l_up = cadapt::adapt::Options::default().l_up;
+    let (src, curved) = cadapt::metric::Chordal::wrap(src, &model, bound, l_up, &[]).unwrap();
     if bound != cadapt::metric::ChordalBound::Off {
         assert_eq!(curved, 70, "as1's cylinders, tori and B-spline faces");
     }
-    let mut field = cadapt::metric::MeshMetric::new(src.as_ref(), &m).unwrap();
-    let r = cadapt::adapt::adapt(
-        &mut m,
-        &model,
-        &mut field,
-        &cadapt::adapt::Options::default(),
-        |_| {},
-    )
-    .unwrap();
+    let r = adapt_to(&mut m, &model, src.as_ref()).unwrap();
     assert!(r.converged, "L'max {}", r.l_max);
     assert_eq!(r.snap_failures, 0);
     let diag = diagonal(&model);
     let mut c = cadapt::geometry_check::check_against_model(&mut m, &model, 1e-9 * diag).unwrap();
     c.hold_to_chordal_bound(bound);
-    let worst = c
-        .volumes
-        .iter()
-        .map(|v| v.relative_error.abs())
-        .fold(0.0, f64::max);
+    let worst = worst_volume_error(&c);
     println!(
         "as1 {bound:?}: {} tets, worst region volume error {:.3} %, chord error {:.3e}",
         m.n_tets(),

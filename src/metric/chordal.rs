@@ -271,13 +271,13 @@ impl<'s, 'm> Chordal<'s, 'm> {
                 .sqrt()
         };
         let mut acc = m;
-        let cap = largest(&acc);
+        // The intersection's largest size, kept as `acc` shrinks.
+        let mut cap = largest(&acc);
         self.faces.search(
             x,
             |k, d| self.lower(k, d),
             cap,
             |p| {
-                let cap = largest(&acc);
                 let (h, dirs) = self.face_sizes(p);
                 if h.iter().all(|h| *h >= cap) {
                     return cap;
@@ -290,8 +290,9 @@ impl<'s, 'm> Chordal<'s, 'm> {
                 };
                 if let Ok(f) = face {
                     acc = acc.intersect(&f);
+                    cap = largest(&acc);
                 }
-                largest(&acc)
+                cap
             },
         );
         acc

@@ -426,8 +426,22 @@ fn box_distance(x: DVec3, b: &[DVec3; 2]) -> f64 {
     (b[0] - x).max(x - b[1]).max(DVec3::ZERO).length()
 }
 
-/// The points of face `f` on an `n`² grid of its parameter range (cell centres) inside its
-/// trim, with their parameters.
+/// The parameters of the cell centres of an `n`² grid over the parameter range `r`.
+fn grid_params(r: [[f64; 2]; 2], n: usize) -> impl Iterator<Item = cadapt_geometry::Params> {
+    (0..n).flat_map(move |i| {
+        (0..n).map(move |j| {
+            let s = (i as f64 + 0.5) / n as f64;
+            let t = (j as f64 + 0.5) / n as f64;
+            [
+                r[0][0] + s * (r[0][1] - r[0][0]),
+                r[1][0] + t * (r[1][1] - r[1][0]),
+            ]
+        })
+    })
+}
+
+/// The points of face `f` on an `n`² grid of its parameter range ([`grid_params`]) inside
+/// its trim, with their parameters.
 fn grid_points(
     model: &dyn GeometricModel,
     f: GeomEntity,
@@ -436,25 +450,14 @@ fn grid_points(
     let Ok(r) = model.range(f) else {
         return Vec::new();
     };
-    let mut out = Vec::with_capacity(n * n);
-    for i in 0..n {
-        for j in 0..n {
-            let s = (i as f64 + 0.5) / n as f64;
-            let t = (j as f64 + 0.5) / n as f64;
-            let uv = [
-                r[0][0] + s * (r[0][1] - r[0][0]),
-                r[1][0] + t * (r[1][1] - r[1][0]),
-            ];
-            let Ok(x) = model.eval(f, uv) else { continue };
+    grid_params(r, n)
+        .filter_map(|uv| {
+            let x = model.eval(f, uv).ok()?;
             // Kept where the face holds it: inside the trim.
-            if let Ok(Some(foot)) = model.surface_foot(f, x, Some(uv)) {
-                if foot.inside && foot.point.distance(x) <= 1e-9 * (1.0 + x.length()) {
-                    out.push((x, uv));
-                }
-            }
-        }
-    }
-    out
+            let foot = model.surface_foot(f, x, Some(uv)).ok()??;
+            (foot.inside && foot.point.distance(x) <= 1e-9 * (1.0 + x.length())).then_some((x, uv))
+        })
+        .collect()
 }
 
 /// The largest |principal curvature| of face `f` over a grid of its parameter range.
@@ -464,18 +467,9 @@ fn max_curvature(
 ) -> Result<f64, cadapt_geometry::GeomError> {
     let r = model.range(f)?;
     let mut k = 0.0f64;
-    let n = PLANARITY_SAMPLES;
-    for i in 0..n {
-        for j in 0..n {
-            let s = (i as f64 + 0.5) / n as f64;
-            let t = (j as f64 + 0.5) / n as f64;
-            let uv = [
-                r[0][0] + s * (r[0][1] - r[0][0]),
-                r[1][0] + t * (r[1][1] - r[1][0]),
-            ];
-            if let Ok(c) = model.curvature(f, uv) {
-                k = k.max(c[0].abs()).max(c[1].abs());
-            }
+    for uv in grid_params(r, PLANARITY_SAMPLES) {
+        if let Ok(c) = model.curvature(f, uv) {
+            k = k.max(c[0].abs()).max(c[1].abs());
         }
     }
     Ok(k)

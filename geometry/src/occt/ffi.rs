@@ -62,7 +62,6 @@ pub(crate) mod bridge {
         ) -> Result<Vec<f64>>;
         fn occ_classify_point(m: &OccModel, solid: i32, x: OccPoint, tol: f64) -> Result<i32>;
         fn occ_tolerance(m: &OccModel, dim: i32, tag: i32) -> Result<f64>;
-        fn occ_curvature(m: &OccModel, face: i32, u: f64, v: f64) -> Result<Vec<f64>>;
         fn occ_surface_foot(
             m: &OccModel,
             face: i32,

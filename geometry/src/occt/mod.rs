@@ -284,9 +284,7 @@ impl GeometricModel for OccModel {
     }
 
     fn curvature(&self, e: GeomEntity, params: Params) -> Result<[f64; 2], GeomError> {
-        self.need_dim(e, &[2], Query::Curvature)?;
-        let k = bridge::occ_curvature(self.raw(), e.tag, params[0], params[1]).map_err(kernel)?;
-        Ok([k[0], k[1]])
+        Ok(self.curvature_frame(e, params)?.k)
     }
 
     fn surface_foot(
