@@ -11,7 +11,7 @@ use crate::metric::MeshMetric;
 use crate::ops::edge_entity;
 use crate::optimize::{optimize, OptimizeRules, OptimizeStats};
 use crate::progress::{Phase, Status};
-use crate::refine::{measure_edges, refine_edges, select_longer, RefinePass};
+use crate::refine::{coarse_chords, measure_edges, refine_edges, select_longer, RefinePass};
 use crate::shape::{correct_shapes, Scope, ShapeRules, ShapeStats};
 use crate::snap::{snap_vertices, SnapOptions, SnapStats};
 use crate::stats::{mesh_stats, MeshStats};
@@ -83,6 +83,19 @@ pub struct Options {
     /// time): none 23.3 %; one pass 30.5 %, about 5 s (a third of the run); two 32.6 %,
     /// about 10 s.
     pub optimize_passes: usize,
+    /// Coarse chords first ([`crate::refine::coarse_chords`]): before Fig. 6's first stage,
+    /// boundary edges longer than `L_up` that cut across an arc wider than about 25° of their
+    /// curved entity are split and snapped, up to four levels, while the tets behind them are
+    /// the input's. Default false: it helps where Gmsh cut a small hole into three chords and
+    /// a boundary-layer metric refines behind them first, and it hurts elsewhere. Measured
+    /// (one run each, `--hausd none`, without → with): `../shared/cases/cq-part` under
+    /// `wall:0.1,0.5,0.5` stalls at `L'_max` 17.4 with 18 snap failures → converges with none,
+    /// 1,050,945 tets, 99.99 % of η' > 0.1; the same part under `wall:0.05,1,0.5` converges →
+    /// stalls at 4.6 with 9 failures; `models/torus` (coarse mesh) under `wall:0.01,0.1,0.1`
+    /// converges → stalls at 13.9 with 12 failures; `models/cube_hole` under the benchmark's
+    /// wall metric and `models/sphere` under `wall:0.005,0.05,0.05`: no change (tets within
+    /// 1 %, both converge).
+    pub chords_first: bool,
     /// Snapping limits.
     #[serde(skip)]
     pub snap: SnapOptions,
@@ -138,6 +151,7 @@ impl Default for Options {
             optimize_target: 0.7,
             optimize_passes: 1,
             optimize_only: false,
+            chords_first: false,
             snap: SnapOptions::default(),
         }
     }
@@ -366,6 +380,10 @@ pub struct Report {
     pub input: Option<MeshStats>,
     /// Statistics of the output mesh.
     pub output: Option<MeshStats>,
+    /// Coarse chords split before the first stage ([`Options::chords_first`]), all levels.
+    pub chord_splits: usize,
+    /// Of their new vertices, those snapping could not place (their splits undone).
+    pub chord_snap_failures: usize,
     /// The first coarsening (Fig. 6 lines 1-2).
     pub initial_coarsening: CoarsenStats,
     /// Tets after the first coarsening.
@@ -597,6 +615,11 @@ struct Measured {
     long_free: usize,
 }
 
+/// Levels of [`Driver::chord_stage`]: 120° chords become 15° ones in three.
+const CHORD_LEVELS: usize = 4;
+/// Sag over length above which [`Driver::chord_stage`] splits a chord (about a 25° arc).
+const CHORD_SAG: f64 = 0.055;
+
 /// The Fig. 6 driver's state: the mesh, the metric and what the run has reported so far.
 struct Driver<'a, 'm, 's> {
     mesh: &'a mut Mesh,
@@ -755,6 +778,38 @@ impl<'s> Driver<'_, '_, 's> {
                 .add(s.attempted, s.snapped, &VetoCounts::default());
             Ok((s, failed))
         })
+    }
+
+    /// Before Fig. 6: boundary edges that cut across their curved entity (chords of arcs
+    /// wider than about 25°) and that the metric would split anyway are split and snapped
+    /// first, level by level, while the cells behind them are the input's.
+    fn chord_stage(&mut self) -> Result<(), AdaptError> {
+        if !self.opts.chords_first {
+            return Ok(());
+        }
+        for _ in 0..CHORD_LEVELS {
+            let measured = self.measure();
+            let chords = self.timed(Stage::Mark, |d| {
+                coarse_chords(
+                    d.mesh,
+                    d.field,
+                    d.model,
+                    &measured.edges,
+                    d.opts.l_up,
+                    CHORD_SAG,
+                )
+            })?;
+            if chords.is_empty() {
+                break;
+            }
+            let (pass, snap, _) = self.refine_and_snap(&chords)?;
+            self.report.chord_splits += pass.splits;
+            self.report.chord_snap_failures += snap.attempted - snap.snapped;
+            if pass.splits == 0 {
+                break;
+            }
+        }
+        Ok(())
     }
 
     /// Fig. 6 lines 1-5: the first coarsening may lower shape (down to the floor) and lets
@@ -1134,6 +1189,7 @@ pub fn adapt_watched<R: ProgressReply>(
         d.optimize();
         d.measure()
     } else {
+        d.chord_stage()?;
         d.first_stage();
         let measured = d.refine_loop(&mut progress)?;
         if measured.l_max <= opts.l_up && d.report.stop == Stop::Converged {

@@ -232,6 +232,12 @@ struct AdaptArgs {
     /// snapping (its vertices and their number stay; exit 0 whatever its edge lengths).
     #[arg(long)]
     optimize_only: bool,
+    /// Split the input's coarse chords first: boundary edges across more than about 25° of a
+    /// curved face or edge, split and snapped before the first stage while the cells behind
+    /// them are the input's. It can unstick a run whose splits on a small hole are undone
+    /// (the new vertex could not be snapped); on other inputs it can cause that.
+    #[arg(long)]
+    chords_first: bool,
     /// Smallest desired size in any direction, model units: the metric's eigenvalues are
     /// clamped to at most 1/hmin², at the input's vertices and at every new one.
     #[arg(long, value_name = "H")]
@@ -988,6 +994,7 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
         opts.optimize_target = q;
     }
     opts.optimize_only = a.optimize_only;
+    opts.chords_first = a.chords_first;
     cadapt::metric::check_size_bounds(a.hmin, a.hmax, "--").map_err(UsageError)?;
     let hausd = ChordalBound::parse(&a.hausd, "--").map_err(UsageError)?;
     if let Some(b) = a.hgrad {
@@ -1148,6 +1155,14 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
     }
     let r = r?;
     say!("stages run: {}", r.stages_run.join(", "));
+    if r.chord_splits > 0 {
+        say!(
+            "coarse chords first: {} boundary edges across more than about 25° of their curved \
+             face or edge split and snapped before the first stage ({} new vertices not placed)",
+            r.chord_splits,
+            r.chord_snap_failures
+        );
+    }
     let c0 = &r.initial_coarsening;
     say!(
         "initial coarsening: {} tets -> {} ({} collapses, {} swap-collapses, {} relocations; {} refused)",
@@ -1221,10 +1236,16 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
                  edges as long as those they split; a smaller --alpha may converge",
                 cadapt::adapt::NO_PROGRESS_ITERATIONS
             ),
-            cadapt::adapt::Stop::Stuck => "NOT converged: the edges left to split are ones \
-                 whose splits come to nothing (the new vertex could not be placed on the CAD, \
-                 or was removed again), named below"
-                .to_string(),
+            cadapt::adapt::Stop::Stuck => format!(
+                "NOT converged: the edges left to split are ones whose splits come to nothing \
+                 (the new vertex could not be placed on the CAD, or was removed again), named \
+                 below{}",
+                if opts.chords_first {
+                    ""
+                } else {
+                    "; where they lie on a small hole of a coarse input, --chords-first may help"
+                }
+            ),
             cadapt::adapt::Stop::NotRun => "not refined (--optimize-only)".to_string(),
         },
         r.snap_failures,

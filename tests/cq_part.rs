@@ -52,3 +52,49 @@ fn the_cadquery_part_at_gmsh_defaults_converges_on_the_cad() {
     assert!(c.status.success(), "{}", common::text(&c));
     assert!(Path::new(out_s).exists());
 }
+
+/// Under `wall:0.1,0.5,0.5` (h_n 0.1 at every curved wall, within the curvature limit of the
+/// Ø3 holes) the default run stalls: splits of chords across a Ø3 hole are undone, their
+/// mid-points blocked by tets that the loop made behind them, every vertex on the hole's
+/// wall (measured: `L'_max` 17.4, 18 snap failures). With `--chords-first` those chords are
+/// split and snapped before the first stage, while the tets behind them are Gmsh's, and the
+/// run converges with every boundary vertex on the CAD.
+#[test]
+fn chords_first_unsticks_the_cadquery_part_under_a_fine_wall_metric() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out.msh");
+    let report = dir.path().join("report.json");
+    let out_s = out.to_str().unwrap();
+    let o = common::cadapt(&[
+        "adapt",
+        "--model",
+        &common::repo_arg("models/cq_part/part.step"),
+        "--mesh",
+        &common::repo_arg("models/cq_part/part.msh"),
+        "--metric",
+        "wall:0.1,0.5,0.5",
+        "--chords-first",
+        "-o",
+        out_s,
+        "--report",
+        report.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", common::text(&o));
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    assert_eq!(r["stop"], "converged", "{}", r["stop"]);
+    assert_eq!(r["snap_failures"], 0);
+    // Gmsh's 3 chords per Ø3 circle and the other coarse chords: 830 measured.
+    let chords = r["chord_splits"].as_u64().unwrap();
+    assert!(chords > 100, "{chords}");
+    let band = r["output"]["length"]["in_band"].as_f64().unwrap();
+    assert!(band > 0.9, "{band}");
+    let c = common::cadapt(&[
+        "check",
+        "--model",
+        &common::repo_arg("models/cq_part/part.step"),
+        "--mesh",
+        out_s,
+    ]);
+    assert!(c.status.success(), "{}", common::text(&c));
+}

@@ -438,7 +438,7 @@ def adapt(model: Model, mesh: Mesh, metric: MetricLike, *, plots: Union[str, os.
 
     Options are the CLI's, by name: ``l_up``, ``l_low``, ``alpha``, ``max_iterations``,
     ``final_rounds``, ``optimize_passes``, ``optimize_target``, ``optimize_only``,
-    ``hmin``, ``hmax``, ``hausd`` (these three not with a callable metric; ``hausd`` is a
+    ``chords_first``, ``hmin``, ``hmax``, ``hausd`` (these three not with a callable metric; ``hausd`` is a
     number of model units, ``"auto"`` or ``"none"``, the default), ``hgrad``,
     ``required`` (a string
     ``"face:1,edge:4"`` or a list of such names and physical group names), ``threads``,

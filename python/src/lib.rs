@@ -736,6 +736,7 @@ struct AdaptArgs {
     optimize_passes: Option<usize>,
     optimize_target: Option<f64>,
     optimize_only: Option<bool>,
+    chords_first: Option<bool>,
     hmin: Option<f64>,
     hmax: Option<f64>,
     hgrad: Option<f64>,
@@ -757,6 +758,7 @@ const ADAPT_OPTIONS: &[&str] = &[
     "optimize_passes",
     "optimize_target",
     "optimize_only",
+    "chords_first",
     "hmin",
     "hmax",
     "hgrad",
@@ -782,6 +784,7 @@ fn adapt_args(options: Option<&Bound<'_, PyDict>>) -> PyResult<AdaptArgs> {
             "optimize_passes" => a.optimize_passes = v.extract().map_err(bad)?,
             "optimize_target" => a.optimize_target = v.extract().map_err(bad)?,
             "optimize_only" => a.optimize_only = v.extract().map_err(bad)?,
+            "chords_first" => a.chords_first = v.extract().map_err(bad)?,
             "hmin" => a.hmin = v.extract().map_err(bad)?,
             "hmax" => a.hmax = v.extract().map_err(bad)?,
             "hgrad" => a.hgrad = v.extract().map_err(bad)?,
@@ -1026,6 +1029,7 @@ fn adapt(
         opts.optimize_target = q;
     }
     opts.optimize_only = a.optimize_only.unwrap_or(false);
+    opts.chords_first = a.chords_first.unwrap_or(false);
     cadapt::metric::check_size_bounds(a.hmin, a.hmax, "").map_err(UsageError::new_err)?;
     if let Some(b) = a.hgrad {
         cadapt::metric::check_gradation(b, "").map_err(UsageError::new_err)?;

@@ -8,11 +8,13 @@
 //! vertex in twisted pieces), and ordered bisection of the marked edges, kept for comparison.
 
 mod bisection;
+mod chords;
 mod faces;
 mod marking;
 mod templates;
 mod tets;
 
+pub use chords::{coarse_chords, sag_move};
 pub use marking::{mark_edges, measure_edges, select_longer};
 
 use crate::mesh::{Mesh, VertId};
