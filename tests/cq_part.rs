@@ -12,45 +12,42 @@ mod common;
 
 use std::path::Path;
 
-#[test]
-fn the_cadquery_part_at_gmsh_defaults_converges_on_the_cad() {
+/// Adapt the part to `metric` with `extra` options; asserts exit 0, a converged run with
+/// every new boundary vertex on the CAD and `cadapt check` passing on the output; returns
+/// the report.
+fn adapt_converged_and_checked(metric: &str, extra: &[&str]) -> serde_json::Value {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out.msh");
     let report = dir.path().join("report.json");
     let out_s = out.to_str().unwrap();
-    let o = common::cadapt(&[
-        "adapt",
-        "--model",
-        &common::repo_arg("models/cq_part/part.step"),
-        "--mesh",
-        &common::repo_arg("models/cq_part/part.msh"),
-        "--metric",
-        "wall:0.05,1,0.5",
-        "-o",
-        out_s,
-        "--report",
-        report.to_str().unwrap(),
-    ]);
+    let model = common::repo_arg("models/cq_part/part.step");
+    let mesh = common::repo_arg("models/cq_part/part.msh");
+    let mut args = vec![
+        "adapt", "--model", &model, "--mesh", &mesh, "--metric", metric,
+    ];
+    args.extend_from_slice(extra);
+    args.extend(["-o", out_s, "--report", report.to_str().unwrap()]);
+    let o = common::cadapt(&args);
     assert!(o.status.success(), "{}", common::text(&o));
     let r: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
     assert_eq!(r["stop"], "converged", "{}", r["stop"]);
     assert_eq!(r["snap_failures"], 0);
+    let c = common::cadapt(&["check", "--model", &model, "--mesh", out_s]);
+    assert!(c.status.success(), "{}", common::text(&c));
+    assert!(Path::new(out_s).exists());
+    r
+}
+
+#[test]
+fn the_cadquery_part_at_gmsh_defaults_converges_on_the_cad() {
+    let r = adapt_converged_and_checked("wall:0.05,1,0.5", &[]);
     assert!(r["stuck_edges"].as_array().unwrap().is_empty());
     let l_max = r["l_max"].as_f64().unwrap();
     assert!(l_max <= 2f64.sqrt(), "{l_max}");
     // Sized: most edges in the band (86.5 % measured).
     let band = r["output"]["length"]["in_band"].as_f64().unwrap();
     assert!(band > 0.8, "{band}");
-    let c = common::cadapt(&[
-        "check",
-        "--model",
-        &common::repo_arg("models/cq_part/part.step"),
-        "--mesh",
-        out_s,
-    ]);
-    assert!(c.status.success(), "{}", common::text(&c));
-    assert!(Path::new(out_s).exists());
 }
 
 /// Under `wall:0.1,0.5,0.5` (h_n 0.1 at every curved wall, within the curvature limit of the
@@ -61,40 +58,10 @@ fn the_cadquery_part_at_gmsh_defaults_converges_on_the_cad() {
 /// run converges with every boundary vertex on the CAD.
 #[test]
 fn chords_first_unsticks_the_cadquery_part_under_a_fine_wall_metric() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("out.msh");
-    let report = dir.path().join("report.json");
-    let out_s = out.to_str().unwrap();
-    let o = common::cadapt(&[
-        "adapt",
-        "--model",
-        &common::repo_arg("models/cq_part/part.step"),
-        "--mesh",
-        &common::repo_arg("models/cq_part/part.msh"),
-        "--metric",
-        "wall:0.1,0.5,0.5",
-        "--chords-first",
-        "-o",
-        out_s,
-        "--report",
-        report.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", common::text(&o));
-    let r: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
-    assert_eq!(r["stop"], "converged", "{}", r["stop"]);
-    assert_eq!(r["snap_failures"], 0);
+    let r = adapt_converged_and_checked("wall:0.1,0.5,0.5", &["--chords-first"]);
     // Gmsh's 3 chords per Ø3 circle and the other coarse chords: 830 measured.
     let chords = r["chord_splits"].as_u64().unwrap();
     assert!(chords > 100, "{chords}");
     let band = r["output"]["length"]["in_band"].as_f64().unwrap();
     assert!(band > 0.9, "{band}");
-    let c = common::cadapt(&[
-        "check",
-        "--model",
-        &common::repo_arg("models/cq_part/part.step"),
-        "--mesh",
-        out_s,
-    ]);
-    assert!(c.status.success(), "{}", common::text(&c));
 }

@@ -17,7 +17,7 @@ pub use relocate::{
     planar_face, relocate_vertex, RelocateGoal, COMPASS, GRADIENT_STEPS, MIN_QUALITY_GAIN,
 };
 pub use smooth::{smooth_vertex, MIN_SUM_GAIN, RELAXATION};
-pub use split::{split_edge, split_parameter};
+pub use split::{parent_params, split_edge, split_parameter};
 pub use swap::{best_edge_swap, triangulations, EdgeSwap};
 
 use crate::mesh::{GeomEntity, Mesh, VertId};

@@ -1,11 +1,20 @@
 use crate::cavity::{Cavity, NewVertex, V};
-use crate::mesh::{Mesh, VertId, NO_PARAMS};
+use crate::mesh::{GeomEntity, Mesh, Params, VertId, NO_PARAMS};
 use crate::metric::{midpoint_parameter, MeshMetric};
 
 /// The split parameter `s` of edge `ab` at its metric mid-point (eq. 16): the new vertex goes
 /// at `a + s (b − a)`.
 pub fn split_parameter(mesh: &Mesh, field: &MeshMetric, a: VertId, b: VertId) -> f64 {
     midpoint_parameter(mesh.coord(a), mesh.coord(b), field.at(a), field.at(b))
+}
+
+/// The parameters on `class` of the first of `a`, `b` classified on it with parameters: the
+/// seed of the projection of a point on edge `ab` onto that entity.
+pub fn parent_params(mesh: &Mesh, class: GeomEntity, a: VertId, b: VertId) -> Option<Params> {
+    [a, b]
+        .into_iter()
+        .find(|v| mesh.vert_class(*v) == Some(class) && mesh.vert_params(*v)[0].is_finite())
+        .map(|v| mesh.vert_params(v))
 }
 
 /// The cavity of splitting edge `ab` at parameter `s` in (0, 1): every tet, triangle and
@@ -28,11 +37,7 @@ pub fn split_edge(mesh: &Mesh, a: VertId, b: VertId, s: f64) -> Option<Cavity> {
     let tris = mesh.edge_tris(a, b);
     let segs = mesh.edge_segs(a, b);
     let class = super::edge_entity(mesh, a, b)?;
-    let params = [a, b]
-        .iter()
-        .find(|v| mesh.vert_class(**v) == Some(class) && mesh.vert_params(**v)[0].is_finite())
-        .map(|v| mesh.vert_params(*v))
-        .unwrap_or(NO_PARAMS);
+    let params = parent_params(mesh, class, a, b).unwrap_or(NO_PARAMS);
     let pos = mesh.coord(a) + (mesh.coord(b) - mesh.coord(a)) * s;
     let mut c = Cavity {
         new_verts: vec![NewVertex {

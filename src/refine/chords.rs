@@ -16,13 +16,14 @@
 
 use crate::mesh::{Mesh, VertId};
 use crate::metric::MeshMetric;
-use crate::ops::{edge_entity, split_parameter};
+use crate::ops::{edge_entity, parent_params, split_parameter};
 use cadapt_geometry::{GeomError, GeometricModel};
 use glam::DVec3;
 use rayon::prelude::*;
 
 /// The move snapping would give the split point of edge `ab` (eq. 16's parameter, on the
-/// straight edge): from there to the closest point of the edge's model entity, model units.
+/// straight edge): from there to the closest point of the edge's model entity, seeded as
+/// snapping seeds it ([`parent_params`], the new vertex's parameters), model units.
 /// None for an edge inside a region.
 pub fn sag_move(
     mesh: &Mesh,
@@ -39,11 +40,7 @@ pub fn sag_move(
     }
     let s = split_parameter(mesh, field, a, b);
     let x = mesh.coord(a) + (mesh.coord(b) - mesh.coord(a)) * s;
-    let hint = [a, b]
-        .into_iter()
-        .find(|v| mesh.vert_class(*v) == Some(e) && mesh.vert_params(*v)[0].is_finite())
-        .map(|v| mesh.vert_params(v));
-    let (foot, _) = model.closest_point(e, x, hint)?;
+    let (foot, _) = model.closest_point(e, x, parent_params(mesh, e, a, b))?;
     Ok(Some(foot - x))
 }
 
