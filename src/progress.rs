@@ -340,16 +340,50 @@ pub fn watch<T>(
         while !started.load(Relaxed) && !watcher.is_finished() {
             std::thread::yield_now();
         }
+        // Set on the way out even when `work` panics: the scope joins the watcher before
+        // the panic goes on, and a watcher never told to stop would hang the process.
+        let stopper = StopOnDrop(&stop);
         let out = work();
-        stop.store(true, Relaxed);
+        drop(stopper);
         let _ = watcher.join();
         out
     })
 }
 
+/// Sets its flag when dropped (by the normal return or by an unwinding panic).
+struct StopOnDrop<'a>(&'a AtomicBool);
+
+impl Drop for StopOnDrop<'_> {
+    fn drop(&mut self) {
+        self.0.store(true, Relaxed);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_panicking_work_stops_the_watcher_and_the_panic_goes_on() {
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let status = Status::new();
+            let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                watch(
+                    &status,
+                    Duration::from_millis(1),
+                    Duration::from_secs(60),
+                    |_, _| {},
+                    || panic!("work failed"),
+                )
+            }));
+            let _ = tx.send(r.is_err());
+        });
+        let panicked = rx
+            .recv_timeout(Duration::from_secs(30))
+            .expect("watch returned within 30 s of its work panicking");
+        assert!(panicked);
+    }
 
     #[test]
     fn a_snapshot_reads_what_was_written() {
