@@ -10,7 +10,7 @@
 
 use super::swap::{ring_triangulations, MAX_RING};
 use crate::cavity::{Cavity, Veto, V};
-use crate::mesh::{GeomEntity, Mesh, VertId};
+use crate::mesh::{GeomEntity, Mesh, TriId, VertId};
 use crate::metric::MeshMetric;
 use cadapt_geometry::GeometricModel;
 use glam::DVec3;
@@ -153,12 +153,30 @@ pub fn best_boundary_swap(
             }
         }
     }
-    // The new boundary triangles, oriented like the old ones, checked against the CAD.
+    cavity.add_tris = new_boundary_tris(mesh, model, [tris[0], tris[1]], [a, b, p, q], tag)?;
+    Ok(BoundarySwap {
+        cavity,
+        worst_before,
+        worst_after,
+    })
+}
+
+/// The two triangles `a p q` and `b q p` that replace the boundary triangles `tris` on edge
+/// `ab` (apexes `p`, `q`) in model face `tag`, oriented like them, each checked against the
+/// CAD's normal at the closest point to its centroid.
+fn new_boundary_tris(
+    mesh: &Mesh,
+    model: &dyn GeometricModel,
+    tris: [TriId; 2],
+    [a, b, p, q]: [VertId; 4],
+    tag: i32,
+) -> Result<Vec<([V; 3], i32)>, Veto> {
     let stored = |t| tri_normal(mesh.tri(t).map(|x| mesh.coord(x)));
     let (n1, n2) = (stored(tris[0]), stored(tris[1]));
     let surface = n1 + if n1.dot(n2) >= 0.0 { n2 } else { -n2 };
     let face = GeomEntity::face(tag);
     let cos_max = super::MAX_NORMAL_TURN_DEG.to_radians().cos();
+    let mut out = Vec::with_capacity(2);
     for mut fv in [[a, p, q], [b, q, p]] {
         let pts = fv.map(|x| mesh.coord(x));
         let mut nn = tri_normal(pts);
@@ -184,12 +202,53 @@ pub fn best_boundary_swap(
                 "a new boundary triangle leaves the CAD normal",
             ));
         }
-        cavity.add_tris.push((fv.map(V::Old), tag));
+        out.push((fv.map(V::Old), tag));
     }
-    Ok(BoundarySwap {
-        cavity,
-        worst_before,
-        worst_after,
+    Ok(out)
+}
+
+/// The removal of the one tet `a b p q` on edge `ab` when it lies on the domain's boundary
+/// with two faces, `abp` and `abq`, on one model face (a cap, as a surface sliver is when all
+/// four vertices are on a curved face): the tet leaves the domain, and its faces `apq` and
+/// `bqp` become the boundary in their place, checked against the CAD as a boundary swap's
+/// triangles are. Refused when `ab` is on a model edge, has other tets, or either new face is
+/// already a boundary triangle. Shape is the caller's to assess (the cavity adds no tet).
+pub fn remove_cap(
+    mesh: &Mesh,
+    model: &dyn GeometricModel,
+    a: VertId,
+    b: VertId,
+) -> Result<Cavity, Veto> {
+    if mesh.has_edge_seg(a, b) {
+        return Err(Veto::Classification("an edge on a model edge stays"));
+    }
+    let tris = mesh.edge_tris(a, b);
+    if tris.len() != 2 || mesh.tri_face(tris[0]) != mesh.tri_face(tris[1]) {
+        return Err(Veto::Classification("not an edge inside one model face"));
+    }
+    let tets = mesh.edge_tets(a, b);
+    let [t] = tets[..] else {
+        return Err(Veto::Topology("not a cap: the edge has more than one tet"));
+    };
+    let apex = |f: TriId| mesh.tri(f).into_iter().find(|v| *v != a && *v != b);
+    let (Some(p), Some(q)) = (apex(tris[0]), apex(tris[1])) else {
+        return Err(Veto::Topology("a degenerate boundary triangle"));
+    };
+    let tv = mesh.tet(t);
+    if p == q || !tv.contains(&p) || !tv.contains(&q) {
+        return Err(Veto::Topology(
+            "the boundary triangles are not the tet's faces",
+        ));
+    }
+    if super::face_tri(mesh, [a, p, q]).is_some() || super::face_tri(mesh, [b, p, q]).is_some() {
+        return Err(Veto::Topology("a third face of the cap is on the boundary"));
+    }
+    let tag = mesh.tri_face(tris[0]);
+    Ok(Cavity {
+        remove_tets: vec![t],
+        remove_tris: tris.clone(),
+        add_tris: new_boundary_tris(mesh, model, [tris[0], tris[1]], [a, b, p, q], tag)?,
+        ..Default::default()
     })
 }
 
@@ -243,6 +302,65 @@ mod tests {
             }
         }
         assert!(on_edges > 0 && swapped > 0, "{on_edges} {swapped}");
+    }
+
+    /// The Kuhn cube with its bottom face fanned around a vertex `e` 0.03 below it (off the
+    /// diagonal, so that a cap's inner face is not vertical): the two
+    /// tets under the bottom's diagonal are caps (two boundary faces each on face z = 0).
+    fn cube_with_caps() -> (Mesh, VertId) {
+        let mut m = fixtures::kuhn_cube();
+        let at = |m: &Mesh, x, y| fixtures::vertex_at(m, DVec3::new(x, y, 0.0));
+        let [c00, c10, c11, c01] = [
+            at(&m, 0.0, 0.0),
+            at(&m, 1.0, 0.0),
+            at(&m, 1.0, 1.0),
+            at(&m, 0.0, 1.0),
+        ];
+        let e = m.add_vertex(DVec3::new(0.6, 0.4, -0.03), None, crate::mesh::NO_PARAMS);
+        for mut t in [[e, c00, c10, c11], [e, c11, c01, c00]] {
+            if crate::mesh::signed_volume(t.map(|v| m.coord(v))) < 0.0 {
+                t.swap(2, 3);
+            }
+            m.add_tet(t, 1);
+        }
+        fixtures::classify_on_box(&mut m, &AxisBox::unit(), 0.05);
+        assert!(m.check().is_empty(), "{:?}", m.check());
+        (m, e)
+    }
+
+    #[test]
+    fn a_cap_is_removed_and_its_inner_faces_become_the_boundary() {
+        let model = AxisBox::unit();
+        let src = Isotropic::new(0.4).unwrap();
+        let (mut m, e) = cube_with_caps();
+        let mut field = MeshMetric::new(&src, &m).unwrap();
+        let c10 = fixtures::vertex_at(&m, DVec3::X);
+        let c00 = fixtures::vertex_at(&m, DVec3::ZERO);
+        // e–c00 is on both caps: not a cap's edge.
+        assert!(matches!(
+            remove_cap(&m, &model, e, c00),
+            Err(Veto::Topology(_))
+        ));
+        let vol: f64 = m.tets().map(|t| m.tet_volume(t)).sum();
+        let (nt, nf) = (m.n_tets(), m.n_tris());
+        let c = remove_cap(&m, &model, e, c10)
+            .map_err(|v| format!("{v:?}"))
+            .unwrap();
+        assert!(c.add_tets.is_empty() && c.remove_tets.len() == 1);
+        assert!(c.evaluate(&m, &field).is_valid());
+        c.apply(&mut m, &mut field);
+        assert!(m.check().is_empty(), "{:?}", m.check());
+        assert_eq!((m.n_tets(), m.n_tris()), (nt - 1, nf));
+        assert!(m.edge_tets(e, c10).is_empty() && m.edge_tris(e, c10).is_empty());
+        let v2: f64 = m.tets().map(|t| m.tet_volume(t)).sum();
+        assert!((vol - v2 - 0.5 * 0.03 / 3.0).abs() < 1e-12, "{vol} {v2}");
+        // The other cap now has three boundary faces: removing it would leave a face with
+        // no tet, so it is refused.
+        let c01 = fixtures::vertex_at(&m, DVec3::Y);
+        assert!(matches!(
+            remove_cap(&m, &model, e, c01),
+            Err(Veto::Topology(_))
+        ));
     }
 
     #[test]

@@ -9,7 +9,7 @@ mod smooth;
 mod split;
 mod swap;
 
-pub use boundary_swap::{best_boundary_swap, BoundarySwap};
+pub use boundary_swap::{best_boundary_swap, remove_cap, BoundarySwap};
 pub(crate) use collapse::check_entities_keep_cells;
 pub use collapse::{collapse_edge, collapse_edge_to, collapse_edge_within, MAX_NORMAL_TURN_DEG};
 pub use face::{face_swap_2_3, face_tets, face_tri, split_face};

@@ -18,8 +18,17 @@
 //! 4. edge collapse ([`ops::collapse_edge`]) removing an interior vertex of a blocking tet;
 //! 5. edge split ([`ops::split_edge`]) of an interior edge of a blocking tet, the new vertex
 //!    placed (on the edge, or pushed along `t − x`) where the deficit is lowest; it is then
-//!    free for step 1.
+//!    free for step 1;
+//! 6. on the model's faces: boundary swap ([`ops::best_boundary_swap`]) of a face edge of a
+//!    blocking tet, or removal of the cap on it ([`ops::remove_cap`]: a tet with two faces
+//!    on one model face, such as the slivers of four vertices on a curved face);
+//! 7. collapse of a vertex of a blocking tet on a model edge or face, within its entity's
+//!    closure;
+//! 8. jointly with the move: an edge swap, boundary swap, cap removal, face swap or
+//!    collapse of step 2-7's entities computed with `v` already at `t` (so that the swaps
+//!    pick the configuration best there), made together with `v`'s move as one cavity.
 //!
+//! Steps 6-8 come last, so a vertex the interior steps can place is placed as before.
 //! When the deficit cannot be brought to zero, `v` itself may be removed by a collapse onto
 //! a neighbour on its entity's closure ([`remove_vertex`]); only then is it a failure.
 
@@ -38,12 +47,21 @@ pub struct RepairCounts {
     pub relocations: usize,
     /// Edge swaps.
     pub edge_swaps: usize,
+    /// Boundary edge swaps (within a model face).
+    pub boundary_swaps: usize,
+    /// Caps removed ([`ops::remove_cap`]: a tet with two faces on one model face).
+    pub caps_removed: usize,
     /// Face swaps 2 → 3.
     pub face_swaps: usize,
     /// Interior vertices collapsed away.
     pub collapses: usize,
+    /// Vertices on a model edge or face collapsed away within their entity's closure.
+    pub boundary_collapses: usize,
     /// Edge splits.
     pub splits: usize,
+    /// Swaps or collapses made together with the snap (chosen with the vertex at its
+    /// target).
+    pub joint: usize,
     /// Vertices that could not be snapped and were removed by a collapse instead.
     pub removed: usize,
 }
@@ -53,9 +71,13 @@ impl RepairCounts {
     pub fn merge(&mut self, o: &RepairCounts) {
         self.relocations += o.relocations;
         self.edge_swaps += o.edge_swaps;
+        self.boundary_swaps += o.boundary_swaps;
+        self.caps_removed += o.caps_removed;
         self.face_swaps += o.face_swaps;
         self.collapses += o.collapses;
+        self.boundary_collapses += o.boundary_collapses;
         self.splits += o.splits;
+        self.joint += o.joint;
         self.removed += o.removed;
     }
 }
@@ -477,8 +499,9 @@ fn face_swap_cavity(mesh: &Mesh, t: TetId, v: VertId) -> Option<Cavity> {
 }
 
 /// One repair step on `tgt`'s blocking tets: the first of relocation, edge swap, face swap,
-/// collapse and split (in that order; within each, blocking tets and their vertices and
-/// edges in id order) that lowers the deficit.
+/// collapse, split, boundary swap or cap removal, boundary collapse (in that order; within
+/// each, blocking tets and their vertices and edges in id order) that lowers the deficit,
+/// else the first joint modification that snaps (module doc, step 8).
 pub fn repair_step(
     mesh: &mut Mesh,
     field: &mut MeshMetric,
@@ -582,7 +605,156 @@ pub fn repair_step(
             }
         }
     }
+    // 6. Boundary swap of an edge of a blocking tet inside a model face.
+    for &[a, b] in &edges {
+        if !mesh.is_vert_alive(a) || !mesh.is_vert_alive(b) || !mesh.has_edge_tri(a, b) {
+            continue;
+        }
+        if let Ok(s) = ops::best_boundary_swap(mesh, field, model, a, b) {
+            if try_cavity(mesh, field, s.cavity, tgt, &current, flat).is_some() {
+                counts.boundary_swaps += 1;
+                return Step::Improved;
+            }
+        }
+        if let Ok(c) = ops::remove_cap(mesh, model, a, b) {
+            if try_cavity(mesh, field, c, tgt, &current, flat).is_some() {
+                counts.caps_removed += 1;
+                return Step::Improved;
+            }
+        }
+    }
+    // 7. Collapse of a vertex on a model edge or face in the way, within its entity's
+    //    closure (model vertices stay).
+    for &w in &others {
+        if !mesh.is_vert_alive(w) || mesh.vert_class(w).is_none_or(|e| e.dim == 0 || e.dim == 3) {
+            continue;
+        }
+        let mut keeps = mesh.vert_neighbours(w);
+        keeps.sort();
+        for k in keeps {
+            if let Ok(c) = ops::collapse_edge(mesh, w, k) {
+                if try_cavity(mesh, field, c, tgt, &current, flat).is_some() {
+                    counts.boundary_collapses += 1;
+                    return Step::Improved;
+                }
+            }
+        }
+    }
+    // 8. Joint: a swap or collapse chosen with `v` already at its target, made together
+    //    with the move.
+    if joint_modification(mesh, field, model, tgt, &blocking, &edges, &others, flat) {
+        counts.joint += 1;
+        return Step::Snapped;
+    }
     Step::Stuck
+}
+
+/// The modifications of step 8 of [`repair_step`], each computed with `tgt.v` placed at its
+/// target (so that edge and boundary swaps pick the configuration best there, and collapses
+/// check their volumes and normals there): edge swaps of the interior edges and boundary
+/// swaps of the face edges of the blocking tets, 2 → 3 face swaps across the blocking tets'
+/// faces opposite `v`, collapses of their other vertices (not model vertices) onto a
+/// neighbour. The first that, made together with `v`'s move as one cavity, leaves every tet
+/// at least `flat` and no overlap, is kept. Returns whether `v` is now at its target.
+#[allow(clippy::too_many_arguments)]
+fn joint_modification(
+    mesh: &mut Mesh,
+    field: &mut MeshMetric,
+    model: &dyn GeometricModel,
+    tgt: &Target,
+    blocking: &[TetId],
+    edges: &[[VertId; 2]],
+    others: &[VertId],
+    flat: f64,
+) -> bool {
+    // What to try, by vertex ids (stable under undo, where tet ids are not).
+    enum Try {
+        Swap(VertId, VertId),
+        Cap(VertId, VertId),
+        FaceSwap([VertId; 3]),
+        Collapse(VertId, VertId),
+    }
+    let mut tries: Vec<Try> = edges
+        .iter()
+        .filter(|[a, b]| !mesh.has_edge_seg(*a, *b))
+        .flat_map(|[a, b]| {
+            let cap = mesh.has_edge_tri(*a, *b).then_some(Try::Cap(*a, *b));
+            std::iter::once(Try::Swap(*a, *b)).chain(cap)
+        })
+        .collect();
+    for &t in blocking {
+        let f: Vec<VertId> = mesh.tet(t).into_iter().filter(|w| *w != tgt.v).collect();
+        if let [a, b, c] = f[..] {
+            tries.push(Try::FaceSwap([a, b, c]));
+        }
+    }
+    for &w in others {
+        if mesh.vert_class(w).is_none_or(|e| e.dim == 0) {
+            continue;
+        }
+        let mut keeps = mesh.vert_neighbours(w);
+        keeps.sort();
+        tries.extend(keeps.into_iter().map(|k| Try::Collapse(w, k)));
+    }
+    let x = mesh.coord(tgt.v);
+    for t in tries {
+        // Chosen with `v` at its target.
+        mesh.set_coord(tgt.v, tgt.pos);
+        let c = match t {
+            Try::Swap(a, b) if mesh.has_edge_tri(a, b) => {
+                ops::best_boundary_swap(mesh, field, model, a, b).map(|s| s.cavity)
+            }
+            Try::Swap(a, b) => ops::best_edge_swap(mesh, field, a, b).map(|s| s.cavity),
+            Try::Cap(a, b) => ops::remove_cap(mesh, model, a, b),
+            Try::FaceSwap(f) => ops::face_swap_2_3(mesh, f),
+            Try::Collapse(w, k) => ops::collapse_edge(mesh, w, k),
+        };
+        mesh.set_coord(tgt.v, x);
+        let Ok(c) = c else {
+            continue;
+        };
+        let j = with_move(mesh, c, tgt);
+        if !valid(&j, mesh, field, flat) {
+            continue;
+        }
+        let mut touched: Vec<VertId> = vec![tgt.v];
+        let (applied, undo) = j.apply_undoable(mesh, field);
+        touched.extend(applied.verts);
+        touched.retain(|u| mesh.is_vert_alive(*u));
+        if deficit(mesh, field, tgt, &[], flat).is_zero()
+            && mesh.coord(tgt.v) == tgt.pos
+            && !overlaps_near(mesh, &touched)
+        {
+            return true;
+        }
+        undo.undo(mesh, field);
+    }
+    false
+}
+
+/// `c` made together with `tgt`'s move: the tets of `tgt.v`'s star that `c` leaves are
+/// removed and added back as they are, so the cavity's new tets cover the whole star.
+fn with_move(mesh: &Mesh, mut c: Cavity, tgt: &Target) -> Cavity {
+    let kept: Vec<TetId> = mesh
+        .vert_tets(tgt.v)
+        .iter()
+        .copied()
+        .filter(|t| !c.remove_tets.contains(t))
+        .collect();
+    for t in kept {
+        c.remove_tets.push(t);
+        c.add_tets
+            .push((mesh.tet(t).map(V::Old), mesh.tet_region(t)));
+    }
+    c.move_verts.push(MovedVertex {
+        vert: tgt.v,
+        pos: tgt.pos,
+        params: tgt.params,
+    });
+    // Anything measured on `c` before measured other cells.
+    c.metrics = Default::default();
+    c.qualities = Default::default();
+    c
 }
 
 /// Remove `v` by collapsing it onto the neighbour that leaves the best worst η' (valid, on
