@@ -654,8 +654,9 @@ pub fn repair_step(
 /// check their volumes and normals there): edge swaps of the interior edges and boundary
 /// swaps of the face edges of the blocking tets, 2 → 3 face swaps across the blocking tets'
 /// faces opposite `v`, collapses of their other vertices (not model vertices) onto a
-/// neighbour. The first that, made together with `v`'s move as one cavity, leaves every tet
-/// at least `flat` and no overlap, is kept. Returns whether `v` is now at its target.
+/// neighbour. The first that, made after `v`'s move, leaves every tet at least `flat` and
+/// no overlap, is kept with the move; otherwise both are undone. Returns whether `v` is now
+/// at its target.
 #[allow(clippy::too_many_arguments)]
 fn joint_modification(
     mesh: &mut Mesh,
@@ -696,10 +697,11 @@ fn joint_modification(
         keeps.sort();
         tries.extend(keeps.into_iter().map(|k| Try::Collapse(w, k)));
     }
-    let x = mesh.coord(tgt.v);
     for t in tries {
-        // Chosen with `v` at its target.
-        mesh.set_coord(tgt.v, tgt.pos);
+        // Chosen with `v` at its target: moved there through a cavity (so that the stored
+        // η' stay true), some of its tets perhaps inverted until the modification is made.
+        let (_, undo_move) =
+            Cavity::move_vertex(mesh, tgt.v, tgt.pos, tgt.params).apply_undoable(mesh, field);
         let c = match t {
             Try::Swap(a, b) if mesh.has_edge_tri(a, b) => {
                 ops::best_boundary_swap(mesh, field, model, a, b).map(|s| s.cavity)
@@ -709,52 +711,23 @@ fn joint_modification(
             Try::FaceSwap(f) => ops::face_swap_2_3(mesh, f),
             Try::Collapse(w, k) => ops::collapse_edge(mesh, w, k),
         };
-        mesh.set_coord(tgt.v, x);
-        let Ok(c) = c else {
-            continue;
-        };
-        let j = with_move(mesh, c, tgt);
-        if !valid(&j, mesh, field, flat) {
-            continue;
+        if let Some(c) = c.ok().filter(|c| valid(c, mesh, field, flat)) {
+            let mut touched: Vec<VertId> = vec![tgt.v];
+            let (applied, undo) = c.apply_undoable(mesh, field);
+            touched.extend(applied.verts);
+            touched.retain(|u| mesh.is_vert_alive(*u));
+            let star_ok = mesh.is_vert_alive(tgt.v)
+                && mesh.vert_tets(tgt.v).iter().all(|t| {
+                    mesh.tet_volume(*t) > 0.0 && !blocks(field.tet_quality(mesh, *t), flat)
+                });
+            if star_ok && !overlaps_near(mesh, &touched) {
+                return true;
+            }
+            undo.undo(mesh, field);
         }
-        let mut touched: Vec<VertId> = vec![tgt.v];
-        let (applied, undo) = j.apply_undoable(mesh, field);
-        touched.extend(applied.verts);
-        touched.retain(|u| mesh.is_vert_alive(*u));
-        if deficit(mesh, field, tgt, &[], flat).is_zero()
-            && mesh.coord(tgt.v) == tgt.pos
-            && !overlaps_near(mesh, &touched)
-        {
-            return true;
-        }
-        undo.undo(mesh, field);
+        undo_move.undo(mesh, field);
     }
     false
-}
-
-/// `c` made together with `tgt`'s move: the tets of `tgt.v`'s star that `c` leaves are
-/// removed and added back as they are, so the cavity's new tets cover the whole star.
-fn with_move(mesh: &Mesh, mut c: Cavity, tgt: &Target) -> Cavity {
-    let kept: Vec<TetId> = mesh
-        .vert_tets(tgt.v)
-        .iter()
-        .copied()
-        .filter(|t| !c.remove_tets.contains(t))
-        .collect();
-    for t in kept {
-        c.remove_tets.push(t);
-        c.add_tets
-            .push((mesh.tet(t).map(V::Old), mesh.tet_region(t)));
-    }
-    c.move_verts.push(MovedVertex {
-        vert: tgt.v,
-        pos: tgt.pos,
-        params: tgt.params,
-    });
-    // Anything measured on `c` before measured other cells.
-    c.metrics = Default::default();
-    c.qualities = Default::default();
-    c
 }
 
 /// Remove `v` by collapsing it onto the neighbour that leaves the best worst η' (valid, on
