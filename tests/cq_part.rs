@@ -53,7 +53,8 @@ fn the_cadquery_part_at_gmsh_defaults_converges_on_the_cad() {
 /// Under `wall:0.1,0.5,0.5` (h_n 0.1 at every curved wall, within the curvature limit of the
 /// Ø3 holes) the default run stalls: splits of chords across a Ø3 hole are undone, their
 /// mid-points blocked by tets that the loop made behind them, every vertex on the hole's
-/// wall (measured: `L'_max` 17.4, 18 snap failures). With `--chords-first` those chords are
+/// wall (measured at 95cc2f2: `L'_max` 5.2, 4 snap failures; 22.6 and 23 before the snapping
+/// repair worked on the wall's own tets, 8079a6b). With `--chords-first` those chords are
 /// split and snapped before the first stage, while the tets behind them are Gmsh's, and the
 /// run converges with every boundary vertex on the CAD.
 #[test]
