@@ -87,14 +87,15 @@ pub struct Options {
     /// boundary edges longer than `L_up` that cut across an arc wider than about 25° of their
     /// curved entity are split and snapped, up to four levels, while the tets behind them are
     /// the input's. Default false: it helps where Gmsh cut a small hole into three chords and
-    /// a boundary-layer metric refines behind them first, and it hurts elsewhere. Measured
-    /// (one run each, `--hausd none`, without → with): `../shared/cases/cq-part` under
-    /// `wall:0.1,0.5,0.5` stalls at `L'_max` 17.4 with 18 snap failures → converges with none,
-    /// 1,050,945 tets, 99.99 % of η' > 0.1; the same part under `wall:0.05,1,0.5` converges →
-    /// stalls at 4.6 with 9 failures; `models/torus` (coarse mesh) under `wall:0.01,0.1,0.1`
-    /// converges → stalls at 13.9 with 12 failures; `models/cube_hole` under the benchmark's
-    /// wall metric and `models/sphere` under `wall:0.005,0.05,0.05`: no change (tets within
-    /// 1 %, both converge).
+    /// a boundary-layer metric refines behind them first, and it hurts elsewhere. Measured at
+    /// 95cc2f2 (one run each, `--hausd none`, without → with): `models/cq_part` under
+    /// `wall:0.1,0.5,0.5` stalls at `L'_max` 5.2 with 4 snap failures → converges with none,
+    /// 1,054,517 tets, 99.99 % of η' > 0.1 (also under `--hausd auto`); the same part under
+    /// `wall:0.05,1,0.5` converges → stalls at 2.46; `models/torus` (coarse mesh) under
+    /// `wall:0.01,0.1,0.1` converges either way (45,066 → 47,478 tets). Before the snapping
+    /// repair worked on the wall's own tets (f2a74bb) the torus stalled with it, and
+    /// `models/cube_hole` under the benchmark's wall metric and `models/sphere` under
+    /// `wall:0.005,0.05,0.05` did not change (tets within 1 %, both converge).
     pub chords_first: bool,
     /// Snapping limits.
     #[serde(skip)]

@@ -30,6 +30,39 @@ fn tri_normal(p: [DVec3; 3]) -> DVec3 {
     (p[1] - p[0]).cross(p[2] - p[0])
 }
 
+/// An edge inside one model face: its two boundary triangles, their apexes and the face.
+struct FaceEdge {
+    tris: [TriId; 2],
+    p: VertId,
+    q: VertId,
+    tag: i32,
+}
+
+/// Edge `ab` as an edge inside one model face, or why it is not: on a model edge, or not on
+/// exactly two boundary triangles of one face.
+fn face_edge(mesh: &Mesh, a: VertId, b: VertId) -> Result<FaceEdge, Veto> {
+    if mesh.has_edge_seg(a, b) {
+        return Err(Veto::Classification("the edge lies on a model edge"));
+    }
+    let tris = mesh.edge_tris(a, b);
+    let [t0, t1] = tris[..] else {
+        return Err(Veto::Classification("not an edge inside one model face"));
+    };
+    if mesh.tri_face(t0) != mesh.tri_face(t1) {
+        return Err(Veto::Classification("not an edge inside one model face"));
+    }
+    let apex = |t| mesh.tri(t).into_iter().find(|v| *v != a && *v != b);
+    let (Some(p), Some(q)) = (apex(t0), apex(t1)) else {
+        return Err(Veto::Topology("a degenerate boundary triangle"));
+    };
+    Ok(FaceEdge {
+        tris: [t0, t1],
+        p,
+        q,
+        tag: mesh.tri_face(t0),
+    })
+}
+
 /// The best swap of edge `ab` lying on a model face, or why there is none. Each side's
 /// half-ring (2 to 6 tets) is triangulated in every way and the best worst η' kept per side
 /// (the sides only share the two new boundary triangles). O(local) plus two closest-point
@@ -41,24 +74,7 @@ pub fn best_boundary_swap(
     a: VertId,
     b: VertId,
 ) -> Result<BoundarySwap, Veto> {
-    if mesh.has_edge_seg(a, b) {
-        return Err(Veto::Classification(
-            "an edge on a model edge is not swapped",
-        ));
-    }
-    let tris = mesh.edge_tris(a, b);
-    if tris.len() != 2 || mesh.tri_face(tris[0]) != mesh.tri_face(tris[1]) {
-        return Err(Veto::Classification("not an edge inside one model face"));
-    }
-    let tag = mesh.tri_face(tris[0]);
-    let apex = |t| {
-        *mesh
-            .tri(t)
-            .iter()
-            .find(|v| **v != a && **v != b)
-            .expect("a triangle on ab has a third vertex")
-    };
-    let (p, q) = (apex(tris[0]), apex(tris[1]));
+    let FaceEdge { tris, p, q, tag } = face_edge(mesh, a, b)?;
     if mesh.has_edge(p, q) {
         return Err(Veto::Topology("the new edge already exists"));
     }
@@ -100,7 +116,7 @@ pub fn best_boundary_swap(
         .fold(f64::INFINITY, f64::min);
     let mut cavity = Cavity {
         remove_tets: ring.tets.clone(),
-        remove_tris: tris.clone(),
+        remove_tris: tris.to_vec(),
         ..Default::default()
     };
     let mut worst_after = f64::INFINITY;
@@ -153,7 +169,7 @@ pub fn best_boundary_swap(
             }
         }
     }
-    cavity.add_tris = new_boundary_tris(mesh, model, [tris[0], tris[1]], [a, b, p, q], tag)?;
+    cavity.add_tris = new_boundary_tris(mesh, model, tris, [a, b, p, q], tag)?;
     Ok(BoundarySwap {
         cavity,
         worst_before,
@@ -219,20 +235,10 @@ pub fn remove_cap(
     a: VertId,
     b: VertId,
 ) -> Result<Cavity, Veto> {
-    if mesh.has_edge_seg(a, b) {
-        return Err(Veto::Classification("an edge on a model edge stays"));
-    }
-    let tris = mesh.edge_tris(a, b);
-    if tris.len() != 2 || mesh.tri_face(tris[0]) != mesh.tri_face(tris[1]) {
-        return Err(Veto::Classification("not an edge inside one model face"));
-    }
+    let FaceEdge { tris, p, q, tag } = face_edge(mesh, a, b)?;
     let tets = mesh.edge_tets(a, b);
     let [t] = tets[..] else {
         return Err(Veto::Topology("not a cap: the edge has more than one tet"));
-    };
-    let apex = |f: TriId| mesh.tri(f).into_iter().find(|v| *v != a && *v != b);
-    let (Some(p), Some(q)) = (apex(tris[0]), apex(tris[1])) else {
-        return Err(Veto::Topology("a degenerate boundary triangle"));
     };
     let tv = mesh.tet(t);
     if p == q || !tv.contains(&p) || !tv.contains(&q) {
@@ -243,11 +249,10 @@ pub fn remove_cap(
     if super::face_tri(mesh, [a, p, q]).is_some() || super::face_tri(mesh, [b, p, q]).is_some() {
         return Err(Veto::Topology("a third face of the cap is on the boundary"));
     }
-    let tag = mesh.tri_face(tris[0]);
     Ok(Cavity {
         remove_tets: vec![t],
-        remove_tris: tris.clone(),
-        add_tris: new_boundary_tris(mesh, model, [tris[0], tris[1]], [a, b, p, q], tag)?,
+        remove_tris: tris.to_vec(),
+        add_tris: new_boundary_tris(mesh, model, tris, [a, b, p, q], tag)?,
         ..Default::default()
     })
 }

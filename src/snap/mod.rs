@@ -9,8 +9,8 @@
 //! quality) and retry; then repair the tets in the way by mesh modification ([`repair`]:
 //! relocation, edge and face swap, collapse, split, then on the model's faces boundary swap,
 //! cap removal and collapse, last the same swaps and collapses made jointly with the move;
-//! each a judged cavity) until the move can be made; otherwise move part of the way (1/2, 1/4, 1/8) and retry next round, after
-//! neighbours have changed. A vertex still off the model after the last round is removed by
+//! each a judged cavity) until the move can be made; otherwise move part of the way (1/2,
+//! 1/4, 1/8) and retry next round, after neighbours have changed. A vertex still off the model after the last round is removed by
 //! a collapse onto a neighbour on its entity where that is valid; those left after that are
 //! reported as failures (an error path: the target is none).
 

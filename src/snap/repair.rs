@@ -36,7 +36,7 @@ use crate::cavity::{Cavity, MovedVertex, V};
 use crate::mesh::{Mesh, Params, TetId, VertId, TET_EDGES};
 use crate::metric::{MeshMetric, Metric};
 use crate::ops;
-use cadapt_geometry::GeometricModel;
+use cadapt_geometry::{GeometricModel, ModelDim};
 use glam::DVec3;
 use serde::Serialize;
 
@@ -572,20 +572,9 @@ pub fn repair_step(
         }
     }
     // 4. Collapse of an interior vertex in the way.
-    for &w in &others {
-        if mesh.vert_class(w).is_none_or(|e| e.dim != 3) {
-            continue;
-        }
-        let mut keeps = mesh.vert_neighbours(w);
-        keeps.sort();
-        for k in keeps {
-            if let Ok(c) = ops::collapse_edge(mesh, w, k) {
-                if try_cavity(mesh, field, c, tgt, &current, flat).is_some() {
-                    counts.collapses += 1;
-                    return Step::Improved;
-                }
-            }
-        }
+    if collapse_in_the_way(mesh, field, tgt, &others, &current, flat, |dim| dim == 3) {
+        counts.collapses += 1;
+        return Step::Improved;
     }
     // 5. Split of an interior edge, the new vertex placed where the deficit is lowest.
     let dir = tgt.pos - mesh.coord(tgt.v);
@@ -625,20 +614,11 @@ pub fn repair_step(
     }
     // 7. Collapse of a vertex on a model edge or face in the way, within its entity's
     //    closure (model vertices stay).
-    for &w in &others {
-        if !mesh.is_vert_alive(w) || mesh.vert_class(w).is_none_or(|e| e.dim == 0 || e.dim == 3) {
-            continue;
-        }
-        let mut keeps = mesh.vert_neighbours(w);
-        keeps.sort();
-        for k in keeps {
-            if let Ok(c) = ops::collapse_edge(mesh, w, k) {
-                if try_cavity(mesh, field, c, tgt, &current, flat).is_some() {
-                    counts.boundary_collapses += 1;
-                    return Step::Improved;
-                }
-            }
-        }
+    if collapse_in_the_way(mesh, field, tgt, &others, &current, flat, |dim| {
+        dim == 1 || dim == 2
+    }) {
+        counts.boundary_collapses += 1;
+        return Step::Improved;
     }
     // 8. Joint: a swap or collapse chosen with `v` already at its target, made together
     //    with the move.
@@ -647,6 +627,35 @@ pub fn repair_step(
         return Step::Snapped;
     }
     Step::Stuck
+}
+
+/// Steps 4 and 7 of [`repair_step`]: the first collapse of a vertex of `others` whose
+/// entity's dimension passes `dims` onto a neighbour (both in id order) that [`try_cavity`]
+/// keeps. Returns whether one was made.
+fn collapse_in_the_way(
+    mesh: &mut Mesh,
+    field: &mut MeshMetric,
+    tgt: &Target,
+    others: &[VertId],
+    current: &Deficit,
+    flat: f64,
+    dims: impl Fn(ModelDim) -> bool,
+) -> bool {
+    for &w in others {
+        if !mesh.is_vert_alive(w) || mesh.vert_class(w).is_none_or(|e| !dims(e.dim)) {
+            continue;
+        }
+        let mut keeps = mesh.vert_neighbours(w);
+        keeps.sort();
+        for k in keeps {
+            if let Ok(c) = ops::collapse_edge(mesh, w, k) {
+                if try_cavity(mesh, field, c, tgt, current, flat).is_some() {
+                    return true;
+                }
+            }
+        }
+    }
+    false
 }
 
 /// The modifications of step 8 of [`repair_step`], each computed with `tgt.v` placed at its
@@ -716,11 +725,10 @@ fn joint_modification(
             let (applied, undo) = c.apply_undoable(mesh, field);
             touched.extend(applied.verts);
             touched.retain(|u| mesh.is_vert_alive(*u));
-            let star_ok = mesh.is_vert_alive(tgt.v)
-                && mesh.vert_tets(tgt.v).iter().all(|t| {
-                    mesh.tet_volume(*t) > 0.0 && !blocks(field.tet_quality(mesh, *t), flat)
-                });
-            if star_ok && !overlaps_near(mesh, &touched) {
+            if mesh.is_vert_alive(tgt.v)
+                && deficit(mesh, field, tgt, &[], flat).is_zero()
+                && !overlaps_near(mesh, &touched)
+            {
                 return true;
             }
             undo.undo(mesh, field);
