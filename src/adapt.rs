@@ -86,16 +86,14 @@ pub struct Options {
     /// Coarse chords first ([`crate::refine::coarse_chords`]): before Fig. 6's first stage,
     /// boundary edges longer than `L_up` that cut across an arc wider than about 25° of their
     /// curved entity are split and snapped, up to four levels, while the tets behind them are
-    /// the input's. Default false: it helps where Gmsh cut a small hole into three chords and
-    /// a boundary-layer metric refines behind them first, and it hurts elsewhere. Measured at
-    /// 95cc2f2 (one run each, `--hausd none`, without → with): `models/cq_part` under
-    /// `wall:0.1,0.5,0.5` stalls at `L'_max` 5.2 with 4 snap failures → converges with none,
-    /// 1,054,517 tets, 99.99 % of η' > 0.1 (also under `--hausd auto`); the same part under
-    /// `wall:0.05,1,0.5` converges → stalls at 2.46; `models/torus` (coarse mesh) under
-    /// `wall:0.01,0.1,0.1` converges either way (45,066 → 47,478 tets). Before the snapping
-    /// repair worked on the wall's own tets (f2a74bb) the torus stalled with it, and
-    /// `models/cube_hole` under the benchmark's wall metric and `models/sphere` under
-    /// `wall:0.005,0.05,0.05` did not change (tets within 1 %, both converge).
+    /// the input's. Default false. It was the way through `models/cq_part` under
+    /// `wall:0.1,0.5,0.5` until the snapping repair stopped refusing every change near a fold
+    /// that was already there (measured at 95cc2f2, without → with: `L'_max` 5.2 with 4 snap
+    /// failures → converged). Since then, one run each, `--hausd none`, without → with: that
+    /// case converges either way (1,053,771 tets without); the same part under
+    /// `wall:0.05,1,0.5` converges (150,003 tets) → stops with 3 snap failures; `models/torus`
+    /// (coarse mesh) under `wall:0.01,0.1,0.1` converges without (45,066 tets, 47,478 with
+    /// at 95cc2f2).
     pub chords_first: bool,
     /// Snapping limits.
     #[serde(skip)]
@@ -420,6 +418,11 @@ pub struct Report {
     /// When the run did not converge, the edges still longer than `L_up`, longest first (at
     /// most [`MAX_STUCK_EDGES`]).
     pub stuck_edges: Vec<StuckEdge>,
+    /// What [`Mesh::check`] finds wrong with the output (overlapping tets, say), the first
+    /// [`MAX_STUCK_EDGES`]; empty for a valid mesh.
+    pub output_violations: Vec<String>,
+    /// How many violations [`Mesh::check`] finds in the output.
+    pub output_violation_count: usize,
 }
 
 /// Why adaptation could not run.
@@ -1225,6 +1228,16 @@ pub fn adapt_watched<R: ProgressReply>(
     // Output ids in space order (vertices along a Hilbert curve, tets by lowest vertex).
     let ids = d.mesh.reorder_for_locality();
     d.field.remap(&ids);
+    // The output is checked as the input was: every modification was judged locally, and
+    // a fold (a vertex inside a tet not its own, which positive tets allow at the boundary)
+    // is only seen globally.
+    let violations = d.mesh.check();
+    report.output_violation_count = violations.len();
+    report.output_violations = violations
+        .iter()
+        .take(MAX_STUCK_EDGES)
+        .map(|v| v.to_string())
+        .collect();
     let mesh_tets = d.mesh.n_tets();
     report.output = Some(mesh_stats(d.mesh, d.field.all(), opts.l_low, opts.l_up));
     report.times.total = start.elapsed().as_secs_f64();

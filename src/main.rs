@@ -1330,8 +1330,20 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
     }
     outputs.commit()?;
     say!("wrote {}", a.output.display());
+    if r.output_violation_count > 0 {
+        eprintln!(
+            "cadapt: error: the output mesh fails its check ({} violations), the first:",
+            r.output_violation_count
+        );
+        for v in &r.output_violations {
+            eprintln!("  {v}");
+        }
+    }
     Ok(
-        if (r.converged || opts.optimize_only) && r.snap_failures == 0 {
+        if (r.converged || opts.optimize_only)
+            && r.snap_failures == 0
+            && r.output_violation_count == 0
+        {
             ExitCode::SUCCESS
         } else {
             eprintln!("cadapt: warning: the adaptation did not fully succeed (see above)");

@@ -33,6 +33,7 @@ fn adapt_converged_and_checked(metric: &str, extra: &[&str]) -> serde_json::Valu
         serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
     assert_eq!(r["stop"], "converged", "{}", r["stop"]);
     assert_eq!(r["snap_failures"], 0);
+    assert_eq!(r["output_violation_count"], 0, "{}", r["output_violations"]);
     let c = common::cadapt(&["check", "--model", &model, "--mesh", out_s]);
     assert!(c.status.success(), "{}", common::text(&c));
     assert!(Path::new(out_s).exists());
@@ -45,24 +46,23 @@ fn the_cadquery_part_at_gmsh_defaults_converges_on_the_cad() {
     assert!(r["stuck_edges"].as_array().unwrap().is_empty());
     let l_max = r["l_max"].as_f64().unwrap();
     assert!(l_max <= 2f64.sqrt(), "{l_max}");
-    // Sized: most edges in the band (86.5 % measured).
+    // Sized: most edges in the band (88.5 % measured).
     let band = r["output"]["length"]["in_band"].as_f64().unwrap();
     assert!(band > 0.8, "{band}");
 }
 
 /// Under `wall:0.1,0.5,0.5` (h_n 0.1 at every curved wall, within the curvature limit of the
-/// Ø3 holes) the default run stalls: splits of chords across a Ø3 hole are undone, their
-/// mid-points blocked by tets that the loop made behind them, every vertex on the hole's
-/// wall (measured at 95cc2f2: `L'_max` 5.2, 4 snap failures; 22.6 and 23 before the snapping
-/// repair worked on the wall's own tets, 8079a6b). With `--chords-first` those chords are
-/// split and snapped before the first stage, while the tets behind them are Gmsh's, and the
-/// run converges with every boundary vertex on the CAD.
+/// Ø3 holes) the default run used to stall: splits of chords across a Ø3 hole were undone,
+/// their mid-points blocked by flat tets with every vertex on the hole's wall (measured at
+/// 95cc2f2: `L'_max` 5.2, 4 snap failures; 22.6 and 23 before the snapping repair worked on
+/// the wall's own tets, 8079a6b). The repair refused every change there, because the mesh
+/// near the unsnapped vertex already had a vertex inside a tet not its own; it now refuses
+/// only a change that adds to that, and the run converges with the defaults (1,053,771
+/// tets; `--chords-first` was needed before).
 #[test]
-fn chords_first_unsticks_the_cadquery_part_under_a_fine_wall_metric() {
-    let r = adapt_converged_and_checked("wall:0.1,0.5,0.5", &["--chords-first"]);
-    // Gmsh's 3 chords per Ø3 circle and the other coarse chords: 830 measured.
-    let chords = r["chord_splits"].as_u64().unwrap();
-    assert!(chords > 100, "{chords}");
+fn the_cadquery_part_converges_with_the_defaults_under_a_fine_wall_metric() {
+    let r = adapt_converged_and_checked("wall:0.1,0.5,0.5", &[]);
+    assert!(r["stuck_edges"].as_array().unwrap().is_empty());
     let band = r["output"]["length"]["in_band"].as_f64().unwrap();
     assert!(band > 0.9, "{band}");
 }

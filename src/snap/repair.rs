@@ -6,7 +6,12 @@
 //! its *blocking tets*; their number and how far below the threshold they fall is the
 //! [`Deficit`]. The repair lowers the deficit to zero by local modifications of the blocking
 //! tets, each a [`Cavity`] judged valid (no inverted or flat tet, classification kept) and
-//! kept only if it lowers the deficit (otherwise undone):
+//! kept only if it lowers the deficit and folds the mesh no further (otherwise undone). A
+//! change may not add to the vertices lying inside a tet not their own around it (positive
+//! tets alone do not exclude that at the boundary), but such a fold already there does not
+//! forbid it: near an unsnapped vertex on a curved wall there often is one, and refusing
+//! every change there stalled `models/cq_part` under `wall:0.1,0.5,0.5` with the
+//! defaults. The steps:
 //!
 //! 1. relocation of a vertex of a blocking tet (interior vertices freely, boundary ones on
 //!    their entity through the model's closest point, model vertices never), to the trial
@@ -206,44 +211,77 @@ fn all_valid(
         .all(|t| quality_with(mesh, field, *t, over) >= flat)
 }
 
-/// Whether, around the vertices `moved`, a vertex lies strictly inside a tet it is not a
-/// vertex of (tets overlapping without any of them inverted: a boundary vertex's star is
-/// open, so positive tets alone do not exclude it). O(2-ring).
-fn overlaps_near(mesh: &Mesh, moved: &[VertId]) -> bool {
+/// How many (tet, vertex) pairs around the vertices `near` have the vertex strictly inside a
+/// tet it is not a vertex of (tets overlapping without any of them inverted: a boundary
+/// vertex's star is open, so positive tets alone do not exclude it). The tets are those
+/// holding a vertex of `near` or one of their neighbours, the vertices those of their
+/// stars. O(2-ring).
+fn overlaps_near(mesh: &Mesh, near: &[VertId]) -> usize {
+    let mut ring: Vec<VertId> = near.to_vec();
+    for &w in near {
+        ring.extend(mesh.vert_neighbours(w));
+    }
+    ring.sort();
+    ring.dedup();
     let mut tets: Vec<TetId> = Vec::new();
-    for &w in moved {
-        for u in mesh.vert_neighbours(w).into_iter().chain([w]) {
-            tets.extend_from_slice(mesh.vert_tets(u));
-        }
+    for &u in &ring {
+        tets.extend_from_slice(mesh.vert_tets(u));
     }
     tets.sort();
     tets.dedup();
     let mut verts: Vec<VertId> = tets.iter().flat_map(|t| mesh.tet(*t)).collect();
     verts.sort();
     verts.dedup();
-    tets.iter().any(|t| {
-        let tv = mesh.tet(*t);
-        if !tv.iter().any(|x| moved.contains(x))
-            && !moved
-                .iter()
-                .any(|w| mesh.vert_neighbours(*w).iter().any(|u| tv.contains(u)))
-        {
-            return false;
-        }
-        let p = tv.map(|x| mesh.coord(x));
-        let vol = crate::mesh::signed_volume(p);
-        verts.iter().any(|x| {
-            if tv.contains(x) {
-                return false;
+    tets.iter()
+        .map(|t| {
+            let tv = mesh.tet(*t);
+            if !tv.iter().any(|x| ring.binary_search(x).is_ok()) {
+                return 0;
             }
-            let q = mesh.coord(*x);
-            (0..4).all(|k| {
-                let mut r = p;
-                r[k] = q;
-                crate::mesh::signed_volume(r) > 1e-9 * vol
-            })
+            let p = tv.map(|x| mesh.coord(x));
+            let vol = crate::mesh::signed_volume(p);
+            verts
+                .iter()
+                .filter(|x| {
+                    !tv.contains(x) && {
+                        let q = mesh.coord(**x);
+                        (0..4).all(|k| {
+                            let mut r = p;
+                            r[k] = q;
+                            crate::mesh::signed_volume(r) > 1e-9 * vol
+                        })
+                    }
+                })
+                .count()
         })
-    })
+        .sum()
+}
+
+/// The vertices whose neighbourhood [`overlaps_near`] looks at for a cavity: those it moves,
+/// and `v` (a cavity's new vertices are added after it is applied). The cavity's whole
+/// vertex set, tried first, made snapping about 5× slower on `models/cq_part`.
+fn cavity_verts(c: &Cavity, v: VertId) -> Vec<VertId> {
+    let mut out: Vec<VertId> = c.move_verts.iter().map(|m| m.vert).collect();
+    out.push(v);
+    out.sort();
+    out.dedup();
+    out
+}
+
+/// Whether the mesh, once a cavity around `near` (alive vertices only, new ones added) is
+/// applied, has more overlapping pairs there than `before` ([`overlaps_near`] before it):
+/// a modification may not fold the mesh further, but an overlap it found (such as one the
+/// unsnapped vertex's chord makes with a cap of the curved wall) does not forbid it.
+fn folds_more(mesh: &Mesh, near: &[VertId], new: &[VertId], before: usize) -> bool {
+    let mut at: Vec<VertId> = near
+        .iter()
+        .chain(new)
+        .copied()
+        .filter(|x| mesh.is_vert_alive(*x))
+        .collect();
+    at.sort();
+    at.dedup();
+    overlaps_near(mesh, &at) > before
 }
 
 /// Whether a cavity leaves no tet below `flat` and keeps the classification.
@@ -252,30 +290,43 @@ fn valid(c: &Cavity, mesh: &Mesh, field: &MeshMetric, flat: f64) -> bool {
     e.classification_ok && e.slit_ok && e.min_volume > 0.0 && e.worst_quality >= flat
 }
 
-/// Apply `c` if it is valid and lowers the deficit of `tgt` below `current`; otherwise leave
-/// the mesh as it was. Returns the new deficit when kept.
+/// Apply the cavity `build` makes if it is valid, lowers the deficit of `tgt` below `current`
+/// and folds the mesh no further ([`folds_more`]); otherwise leave the mesh as it was.
+/// Returns the new deficit when kept.
+///
+/// The overlaps before the change are counted only when there are some after it (rarely):
+/// then the change is undone, they are counted, and `build` makes it again on the mesh as it
+/// was (by vertex ids, which an undo keeps) and it is applied once more.
 fn try_cavity(
     mesh: &mut Mesh,
     field: &mut MeshMetric,
-    c: Cavity,
+    build: impl Fn(&Mesh, &MeshMetric) -> Option<Cavity>,
     tgt: &Target,
     current: &Deficit,
     flat: f64,
 ) -> Option<Deficit> {
-    if !valid(&c, mesh, field, flat) {
-        return None;
-    }
-    let mut touched: Vec<VertId> = c.move_verts.iter().map(|m| m.vert).collect();
-    touched.push(tgt.v);
-    let (applied, undo) = c.apply_undoable(mesh, field);
-    touched.extend(applied.verts);
-    touched.retain(|x| mesh.is_vert_alive(*x));
-    let d = deficit(mesh, field, tgt, &[], flat);
-    if mesh.is_vert_alive(tgt.v) && d.better_than(current) && !overlaps_near(mesh, &touched) {
-        Some(d)
-    } else {
-        undo.undo(mesh, field);
-        None
+    let mut before: Option<usize> = None;
+    loop {
+        let c = build(mesh, field).filter(|c| valid(c, mesh, field, flat))?;
+        let near = cavity_verts(&c, tgt.v);
+        let (applied, undo) = c.apply_undoable(mesh, field);
+        let d = deficit(mesh, field, tgt, &[], flat);
+        if !mesh.is_vert_alive(tgt.v) || !d.better_than(current) {
+            undo.undo(mesh, field);
+            return None;
+        }
+        match before {
+            None if !folds_more(mesh, &near, &applied.verts, 0) => return Some(d),
+            Some(b) if !folds_more(mesh, &near, &applied.verts, b) => return Some(d),
+            Some(_) => {
+                undo.undo(mesh, field);
+                return None;
+            }
+            None => {
+                undo.undo(mesh, field);
+                before = Some(overlaps_near(mesh, &near));
+            }
+        }
     }
 }
 
@@ -452,11 +503,17 @@ fn relocate_for(
     if !valid(&c, mesh, field, flat) {
         return None;
     }
-    let touched: Vec<VertId> = moves.iter().map(|m| m.vert).collect();
+    // As in try_cavity: the overlaps before are counted only when there are some after, and
+    // then the move (by vertex ids and positions) is made again.
+    let near = cavity_verts(&c, tgt.v);
     let (_, undo) = c.apply_undoable(mesh, field);
-    if overlaps_near(mesh, &touched) {
+    let after = overlaps_near(mesh, &near);
+    if after > 0 {
         undo.undo(mesh, field);
-        return None;
+        if after > overlaps_near(mesh, &near) {
+            return None;
+        }
+        move_many(mesh, &moves).apply(mesh, field);
     }
     counts.relocations += 1;
     Some(if joint { Step::Snapped } else { Step::Improved })
@@ -483,19 +540,17 @@ fn surface_kept(mesh: &Mesh, w: VertId, moved: &[(VertId, DVec3)]) -> bool {
     })
 }
 
-/// The 2 → 3 face swap ([`ops::face_swap_2_3`]) across the face of tet `t` opposite `v`:
-/// `t` and its neighbour across that face (apex `d`) become three tets around the new edge
-/// `v d`. None when the face is on the boundary or between regions, or `v d` is already an
-/// edge.
-fn face_swap_cavity(mesh: &Mesh, t: TetId, v: VertId) -> Option<Cavity> {
+/// The face of tet `t` opposite its vertex `v`, across which step 3's 2 → 3 face swap
+/// ([`ops::face_swap_2_3`]) makes `t` and its neighbour there (apex `d`) three tets around
+/// the new edge `v d`. None when `v` is not a vertex of `t`.
+fn face_opposite(mesh: &Mesh, t: TetId, v: VertId) -> Option<[VertId; 3]> {
     let tv = mesh.tet(t);
     let i = tv.iter().position(|x| *x == v)?;
-    let face = [0, 1, 2, 3]
-        .into_iter()
-        .filter(|k| *k != i)
-        .map(|k| tv[k])
-        .collect::<Vec<_>>();
-    ops::face_swap_2_3(mesh, [face[0], face[1], face[2]]).ok()
+    let mut face = [v; 3];
+    for (slot, k) in (0..4).filter(|k| *k != i).enumerate() {
+        face[slot] = tv[k];
+    }
+    Some(face)
 }
 
 /// One repair step on `tgt`'s blocking tets: the first of relocation, edge swap, face swap,
@@ -552,11 +607,11 @@ pub fn repair_step(
         if !mesh.is_vert_alive(e[0]) || !mesh.is_vert_alive(e[1]) || !interior_edge(mesh, e) {
             continue;
         }
-        if let Ok(s) = ops::best_edge_swap(mesh, field, e[0], e[1]) {
-            if try_cavity(mesh, field, s.cavity, tgt, &current, flat).is_some() {
-                counts.edge_swaps += 1;
-                return Step::Improved;
-            }
+        let build =
+            |m: &Mesh, f: &MeshMetric| ops::best_edge_swap(m, f, e[0], e[1]).ok().map(|s| s.cavity);
+        if try_cavity(mesh, field, build, tgt, &current, flat).is_some() {
+            counts.edge_swaps += 1;
+            return Step::Improved;
         }
     }
     // 3. Face swap 2 → 3.
@@ -564,11 +619,13 @@ pub fn repair_step(
         if !mesh.is_tet_alive(t) {
             continue;
         }
-        if let Some(c) = face_swap_cavity(mesh, t, tgt.v) {
-            if try_cavity(mesh, field, c, tgt, &current, flat).is_some() {
-                counts.face_swaps += 1;
-                return Step::Improved;
-            }
+        let Some(face) = face_opposite(mesh, t, tgt.v) else {
+            continue;
+        };
+        let build = |m: &Mesh, _: &MeshMetric| ops::face_swap_2_3(m, face).ok();
+        if try_cavity(mesh, field, build, tgt, &current, flat).is_some() {
+            counts.face_swaps += 1;
+            return Step::Improved;
         }
     }
     // 4. Collapse of an interior vertex in the way.
@@ -584,11 +641,15 @@ pub fn repair_step(
         }
         let mid = 0.5 * (mesh.coord(a) + mesh.coord(b));
         for k in [0.0, 0.5, 1.0, 2.0] {
-            let Some(mut c) = ops::split_edge(mesh, a, b, 0.5) else {
+            if !mesh.has_edge(a, b) {
                 break;
+            }
+            let build = |m: &Mesh, _: &MeshMetric| {
+                let mut c = ops::split_edge(m, a, b, 0.5)?;
+                c.new_verts[0].pos = mid + dir * k;
+                Some(c)
             };
-            c.new_verts[0].pos = mid + dir * k;
-            if try_cavity(mesh, field, c, tgt, &current, flat).is_some() {
+            if try_cavity(mesh, field, build, tgt, &current, flat).is_some() {
                 counts.splits += 1;
                 return Step::Improved;
             }
@@ -599,17 +660,19 @@ pub fn repair_step(
         if !mesh.is_vert_alive(a) || !mesh.is_vert_alive(b) || !mesh.has_edge_tri(a, b) {
             continue;
         }
-        if let Ok(s) = ops::best_boundary_swap(mesh, field, model, a, b) {
-            if try_cavity(mesh, field, s.cavity, tgt, &current, flat).is_some() {
-                counts.boundary_swaps += 1;
-                return Step::Improved;
-            }
+        let swap = |m: &Mesh, f: &MeshMetric| {
+            ops::best_boundary_swap(m, f, model, a, b)
+                .ok()
+                .map(|s| s.cavity)
+        };
+        if try_cavity(mesh, field, swap, tgt, &current, flat).is_some() {
+            counts.boundary_swaps += 1;
+            return Step::Improved;
         }
-        if let Ok(c) = ops::remove_cap(mesh, model, a, b) {
-            if try_cavity(mesh, field, c, tgt, &current, flat).is_some() {
-                counts.caps_removed += 1;
-                return Step::Improved;
-            }
+        let cap = |m: &Mesh, _: &MeshMetric| ops::remove_cap(m, model, a, b).ok();
+        if try_cavity(mesh, field, cap, tgt, &current, flat).is_some() {
+            counts.caps_removed += 1;
+            return Step::Improved;
         }
     }
     // 7. Collapse of a vertex on a model edge or face in the way, within its entity's
@@ -648,10 +711,9 @@ fn collapse_in_the_way(
         let mut keeps = mesh.vert_neighbours(w);
         keeps.sort();
         for k in keeps {
-            if let Ok(c) = ops::collapse_edge(mesh, w, k) {
-                if try_cavity(mesh, field, c, tgt, current, flat).is_some() {
-                    return true;
-                }
+            let build = |m: &Mesh, _: &MeshMetric| ops::collapse_edge(m, w, k).ok();
+            if try_cavity(mesh, field, build, tgt, current, flat).is_some() {
+                return true;
             }
         }
     }
@@ -706,12 +768,26 @@ fn joint_modification(
         keeps.sort();
         tries.extend(keeps.into_iter().map(|k| Try::Collapse(w, k)));
     }
-    for t in tries {
+    // The overlaps are counted over `v`'s 2-ring (which holds every candidate's cavity),
+    // by vertex ids; those before the move only when a candidate leaves some (rarely), and
+    // then that candidate is made again. Requiring none at all once `v` is on its target
+    // (measured on `models/cq_part` under `wall:0.1,0.5,0.5 --hausd auto`) left the loop
+    // at `L'_max` 30.4 after 750 s, where this rule converges in about 200 s.
+    let mut near: Vec<VertId> = vec![tgt.v];
+    for u in mesh.vert_neighbours(tgt.v) {
+        near.push(u);
+        near.extend(mesh.vert_neighbours(u));
+    }
+    near.sort();
+    near.dedup();
+    let mut before: Option<usize> = None;
+    let mut i = 0;
+    while let Some(t) = tries.get(i) {
         // Chosen with `v` at its target: moved there through a cavity (so that the stored
         // η' stay true), some of its tets perhaps inverted until the modification is made.
         let (_, undo_move) =
             Cavity::move_vertex(mesh, tgt.v, tgt.pos, tgt.params).apply_undoable(mesh, field);
-        let c = match t {
+        let c = match *t {
             Try::Swap(a, b) if mesh.has_edge_tri(a, b) => {
                 ops::best_boundary_swap(mesh, field, model, a, b).map(|s| s.cavity)
             }
@@ -721,19 +797,22 @@ fn joint_modification(
             Try::Collapse(w, k) => ops::collapse_edge(mesh, w, k),
         };
         if let Some(c) = c.ok().filter(|c| valid(c, mesh, field, flat)) {
-            let mut touched: Vec<VertId> = vec![tgt.v];
             let (applied, undo) = c.apply_undoable(mesh, field);
-            touched.extend(applied.verts);
-            touched.retain(|u| mesh.is_vert_alive(*u));
-            if mesh.is_vert_alive(tgt.v)
-                && deficit(mesh, field, tgt, &[], flat).is_zero()
-                && !overlaps_near(mesh, &touched)
-            {
-                return true;
+            if mesh.is_vert_alive(tgt.v) && deficit(mesh, field, tgt, &[], flat).is_zero() {
+                if !folds_more(mesh, &near, &applied.verts, before.unwrap_or(0)) {
+                    return true;
+                }
+                if before.is_none() {
+                    undo.undo(mesh, field);
+                    undo_move.undo(mesh, field);
+                    before = Some(overlaps_near(mesh, &near));
+                    continue;
+                }
             }
             undo.undo(mesh, field);
         }
         undo_move.undo(mesh, field);
+        i += 1;
     }
     false
 }
@@ -773,6 +852,32 @@ mod tests {
     use crate::mesh::fixtures::{self, vertex_at as find};
     use crate::metric::Isotropic;
     use cadapt_geometry::analytic::AxisBox;
+
+    /// Two positive tets that share no vertex, the second inside the first: every vertex of
+    /// the second is counted inside the first, in both tets' neighbourhood only; moved apart,
+    /// nothing is; and [`folds_more`] compares against the count given.
+    #[test]
+    fn overlaps_are_counted_where_positive_tets_fold_over_each_other() {
+        let mut m = Mesh::new();
+        let corner = [DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::Z];
+        let add = |m: &mut Mesh, at: DVec3, s: f64| {
+            let v = corner.map(|p| m.add_vertex(at + p * s, None, crate::mesh::NO_PARAMS));
+            m.add_tet(v, 1);
+            v
+        };
+        let a = add(&mut m, DVec3::ZERO, 1.0);
+        let b = add(&mut m, DVec3::splat(0.1), 0.5);
+        assert!(m.tets().all(|t| m.tet_volume(t) > 0.0));
+        let all: Vec<VertId> = a.iter().chain(&b).copied().collect();
+        assert_eq!(overlaps_near(&m, &all), 4, "b's four vertices inside a");
+        assert_eq!(overlaps_near(&m, &a), 0, "b is not in a's neighbourhood");
+        assert!(folds_more(&m, &all, &[], 3) && !folds_more(&m, &all, &[], 4));
+        for v in b {
+            m.set_coord(v, m.coord(v) + DVec3::splat(5.0));
+        }
+        assert_eq!(overlaps_near(&m, &all), 0);
+        assert!(!folds_more(&m, &all, &[], 0));
+    }
 
     /// The Kuhn grid of the unit box (spacing 0.5) with the centre `v` of face x = 0 moved
     /// into the box and sideways, to (0.1, 0.7, 0.2): its target, the foot (0, 0.7, 0.2), is
@@ -856,7 +961,8 @@ mod tests {
         for t in m0.vert_tets(c).to_vec() {
             let mut m = m0.clone();
             let mut field = MeshMetric::new(&src, &m).unwrap();
-            let Some(cav) = face_swap_cavity(&m, t, c) else {
+            let Some(cav) = face_opposite(&m, t, c).and_then(|f| ops::face_swap_2_3(&m, f).ok())
+            else {
                 continue;
             };
             if !valid(&cav, &m, &field, 1e-10) {
