@@ -429,8 +429,6 @@ impl Mesh {
                 if span > MAX_CELLS_PER_TET {
                     return None;
                 }
-                let six = |a: DVec3, b: DVec3, c: DVec3, d: DVec3| (b - a).cross(c - a).dot(d - a);
-                let eps = 1e-9 * 6.0 * vol;
                 for z in a[2]..=b[2] {
                     for y in a[1]..=b[1] {
                         let row = key([a[0], y, z])..=key([b[0], y, z]);
@@ -449,12 +447,7 @@ impl Mesh {
                             {
                                 continue;
                             }
-                            let x = self.coord(v);
-                            if six(x, p[1], p[2], p[3]) > eps
-                                && six(p[0], x, p[2], p[3]) > eps
-                                && six(p[0], p[1], x, p[3]) > eps
-                                && six(p[0], p[1], p[2], x) > eps
-                            {
+                            if super::strictly_inside(p, vol, self.coord(v)) {
                                 return Some((v, t));
                             }
                         }

@@ -847,6 +847,18 @@ pub fn signed_volume(p: [DVec3; 4]) -> f64 {
     (p[1] - p[0]).cross(p[2] - p[0]).dot(p[3] - p[0]) / 6.0
 }
 
+/// Whether `x` lies strictly inside the tet `p` of signed volume `vol` (its
+/// [`signed_volume`], positive; physical space, model units): each of the four tets with `x`
+/// in place of one vertex has more than a relative 1e-9 of `vol`. The test of an overlap
+/// (a vertex inside a tet it does not belong to, which positive tets allow at the boundary).
+pub fn strictly_inside(p: [DVec3; 4], vol: f64, x: DVec3) -> bool {
+    (0..4).all(|k| {
+        let mut r = p;
+        r[k] = x;
+        signed_volume(r) > 1e-9 * vol
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

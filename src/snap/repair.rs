@@ -212,10 +212,10 @@ fn all_valid(
 }
 
 /// How many (tet, vertex) pairs around the vertices `near` have the vertex strictly inside a
-/// tet it is not a vertex of (tets overlapping without any of them inverted: a boundary
-/// vertex's star is open, so positive tets alone do not exclude it). The tets are those
-/// holding a vertex of `near` or one of their neighbours, the vertices those of their
-/// stars. O(2-ring).
+/// tet it is not a vertex of ([`crate::mesh::strictly_inside`]: tets overlapping without any
+/// of them inverted; a boundary vertex's star is open, so positive tets alone do not exclude
+/// it). The tets are those holding a vertex of `near` or one of their neighbours, the
+/// vertices those of these tets. O(2-ring).
 fn overlaps_near(mesh: &Mesh, near: &[VertId]) -> usize {
     let mut ring: Vec<VertId> = near.to_vec();
     for &w in near {
@@ -235,22 +235,12 @@ fn overlaps_near(mesh: &Mesh, near: &[VertId]) -> usize {
     tets.iter()
         .map(|t| {
             let tv = mesh.tet(*t);
-            if !tv.iter().any(|x| ring.binary_search(x).is_ok()) {
-                return 0;
-            }
             let p = tv.map(|x| mesh.coord(x));
             let vol = crate::mesh::signed_volume(p);
             verts
                 .iter()
                 .filter(|x| {
-                    !tv.contains(x) && {
-                        let q = mesh.coord(**x);
-                        (0..4).all(|k| {
-                            let mut r = p;
-                            r[k] = q;
-                            crate::mesh::signed_volume(r) > 1e-9 * vol
-                        })
-                    }
+                    !tv.contains(x) && crate::mesh::strictly_inside(p, vol, mesh.coord(**x))
                 })
                 .count()
         })
@@ -315,18 +305,14 @@ fn try_cavity(
             undo.undo(mesh, field);
             return None;
         }
-        match before {
-            None if !folds_more(mesh, &near, &applied.verts, 0) => return Some(d),
-            Some(b) if !folds_more(mesh, &near, &applied.verts, b) => return Some(d),
-            Some(_) => {
-                undo.undo(mesh, field);
-                return None;
-            }
-            None => {
-                undo.undo(mesh, field);
-                before = Some(overlaps_near(mesh, &near));
-            }
+        if !folds_more(mesh, &near, &applied.verts, before.unwrap_or(0)) {
+            return Some(d);
         }
+        undo.undo(mesh, field);
+        if before.is_some() {
+            return None;
+        }
+        before = Some(overlaps_near(mesh, &near));
     }
 }
 
