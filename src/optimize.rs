@@ -17,11 +17,14 @@
 //! **Rounds, in parallel.** Both are worked in rounds, as coarsening is: a round takes, in
 //! list order, candidates whose closed neighbourhoods (a vertex and its neighbours; a tet's
 //! four vertices and theirs) are disjoint from those taken before it, judges them on the
-//! rayon pool over the unchanged mesh, and applies them in list order, each only if no tet
-//! of its region has changed since the round began ([`Mesh::star_stamp`]); a stale one waits
-//! for the next round. The result does not depend on the number of threads.
+//! rayon pool over the unchanged mesh, and applies them in list order, each only if what it
+//! read still holds; a stale one waits for the next round. A smoothing reads only its
+//! vertex's star, so it holds while no tet around the vertex has changed since the round
+//! began ([`Mesh::star_stamp`]); a found swap, while its new edges exist nowhere else (its
+//! ring is its own); a refused swap, while no tet around its ring's vertices has changed.
+//! The result does not depend on the number of threads.
 
-use crate::cavity::{Cavity, QualityRule, Rules, VetoCounts};
+use crate::cavity::{Cavity, QualityRule, Rules, VetoCounts, V};
 use crate::mesh::{Mesh, TetId, VertId, TET_EDGES};
 use crate::metric::MeshMetric;
 use crate::ops::{best_boundary_swap, best_edge_swap, smooth_vertex};
@@ -287,6 +290,22 @@ fn unchanged(mesh: &Mesh, region: &[VertId], began: u64) -> bool {
     region.iter().all(|u| mesh.star_stamp(*u) <= began)
 }
 
+/// Whether every edge of `c`'s new tets between existing vertices is either one of its
+/// removed tets' or not in the mesh: applying `c` makes no edge that exists elsewhere.
+fn new_edges_free(mesh: &Mesh, c: &Cavity) -> bool {
+    c.add_tets.iter().all(|(tv, _)| {
+        TET_EDGES.iter().all(|[i, j]| match (tv[*i], tv[*j]) {
+            (V::Old(p), V::Old(q)) => {
+                c.remove_tets.iter().any(|t| {
+                    let x = mesh.tet(*t);
+                    x.contains(&p) && x.contains(&q)
+                }) || !mesh.has_edge(p, q)
+            }
+            _ => true,
+        })
+    })
+}
+
 /// Take, from the front of `queue`, candidates that `claim` accepts (at most [`ROUND_TAKE`]
 /// among [`ROUND_SCAN`]); the others are returned ahead of the rest of the queue. `claim`
 /// answers None for a dead candidate (dropped), `Some(None)` for one in conflict with those
@@ -347,7 +366,8 @@ struct RoundApplied<H> {
 }
 
 /// Apply a round's judgements `found` (one per `taken` candidate) in list order: a
-/// candidate whose region changed since the round began is stale; else its cavity is
+/// candidate for which `holds` (given the mesh as it is now, the candidate's region, its
+/// judgement and the clock when the round began) says no is stale; else its cavity is
 /// applied, or its veto counted in `vetoes` and `refuse` remembers it.
 fn apply_round<H>(
     mesh: &mut Mesh,
@@ -356,6 +376,7 @@ fn apply_round<H>(
     found: Vec<Result<Cavity, crate::cavity::Veto>>,
     vetoes: &mut VetoCounts,
     mut refuse: impl FnMut(&Mesh, H),
+    holds: impl Fn(&Mesh, &[VertId], &Result<Cavity, crate::cavity::Veto>, u64) -> bool,
 ) -> RoundApplied<H> {
     let began = mesh.clock();
     let mut done = RoundApplied {
@@ -364,7 +385,7 @@ fn apply_round<H>(
         applied: 0,
     };
     for ((h, region), r) in taken.into_iter().zip(found) {
-        if !unchanged(mesh, &region, began) {
+        if !holds(mesh, &region, &r, began) {
             done.stale.push(h);
             continue;
         }
@@ -406,7 +427,15 @@ fn smooth_pass(
         round += 1;
         taken_in.resize(mesh.vert_capacity(), 0);
         // Vertices never neighbours of one another: a move changes only the tets around its
-        // vertex, which no other taken vertex's smoothing reads.
+        // vertex, which no other taken vertex's smoothing reads. A smoothing reads only its
+        // vertex's star, and any change to that star makes a tet holding the vertex, so the
+        // vertex's own stamp is all that is checked at application: a move of a vertex two
+        // edges away renews its neighbours' stars but not this one. (Checking the whole
+        // closed neighbourhood, as until 65e5404, dropped as stale 87,959 smoothing
+        // judgements of an `iso:0.025` run on the cube, each of which still held.) On a
+        // mesh with slit faces, whose rule reads triangles beyond the star, the
+        // neighbourhood is checked.
+        let slit = !mesh.slit_faces().is_empty();
         let (taken, next) = take_round(mesh, queue, |m, h| {
             let v = m.resolve_vert(h)?;
             if taken_in[v.idx()] == round {
@@ -416,6 +445,9 @@ fn smooth_pass(
             region.push(v);
             for u in &region {
                 taken_in[u.idx()] = round;
+            }
+            if !slit {
+                region = vec![v];
             }
             Some(Some(region))
         });
@@ -427,9 +459,15 @@ fn smooth_pass(
                     .and_then(|c| c.assess(m, f, rules).map(|_| c))
             })
         };
-        let done = apply_round(mesh, field, taken, found, &mut stats.vetoes, |m, h| {
-            memory.refuse_vert(m, h.id)
-        });
+        let done = apply_round(
+            mesh,
+            field,
+            taken,
+            found,
+            &mut stats.vetoes,
+            |m, h| memory.refuse_vert(m, h.id),
+            |m, region, _, began| unchanged(m, region, began),
+        );
         stats.smooth_judged += done.judged;
         stats.smoothed += done.applied;
         stats.stale += done.stale.len();
@@ -513,9 +551,24 @@ fn swap_pass(
                 swap_of(m, f, model, rules, h.map(|x| x.id))
             })
         };
-        let done = apply_round(mesh, field, taken, found, &mut stats.vetoes, |m, h| {
-            memory.refuse_edge(m, h.map(|x| x.id))
-        });
+        // A found swap changes only its ring, which no earlier swap of the round touched;
+        // beyond the ring it reads only whether its new edges exist elsewhere, which an
+        // earlier swap may have changed: checked as such. A refusal may have come from an
+        // edge an earlier swap removed, so it holds only if nothing around it changed. (The
+        // ring's stamps alone made stale 47,760 of 257,775 swap judgements of an
+        // `iso:0.025` run on the cube; with this test, 27,283.)
+        let done = apply_round(
+            mesh,
+            field,
+            taken,
+            found,
+            &mut stats.vetoes,
+            |m, h| memory.refuse_edge(m, h.map(|x| x.id)),
+            |m, region, r, began| match r {
+                Ok(c) if !one => new_edges_free(m, c),
+                _ => unchanged(m, region, began),
+            },
+        );
         stats.swap_judged += done.judged;
         stats.swaps += done.applied;
         stats.stale += done.stale.len();
