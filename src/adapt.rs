@@ -11,7 +11,9 @@ use crate::metric::MeshMetric;
 use crate::ops::edge_entity;
 use crate::optimize::{optimize, OptimizeRules, OptimizeStats};
 use crate::progress::{Phase, Status};
-use crate::refine::{coarse_chords, measure_edges, refine_edges, select_longer, RefinePass};
+use crate::refine::{
+    coarse_chords, measure_edges, new_short_edges, refine_edges, select_longer, RefinePass,
+};
 use crate::shape::{correct_shapes, Scope, ShapeRules, ShapeStats};
 use crate::snap::{snap_vertices, SnapOptions, SnapStats};
 use crate::stats::{mesh_stats, MeshStats};
@@ -1009,9 +1011,12 @@ impl<'s> Driver<'_, '_, 's> {
         }
         // Line 13: the short edges this iteration created, with no shape drop and no edge
         // longer than L_up.
-        let measured = self.measure();
-        let new_short = select_shorter(&measured.edges, o.l_low, |v| {
-            self.mesh.vert_birth(v) > clock
+        let new_short = self.timed(Stage::Mark, |d| {
+            let mut e = new_short_edges(d.mesh, d.field, clock, o.l_low);
+            if !d.mesh.required().is_empty() {
+                e.retain(|e| !d.mesh.edge_touches_required(e[0], e[1]));
+            }
+            e
         });
         let c = self.coarsen(&new_short, &coarsening);
         self.report.loop_coarsening.merge(&c);

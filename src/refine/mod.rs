@@ -15,7 +15,7 @@ mod templates;
 mod tets;
 
 pub use chords::{coarse_chords, sag_move};
-pub use marking::{mark_edges, measure_edges, select_longer};
+pub use marking::{mark_edges, measure_edges, new_short_edges, select_longer};
 
 use crate::mesh::{Mesh, VertId};
 use crate::metric::MeshMetric;
