@@ -98,6 +98,10 @@ pub struct ShapeStats {
     pub judged: usize,
     /// Candidate modifications assessed (single operations and compounds).
     pub candidates: usize,
+    /// Compounds not tried because their first split had already failed for the same tet
+    /// (a failed split changes nothing, so they would fail the same way; counted in
+    /// `candidates` and their veto in `vetoes`).
+    pub compounds_remembered: usize,
     /// Relocation searches run (level 3; the split + relocate compounds' second step is
     /// counted with the compounds).
     pub relocations_searched: usize,
@@ -130,6 +134,7 @@ impl ShapeStats {
         self.left += other.left;
         self.judged += other.judged;
         self.candidates += other.candidates;
+        self.compounds_remembered += other.compounds_remembered;
         self.relocations_searched += other.relocations_searched;
         self.relocations_remembered += other.relocations_remembered;
         self.rounds += other.rounds;
@@ -188,7 +193,7 @@ enum Kind {
 }
 
 /// A split step of a compound: an edge at parameter `s`, or a face at barycentric weights.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 enum Split {
     Edge([VertId; 2], f64),
     Face([VertId; 3], [f64; 3]),
@@ -619,9 +624,28 @@ impl<'s> Corrector<'_, '_, 's> {
     fn best_compound(&mut self, cands: Vec<(Split, Then)>) -> Option<(f64, Candidate)> {
         let mut best: Option<(f64, Candidate)> = None;
         self.stats.candidates += cands.len();
+        // First splits that failed, with why: a failed split changed nothing, so every
+        // other compound starting with it fails the same way without being tried.
+        let mut failed_splits: Vec<(Split, Veto)> = Vec::new();
         for (s, t) in cands {
+            if let Some((_, v)) = failed_splits.iter().find(|(f, _)| *f == s) {
+                let v = *v;
+                // Debug builds (the tests) try it anyway and check the claim.
+                if cfg!(debug_assertions) {
+                    let mut log = Steps::new(self.mesh.clock());
+                    let r = self.run_compound(s, t, &mut log);
+                    assert!(log.undo.is_empty(), "a remembered failed split applied");
+                    assert_eq!(r, Err(v), "a remembered failed split");
+                }
+                self.stats.vetoes.add(v);
+                self.stats.compounds_remembered += 1;
+                continue;
+            }
             let mut log = Steps::new(self.mesh.clock());
             let r = self.run_compound(s, t, &mut log);
+            if let (Err(v), true) = (&r, log.undo.is_empty()) {
+                failed_splits.push((s, *v));
+            }
             let after = self.worst_created(&log);
             let before = log.before;
             self.undo_all(log);
