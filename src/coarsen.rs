@@ -48,6 +48,7 @@ use crate::ops::{
 use cadapt_geometry::GeometricModel;
 use rayon::prelude::*;
 use serde::Serialize;
+use std::collections::VecDeque;
 
 /// Limits of one coarsening run, in metric space.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -559,7 +560,9 @@ impl Coarsener<'_, '_, '_> {
             self.list.retain(|h| {
                 self.mesh.resolve_vert(*h).is_some() && self.tags[h.id.idx()] & IN_LIST != 0
             });
-            let mut queue: Vec<VertHandle> = self
+            // A deque: a round takes from the front and puts back only what it looked at,
+            // so it costs O(ROUND_SCAN), not O(queue).
+            let mut queue: VecDeque<VertHandle> = self
                 .list
                 .iter()
                 .copied()
@@ -572,10 +575,10 @@ impl Coarsener<'_, '_, '_> {
             while !queue.is_empty() {
                 round += 1;
                 taken_in.resize(self.mesh.vert_capacity(), 0);
-                let rest = queue.split_off(queue.len().min(ROUND_SCAN));
+                let scan = queue.len().min(ROUND_SCAN);
                 let mut next = Vec::new();
                 let mut taken: Vec<(VertHandle, Vec<VertId>)> = Vec::new();
-                for h in queue.drain(..) {
+                for h in queue.drain(..scan) {
                     if !self.waiting(&h) {
                         continue;
                     }
@@ -652,8 +655,9 @@ impl Coarsener<'_, '_, '_> {
                 }
                 self.stats.stale += stale.len();
                 stale.append(&mut next);
-                stale.extend(rest);
-                queue = stale;
+                for h in stale.into_iter().rev() {
+                    queue.push_front(h);
+                }
                 if let Some(st) = self.status {
                     st.set_tets(self.mesh.n_tets());
                     st.set_work(self.list.len().saturating_sub(queue.len()), self.list.len());

@@ -32,6 +32,7 @@ use crate::stats::{quality_histogram, Histogram};
 use cadapt_geometry::GeometricModel;
 use rayon::prelude::*;
 use serde::Serialize;
+use std::collections::VecDeque;
 
 /// Limits of an optimization run, in metric space.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -307,32 +308,39 @@ fn new_edges_free(mesh: &Mesh, c: &Cavity) -> bool {
 }
 
 /// Take, from the front of `queue`, candidates that `claim` accepts (at most [`ROUND_TAKE`]
-/// among [`ROUND_SCAN`]); the others are returned ahead of the rest of the queue. `claim`
-/// answers None for a dead candidate (dropped), `Some(None)` for one in conflict with those
-/// taken (it waits), and `Some(Some(region))` for one it takes: the vertices whose stars its
-/// judgement reads, checked at application.
+/// among [`ROUND_SCAN`]); the others go back to the front of the queue, in their order.
+/// `claim` answers None for a dead candidate (dropped), `Some(None)` for one in conflict
+/// with those taken (it waits), and `Some(Some(region))` for one it takes: the vertices
+/// whose stars its judgement reads, checked at application. O(scanned): the queue is a
+/// deque, so a round never moves the candidates it does not look at.
 fn take_round<H: Copy>(
     mesh: &Mesh,
-    queue: Vec<H>,
+    queue: &mut VecDeque<H>,
     mut claim: impl FnMut(&Mesh, H) -> Option<Option<Vec<VertId>>>,
-) -> (Vec<(H, Vec<VertId>)>, Vec<H>) {
-    let mut queue = queue;
-    let rest = queue.split_off(queue.len().min(ROUND_SCAN));
+) -> Vec<(H, Vec<VertId>)> {
+    let scan = queue.len().min(ROUND_SCAN);
     let mut taken = Vec::new();
-    let mut next = Vec::new();
-    for h in queue {
+    let mut waiting = Vec::new();
+    for h in queue.drain(..scan) {
         if taken.len() == ROUND_TAKE {
-            next.push(h);
+            waiting.push(h);
             continue;
         }
         match claim(mesh, h) {
             None => {}
-            Some(None) => next.push(h),
+            Some(None) => waiting.push(h),
             Some(Some(region)) => taken.push((h, region)),
         }
     }
-    next.extend(rest);
-    (taken, next)
+    push_front(queue, waiting);
+    taken
+}
+
+/// Put `items` back at the front of `queue`, in their order.
+fn push_front<H>(queue: &mut VecDeque<H>, items: Vec<H>) {
+    for h in items.into_iter().rev() {
+        queue.push_front(h);
+    }
 }
 
 /// Judge `taken` with `judge`, in parallel when there are enough; the result does not depend
@@ -422,7 +430,7 @@ fn smooth_pass(
     });
     let mut taken_in = vec![0u32; mesh.vert_capacity()];
     let mut round = 0u32;
-    let mut queue = verts;
+    let mut queue = VecDeque::from(verts);
     while !queue.is_empty() {
         round += 1;
         taken_in.resize(mesh.vert_capacity(), 0);
@@ -436,7 +444,7 @@ fn smooth_pass(
         // mesh with slit faces, whose rule reads triangles beyond the star, the
         // neighbourhood is checked.
         let slit = !mesh.slit_faces().is_empty();
-        let (taken, next) = take_round(mesh, queue, |m, h| {
+        let taken = take_round(mesh, &mut queue, |m, h| {
             let v = m.resolve_vert(h)?;
             if taken_in[v.idx()] == round {
                 return Some(None);
@@ -451,7 +459,6 @@ fn smooth_pass(
             }
             Some(Some(region))
         });
-        queue = next;
         let found = {
             let (m, f) = (&*mesh, &*field);
             judge_all(&taken, stats, |h| {
@@ -471,7 +478,7 @@ fn smooth_pass(
         stats.smooth_judged += done.judged;
         stats.smoothed += done.applied;
         stats.stale += done.stale.len();
-        queue = done.stale.into_iter().chain(queue).collect();
+        push_front(&mut queue, done.stale);
     }
 }
 
@@ -515,7 +522,7 @@ fn swap_pass(
     });
     let mut taken_in = vec![0u32; mesh.tet_capacity()];
     let mut round = 0u32;
-    let mut queue = edges;
+    let mut queue = VecDeque::from(edges);
     // On a mesh with slit faces a round takes one edge (shape correction's reason: the slit
     // rule reads triangles beyond the stars).
     let one = !mesh.slit_faces().is_empty();
@@ -524,7 +531,7 @@ fn swap_pass(
         taken_in.resize(mesh.tet_capacity(), 0);
         // Edges with no tet around both: a swap changes only the tets around its edge; what
         // it reads beyond them (the edges of its ring's vertices) is checked at application.
-        let (mut taken, mut next) = take_round(mesh, queue, |m, h| {
+        let mut taken = take_round(mesh, &mut queue, |m, h| {
             let [a, b] = [m.resolve_vert(h[0])?, m.resolve_vert(h[1])?];
             let ring = m.edge_tets(a, b);
             if ring.is_empty() {
@@ -542,9 +549,9 @@ fn swap_pass(
             Some(Some(region))
         });
         if one && taken.len() > 1 {
-            next = taken.drain(1..).map(|(h, _)| h).chain(next).collect();
+            let later: Vec<_> = taken.drain(1..).map(|(h, _)| h).collect();
+            push_front(&mut queue, later);
         }
-        queue = next;
         let found = {
             let (m, f) = (&*mesh, &*field);
             judge_all(&taken, stats, |h| {
@@ -572,7 +579,7 @@ fn swap_pass(
         stats.swap_judged += done.judged;
         stats.swaps += done.applied;
         stats.stale += done.stale.len();
-        queue = done.stale.into_iter().chain(queue).collect();
+        push_front(&mut queue, done.stale);
     }
 }
 

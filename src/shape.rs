@@ -47,7 +47,7 @@ use cadapt_geometry::GeometricModel;
 use glam::DVec3;
 use rayon::prelude::*;
 use serde::Serialize;
-use std::collections::HashMap;
+use std::collections::{HashMap, VecDeque};
 
 /// Limits of one shape-correction run, in metric space.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -848,7 +848,9 @@ pub fn correct_shapes(
         .map(|h| (c.field.tet_quality(c.mesh, h.id), h))
         .collect();
     poor.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-    let mut list: Vec<TetHandle> = poor.into_iter().map(|(_, h)| h).collect();
+    // A deque: a round takes from the front and puts back only what it looked at, so it
+    // costs O(ROUND_SCAN), not O(list).
+    let mut list: VecDeque<TetHandle> = poor.into_iter().map(|(_, h)| h).collect();
     c.stats.listed = list.len();
     let budget = list.len() * MAX_OPS_PER_LISTED;
     // Rounds: the listed tets whose stars touch no star of a tet taken before them in this
@@ -857,7 +859,7 @@ pub fn correct_shapes(
     // next round, ahead of the tets the round creates. An operation for a tet changes only
     // tets of its stars, and its read-only part reads only those, so what was found for each
     // taken tet still holds when its turn comes.
-    let mut ever = list.clone();
+    let mut ever: Vec<TetHandle> = list.iter().copied().collect();
     // Per vertex, the last round in which it was a vertex of a taken tet's star: two tets'
     // stars share a tet exactly when a vertex of one is in the other's stars.
     let mut taken_in: Vec<u32> = Vec::new();
@@ -873,12 +875,12 @@ pub fn correct_shapes(
     while !list.is_empty() && c.stats.applied() < budget {
         round += 1;
         taken_in.resize(c.mesh.vert_capacity(), 0);
-        let mut next = Vec::new();
+        let mut waiting = Vec::new();
         let mut taken = Vec::new();
-        let mut rest = list.split_off(list.len().min(ROUND_SCAN));
-        for h in list.drain(..) {
+        let scan = list.len().min(ROUND_SCAN);
+        for h in list.drain(..scan) {
             if taken.len() == take {
-                next.push(h);
+                waiting.push(h);
                 continue;
             }
             let Some(t) = c.mesh.resolve_tet(h) else {
@@ -889,7 +891,7 @@ pub fn correct_shapes(
                 continue;
             }
             if tv.iter().any(|v| taken_in[v.idx()] == round) {
-                next.push(h);
+                waiting.push(h);
                 continue;
             }
             for s in tv.iter().flat_map(|v| c.mesh.vert_tets(*v).iter()) {
@@ -899,7 +901,11 @@ pub fn correct_shapes(
             }
             taken.push(tv);
         }
-        next.append(&mut rest);
+        // The waiting ones go back to the front, ahead of the rest and of what the round
+        // creates (appended at the back).
+        for h in waiting.into_iter().rev() {
+            list.push_front(h);
+        }
         c.stats.rounds += 1;
         c.stats.parallel_rounds += usize::from(taken.len() >= MIN_PARALLEL);
         let found = c.read_only_parts(&taken);
@@ -921,12 +927,11 @@ pub fn correct_shapes(
                 }
                 if c.listable(nt) {
                     let h = c.mesh.tet_handle(nt);
-                    next.push(h);
+                    list.push_back(h);
                     ever.push(h);
                 }
             }
         }
-        list = next;
         if let Some(st) = status {
             st.set_tets(c.mesh.n_tets());
             st.set_work(ever.len().saturating_sub(list.len()), ever.len());
