@@ -655,6 +655,62 @@ impl Cavity {
 
     /// The metrics of the new vertices, then the moved ones, from the field's source (once
     /// per cavity, see [`Cavity::metrics`]).
+    /// Fill the caches [`Cavity::apply`] reads, the new and moved vertices' metrics and every
+    /// new tet's η' (metric space), on the rayon pool: for a cavity of many cells, such as a
+    /// refinement pass's (one cavity for every split tet), whose apply would otherwise measure
+    /// them one by one. The values are those an evaluation finds (the same functions), so the
+    /// mesh an apply leaves does not change. Cost: O(cells), parallel.
+    pub fn measure_in_parallel(&self, mesh: &Mesh, field: &MeshMetric) {
+        use rayon::prelude::*;
+        let metrics = self.metrics.0.get_or_init(|| {
+            let mut m: Vec<Metric> = self
+                .new_verts
+                .par_iter()
+                .map(|n| field.for_new_vertex(n.pos, &n.parents))
+                .collect();
+            m.extend(
+                self.move_verts
+                    .iter()
+                    .map(|mv| field.for_new_vertex(mv.pos, &[(mv.vert, 1.0)])),
+            );
+            m
+        });
+        if self.qualities.0.get().is_some() {
+            return;
+        }
+        let aspects: Vec<f64> = metrics.par_iter().map(Metric::aspect_ratio).collect();
+        // The parts the pool reads (the caches are not shared across threads).
+        let (new_verts, move_verts) = (&self.new_verts, &self.move_verts);
+        let nn = new_verts.len();
+        let moved_index = |x: VertId| move_verts.iter().position(|m| m.vert == x);
+        let pos = |v: V| match v {
+            V::Old(x) => moved_index(x).map_or_else(|| mesh.coord(x), |k| move_verts[k].pos),
+            V::New(i) => new_verts[i].pos,
+        };
+        let metric = |v: V| -> Metric {
+            match v {
+                V::Old(x) => moved_index(x).map_or(*field.at(x), |k| metrics[nn + k]),
+                V::New(i) => metrics[i],
+            }
+        };
+        let aspect = |v: V| -> f64 {
+            match v {
+                V::Old(x) => moved_index(x).map_or(field.aspect(x), |k| aspects[nn + k]),
+                V::New(i) => aspects[i],
+            }
+        };
+        let qualities: Vec<f64> = self
+            .add_tets
+            .par_iter()
+            .map(|(tv, _)| {
+                let p = tv.map(pos);
+                let m = tv.map(metric);
+                MeshMetric::quality_of(p, [&m[0], &m[1], &m[2], &m[3]], tv.map(aspect))
+            })
+            .collect();
+        let _ = self.qualities.0.set(qualities);
+    }
+
     fn new_metrics(&self, field: &MeshMetric) -> &[Metric] {
         self.metrics.0.get_or_init(|| {
             self.new_verts
@@ -1150,6 +1206,48 @@ mod tests {
         assert_eq!(m.resolve_vert(h), Some(v));
         assert_eq!(&field.all()[..metrics_before.len()], &metrics_before[..]);
         assert!(m.check().is_empty(), "{:?}", m.check());
+    }
+
+    #[test]
+    fn caches_measured_in_parallel_are_an_evaluations() {
+        // An anisotropic field (the seed's shock) on a Kuhn grid: a split's new vertex and a
+        // relocation's moved one get metrics of their own, and every new tet an η' from them.
+        let src = crate::metric::Shock { t: 0.6 };
+        let m = fixtures::kuhn_grid(3);
+        let field = MeshMetric::new(&src, &m).unwrap();
+        let [a, b] = m.edges()[7];
+        let split = crate::ops::split_edge(&m, a, b, 0.37).expect("an interior split");
+        let v = m
+            .verts()
+            .find(|v| m.vert_class(*v).is_some_and(|e| e.dim == 3))
+            .unwrap();
+        let moved = Cavity::move_vertex(
+            &m,
+            v,
+            m.coord(v) + DVec3::new(0.01, -0.02, 0.015),
+            crate::mesh::NO_PARAMS,
+        );
+        for c in [split, moved] {
+            let (serial, parallel) = (c.clone(), c);
+            serial.evaluate(&m, &field);
+            parallel.measure_in_parallel(&m, &field);
+            let bits = |x: &[f64]| x.iter().map(|q| q.to_bits()).collect::<Vec<_>>();
+            assert_eq!(
+                bits(serial.qualities.0.get().unwrap()),
+                bits(parallel.qualities.0.get().unwrap())
+            );
+            let metrics = |c: &Cavity| {
+                c.metrics
+                    .0
+                    .get()
+                    .unwrap()
+                    .iter()
+                    .map(|m| m.0)
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(metrics(&serial), metrics(&parallel));
+            assert!(!parallel.qualities.0.get().unwrap().is_empty());
+        }
     }
 
     #[test]

@@ -220,6 +220,10 @@ pub(super) fn subdivide(
     }
     cavity.remove_segs = segs;
 
+    // The new vertices' metrics and the new tets' η' on the pool: apply would measure them
+    // one by one (measured at cd48b9c on iso:0.025, that was a fifth of the refinement's
+    // serial time).
+    cavity.measure_in_parallel(mesh, field);
     let applied = cavity.apply(mesh, field);
     let (new_boundary, boundary_parents) = applied.verts[..n_edge_points]
         .iter()
