@@ -197,15 +197,17 @@ pub fn optimize(
         stats.passes += 1;
         let listed = below(mesh, field, rules.target);
         // Each edge once, though several listed tets hold it.
+        // The lists are built on the pool (sorted, so in an order that does not depend on
+        // it): hundreds of thousands of listed tets on an `iso:0.025` run.
         let mut edges: Vec<[VertId; 2]> = listed
-            .iter()
+            .par_iter()
             .filter(|t| field.tet_quality(mesh, **t) < rules.swap_below)
-            .flat_map(|t| longest_edges(mesh, field, *t))
+            .flat_map_iter(|t| longest_edges(mesh, field, *t))
             .collect();
-        edges.sort_unstable();
+        edges.par_sort_unstable();
         edges.dedup();
         let handles = edges
-            .iter()
+            .par_iter()
             .map(|e| e.map(|v| mesh.vert_handle(v)))
             .collect();
         swap_pass(
@@ -218,13 +220,13 @@ pub fn optimize(
             &mut stats,
         );
         let mut verts: Vec<VertId> = listed
-            .iter()
+            .par_iter()
             .filter(|t| mesh.is_tet_alive(**t))
-            .flat_map(|t| mesh.tet(*t))
+            .flat_map_iter(|t| mesh.tet(*t))
             .collect();
-        verts.sort_unstable();
+        verts.par_sort_unstable();
         verts.dedup();
-        let handles = verts.iter().map(|v| mesh.vert_handle(*v)).collect();
+        let handles = verts.par_iter().map(|v| mesh.vert_handle(*v)).collect();
         let band = [rules.l_low, rules.l_cap];
         smooth_pass(
             mesh,
