@@ -711,7 +711,10 @@ impl<'s> Corrector<'_, '_, 's> {
         if tets.len() < MIN_PARALLEL || rayon::current_num_threads() == 1 {
             tets.iter().map(part).collect()
         } else {
-            tets.par_iter().map(part).collect()
+            // One task per tet: a round holds at most ROUND_TAKE, and judgements differ in
+            // cost by more than rayon's default splitting evens out (on cube_hole's wall,
+            // rounds of 64 tets or more ran 1.54x faster on 2 threads than on 1).
+            tets.par_iter().with_max_len(1).map(part).collect()
         }
     }
 
