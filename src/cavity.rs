@@ -86,6 +86,39 @@ pub struct MetricCache(std::cell::OnceCell<Vec<Metric>>);
 #[derive(Clone, Debug, Default)]
 pub struct QualityCache(std::cell::OnceCell<Vec<f64>>);
 
+/// The metric and its aspect ratio at each vertex of a cavity's new tets: the field's for an
+/// old vertex that stays, the cavity's (`metrics`: its new vertices', then its moved ones')
+/// for a new or moved one.
+struct CellMetrics<'c, 'f> {
+    field: &'c MeshMetric<'f>,
+    move_verts: &'c [MovedVertex],
+    n_new: usize,
+    metrics: &'c [Metric],
+    aspects: Vec<f64>,
+}
+
+impl CellMetrics<'_, '_> {
+    fn moved_index(&self, x: VertId) -> Option<usize> {
+        self.move_verts.iter().position(|m| m.vert == x)
+    }
+    fn metric(&self, v: V) -> Metric {
+        match v {
+            V::Old(x) => self
+                .moved_index(x)
+                .map_or(*self.field.at(x), |k| self.metrics[self.n_new + k]),
+            V::New(i) => self.metrics[i],
+        }
+    }
+    fn aspect(&self, v: V) -> f64 {
+        match v {
+            V::Old(x) => self
+                .moved_index(x)
+                .map_or(self.field.aspect(x), |k| self.aspects[self.n_new + k]),
+            V::New(i) => self.aspects[i],
+        }
+    }
+}
+
 /// What a cavity would do, measured in metric space.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Evaluation {
@@ -563,21 +596,15 @@ impl Cavity {
             return Err(fault(&e, Veto::Inverted));
         }
         let new_metrics = self.new_metrics(field);
-        let new_aspect: Vec<f64> = new_metrics.iter().map(Metric::aspect_ratio).collect();
-        let nn = self.new_verts.len();
-        let moved_index = |x: VertId| self.move_verts.iter().position(|m| m.vert == x);
-        let metric = |v: V| -> Metric {
-            match v {
-                V::Old(x) => moved_index(x).map_or(*field.at(x), |k| new_metrics[nn + k]),
-                V::New(i) => new_metrics[i],
-            }
+        let cells = CellMetrics {
+            field,
+            move_verts: &self.move_verts,
+            n_new: self.new_verts.len(),
+            metrics: new_metrics,
+            aspects: new_metrics.iter().map(Metric::aspect_ratio).collect(),
         };
-        let aspect = |v: V| -> f64 {
-            match v {
-                V::Old(x) => moved_index(x).map_or(field.aspect(x), |k| new_aspect[nn + k]),
-                V::New(i) => new_aspect[i],
-            }
-        };
+        let metric = |v: V| cells.metric(v);
+        let aspect = |v: V| cells.aspect(v);
         if let Mode::Judge(rules, true) = mode {
             self.measure_edges(mesh, &metric, &mut e);
             if e.max_length > rules.max_length {
@@ -678,34 +705,29 @@ impl Cavity {
         if self.qualities.0.get().is_some() {
             return;
         }
-        let aspects: Vec<f64> = metrics.par_iter().map(Metric::aspect_ratio).collect();
         // The parts the pool reads (the caches are not shared across threads).
         let (new_verts, move_verts) = (&self.new_verts, &self.move_verts);
-        let nn = new_verts.len();
-        let moved_index = |x: VertId| move_verts.iter().position(|m| m.vert == x);
+        let cells = CellMetrics {
+            field,
+            move_verts,
+            n_new: new_verts.len(),
+            metrics,
+            aspects: metrics.par_iter().map(Metric::aspect_ratio).collect(),
+        };
         let pos = |v: V| match v {
-            V::Old(x) => moved_index(x).map_or_else(|| mesh.coord(x), |k| move_verts[k].pos),
+            V::Old(x) => move_verts
+                .iter()
+                .find(|m| m.vert == x)
+                .map_or_else(|| mesh.coord(x), |m| m.pos),
             V::New(i) => new_verts[i].pos,
-        };
-        let metric = |v: V| -> Metric {
-            match v {
-                V::Old(x) => moved_index(x).map_or(*field.at(x), |k| metrics[nn + k]),
-                V::New(i) => metrics[i],
-            }
-        };
-        let aspect = |v: V| -> f64 {
-            match v {
-                V::Old(x) => moved_index(x).map_or(field.aspect(x), |k| aspects[nn + k]),
-                V::New(i) => aspects[i],
-            }
         };
         let qualities: Vec<f64> = self
             .add_tets
             .par_iter()
             .map(|(tv, _)| {
-                let p = tv.map(pos);
-                let m = tv.map(metric);
-                MeshMetric::quality_of(p, [&m[0], &m[1], &m[2], &m[3]], tv.map(aspect))
+                let m = tv.map(|v| cells.metric(v));
+                let a = tv.map(|v| cells.aspect(v));
+                MeshMetric::quality_of(tv.map(pos), [&m[0], &m[1], &m[2], &m[3]], a)
             })
             .collect();
         let _ = self.qualities.0.set(qualities);
