@@ -1041,11 +1041,17 @@ impl<'s> Driver<'_, '_, 's> {
     /// iteration created, so short edges and poor tets left from earlier iterations (whose
     /// collapses were refused then) are offered once more, over the whole mesh, under the
     /// loop's rules (no shape drop, no edge beyond L_up): L'_max stays at most L_up.
-    fn closing_stage(&mut self) {
+    /// `measured` is the loop's last measurement, of the mesh as it is: the first round's
+    /// short edges come from it.
+    fn closing_stage(&mut self, measured: &Measured) {
         self.phase(Phase::Closing);
         let (coarsening, shape) = self.loop_rules();
-        for _ in 0..self.opts.final_rounds {
-            let short = select_shorter(&self.measure().edges, self.opts.l_low, |_| true);
+        for round in 0..self.opts.final_rounds {
+            let short = if round == 0 {
+                select_shorter(&measured.edges, self.opts.l_low, |_| true)
+            } else {
+                select_shorter(&self.measure().edges, self.opts.l_low, |_| true)
+            };
             let c = self.coarsen(&short, &coarsening);
             self.report.final_coarsening.merge(&c);
             let (s, short_made) = self.correct(&shape, Scope::All);
@@ -1202,7 +1208,7 @@ pub fn adapt_watched<R: ProgressReply>(
         d.first_stage();
         let measured = d.refine_loop(&mut progress)?;
         if measured.l_max <= opts.l_up && d.report.stop == Stop::Converged {
-            d.closing_stage();
+            d.closing_stage(&measured);
             d.optimize();
             d.measure()
         } else {
