@@ -117,6 +117,46 @@ impl CellMetrics<'_, '_> {
             V::New(i) => self.aspects[i],
         }
     }
+    /// η' (eq. 10, signed) of new tet `tv` at positions `p`.
+    fn quality(&self, tv: [V; 4], p: [DVec3; 4]) -> f64 {
+        let m = tv.map(|v| self.metric(v));
+        MeshMetric::quality_of(p, [&m[0], &m[1], &m[2], &m[3]], tv.map(|v| self.aspect(v)))
+    }
+}
+
+/// Where vertex `v` of a cavity is: a new one's position, a moved one's new position, else
+/// where it is in `mesh` (model units).
+fn vertex_pos(mesh: &Mesh, new_verts: &[NewVertex], move_verts: &[MovedVertex], v: V) -> DVec3 {
+    match v {
+        V::Old(x) => move_verts
+            .iter()
+            .find(|m| m.vert == x)
+            .map_or_else(|| mesh.coord(x), |m| m.pos),
+        V::New(i) => new_verts[i].pos,
+    }
+}
+
+/// The metrics of a cavity's new vertices, then of its moved ones, from `field`'s source
+/// (the new ones on the rayon pool when `parallel`).
+fn vertex_metrics(
+    new_verts: &[NewVertex],
+    move_verts: &[MovedVertex],
+    field: &MeshMetric,
+    parallel: bool,
+) -> Vec<Metric> {
+    use rayon::prelude::*;
+    let of_new = |n: &NewVertex| field.for_new_vertex(n.pos, &n.parents);
+    let mut m: Vec<Metric> = if parallel {
+        new_verts.par_iter().map(of_new).collect()
+    } else {
+        new_verts.iter().map(of_new).collect()
+    };
+    m.extend(
+        move_verts
+            .iter()
+            .map(|mv| field.for_new_vertex(mv.pos, &[(mv.vert, 1.0)])),
+    );
+    m
 }
 
 /// What a cavity would do, measured in metric space.
@@ -534,10 +574,7 @@ impl Cavity {
     }
 
     fn pos(&self, mesh: &Mesh, v: V) -> DVec3 {
-        match v {
-            V::Old(x) => self.moved(x).map_or_else(|| mesh.coord(x), |m| m.pos),
-            V::New(i) => self.new_verts[i].pos,
-        }
+        vertex_pos(mesh, &self.new_verts, &self.move_verts, v)
     }
 
     fn class(&self, mesh: &Mesh, v: V) -> Option<GeomEntity> {
@@ -604,7 +641,6 @@ impl Cavity {
             aspects: new_metrics.iter().map(Metric::aspect_ratio).collect(),
         };
         let metric = |v: V| cells.metric(v);
-        let aspect = |v: V| cells.aspect(v);
         if let Mode::Judge(rules, true) = mode {
             self.measure_edges(mesh, &metric, &mut e);
             if e.max_length > rules.max_length {
@@ -619,8 +655,7 @@ impl Cavity {
         let cache = self.qualities.0.get().is_none();
         let mut qualities = Vec::with_capacity(if cache { self.add_tets.len() } else { 0 });
         for ((tv, _), p) in self.add_tets.iter().zip(&positions) {
-            let m = tv.map(metric);
-            let q = MeshMetric::quality_of(*p, [&m[0], &m[1], &m[2], &m[3]], tv.map(aspect));
+            let q = cells.quality(*tv, *p);
             if cache {
                 qualities.push(q);
             }
@@ -680,8 +715,6 @@ impl Cavity {
                 .all(|(t, (tv, r))| *tv == mesh.tet(*t).map(V::Old) && *r == mesh.tet_region(*t))
     }
 
-    /// The metrics of the new vertices, then the moved ones, from the field's source (once
-    /// per cavity, see [`Cavity::metrics`]).
     /// Fill the caches [`Cavity::apply`] reads, the new and moved vertices' metrics and every
     /// new tet's η' (metric space), on the rayon pool: for a cavity of many cells, such as a
     /// refinement pass's (one cavity for every split tet), whose apply would otherwise measure
@@ -689,24 +722,15 @@ impl Cavity {
     /// mesh an apply leaves does not change. Cost: O(cells), parallel.
     pub fn measure_in_parallel(&self, mesh: &Mesh, field: &MeshMetric) {
         use rayon::prelude::*;
-        let metrics = self.metrics.0.get_or_init(|| {
-            let mut m: Vec<Metric> = self
-                .new_verts
-                .par_iter()
-                .map(|n| field.for_new_vertex(n.pos, &n.parents))
-                .collect();
-            m.extend(
-                self.move_verts
-                    .iter()
-                    .map(|mv| field.for_new_vertex(mv.pos, &[(mv.vert, 1.0)])),
-            );
-            m
-        });
+        // The parts the pool reads (the caches are not shared across threads).
+        let (new_verts, move_verts) = (&self.new_verts, &self.move_verts);
+        let metrics = self
+            .metrics
+            .0
+            .get_or_init(|| vertex_metrics(new_verts, move_verts, field, true));
         if self.qualities.0.get().is_some() {
             return;
         }
-        // The parts the pool reads (the caches are not shared across threads).
-        let (new_verts, move_verts) = (&self.new_verts, &self.move_verts);
         let cells = CellMetrics {
             field,
             move_verts,
@@ -714,37 +738,23 @@ impl Cavity {
             metrics,
             aspects: metrics.par_iter().map(Metric::aspect_ratio).collect(),
         };
-        let pos = |v: V| match v {
-            V::Old(x) => move_verts
-                .iter()
-                .find(|m| m.vert == x)
-                .map_or_else(|| mesh.coord(x), |m| m.pos),
-            V::New(i) => new_verts[i].pos,
-        };
         let qualities: Vec<f64> = self
             .add_tets
             .par_iter()
             .map(|(tv, _)| {
-                let m = tv.map(|v| cells.metric(v));
-                let a = tv.map(|v| cells.aspect(v));
-                MeshMetric::quality_of(tv.map(pos), [&m[0], &m[1], &m[2], &m[3]], a)
+                let p = tv.map(|v| vertex_pos(mesh, new_verts, move_verts, v));
+                cells.quality(*tv, p)
             })
             .collect();
         let _ = self.qualities.0.set(qualities);
     }
 
+    /// The metrics of the new vertices, then the moved ones, from the field's source (once
+    /// per cavity, see [`Cavity::metrics`]).
     fn new_metrics(&self, field: &MeshMetric) -> &[Metric] {
-        self.metrics.0.get_or_init(|| {
-            self.new_verts
-                .iter()
-                .map(|n| field.for_new_vertex(n.pos, &n.parents))
-                .chain(
-                    self.move_verts
-                        .iter()
-                        .map(|m| field.for_new_vertex(m.pos, &[(m.vert, 1.0)])),
-                )
-                .collect()
-        })
+        self.metrics
+            .0
+            .get_or_init(|| vertex_metrics(&self.new_verts, &self.move_verts, field, false))
     }
 
     /// Every new edge's metric length into `e`: each edge of a new tet that is not an edge of
