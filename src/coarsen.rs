@@ -45,6 +45,7 @@ use crate::ops::{
     best_edge_swap, collapse_edge, collapse_edge_to, collapse_edge_within, relocate_vertex,
     split_parameter, RelocateGoal,
 };
+use crate::rounds::push_front;
 use cadapt_geometry::GeometricModel;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -655,9 +656,7 @@ impl Coarsener<'_, '_, '_> {
                 }
                 self.stats.stale += stale.len();
                 stale.append(&mut next);
-                for h in stale.into_iter().rev() {
-                    queue.push_front(h);
-                }
+                push_front(&mut queue, stale);
                 if let Some(st) = self.status {
                     st.set_tets(self.mesh.n_tets());
                     st.set_work(self.list.len().saturating_sub(queue.len()), self.list.len());

@@ -25,6 +25,7 @@ pub mod progress;
 pub mod quality;
 pub mod refine;
 pub mod required;
+pub mod rounds;
 pub mod shape;
 pub mod slit;
 pub mod sliver;

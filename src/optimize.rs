@@ -28,6 +28,7 @@ use crate::cavity::{Cavity, QualityRule, Rules, VetoCounts, V};
 use crate::mesh::{Mesh, TetId, VertId, TET_EDGES};
 use crate::metric::MeshMetric;
 use crate::ops::{best_boundary_swap, best_edge_swap, smooth_vertex};
+use crate::rounds::push_front;
 use crate::stats::{quality_histogram, Histogram};
 use cadapt_geometry::GeometricModel;
 use rayon::prelude::*;
@@ -336,13 +337,6 @@ fn take_round<H: Copy>(
     }
     push_front(queue, waiting);
     taken
-}
-
-/// Put `items` back at the front of `queue`, in their order.
-fn push_front<H>(queue: &mut VecDeque<H>, items: Vec<H>) {
-    for h in items.into_iter().rev() {
-        queue.push_front(h);
-    }
 }
 
 /// Judge `taken` with `judge`, in parallel when there are enough; the result does not depend

@@ -42,6 +42,7 @@ use crate::ops::{
     best_boundary_swap, best_edge_swap, collapse_edge, face_swap_2_3, planar_face, relocate_vertex,
     split_edge, split_face, RelocateGoal,
 };
+use crate::rounds::push_front;
 use crate::sliver::{analyse, edge_extremes, tet_metric, SliverType};
 use cadapt_geometry::GeometricModel;
 use glam::DVec3;
@@ -906,9 +907,7 @@ pub fn correct_shapes(
         }
         // The waiting ones go back to the front, ahead of the rest and of what the round
         // creates (appended at the back).
-        for h in waiting.into_iter().rev() {
-            list.push_front(h);
-        }
+        push_front(&mut list, waiting);
         c.stats.rounds += 1;
         c.stats.parallel_rounds += usize::from(taken.len() >= MIN_PARALLEL);
         let found = c.read_only_parts(&taken);
