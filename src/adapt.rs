@@ -1047,11 +1047,14 @@ impl<'s> Driver<'_, '_, 's> {
         self.phase(Phase::Closing);
         let (coarsening, shape) = self.loop_rules();
         for round in 0..self.opts.final_rounds {
-            let short = if round == 0 {
-                select_shorter(&measured.edges, self.opts.l_low, |_| true)
+            let again;
+            let edges = if round == 0 {
+                &measured.edges
             } else {
-                select_shorter(&self.measure().edges, self.opts.l_low, |_| true)
+                again = self.measure();
+                &again.edges
             };
+            let short = select_shorter(edges, self.opts.l_low, |_| true);
             let c = self.coarsen(&short, &coarsening);
             self.report.final_coarsening.merge(&c);
             let (s, short_made) = self.correct(&shape, Scope::All);
