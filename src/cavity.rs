@@ -3,8 +3,9 @@
 //! boundary cells that change. A cavity is *evaluated* without touching the mesh (figures in
 //! metric space, then a typed [`Veto`] or acceptance under [`Rules`]), then *applied*;
 //! metric transfer to new and moved vertices happens at apply and nowhere else. An applied
-//! cavity can be undone ([`Cavity::apply_undoable`]), which is how compound operations
-//! (swap then collapse, split then collapse) try a second step and back out of the first.
+//! cavity can be undone ([`Cavity::apply_undoable`]), exactly (the mesh's and the field's
+//! journals, [`crate::mesh::Journal`]), which is how compound operations (swap then collapse,
+//! split then collapse) try a second step and back out of the first without a trace.
 
 use crate::mesh::{GeomEntity, Mesh, Params, SegId, TetId, TriId, VertId, TET_EDGES};
 use crate::metric::{MeshMetric, Metric};
@@ -378,87 +379,23 @@ pub struct Applied {
     pub tets: Vec<TetId>,
 }
 
-/// Everything needed to take an applied cavity back (see [`Undo::undo`]).
+/// Everything needed to take an applied cavity back (see [`Undo::undo`]): the journals of
+/// the mesh's and the metric field's primitive changes.
 #[derive(Clone, Debug, Default)]
 pub struct Undo {
-    created_verts: Vec<VertId>,
-    // Added cells by their vertices, not their slots: an undo nested inside this one (a
-    // compound's later step taken back first) restores cells in other slots.
-    added_tets: Vec<[VertId; 4]>,
-    added_tris: Vec<[VertId; 3]>,
-    added_segs: Vec<[VertId; 2]>,
-    removed_tets: Vec<([VertId; 4], i32)>,
-    removed_tris: Vec<([VertId; 3], i32)>,
-    removed_segs: Vec<([VertId; 2], i32)>,
-    moved: Vec<(VertId, DVec3, Params, Metric)>,
-    removed_verts: Vec<RemovedVertex>,
-}
-
-#[derive(Clone, Debug)]
-struct RemovedVertex {
-    id: VertId,
-    pos: DVec3,
-    class: Option<GeomEntity>,
-    params: Params,
-    birth: u64,
-    metric: Metric,
+    mesh: crate::mesh::Journal,
+    field: crate::metric::FieldJournal,
 }
 
 impl Undo {
-    /// Restore the mesh and metrics as they were before the cavity was applied. Must be
-    /// called last-in first-out (nothing else applied in between that is not undone first).
-    /// Vertices keep their ids and handles; the restored tets, triangles and segments are
-    /// the same cells in possibly other slots, with new tet handles.
+    /// Restore the mesh and metrics exactly as they were before the cavity was applied: the
+    /// same cells in the same slots with the same handles, the same free lists and adjacency
+    /// order (see [`Mesh::roll_back`]), so a trial applied and undone leaves no trace. Must
+    /// be called last-in first-out (nothing else applied in between that is not undone
+    /// first).
     pub fn undo(self, mesh: &mut Mesh, field: &mut MeshMetric) {
-        for tv in &self.added_tets {
-            let t = mesh.vert_tets(tv[0]).iter().copied().find(|t| {
-                let x = mesh.tet(*t);
-                tv.iter().all(|v| x.contains(v))
-            });
-            if let Some(t) = t {
-                mesh.remove_tet(t);
-            }
-        }
-        for fv in &self.added_tris {
-            let f = mesh.vert_tris(fv[0]).iter().copied().find(|f| {
-                let x = mesh.tri(*f);
-                fv.iter().all(|v| x.contains(v))
-            });
-            if let Some(f) = f {
-                mesh.remove_tri(f);
-            }
-        }
-        for sv in &self.added_segs {
-            let g = mesh.vert_segs(sv[0]).iter().copied().find(|g| {
-                let x = mesh.seg(*g);
-                sv.iter().all(|v| x.contains(v))
-            });
-            if let Some(g) = g {
-                mesh.remove_seg(g);
-            }
-        }
-        for v in self.created_verts.iter().rev() {
-            mesh.remove_vertex(*v);
-        }
-        for r in self.removed_verts.iter().rev() {
-            mesh.revive_vertex(r.id, r.pos, r.class, r.params, r.birth);
-            field.set(r.id, r.metric);
-        }
-        for (v, pos, params, m) in self.moved.iter().rev() {
-            mesh.set_coord(*v, *pos);
-            mesh.set_vert_class(*v, mesh.vert_class(*v), *params);
-            field.set(*v, *m);
-        }
-        for (tv, r) in &self.removed_tets {
-            let t = mesh.add_tet(*tv, *r);
-            field.remember_tet(mesh, t);
-        }
-        for (fv, face) in &self.removed_tris {
-            mesh.add_tri(*fv, *face);
-        }
-        for (sv, edge) in &self.removed_segs {
-            mesh.add_seg(*sv, *edge);
-        }
+        mesh.roll_back(self.mesh);
+        field.roll_back(self.field);
     }
 }
 
@@ -1023,12 +960,26 @@ impl Cavity {
         self,
         mesh: &mut Mesh,
         field: &mut MeshMetric,
-        mut undo: Option<&mut Undo>,
+        undo: Option<&mut Undo>,
     ) -> Applied {
+        match undo {
+            None => self.apply_changes(mesh, field),
+            Some(u) => {
+                mesh.open_journal();
+                field.open_journal();
+                let out = self.apply_changes(mesh, field);
+                u.mesh = mesh.close_journal();
+                u.field = field.close_journal();
+                out
+            }
+        }
+    }
+
+    fn apply_changes(self, mesh: &mut Mesh, field: &mut MeshMetric) -> Applied {
         let mut out = Applied::default();
         let metrics = self.new_metrics(field).to_vec();
         let nn = self.new_verts.len();
-        if undo.is_none() && self.is_pure_move(mesh) {
+        if self.is_pure_move(mesh) {
             // The star comes back over the same vertices: the tets keep their slots and are
             // made anew in place (new births, so handles to them lapse as for any rebuilt
             // tet), instead of being removed and added back.
@@ -1055,14 +1006,6 @@ impl Cavity {
         }
         for (mv, m) in self.move_verts.iter().zip(&metrics[nn..]) {
             let m = *m;
-            if let Some(u) = undo.as_deref_mut() {
-                u.moved.push((
-                    mv.vert,
-                    mesh.coord(mv.vert),
-                    mesh.vert_params(mv.vert),
-                    *field.at(mv.vert),
-                ));
-            }
             mesh.set_coord(mv.vert, mv.pos);
             mesh.set_vert_class(mv.vert, mesh.vert_class(mv.vert), mv.params);
             field.set(mv.vert, m);
@@ -1072,21 +1015,12 @@ impl Cavity {
             V::New(i) => out.verts[i],
         };
         for t in &self.remove_tets {
-            if let Some(u) = undo.as_deref_mut() {
-                u.removed_tets.push((mesh.tet(*t), mesh.tet_region(*t)));
-            }
             mesh.remove_tet(*t);
         }
         for f in &self.remove_tris {
-            if let Some(u) = undo.as_deref_mut() {
-                u.removed_tris.push((mesh.tri(*f), mesh.tri_face(*f)));
-            }
             mesh.remove_tri(*f);
         }
         for s in &self.remove_segs {
-            if let Some(u) = undo.as_deref_mut() {
-                u.removed_segs.push((mesh.seg(*s), mesh.seg_edge(*s)));
-            }
             mesh.remove_seg(*s);
         }
         let qs = self.qualities.0.get();
@@ -1106,25 +1040,8 @@ impl Cavity {
         for (sv, edge) in &self.add_segs {
             segs.push(mesh.add_seg(sv.map(id), *edge));
         }
-        // Vertices go last, so an immediate undo finds their slots at the free list's end.
         for v in &self.remove_verts {
-            if let Some(u) = undo.as_deref_mut() {
-                u.removed_verts.push(RemovedVertex {
-                    id: *v,
-                    pos: mesh.coord(*v),
-                    class: mesh.vert_class(*v),
-                    params: mesh.vert_params(*v),
-                    birth: mesh.vert_birth(*v),
-                    metric: *field.at(*v),
-                });
-            }
             mesh.remove_vertex(*v);
-        }
-        if let Some(u) = undo {
-            u.created_verts = out.verts.clone();
-            u.added_tets = out.tets.iter().map(|t| mesh.tet(*t)).collect();
-            u.added_tris = tris.iter().map(|f| mesh.tri(*f)).collect();
-            u.added_segs = segs.iter().map(|g| mesh.seg(*g)).collect();
         }
         out
     }
@@ -1240,6 +1157,102 @@ mod tests {
         assert!(m.check().is_empty(), "{:?}", m.check());
     }
 
+    /// Everything a mesh and its field store, slots, births, free lists and adjacency order
+    /// included; all but the clock, which an undo does not wind back.
+    fn exact(m: &Mesh, field: &MeshMetric) -> (String, Vec<u64>) {
+        let text = format!("{m:?}");
+        let at = text
+            .find(", clock: ")
+            .expect("the mesh's Debug shows its clock");
+        let end = at + text[at + 2..].find(',').expect("a field after the clock") + 2;
+        (
+            format!("{}{}", &text[..at], &text[end..]),
+            field.exact_state(),
+        )
+    }
+
+    /// Random cavities of every kind (interior and boundary splits, collapses, swaps, face
+    /// splits, moves), applied undoably up to three deep and taken back last-in first-out:
+    /// each undo gives back the mesh and field exactly, slot for slot, as they were before
+    /// its cavity, and the mesh stays valid.
+    #[test]
+    fn undo_gives_back_the_exact_mesh_after_random_nested_cavities() {
+        let src = crate::metric::Shock { t: 0.6 };
+        let mut m = fixtures::kuhn_grid(3);
+        let mut field = MeshMetric::new(&src, &m).unwrap();
+        // Some history first, so that free lists are not empty.
+        let mut rng = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move |n: usize| {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            (rng % n as u64) as usize
+        };
+        let mut kinds = [0usize; 5];
+        for step in 0..400 {
+            let pick = next(5);
+            let edges = m.edges();
+            let [a, b] = edges[next(edges.len())];
+            let tets: Vec<TetId> = m.tets().collect();
+            let t = tets[next(tets.len())];
+            let c = match pick {
+                0 => crate::ops::split_edge(&m, a, b, 0.3 + 0.4 * next(100) as f64 / 100.0),
+                1 => collapse_edge(&m, a, b).ok(),
+                2 => best_edge_swap(&m, &field, a, b).ok().map(|s| s.cavity),
+                3 => {
+                    let tv = m.tet(t);
+                    let f = [tv[0], tv[1], tv[2]];
+                    let pos = f.iter().fold(DVec3::ZERO, |s, v| s + m.coord(*v)) / 3.0;
+                    crate::ops::split_face(&m, f, pos, [1.0 / 3.0; 3]).ok()
+                }
+                _ => {
+                    let v = m.tet(t)[next(4)];
+                    (m.vert_class(v).is_some_and(|e| e.dim == 3)).then(|| {
+                        Cavity::move_vertex(
+                            &m,
+                            v,
+                            m.coord(v) + DVec3::new(0.003, -0.002, 0.001),
+                            crate::mesh::NO_PARAMS,
+                        )
+                    })
+                }
+            };
+            let Some(c) = c else { continue };
+            if !c.evaluate(&m, &field).is_valid() {
+                continue;
+            }
+            kinds[pick] += 1;
+            // Every third valid cavity stays; the others are tried, with up to two more
+            // nested on top, and all taken back.
+            if step % 3 == 0 {
+                c.apply(&mut m, &mut field);
+                continue;
+            }
+            let before = exact(&m, &field);
+            let (applied, u1) = c.apply_undoable(&mut m, &mut field);
+            let mut nested = Vec::new();
+            for v in applied.verts.iter().take(2) {
+                let Some(w) = m.vert_neighbours(*v).first().copied() else {
+                    continue;
+                };
+                let inner = exact(&m, &field);
+                if let Ok(c2) = collapse_edge(&m, *v, w) {
+                    if c2.evaluate(&m, &field).is_valid() {
+                        nested.push((inner, c2.apply_undoable(&mut m, &mut field).1));
+                    }
+                }
+            }
+            for (inner, u) in nested.into_iter().rev() {
+                u.undo(&mut m, &mut field);
+                assert_eq!(exact(&m, &field), inner, "step {step}: nested undo");
+            }
+            u1.undo(&mut m, &mut field);
+            assert_eq!(exact(&m, &field), before, "step {step}: kind {pick}");
+        }
+        assert!(kinds.iter().all(|k| *k > 5), "every kind tried: {kinds:?}");
+        assert!(m.check().is_empty(), "{:?}", m.check());
+    }
+
     #[test]
     fn caches_measured_in_parallel_are_an_evaluations() {
         // An anisotropic field (the seed's shock) on a Kuhn grid: a split's new vertex and a
@@ -1285,8 +1298,7 @@ mod tests {
     #[test]
     fn nested_undo_restores_a_split_then_collapse() {
         // A compound: split an edge, collapse the new vertex onto a neighbour, then take both
-        // back last-in first-out. The collapse's undo restores the split's tets in other
-        // slots; the split's undo must still find them.
+        // back last-in first-out.
         let mut m = fixtures::kuhn_grid(2);
         let src = Isotropic::new(0.5).unwrap();
         let mut field = MeshMetric::new(&src, &m).unwrap();

@@ -18,6 +18,7 @@ mod compact;
 mod entities;
 pub mod fixtures;
 mod ids;
+mod journal;
 mod physical;
 pub mod reorder;
 mod slit;
@@ -28,6 +29,7 @@ pub use check::Violation;
 pub use compact::Compaction;
 pub use entities::{EntityRecord, ModelTopology};
 pub use ids::{SegId, TetId, TriId, VertId};
+pub use journal::Journal;
 pub use physical::{PhysicalGroup, PhysicalGroups};
 pub use topology::{Face, TET_EDGES, TET_FACES};
 
@@ -101,6 +103,9 @@ pub struct Mesh {
     /// Model entities whose cells adaptation keeps as they are (sorted, deduplicated):
     /// see [`Mesh::set_required`].
     required: Vec<GeomEntity>,
+
+    /// The open undo log of primitive changes, if any (see [`Mesh::open_journal`]).
+    journal: Option<Vec<journal::Change>>,
 }
 
 /// A vertex id pinned to one life of its slot: after the vertex is removed and the free list
@@ -198,6 +203,24 @@ impl Mesh {
     /// with parameters `params` there. O(1).
     pub fn add_vertex(&mut self, x: DVec3, class: Option<GeomEntity>, params: Params) -> VertId {
         let i = take_slot(&mut self.free_verts, self.coords.len(), VertId::idx);
+        self.record(|m| {
+            let fresh = i == m.coords.len();
+            let old = if fresh {
+                (DVec3::ZERO, NO_PARAMS, 0, 0)
+            } else {
+                (
+                    m.coords[i],
+                    m.vert_params[i],
+                    m.vert_birth[i],
+                    m.vert_stamp[i],
+                )
+            };
+            journal::Change::VertAdded {
+                i: i as u32,
+                fresh,
+                old,
+            }
+        });
         put(&mut self.coords, i, x);
         put(&mut self.vert_class, i, class);
         put(&mut self.vert_params, i, params);
@@ -210,35 +233,6 @@ impl Mesh {
         put(&mut self.vert_stamp, i, self.clock);
         self.n_verts += 1;
         VertId::from_idx(i)
-    }
-
-    /// Bring the dead vertex `v` back to life in its own slot with its old `birth`, for
-    /// undoing a modification that removed it. Valid only while no vertex was added since
-    /// `v` was removed (undo is last-in first-out), so no handle to the slot's other life
-    /// can exist. O(1) when `v` is the most recently freed slot. Returns false if `v` is
-    /// alive or not free.
-    pub fn revive_vertex(
-        &mut self,
-        v: VertId,
-        x: DVec3,
-        class: Option<GeomEntity>,
-        params: Params,
-        birth: u64,
-    ) -> bool {
-        let Some(p) = self.free_verts.iter().rposition(|&f| f == v) else {
-            return false;
-        };
-        self.free_verts.remove(p);
-        let i = v.idx();
-        self.coords[i] = x;
-        self.vert_class[i] = class;
-        self.vert_params[i] = params;
-        self.vert_alive[i] = true;
-        self.vert_birth[i] = birth;
-        self.clock += 1;
-        self.vert_stamp[i] = self.clock;
-        self.n_verts += 1;
-        true
     }
 
     /// The handle of live vertex `v`.
@@ -346,6 +340,10 @@ impl Mesh {
         {
             return false;
         }
+        self.record(|m| journal::Change::VertRemoved {
+            i: v.0,
+            class: m.vert_class[v.idx()],
+        });
         self.vert_alive[v.idx()] = false;
         self.vert_class[v.idx()] = None;
         self.free_verts.push(v);
@@ -383,6 +381,10 @@ impl Mesh {
     }
     /// Move `v` to `x`. Does not check validity; evaluate the move first.
     pub fn set_coord(&mut self, v: VertId, x: DVec3) {
+        self.record(|m| journal::Change::Moved {
+            i: v.0,
+            old: m.coords[v.idx()],
+        });
         self.coords[v.idx()] = x;
     }
     /// Model entity `v` is classified on, or None if not classified yet.
@@ -397,6 +399,11 @@ impl Mesh {
     }
     /// Set the classification and parameters of `v`.
     pub fn set_vert_class(&mut self, v: VertId, class: Option<GeomEntity>, params: Params) {
+        self.record(|m| journal::Change::Reclassified {
+            i: v.0,
+            class: m.vert_class[v.idx()],
+            params: m.vert_params[v.idx()],
+        });
         self.vert_class[v.idx()] = class;
         self.vert_params[v.idx()] = params;
     }
@@ -463,6 +470,16 @@ impl Mesh {
     /// O(1) amortized.
     pub fn add_tet(&mut self, verts: [VertId; 4], region: i32) -> TetId {
         let i = take_slot(&mut self.free_tets, self.tet_verts.len(), TetId::idx);
+        self.record(|m| {
+            let fresh = i == m.tet_verts.len();
+            journal::Change::TetAdded {
+                i: i as u32,
+                fresh,
+                region: if fresh { 0 } else { m.tet_region[i] },
+                birth: if fresh { 0 } else { m.tet_birth[i] },
+                stamps: m.stamps(verts),
+            }
+        });
         put(&mut self.tet_verts, i, verts);
         put(&mut self.tet_region, i, region);
         self.clock += 1;
@@ -529,6 +546,11 @@ impl Mesh {
     /// and adding it back would, without the adjacency updates. For a cavity that moves
     /// vertices. O(1).
     pub fn renew_tet(&mut self, t: TetId) {
+        self.record(|m| journal::Change::TetRenewed {
+            i: t.0,
+            birth: m.tet_birth[t.idx()],
+            stamps: m.stamps(m.tet_verts[t.idx()]),
+        });
         self.clock += 1;
         self.tet_birth[t.idx()] = self.clock;
         for v in self.tet_verts[t.idx()] {
@@ -543,13 +565,23 @@ impl Mesh {
             return false;
         }
         self.clock += 1;
-        for v in self.tet_verts[t.idx()] {
+        let verts = self.tet_verts[t.idx()];
+        let stamps = self.stamps(verts);
+        let mut positions = [u32::MAX; 4];
+        for (k, v) in verts.into_iter().enumerate() {
             let list = &mut self.vert_tets[v.idx()];
             if let Some(p) = list.iter().position(|&x| x == t) {
                 list.swap_remove(p);
+                positions[k] = p as u32;
             }
             self.vert_stamp[v.idx()] = self.clock;
         }
+        self.record(|_| journal::Change::TetRemoved {
+            i: t.0,
+            verts,
+            positions,
+            stamps,
+        });
         self.tet_verts[t.idx()] = [DEAD; 4];
         self.free_tets.push(t);
         self.n_tets -= 1;
@@ -620,6 +652,14 @@ impl Mesh {
     /// Add a triangle classified on model face `face` (tag). O(1) amortized.
     pub fn add_tri(&mut self, verts: [VertId; 3], face: i32) -> TriId {
         let i = take_slot(&mut self.free_tris, self.tri_verts.len(), TriId::idx);
+        self.record(|m| {
+            let fresh = i == m.tri_verts.len();
+            journal::Change::TriAdded {
+                i: i as u32,
+                fresh,
+                face: if fresh { 0 } else { m.tri_face[i] },
+            }
+        });
         put(&mut self.tri_verts, i, verts);
         put(&mut self.tri_face, i, face);
         self.face_tris.add(face);
@@ -635,12 +675,20 @@ impl Mesh {
         if !self.is_tri_alive(f) {
             return false;
         }
-        for v in self.tri_verts[f.idx()] {
+        let verts = self.tri_verts[f.idx()];
+        let mut positions = [u32::MAX; 3];
+        for (k, v) in verts.into_iter().enumerate() {
             let list = &mut self.vert_tris[v.idx()];
             if let Some(p) = list.iter().position(|&x| x == f) {
                 list.swap_remove(p);
+                positions[k] = p as u32;
             }
         }
+        self.record(|_| journal::Change::TriRemoved {
+            i: f.0,
+            verts,
+            positions,
+        });
         self.tri_verts[f.idx()] = [DEAD; 3];
         self.face_tris.remove(self.tri_face[f.idx()]);
         self.free_tris.push(f);
@@ -689,6 +737,14 @@ impl Mesh {
     /// Add a segment classified on model edge `edge` (tag). O(1) amortized.
     pub fn add_seg(&mut self, verts: [VertId; 2], edge: i32) -> SegId {
         let i = take_slot(&mut self.free_segs, self.seg_verts.len(), SegId::idx);
+        self.record(|m| {
+            let fresh = i == m.seg_verts.len();
+            journal::Change::SegAdded {
+                i: i as u32,
+                fresh,
+                edge: if fresh { 0 } else { m.seg_edge[i] },
+            }
+        });
         put(&mut self.seg_verts, i, verts);
         put(&mut self.seg_edge, i, edge);
         self.edge_segs.add(edge);
@@ -704,12 +760,20 @@ impl Mesh {
         if !self.is_seg_alive(s) {
             return false;
         }
-        for v in self.seg_verts[s.idx()] {
+        let verts = self.seg_verts[s.idx()];
+        let mut positions = [u32::MAX; 2];
+        for (k, v) in verts.into_iter().enumerate() {
             let list = &mut self.vert_segs[v.idx()];
             if let Some(p) = list.iter().position(|&x| x == s) {
                 list.swap_remove(p);
+                positions[k] = p as u32;
             }
         }
+        self.record(|_| journal::Change::SegRemoved {
+            i: s.0,
+            verts,
+            positions,
+        });
         self.seg_verts[s.idx()] = [DEAD; 2];
         self.edge_segs.remove(self.seg_edge[s.idx()]);
         self.free_segs.push(s);

@@ -22,6 +22,6 @@ pub use source::{
     check_vertex_metrics, parse_preset, AnalyticMetric, Isotropic, MetricSource, Planar, Shock,
     SourceError, VertexField, SIZE_RANGE,
 };
-pub use state::MeshMetric;
+pub use state::{FieldJournal, MeshMetric};
 pub use tensor::{Metric, MetricEigen, MetricError};
 pub use wall::{parse_wall, CurvedFaces, FacePoint, WallFoot, WallMetric};

@@ -17,7 +17,27 @@ pub struct MeshMetric<'s> {
     aspect: Vec<f64>,
     /// Per tet slot: (the tet's birth, its η'); birth 0 for none.
     tet_q: Vec<(u64, f64)>,
+    /// The open undo log, if any (see [`MeshMetric::open_journal`]).
+    journal: Option<Vec<FieldChange>>,
 }
+
+/// One change to a [`MeshMetric`], with what it overwrote.
+#[derive(Clone, Debug)]
+enum FieldChange {
+    /// The metric arrays grew from this length.
+    Grown(usize),
+    /// Vertex `i`'s metric and aspect ratio were these.
+    Metric(u32, Metric, f64),
+    /// The η' cache grew from this length.
+    TetsGrown(usize),
+    /// Tet slot `i`'s cached (birth, η') was this.
+    TetQuality(u32, (u64, f64)),
+}
+
+/// The changes made to a [`MeshMetric`] while its journal was open, to take back with
+/// [`MeshMetric::roll_back`] (the field's half of [`crate::mesh::Journal`]).
+#[derive(Clone, Debug, Default)]
+pub struct FieldJournal(Vec<FieldChange>);
 
 impl<'s> MeshMetric<'s> {
     /// Evaluate `source` at every vertex of `mesh`.
@@ -30,6 +50,7 @@ impl<'s> MeshMetric<'s> {
             metrics,
             aspect,
             tet_q: Vec::new(),
+            journal: None,
         };
         field.tet_q = (0..mesh.tet_capacity())
             .into_par_iter()
@@ -76,8 +97,18 @@ impl<'s> MeshMetric<'s> {
     /// Store the metric of vertex `v` (growing the arrays as needed).
     pub fn set(&mut self, v: VertId, m: Metric) {
         if v.idx() >= self.metrics.len() {
+            if let Some(j) = self.journal.as_mut() {
+                j.push(FieldChange::Grown(self.metrics.len()));
+            }
             self.metrics.resize(v.idx() + 1, Metric::IDENTITY);
             self.aspect.resize(v.idx() + 1, 1.0);
+        }
+        if let Some(j) = self.journal.as_mut() {
+            j.push(FieldChange::Metric(
+                v.0,
+                self.metrics[v.idx()],
+                self.aspect[v.idx()],
+            ));
         }
         self.metrics[v.idx()] = m;
         self.aspect[v.idx()] = m.aspect_ratio();
@@ -118,10 +149,7 @@ impl<'s> MeshMetric<'s> {
     /// tet it adds).
     pub fn remember_tet(&mut self, mesh: &Mesh, t: TetId) {
         let q = self.quality(mesh, mesh.tet(t));
-        if t.idx() >= self.tet_q.len() {
-            self.tet_q.resize(t.idx() + 1, (0, 0.0));
-        }
-        self.tet_q[t.idx()] = (mesh.tet_handle(t).birth, q);
+        self.store_tet_quality(t, mesh.tet_handle(t).birth, q);
     }
     /// Store `q` as the η' of live tet `t` of `mesh` under its birth: the value a cavity's
     /// evaluation measured for it, from the same positions and metrics (debug builds check
@@ -132,10 +160,57 @@ impl<'s> MeshMetric<'s> {
             self.quality(mesh, mesh.tet(t)).to_bits(),
             "the η' a cavity measured for {t:?} is not the tet's"
         );
+        self.store_tet_quality(t, mesh.tet_handle(t).birth, q);
+    }
+    fn store_tet_quality(&mut self, t: TetId, birth: u64, q: f64) {
         if t.idx() >= self.tet_q.len() {
+            if let Some(j) = self.journal.as_mut() {
+                j.push(FieldChange::TetsGrown(self.tet_q.len()));
+            }
             self.tet_q.resize(t.idx() + 1, (0, 0.0));
         }
-        self.tet_q[t.idx()] = (mesh.tet_handle(t).birth, q);
+        if let Some(j) = self.journal.as_mut() {
+            j.push(FieldChange::TetQuality(t.0, self.tet_q[t.idx()]));
+        }
+        self.tet_q[t.idx()] = (birth, q);
+    }
+    /// Every stored figure as bits (metrics, aspect ratios, η' cache, with the arrays'
+    /// lengths): for tests that a roll-back is exact.
+    #[cfg(test)]
+    pub(crate) fn exact_state(&self) -> Vec<u64> {
+        let mut out = vec![self.metrics.len() as u64, self.tet_q.len() as u64];
+        out.extend(self.metrics.iter().flat_map(|m| m.0.map(f64::to_bits)));
+        out.extend(self.aspect.iter().map(|a| a.to_bits()));
+        out.extend(self.tet_q.iter().flat_map(|(b, q)| [*b, q.to_bits()]));
+        out
+    }
+    /// Start recording every change (metrics set, η' stored), as [`Mesh::open_journal`]
+    /// does for the mesh. Panics if a journal is already open.
+    pub fn open_journal(&mut self) {
+        assert!(self.journal.is_none(), "a metric journal is already open");
+        self.journal = Some(Vec::new());
+    }
+    /// Stop recording and return what was recorded.
+    pub fn close_journal(&mut self) -> FieldJournal {
+        FieldJournal(self.journal.take().unwrap_or_default())
+    }
+    /// Take back every change of `journal`, newest first: the field is then exactly as it
+    /// was when the journal was opened. Last-in first-out, as [`Mesh::roll_back`].
+    pub fn roll_back(&mut self, journal: FieldJournal) {
+        for c in journal.0.into_iter().rev() {
+            match c {
+                FieldChange::Grown(n) => {
+                    self.metrics.truncate(n);
+                    self.aspect.truncate(n);
+                }
+                FieldChange::Metric(i, m, a) => {
+                    self.metrics[i as usize] = m;
+                    self.aspect[i as usize] = a;
+                }
+                FieldChange::TetsGrown(n) => self.tet_q.truncate(n),
+                FieldChange::TetQuality(i, old) => self.tet_q[i as usize] = old,
+            }
+        }
     }
     /// Follow a renumbering of the mesh ([`Mesh::compact`], [`Mesh::reorder_for_locality`]):
     /// every slot moves to its new id, dead ones are dropped.

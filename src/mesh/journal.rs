@@ -1,0 +1,302 @@
+//! An exact undo log of the mesh's primitive changes (cavity trials).
+//!
+//! While a journal is open ([`Mesh::open_journal`]), every primitive change (a vertex, tet,
+//! triangle or segment added or removed, a tet renewed, a vertex moved or reclassified)
+//! records what it overwrote. [`Mesh::roll_back`] replays those records backwards and gives
+//! back the mesh exactly as it was: the same cells in the same slots, with the same births,
+//! the same free lists, the same order of every vertex's adjacency lists and the same star
+//! stamps. Only the clock is not wound back, so births stay unique and every comparison of
+//! births and stamps orders them as before. A trial that is applied and rolled back leaves
+//! no trace, so whatever follows it does not depend on whether it was tried (a compound
+//! tried for nothing does not reshuffle slots, and memories keyed by star stamps survive it).
+//!
+//! Journals are taken back last-in first-out: a journal is rolled back only on the mesh as
+//! its changes left it, after every later journal was rolled back or dropped. Dropping a
+//! journal keeps its changes.
+
+use super::{Mesh, Params, SegId, TetId, TriId, VertId, DEAD};
+use cadapt_geometry::GeomEntity;
+use glam::DVec3;
+
+/// One primitive change, with what it overwrote.
+#[derive(Clone, Debug)]
+pub(super) enum Change {
+    /// A vertex was added in slot `i`: a new slot when `fresh`, else a free slot whose dead
+    /// values were these.
+    VertAdded {
+        i: u32,
+        fresh: bool,
+        old: (DVec3, Params, u64, u64),
+    },
+    /// Vertex `i` was removed; it was classified on `class`.
+    VertRemoved { i: u32, class: Option<GeomEntity> },
+    /// Vertex `i` was moved from `old`.
+    Moved { i: u32, old: DVec3 },
+    /// Vertex `i` was reclassified from `class`, `params`.
+    Reclassified {
+        i: u32,
+        class: Option<GeomEntity>,
+        params: Params,
+    },
+    /// A tet was added in slot `i` (fresh or reused, whose dead region and birth were
+    /// `region`, `birth`); its vertices' star stamps were `stamps`.
+    TetAdded {
+        i: u32,
+        fresh: bool,
+        region: i32,
+        birth: u64,
+        stamps: [u64; 4],
+    },
+    /// Tet `i` over `verts` was removed; it sat at `positions` in its vertices' tet lists,
+    /// whose star stamps were `stamps`.
+    TetRemoved {
+        i: u32,
+        verts: [VertId; 4],
+        positions: [u32; 4],
+        stamps: [u64; 4],
+    },
+    /// Tet `i` was renewed in place from birth `birth`, its vertices' stamps from `stamps`.
+    TetRenewed {
+        i: u32,
+        birth: u64,
+        stamps: [u64; 4],
+    },
+    /// A triangle was added in slot `i`.
+    TriAdded { i: u32, fresh: bool, face: i32 },
+    /// Triangle `i` over `verts` was removed from `positions` of its vertices' lists.
+    TriRemoved {
+        i: u32,
+        verts: [VertId; 3],
+        positions: [u32; 3],
+    },
+    /// A segment was added in slot `i`.
+    SegAdded { i: u32, fresh: bool, edge: i32 },
+    /// Segment `i` over `verts` was removed from `positions` of its vertices' lists.
+    SegRemoved {
+        i: u32,
+        verts: [VertId; 2],
+        positions: [u32; 2],
+    },
+}
+
+/// The changes made while a journal was open, to take back with [`Mesh::roll_back`].
+#[derive(Clone, Debug, Default)]
+pub struct Journal(pub(super) Vec<Change>);
+
+impl Journal {
+    /// Whether nothing was recorded.
+    pub fn is_empty(&self) -> bool {
+        self.0.is_empty()
+    }
+}
+
+/// Undo `list.swap_remove(p)` of `x`: push it back and swap it into place (`p` is
+/// `u32::MAX` where `x` was not in the list).
+fn unswap_remove<I: Copy>(list: &mut Vec<I>, p: u32, x: I) {
+    if p == u32::MAX {
+        return;
+    }
+    let p = p as usize;
+    list.push(x);
+    let last = list.len() - 1;
+    list.swap(p, last);
+}
+
+/// Undo a `list.push(x)`.
+fn unpush<I: Copy + PartialEq + std::fmt::Debug>(list: &mut Vec<I>, x: I) {
+    let popped = list.pop();
+    debug_assert_eq!(popped, Some(x), "journal rolled back out of order");
+}
+
+impl Mesh {
+    /// Start recording every primitive change (see the module documentation). Panics if a
+    /// journal is already open: journals do not nest while recording.
+    pub fn open_journal(&mut self) {
+        assert!(self.journal.is_none(), "a mesh journal is already open");
+        self.journal = Some(Vec::new());
+    }
+
+    /// Stop recording and return what was recorded since [`Mesh::open_journal`].
+    pub fn close_journal(&mut self) -> Journal {
+        Journal(self.journal.take().unwrap_or_default())
+    }
+
+    /// Record `c` if a journal is open.
+    #[inline]
+    pub(super) fn record(&mut self, c: impl FnOnce(&Mesh) -> Change) {
+        if self.journal.is_some() {
+            let change = c(self);
+            if let Some(j) = self.journal.as_mut() {
+                j.push(change);
+            }
+        }
+    }
+
+    /// The current star stamps of `verts`.
+    pub(super) fn stamps<const N: usize>(&self, verts: [VertId; N]) -> [u64; N] {
+        verts.map(|v| self.vert_stamp[v.idx()])
+    }
+
+    /// Take back every change of `journal`, newest first: the mesh is then exactly as it was
+    /// when the journal was opened (slots, births, free lists, adjacency order, stamps),
+    /// the clock excepted. Valid only on the mesh as the journal's changes left it (later
+    /// journals rolled back first).
+    pub fn roll_back(&mut self, journal: Journal) {
+        debug_assert!(self.journal.is_none(), "rolling back while recording");
+        for c in journal.0.into_iter().rev() {
+            self.undo_change(c);
+        }
+    }
+
+    fn undo_change(&mut self, c: Change) {
+        match c {
+            Change::VertAdded { i, fresh, old } => {
+                let i = i as usize;
+                self.n_verts -= 1;
+                if fresh {
+                    debug_assert_eq!(i + 1, self.coords.len(), "journal out of order");
+                    self.coords.truncate(i);
+                    self.vert_class.truncate(i);
+                    self.vert_params.truncate(i);
+                    self.vert_alive.truncate(i);
+                    self.vert_tets.truncate(i);
+                    self.vert_tris.truncate(i);
+                    self.vert_segs.truncate(i);
+                    self.vert_birth.truncate(i);
+                    self.vert_stamp.truncate(i);
+                } else {
+                    let (x, params, birth, stamp) = old;
+                    self.coords[i] = x;
+                    self.vert_class[i] = None;
+                    self.vert_params[i] = params;
+                    self.vert_alive[i] = false;
+                    self.vert_birth[i] = birth;
+                    self.vert_stamp[i] = stamp;
+                    self.free_verts.push(VertId::from_idx(i));
+                }
+            }
+            Change::VertRemoved { i, class } => {
+                unpush(&mut self.free_verts, VertId(i));
+                self.vert_alive[i as usize] = true;
+                self.vert_class[i as usize] = class;
+                self.n_verts += 1;
+            }
+            Change::Moved { i, old } => self.coords[i as usize] = old,
+            Change::Reclassified { i, class, params } => {
+                self.vert_class[i as usize] = class;
+                self.vert_params[i as usize] = params;
+            }
+            Change::TetAdded {
+                i,
+                fresh,
+                region,
+                birth,
+                stamps,
+            } => {
+                let t = TetId(i);
+                let verts = self.tet_verts[i as usize];
+                for (v, s) in verts.iter().zip(stamps).rev() {
+                    unpush(&mut self.vert_tets[v.idx()], t);
+                    self.vert_stamp[v.idx()] = s;
+                }
+                self.n_tets -= 1;
+                if fresh {
+                    debug_assert_eq!(i as usize + 1, self.tet_verts.len(), "journal out of order");
+                    self.tet_verts.truncate(i as usize);
+                    self.tet_region.truncate(i as usize);
+                    self.tet_birth.truncate(i as usize);
+                } else {
+                    self.tet_verts[i as usize] = [DEAD; 4];
+                    self.tet_region[i as usize] = region;
+                    self.tet_birth[i as usize] = birth;
+                    self.free_tets.push(t);
+                }
+            }
+            Change::TetRemoved {
+                i,
+                verts,
+                positions,
+                stamps,
+            } => {
+                let t = TetId(i);
+                unpush(&mut self.free_tets, t);
+                self.tet_verts[i as usize] = verts;
+                for k in (0..4).rev() {
+                    let v = verts[k].idx();
+                    unswap_remove(&mut self.vert_tets[v], positions[k], t);
+                    self.vert_stamp[v] = stamps[k];
+                }
+                self.n_tets += 1;
+            }
+            Change::TetRenewed { i, birth, stamps } => {
+                self.tet_birth[i as usize] = birth;
+                let verts = self.tet_verts[i as usize];
+                for (v, s) in verts.iter().zip(stamps).rev() {
+                    self.vert_stamp[v.idx()] = s;
+                }
+            }
+            Change::TriAdded { i, fresh, face } => {
+                let f = TriId(i);
+                let verts = self.tri_verts[i as usize];
+                for v in verts.iter().rev() {
+                    unpush(&mut self.vert_tris[v.idx()], f);
+                }
+                self.face_tris.remove(self.tri_face[i as usize]);
+                self.n_tris -= 1;
+                if fresh {
+                    self.tri_verts.truncate(i as usize);
+                    self.tri_face.truncate(i as usize);
+                } else {
+                    self.tri_verts[i as usize] = [DEAD; 3];
+                    self.tri_face[i as usize] = face;
+                    self.free_tris.push(f);
+                }
+            }
+            Change::TriRemoved {
+                i,
+                verts,
+                positions,
+            } => {
+                let f = TriId(i);
+                unpush(&mut self.free_tris, f);
+                self.tri_verts[i as usize] = verts;
+                self.face_tris.add(self.tri_face[i as usize]);
+                for k in (0..3).rev() {
+                    unswap_remove(&mut self.vert_tris[verts[k].idx()], positions[k], f);
+                }
+                self.n_tris += 1;
+            }
+            Change::SegAdded { i, fresh, edge } => {
+                let s = SegId(i);
+                let verts = self.seg_verts[i as usize];
+                for v in verts.iter().rev() {
+                    unpush(&mut self.vert_segs[v.idx()], s);
+                }
+                self.edge_segs.remove(self.seg_edge[i as usize]);
+                self.n_segs -= 1;
+                if fresh {
+                    self.seg_verts.truncate(i as usize);
+                    self.seg_edge.truncate(i as usize);
+                } else {
+                    self.seg_verts[i as usize] = [DEAD; 2];
+                    self.seg_edge[i as usize] = edge;
+                    self.free_segs.push(s);
+                }
+            }
+            Change::SegRemoved {
+                i,
+                verts,
+                positions,
+            } => {
+                let s = SegId(i);
+                unpush(&mut self.free_segs, s);
+                self.seg_verts[i as usize] = verts;
+                self.edge_segs.add(self.seg_edge[i as usize]);
+                for k in (0..2).rev() {
+                    unswap_remove(&mut self.vert_segs[verts[k].idx()], positions[k], s);
+                }
+                self.n_segs += 1;
+            }
+        }
+    }
+}
