@@ -103,6 +103,10 @@ pub struct ShapeStats {
     /// (a failed split changes nothing, so they would fail the same way; counted in
     /// `candidates` and their veto in `vetoes`).
     pub compounds_remembered: usize,
+    /// Split + collapse compounds not tried because they make a triangulation that level 1
+    /// found no better than the tets it replaces (counted in `candidates` and as quality
+    /// drops in `vetoes`).
+    pub compounds_as_swaps: usize,
     /// Relocation searches run (level 3; the split + relocate compounds' second step is
     /// counted with the compounds).
     pub relocations_searched: usize,
@@ -136,6 +140,7 @@ impl ShapeStats {
         self.judged += other.judged;
         self.candidates += other.candidates;
         self.compounds_remembered += other.compounds_remembered;
+        self.compounds_as_swaps += other.compounds_as_swaps;
         self.relocations_searched += other.relocations_searched;
         self.relocations_remembered += other.relocations_remembered;
         self.rounds += other.rounds;
@@ -261,10 +266,38 @@ enum Prefix {
     /// The choice is made: an operation of the first level that had one, or none.
     Chosen(Option<Box<Candidate>>),
     /// A sliver proper whose level 1 found nothing: level 2's compounds come next, then
-    /// level 3's relocation found here (a vertex and where it goes), used if no compound
-    /// applies. Compounds are tried by applying and undoing them, which gives the mesh back
-    /// as it was (the same tets in other slots), so level 3 finds the same move after them.
-    Compounds(Vec<(Split, Then)>, Option<MovedVertex>),
+    /// level 3's relocation found here, used if no compound applies. Compounds are tried by
+    /// applying and undoing them, which gives the mesh back exactly as it was, so level 3
+    /// finds the same move after them.
+    Compounds(Compounds),
+}
+
+/// A compound of level 2: a split, then a step on its new vertex.
+type Compound = (Split, Then);
+
+/// Level 2's compounds for one tet and level 3's move after them.
+struct Compounds {
+    /// The compounds to try, in order.
+    tried: Vec<Compound>,
+    /// Split + collapse compounds known to fail without trying: each makes a triangulation
+    /// that level 1 found no better than the tets it replaces (the fan of a key edge's
+    /// ring from a ring vertex, or the 2 → 3 swap of the key face). Debug builds try them
+    /// anyway and check it.
+    futile: Vec<Compound>,
+    /// Level 3's move (a vertex and where it goes), used if no compound applies.
+    relocation: Option<MovedVertex>,
+}
+
+impl Compounds {
+    /// Part `all` into (to try, futile): a collapse of the new vertex onto an existing
+    /// one after a split for which `hopeless` holds is futile.
+    fn sort_out(
+        all: Vec<Compound>,
+        hopeless: impl Fn(Split) -> bool,
+    ) -> (Vec<Compound>, Vec<Compound>) {
+        all.into_iter()
+            .partition(|(s, t)| !(matches!(t, Then::CollapseOnto(_)) && hopeless(*s)))
+    }
 }
 
 impl Judge<'_, '_> {
@@ -312,16 +345,25 @@ impl Judge<'_, '_> {
         r
     }
 
-    /// The swap of edge `ab`: interior or on a model face.
-    fn edge_swap(&mut self, a: VertId, b: VertId) -> Option<(Cavity, Kind)> {
+    /// The swap of edge `ab`: interior or on a model face. Also whether no triangulation of
+    /// an interior edge's ring raises its worst η' (none is positive, or the best is no
+    /// better than the ring): then neither does any split of `ab` followed by the collapse
+    /// of the new vertex onto a ring vertex, which makes the fan triangulation from it.
+    fn edge_swap(&mut self, a: VertId, b: VertId) -> (Option<(Cavity, Kind)>, bool) {
         let on_face = self.mesh.has_edge_tri(a, b);
-        let r = if on_face {
-            best_boundary_swap(self.mesh, self.field, self.model, a, b)
-                .map(|s| (s.cavity, Kind::BoundarySwap))
+        let (r, hopeless) = if on_face {
+            let r = best_boundary_swap(self.mesh, self.field, self.model, a, b)
+                .map(|s| (s.cavity, Kind::BoundarySwap));
+            (r, false)
         } else {
-            best_edge_swap(self.mesh, self.field, a, b).map(|s| (s.cavity, Kind::EdgeSwap))
+            let r = best_edge_swap(self.mesh, self.field, a, b);
+            let hopeless = match &r {
+                Ok(s) => s.worst_after <= s.worst_before,
+                Err(v) => *v == Veto::Inverted,
+            };
+            (r.map(|s| (s.cavity, Kind::EdgeSwap)), hopeless)
         };
-        r.map_err(|v| self.stats.vetoes.add(v)).ok()
+        (r.map_err(|v| self.stats.vetoes.add(v)).ok(), hopeless)
     }
 
     /// The best of `cands` that passes the rules: (worst η' after, candidate).
@@ -330,8 +372,8 @@ impl Judge<'_, '_> {
     }
 
     /// [`Judge::best_single`], telling `refused` the index in `cands` and the veto of each
-    /// candidate the rules themselves refuse (any veto but a quality drop, which may only mean
-    /// "not better than the best so far").
+    /// refused candidate. A quality drop may only mean "not better than the best so far"
+    /// when some candidate before it passed.
     fn best_single_refusing(
         &mut self,
         cands: Vec<(Cavity, Kind)>,
@@ -346,9 +388,7 @@ impl Judge<'_, '_> {
             match c.assess_above(self.mesh, self.field, &self.cavity_rules, bound) {
                 Ok(e) => best = Some((e.worst_quality, Candidate::Single(c, k))),
                 Err(v) => {
-                    if v != Veto::QualityDrop {
-                        refused(i, v);
-                    }
+                    refused(i, v);
                     self.stats.vetoes.add(v);
                 }
             }
@@ -395,8 +435,11 @@ impl Judge<'_, '_> {
                 self.stats.type_i += 1;
                 // Level 1: swap either key edge.
                 let mut l1 = Vec::new();
-                for [x, y] in [a, b] {
-                    l1.extend(self.edge_swap(x, y));
+                let mut hopeless = [false; 2];
+                for (k, [x, y]) in [a, b].into_iter().enumerate() {
+                    let (c, h) = self.edge_swap(x, y);
+                    l1.extend(c);
+                    hopeless[k] = h;
                 }
                 if let Some((_, c)) = self.best_single(l1) {
                     return Prefix::Chosen(Some(Box::new(c)));
@@ -415,7 +458,14 @@ impl Judge<'_, '_> {
                 }
                 l2.push((sa, Then::SplitAndCollapse(sb, true)));
                 l2.push((sa, Then::SplitAndCollapse(sb, false)));
-                Prefix::Compounds(l2, self.level3_move(tv))
+                let (l2, futile) = Compounds::sort_out(l2, |s| {
+                    (s == sa && hopeless[0]) || (s == sb && hopeless[1])
+                });
+                Prefix::Compounds(Compounds {
+                    tried: l2,
+                    futile,
+                    relocation: self.level3_move(tv),
+                })
             }
             SliverType::VertexFace { vertex, face } => {
                 self.stats.type_ii += 1;
@@ -425,10 +475,19 @@ impl Judge<'_, '_> {
                     Ok(c) => l1.push((c, Kind::FaceSwap)),
                     Err(v) => self.stats.vetoes.add(v),
                 }
+                let face_swapped = !l1.is_empty();
                 for (i, j) in [(0, 1), (1, 2), (0, 2)] {
-                    l1.extend(self.edge_swap(face[i], face[j]));
+                    l1.extend(self.edge_swap(face[i], face[j]).0);
                 }
-                if let Some((_, c)) = self.best_single(l1) {
+                // Whether the 2 → 3 swap, when it was offered, is inverted or no better than
+                // the two tets: as nothing of level 1 passed, a quality drop is that.
+                let mut face_hopeless = false;
+                let chosen = self.best_single_refusing(l1, |i, v| {
+                    if face_swapped && i == 0 {
+                        face_hopeless = matches!(v, Veto::QualityDrop | Veto::Inverted);
+                    }
+                });
+                if let Some((_, c)) = chosen {
                     return Prefix::Chosen(Some(Box::new(c)));
                 }
                 if !sliver {
@@ -444,10 +503,17 @@ impl Judge<'_, '_> {
                         l.map(|x| x / s)
                     })
                     .unwrap_or([1.0 / 3.0; 3]);
-                Prefix::Compounds(
+                // Splitting the face and collapsing the new vertex onto the key vertex makes
+                // the 2 → 3 swap's three tets.
+                let (tried, futile) = Compounds::sort_out(
                     Corrector::after_split(Split::Face(face, w), &[vertex]),
-                    self.level3_move(tv),
-                )
+                    |_| face_hopeless,
+                );
+                Prefix::Compounds(Compounds {
+                    tried,
+                    futile,
+                    relocation: self.level3_move(tv),
+                })
             }
         }
     }
@@ -493,7 +559,11 @@ impl Judge<'_, '_> {
         // failed search.
         let clock = self.mesh.clock();
         let mut refusals = Vec::new();
-        let best = self.best_single_refusing(l3, |i, veto| refusals.push((i, veto)));
+        let best = self.best_single_refusing(l3, |i, veto| {
+            if veto != Veto::QualityDrop {
+                refusals.push((i, veto));
+            }
+        });
         for (i, veto) in refusals {
             self.failed.push((moved[i], clock, veto));
         }
@@ -572,13 +642,18 @@ impl<'s> Corrector<'_, '_, 's> {
         Ok(applied.verts)
     }
 
-    /// Run compound `(split, then)` undoably. Returns the worst η' before and after, or the
-    /// veto; the mesh is left modified and `log` holds the undo records.
-    fn run_compound(&mut self, split: Split, then: Then, log: &mut Steps) -> Result<(), Veto> {
+    /// Run a compound's split undoably; returns the new vertex. The mesh is left modified
+    /// and `log` holds the undo record (none when it is refused).
+    fn run_split(&mut self, split: Split, log: &mut Steps) -> Result<VertId, Veto> {
         let c = self
             .split_cavity(split)
             .ok_or(Veto::Topology("the split is not possible"))?;
-        let m = self.step(c, log)?[0];
+        Ok(self.step(c, log)?[0])
+    }
+
+    /// Run a compound's second step undoably on `m`, the vertex its split made; `log`
+    /// holds the undo records.
+    fn run_second(&mut self, m: VertId, then: Then, log: &mut Steps) -> Result<(), Veto> {
         let second = match then {
             Then::CollapseOnto(x) => collapse_edge(self.mesh, m, x)?,
             Then::CollapseInto(x) => collapse_edge(self.mesh, x, m)?,
@@ -590,10 +665,7 @@ impl<'s> Corrector<'_, '_, 's> {
                 RelocateGoal::WorstQuality,
             )?,
             Then::SplitAndCollapse(s2, forward) => {
-                let c2 = self
-                    .split_cavity(s2)
-                    .ok_or(Veto::Topology("the split is not possible"))?;
-                let m2 = self.step(c2, log)?[0];
+                let m2 = self.run_split(s2, log)?;
                 if forward {
                     collapse_edge(self.mesh, m, m2)?
                 } else {
@@ -603,6 +675,13 @@ impl<'s> Corrector<'_, '_, 's> {
         };
         self.step(second, log)?;
         Ok(())
+    }
+
+    /// Run compound `(split, then)` undoably. The mesh is left modified and `log` holds the
+    /// undo records.
+    fn run_compound(&mut self, split: Split, then: Then, log: &mut Steps) -> Result<(), Veto> {
+        let m = self.run_split(split, log)?;
+        self.run_second(m, then, log)
     }
 
     /// Worst η' of what `log` created that is still alive.
@@ -620,35 +699,71 @@ impl<'s> Corrector<'_, '_, 's> {
         }
     }
 
+    /// Count the compounds known to fail ([`Compounds::futile`]) as refused for quality;
+    /// debug builds (the tests) try each and check that it fails.
+    fn skip_futile(&mut self, futile: &[(Split, Then)]) {
+        self.stats.candidates += futile.len();
+        self.stats.compounds_as_swaps += futile.len();
+        for (s, t) in futile {
+            self.stats.vetoes.add(Veto::QualityDrop);
+            if cfg!(debug_assertions) {
+                let mut log = Steps::new(self.mesh.clock());
+                let r = self.run_compound(*s, *t, &mut log);
+                let (after, before) = (self.worst_created(&log), log.before);
+                self.undo_all(log);
+                assert!(
+                    r.is_err() || after <= before,
+                    "a futile compound {s:?} {t:?} raised the worst η' from {before} to {after}"
+                );
+            }
+        }
+    }
+
     /// Evaluate compounds by trying each and undoing it: the best that raises the local worst
-    /// η', as (worst after, candidate).
+    /// η', as (worst after, candidate). Consecutive compounds with the same split share it:
+    /// it is applied once and its second steps are tried on it one after the other, each
+    /// undone before the next. An undo gives the mesh back exactly (slots and handles
+    /// included, see [`crate::mesh::Journal`]), so each second step finds the mesh its own
+    /// split would have made, and the outcome is that of trying every compound alone.
     fn best_compound(&mut self, cands: Vec<(Split, Then)>) -> Option<(f64, Candidate)> {
         let mut best: Option<(f64, Candidate)> = None;
         self.stats.candidates += cands.len();
         // First splits that failed, with why: a failed split changed nothing, so every
         // other compound starting with it fails the same way without being tried.
         let mut failed_splits: Vec<(Split, Veto)> = Vec::new();
+        // The split applied now, its record and its new vertex.
+        let mut applied: Option<(Split, Steps, VertId)> = None;
         for (s, t) in cands {
+            if applied.as_ref().is_some_and(|(a, _, _)| *a != s) {
+                let (_, log, _) = applied.take().expect("checked");
+                self.undo_all(log);
+            }
             if let Some((_, v)) = failed_splits.iter().find(|(f, _)| *f == s) {
-                let v = *v;
-                // Debug builds (the tests) try it anyway and check the claim.
-                if cfg!(debug_assertions) {
-                    let mut log = Steps::new(self.mesh.clock());
-                    let r = self.run_compound(s, t, &mut log);
-                    assert!(log.undo.is_empty(), "a remembered failed split applied");
-                    assert_eq!(r, Err(v), "a remembered failed split");
-                }
-                self.stats.vetoes.add(v);
+                self.stats.vetoes.add(*v);
                 self.stats.compounds_remembered += 1;
                 continue;
             }
-            let mut log = Steps::new(self.mesh.clock());
-            let r = self.run_compound(s, t, &mut log);
-            if let (Err(v), true) = (&r, log.undo.is_empty()) {
-                failed_splits.push((s, *v));
+            if applied.is_none() {
+                let mut log = Steps::new(self.mesh.clock());
+                match self.run_split(s, &mut log) {
+                    Ok(m) => applied = Some((s, log, m)),
+                    Err(v) => {
+                        debug_assert!(log.undo.is_empty(), "a refused split applied");
+                        failed_splits.push((s, v));
+                        self.stats.vetoes.add(v);
+                        continue;
+                    }
+                }
             }
-            let after = self.worst_created(&log);
-            let before = log.before;
+            let (clock, m) = applied
+                .as_ref()
+                .map(|(_, l, m)| (l.clock, *m))
+                .expect("applied above");
+            let mut log = Steps::new(clock);
+            let r = self.run_second(m, t, &mut log);
+            let split_log = &applied.as_ref().expect("applied above").1;
+            let after = self.worst_created(split_log).min(self.worst_created(&log));
+            let before = split_log.before.min(log.before);
             self.undo_all(log);
             match r {
                 Err(v) => self.stats.vetoes.add(v),
@@ -659,6 +774,9 @@ impl<'s> Corrector<'_, '_, 's> {
                     }
                 }
             }
+        }
+        if let Some((_, log, _)) = applied {
+            self.undo_all(log);
         }
         best
     }
@@ -725,11 +843,16 @@ impl<'s> Corrector<'_, '_, 's> {
     fn finish(&mut self, prefix: Prefix) -> Option<Candidate> {
         match prefix {
             Prefix::Chosen(c) => c.map(|c| *c),
-            Prefix::Compounds(l2, l3) => {
-                if let Some((_, c)) = self.best_compound(l2) {
+            Prefix::Compounds(Compounds {
+                tried,
+                futile,
+                relocation,
+            }) => {
+                self.skip_futile(&futile);
+                if let Some((_, c)) = self.best_compound(tried) {
                     return Some(c);
                 }
-                let mv = l3?;
+                let mv = relocation?;
                 let c = Cavity::move_vertex(self.mesh, mv.vert, mv.pos, mv.params);
                 match c.assess(self.mesh, self.field, &self.cavity_rules) {
                     Ok(_) => Some(Candidate::Single(c, Kind::Relocate)),
