@@ -352,8 +352,13 @@ impl Judge<'_, '_> {
     fn edge_swap(&mut self, a: VertId, b: VertId) -> (Option<(Cavity, Kind)>, bool) {
         let on_face = self.mesh.has_edge_tri(a, b);
         let (r, hopeless) = if on_face {
-            let r = best_boundary_swap(self.mesh, self.field, self.model, a, b)
-                .map(|s| (s.cavity, Kind::BoundarySwap));
+            let r = best_boundary_swap(self.mesh, self.field, self.model, a, b).map(|s| {
+                (
+                    s.cavity,
+                    Kind::BoundarySwap,
+                    s.worst_after <= s.worst_before,
+                )
+            });
             (r, false)
         } else {
             let r = best_edge_swap(self.mesh, self.field, a, b);
@@ -361,9 +366,27 @@ impl Judge<'_, '_> {
                 Ok(s) => s.worst_after <= s.worst_before,
                 Err(v) => *v == Veto::Inverted,
             };
-            (r.map(|s| (s.cavity, Kind::EdgeSwap)), hopeless)
+            let r = r.map(|s| (s.cavity, Kind::EdgeSwap, s.worst_after <= s.worst_before));
+            (r, hopeless)
         };
-        (r.map_err(|v| self.stats.vetoes.add(v)).ok(), hopeless)
+        match r {
+            Err(v) => {
+                self.stats.vetoes.add(v);
+                (None, hopeless)
+            }
+            // The best configuration does not raise the worst η' of the tets it replaces:
+            // the rules (strict improvement) would refuse it after measuring it.
+            Ok((c, _, true)) => {
+                debug_assert!(
+                    c.assess(self.mesh, self.field, &self.cavity_rules).is_err(),
+                    "a swap no better than its ring passed the rules"
+                );
+                self.stats.candidates += 1;
+                self.stats.vetoes.add(Veto::QualityDrop);
+                (None, hopeless)
+            }
+            Ok((c, k, false)) => (Some((c, k)), hopeless),
+        }
     }
 
     /// The best of `cands` that passes the rules: (worst η' after, candidate).
