@@ -154,6 +154,10 @@ pub fn best_boundary_swap(
                 for tv in tets_of(*t) {
                     w = w.min(field.quality(mesh, tv));
                 }
+                // This triangulation cannot win any more.
+                if w <= 0.0 || best.is_some_and(|(bw, _)| w <= bw) {
+                    break;
+                }
             }
             if w > 0.0 && best.is_none_or(|(bw, _)| w > bw) {
                 best = Some((w, tri));

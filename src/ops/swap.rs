@@ -127,10 +127,16 @@ pub fn best_edge_swap(
     };
     let mut best: Option<(f64, &[[usize; 3]])> = None;
     for tri in &ring_triangulations()[n] {
-        let w = tri
-            .iter()
-            .map(|t| tri_quality(*t))
-            .fold(f64::INFINITY, f64::min);
+        // A triangulation is done with as soon as it cannot win: a triangle no better than
+        // the best so far, or not positive (the triangles it leaves unmeasured may never be
+        // asked for).
+        let mut w = f64::INFINITY;
+        for t in tri {
+            w = w.min(tri_quality(*t));
+            if w <= 0.0 || best.is_some_and(|(bw, _)| w <= bw) {
+                break;
+            }
+        }
         if w > 0.0 && best.is_none_or(|(bw, _)| w > bw) {
             best = Some((w, tri));
         }
