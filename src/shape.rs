@@ -1189,14 +1189,101 @@ mod tests {
         let split = Split::Edge([tv[0], tv[1]], 0.5);
         let cands = vec![(split, Then::Relocate), (split, Then::CollapseOnto(tv[2]))];
         let _ = c.best_compound(cands);
-        assert_eq!(m.n_tets(), before.n_tets());
-        assert_eq!(m.n_verts(), before.n_verts());
         assert!(m.check().is_empty());
-        let mut a: Vec<[VertId; 4]> = m.tets().map(|t| sorted(m.tet(t))).collect();
-        let mut b: Vec<[VertId; 4]> = before.tets().map(|t| sorted(before.tet(t))).collect();
-        a.sort_unstable();
-        b.sort_unstable();
-        assert_eq!(a, b);
+        // Exactly as it was: the same tets in the same slots with the same handles.
+        assert_eq!(without_clock(&m), without_clock(&before));
+    }
+
+    /// The mesh's Debug text without its clock (an undo does not wind the clock back).
+    fn without_clock(m: &Mesh) -> String {
+        let text = format!("{m:?}");
+        let at = text.find(", clock: ").unwrap();
+        let end = at + 2 + text[at + 2..].find(',').unwrap();
+        format!("{}{}", &text[..at], &text[end..])
+    }
+
+    /// Compounds that share a split are tried on one application of it: the choice and its
+    /// worst η' are those of trying each compound alone, from scratch.
+    #[test]
+    fn compounds_sharing_a_split_choose_as_compounds_tried_alone() {
+        let model = AxisBox::unit();
+        let src = Isotropic::new(1.0 / 6.0).unwrap();
+        let mut m = scrambled_grid();
+        let mut field = MeshMetric::new(&src, &m).unwrap();
+        let mut c = Corrector {
+            mesh: &mut m,
+            field: &mut field,
+            model: &model,
+            rules: ShapeRules {
+                threshold: 0.2,
+                l_cap: 10.0,
+                l_low: 0.1,
+                flat: 1e-6,
+                l_sized: f64::INFINITY,
+            },
+            cavity_rules: Rules {
+                flat: 1e-6,
+                max_length: 10.0,
+                quality: QualityRule::Improve,
+            },
+            stats: ShapeStats::default(),
+            short: Vec::new(),
+            failed_relocations: HashMap::new(),
+        };
+        // The poor tets' own level 2 lists, as Table 2's read-only part makes them.
+        let poor: Vec<TetId> = c
+            .mesh
+            .tets()
+            .filter(|t| c.field.tet_quality(c.mesh, *t) < 0.2)
+            .collect();
+        let (mut compared, mut chosen) = (0, 0);
+        for t in poor {
+            let tv = c.mesh.tet(t);
+            let Prefix::Compounds(Compounds {
+                mut tried, futile, ..
+            }) = c.judge().prefix(tv)
+            else {
+                continue;
+            };
+            // The futile ones too, to compare more.
+            tried.extend(futile);
+            let cands = tried;
+            // Alone: each compound applied from scratch and undone.
+            let mut alone: Option<(f64, usize)> = None;
+            for (i, (s, th)) in cands.iter().enumerate() {
+                let mut log = Steps::new(c.mesh.clock());
+                let r = c.run_compound(*s, *th, &mut log);
+                let (after, before) = (c.worst_created(&log), log.before);
+                c.undo_all(log);
+                if r.is_ok() && after > before && alone.is_none_or(|(w, _)| after > w) {
+                    alone = Some((after, i));
+                }
+            }
+            let before = without_clock(c.mesh);
+            let shared = c.best_compound(cands.clone());
+            assert_eq!(
+                without_clock(c.mesh),
+                before,
+                "tet {t:?}: the mesh is given back"
+            );
+            match (alone, shared) {
+                (None, None) => {}
+                (Some((w, i)), Some((ws, Candidate::Compound(s, th)))) => {
+                    assert_eq!(w.to_bits(), ws.to_bits(), "tet {t:?}");
+                    assert_eq!(
+                        (cands[i].0, format!("{:?}", cands[i].1)),
+                        (s, format!("{th:?}"))
+                    );
+                    chosen += 1;
+                }
+                (a, b) => panic!("tet {t:?}: alone {a:?}, shared {:?}", b.map(|x| x.0)),
+            }
+            compared += 1;
+        }
+        assert!(
+            compared >= 20 && chosen > 0,
+            "{compared} compared, {chosen} chosen"
+        );
     }
 
     /// A 6³ Kuhn grid whose interior vertices are all moved by up to a quarter cell, in
@@ -1264,10 +1351,5 @@ mod tests {
             let tb: Vec<_> = b.tets().map(|t| b.tet(t)).collect();
             assert_eq!(ta, tb, "{threads} threads");
         }
-    }
-
-    fn sorted(mut v: [VertId; 4]) -> [VertId; 4] {
-        v.sort_unstable();
-        v
     }
 }
