@@ -1160,15 +1160,7 @@ mod tests {
     /// Everything a mesh and its field store, slots, births, free lists and adjacency order
     /// included; all but the clock, which an undo does not wind back.
     fn exact(m: &Mesh, field: &MeshMetric) -> (String, Vec<u64>) {
-        let text = format!("{m:?}");
-        let at = text
-            .find(", clock: ")
-            .expect("the mesh's Debug shows its clock");
-        let end = at + text[at + 2..].find(',').expect("a field after the clock") + 2;
-        (
-            format!("{}{}", &text[..at], &text[end..]),
-            field.exact_state(),
-        )
+        (m.exact_state(), field.exact_state())
     }
 
     /// Random cavities of every kind (interior and boundary splits, collapses, swaps, face

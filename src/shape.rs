@@ -1163,27 +1163,7 @@ mod tests {
         let (mut m, _) = sliver_mesh();
         let mut field = MeshMetric::new(&src, &m).unwrap();
         let before = m.clone();
-        let rules = ShapeRules {
-            threshold: 0.2,
-            l_cap: 10.0,
-            l_low: 0.1,
-            flat: 1e-6,
-            l_sized: f64::INFINITY,
-        };
-        let mut c = Corrector {
-            mesh: &mut m,
-            field: &mut field,
-            model: &model,
-            rules,
-            cavity_rules: Rules {
-                flat: 1e-6,
-                max_length: 10.0,
-                quality: QualityRule::Improve,
-            },
-            stats: ShapeStats::default(),
-            short: Vec::new(),
-            failed_relocations: HashMap::new(),
-        };
+        let mut c = test_corrector(&mut m, &mut field, &model);
         let t = c.mesh.tets().next().unwrap();
         let tv = c.mesh.tet(t);
         let split = Split::Edge([tv[0], tv[1]], 0.5);
@@ -1191,29 +1171,19 @@ mod tests {
         let _ = c.best_compound(cands);
         assert!(m.check().is_empty());
         // Exactly as it was: the same tets in the same slots with the same handles.
-        assert_eq!(without_clock(&m), without_clock(&before));
+        assert_eq!(m.exact_state(), before.exact_state());
     }
 
-    /// The mesh's Debug text without its clock (an undo does not wind the clock back).
-    fn without_clock(m: &Mesh) -> String {
-        let text = format!("{m:?}");
-        let at = text.find(", clock: ").unwrap();
-        let end = at + 2 + text[at + 2..].find(',').unwrap();
-        format!("{}{}", &text[..at], &text[end..])
-    }
-
-    /// Compounds that share a split are tried on one application of it: the choice and its
-    /// worst η' are those of trying each compound alone, from scratch.
-    #[test]
-    fn compounds_sharing_a_split_choose_as_compounds_tried_alone() {
-        let model = AxisBox::unit();
-        let src = Isotropic::new(1.0 / 6.0).unwrap();
-        let mut m = scrambled_grid();
-        let mut field = MeshMetric::new(&src, &m).unwrap();
-        let mut c = Corrector {
-            mesh: &mut m,
-            field: &mut field,
-            model: &model,
+    /// A corrector with a 0.2 threshold and a length cap of 10 (metric space).
+    fn test_corrector<'a, 'm, 's>(
+        mesh: &'a mut Mesh,
+        field: &'a mut MeshMetric<'s>,
+        model: &'m dyn GeometricModel,
+    ) -> Corrector<'a, 'm, 's> {
+        Corrector {
+            mesh,
+            field,
+            model,
             rules: ShapeRules {
                 threshold: 0.2,
                 l_cap: 10.0,
@@ -1229,7 +1199,18 @@ mod tests {
             stats: ShapeStats::default(),
             short: Vec::new(),
             failed_relocations: HashMap::new(),
-        };
+        }
+    }
+
+    /// Compounds that share a split are tried on one application of it: the choice and its
+    /// worst η' are those of trying each compound alone, from scratch.
+    #[test]
+    fn compounds_sharing_a_split_choose_as_compounds_tried_alone() {
+        let model = AxisBox::unit();
+        let src = Isotropic::new(1.0 / 6.0).unwrap();
+        let mut m = scrambled_grid();
+        let mut field = MeshMetric::new(&src, &m).unwrap();
+        let mut c = test_corrector(&mut m, &mut field, &model);
         // The poor tets' own level 2 lists, as Table 2's read-only part makes them.
         let poor: Vec<TetId> = c
             .mesh
@@ -1259,10 +1240,10 @@ mod tests {
                     alone = Some((after, i));
                 }
             }
-            let before = without_clock(c.mesh);
+            let before = c.mesh.exact_state();
             let shared = c.best_compound(cands.clone());
             assert_eq!(
-                without_clock(c.mesh),
+                c.mesh.exact_state(),
                 before,
                 "tet {t:?}: the mesh is given back"
             );

@@ -137,6 +137,19 @@ impl Mesh {
         verts.map(|v| self.vert_stamp[v.idx()])
     }
 
+    /// Everything the mesh stores (slots, births, free lists, adjacency order, stamps) as
+    /// text, all but the clock, which a roll-back does not wind back: for tests that a
+    /// roll-back is exact.
+    #[cfg(test)]
+    pub(crate) fn exact_state(&self) -> String {
+        let text = format!("{self:?}");
+        let at = text
+            .find(", clock: ")
+            .expect("the mesh's Debug shows its clock");
+        let end = at + 2 + text[at + 2..].find(',').expect("a field after the clock");
+        format!("{}{}", &text[..at], &text[end..])
+    }
+
     /// Take back every change of `journal`, newest first: the mesh is then exactly as it was
     /// when the journal was opened (slots, births, free lists, adjacency order, stamps),
     /// the clock excepted. Valid only on the mesh as the journal's changes left it (later
