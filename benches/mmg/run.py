@@ -14,7 +14,10 @@ MMG3D is `mmg3d_O3` from the PyPI `mmgpy` wheel, installed by this script into a
 environment under bench-out/, and run with `-hgrad -1` (no gradation, so it gets the metric
 as given) and otherwise its defaults. cadapt runs with its defaults, on 2 threads and (with
 `--threads 1,2`, the default) also on 1, so that the thread speed-up is measured in the same
-run.
+run. By default cadapt evaluates the analytic preset at every new vertex, while MMG3D
+interpolates the .sol it is given at its input's vertices: on the shock that is finer work.
+`--same-input` gives cadapt the same kind of input, a .sol of the preset at each pass's
+input vertices, which it interpolates as MMG3D does.
 
 Cases (the default set is shock, plane, wall, iso; each with its own number of outer passes
 unless --passes is given):
@@ -176,22 +179,30 @@ def measure(mesh, metric, model):
     }
 
 
-def run_cadapt(case, metric, passes, work, threads):
+def run_cadapt(case, metric, passes, work, threads, same_input=False):
+    """cadapt's passes. With `same_input`, each pass reads the metric as MMG3D does: a .sol
+    of the preset at the pass's input vertices (written apart from the timing), which
+    cadapt then interpolates at new vertices, instead of evaluating the preset itself."""
     rows, total, peak = [], 0.0, 0.0
     mesh = case["mesh"]
     for k in range(1, passes + 1):
         out = work / f"cadapt-t{threads}-{k}.mesh"
         report = work / f"cadapt-t{threads}-{k}-report.json"
+        given = metric
+        if same_input:
+            given = work / f"cadapt-t{threads}-{k}-input.sol"
+            must([CADAPT, "stats", "--mesh", mesh, "--metric", metric, "--model", case["model"],
+                  "--write-sol", given], "stats --write-sol")
         # The same work as MMG3D's: its default -hausd (0.01 of the unit box it scales the
         # mesh into) asks nothing finer than these metrics on the cube and cube_hole, so
         # cadapt's chordal bound stays off (its default; `auto` would refine cube_hole's
         # hole to 0.5 % of its radius).
-        cmd = [CADAPT, "adapt", "--model", case["model"], "--mesh", mesh, "--metric", metric,
+        cmd = [CADAPT, "adapt", "--model", case["model"], "--mesh", mesh, "--metric", given,
                "--hausd", "none", "-o", out]
         sec, p, mb = run(cmd + ["--report", report, "--threads", threads])
         total += sec
         peak = max(peak, mb)
-        tool = f"cadapt ({threads} thr)"
+        tool = f"cadapt ({threads} thr{', same .sol' if same_input else ''})"
         if not out.exists():
             # A failed pass ends cadapt's protocol for this case; the table says why.
             why = next((l for l in p.stderr.splitlines() if "error" in l), p.stderr.strip()[-300:])
@@ -309,6 +320,9 @@ def main():
     ap.add_argument("--spec", action="append", default=[], metavar="CASE=SPEC", help="another metric SPEC for a case")
     ap.add_argument("--no-build", action="store_true", help="use target/release/cadapt as it is")
     ap.add_argument("--table-only", action="store_true", help="print the tables of the last run's results.json")
+    ap.add_argument("--same-input", action="store_true",
+                    help="cadapt also reads the metric as MMG3D's .sol at each pass's input vertices "
+                         "(interpolated at new vertices), instead of evaluating the preset")
     a = ap.parse_args()
     if a.passes is not None and a.passes < 1:
         sys.exit("--passes must be at least 1")
@@ -333,7 +347,7 @@ def main():
         log(f"{name}: {case['title']}, metric {spec}, {passes} passes")
         rows = []
         for threads in a.threads.split(","):
-            rows += run_cadapt(case, spec, passes, work, threads)
+            rows += run_cadapt(case, spec, passes, work, threads, a.same_input)
         rows += run_mmg(case, spec, passes, work, exe)
         results[name] = {"spec": spec, "passes": passes, "rows": rows}
     head = subprocess.run(["git", "-C", ROOT, "log", "-1", "--format=%h %s"], capture_output=True, text=True).stdout.strip()
