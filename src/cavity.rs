@@ -945,37 +945,6 @@ impl Cavity {
     /// Apply the cavity: create the vertices (with their metric from the field's source),
     /// move and remove vertices, remove and add the cells. The caller has evaluated it.
     pub fn apply(self, mesh: &mut Mesh, field: &mut MeshMetric) -> Applied {
-        self.apply_impl(mesh, field, None)
-    }
-
-    /// [`Cavity::apply`], also returning what [`Undo::undo`] needs to take it back. Costs a
-    /// copy of the removed cells.
-    pub fn apply_undoable(self, mesh: &mut Mesh, field: &mut MeshMetric) -> (Applied, Undo) {
-        let mut undo = Undo::default();
-        let applied = self.apply_impl(mesh, field, Some(&mut undo));
-        (applied, undo)
-    }
-
-    fn apply_impl(
-        self,
-        mesh: &mut Mesh,
-        field: &mut MeshMetric,
-        undo: Option<&mut Undo>,
-    ) -> Applied {
-        match undo {
-            None => self.apply_changes(mesh, field),
-            Some(u) => {
-                mesh.open_journal();
-                field.open_journal();
-                let out = self.apply_changes(mesh, field);
-                u.mesh = mesh.close_journal();
-                u.field = field.close_journal();
-                out
-            }
-        }
-    }
-
-    fn apply_changes(self, mesh: &mut Mesh, field: &mut MeshMetric) -> Applied {
         let mut out = Applied::default();
         let metrics = self.new_metrics(field).to_vec();
         let nn = self.new_verts.len();
@@ -1032,18 +1001,29 @@ impl Cavity {
             }
             out.tets.push(t);
         }
-        let mut tris = Vec::new();
         for (fv, face) in &self.add_tris {
-            tris.push(mesh.add_tri(fv.map(id), *face));
+            mesh.add_tri(fv.map(id), *face);
         }
-        let mut segs = Vec::new();
         for (sv, edge) in &self.add_segs {
-            segs.push(mesh.add_seg(sv.map(id), *edge));
+            mesh.add_seg(sv.map(id), *edge);
         }
         for v in &self.remove_verts {
             mesh.remove_vertex(*v);
         }
         out
+    }
+
+    /// [`Cavity::apply`], also returning what [`Undo::undo`] needs to take it back: the
+    /// mesh's and the field's journals of the primitive changes it made.
+    pub fn apply_undoable(self, mesh: &mut Mesh, field: &mut MeshMetric) -> (Applied, Undo) {
+        mesh.open_journal();
+        field.open_journal();
+        let applied = self.apply(mesh, field);
+        let undo = Undo {
+            mesh: mesh.close_journal(),
+            field: field.close_journal(),
+        };
+        (applied, undo)
     }
 }
 

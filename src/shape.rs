@@ -350,42 +350,34 @@ impl Judge<'_, '_> {
     /// better than the ring): then neither does any split of `ab` followed by the collapse
     /// of the new vertex onto a ring vertex, which makes the fan triangulation from it.
     fn edge_swap(&mut self, a: VertId, b: VertId) -> (Option<(Cavity, Kind)>, bool) {
+        // The best configuration with the worst η' of the ring and of the configuration.
         let on_face = self.mesh.has_edge_tri(a, b);
-        let (r, hopeless) = if on_face {
-            let r = best_boundary_swap(self.mesh, self.field, self.model, a, b).map(|s| {
-                (
-                    s.cavity,
-                    Kind::BoundarySwap,
-                    s.worst_after <= s.worst_before,
-                )
-            });
-            (r, false)
+        let r = if on_face {
+            best_boundary_swap(self.mesh, self.field, self.model, a, b)
+                .map(|s| (s.cavity, Kind::BoundarySwap, s.worst_before, s.worst_after))
         } else {
-            let r = best_edge_swap(self.mesh, self.field, a, b);
-            let hopeless = match &r {
-                Ok(s) => s.worst_after <= s.worst_before,
-                Err(v) => *v == Veto::Inverted,
-            };
-            let r = r.map(|s| (s.cavity, Kind::EdgeSwap, s.worst_after <= s.worst_before));
-            (r, hopeless)
+            best_edge_swap(self.mesh, self.field, a, b)
+                .map(|s| (s.cavity, Kind::EdgeSwap, s.worst_before, s.worst_after))
         };
+        let no_better = matches!(r, Ok((_, _, before, after)) if after <= before);
+        let fans_hopeless = !on_face && (no_better || r.as_ref().err() == Some(&Veto::Inverted));
         match r {
             Err(v) => {
                 self.stats.vetoes.add(v);
-                (None, hopeless)
+                (None, fans_hopeless)
             }
             // The best configuration does not raise the worst η' of the tets it replaces:
             // the rules (strict improvement) would refuse it after measuring it.
-            Ok((c, _, true)) => {
+            Ok((c, _, _, _)) if no_better => {
                 debug_assert!(
                     c.assess(self.mesh, self.field, &self.cavity_rules).is_err(),
                     "a swap no better than its ring passed the rules"
                 );
                 self.stats.candidates += 1;
                 self.stats.vetoes.add(Veto::QualityDrop);
-                (None, hopeless)
+                (None, fans_hopeless)
             }
-            Ok((c, k, false)) => (Some((c, k)), hopeless),
+            Ok((c, k, _, _)) => (Some((c, k)), fans_hopeless),
         }
     }
 
@@ -724,7 +716,7 @@ impl<'s> Corrector<'_, '_, 's> {
 
     /// Count the compounds known to fail ([`Compounds::futile`]) as refused for quality;
     /// debug builds (the tests) try each and check that it fails.
-    fn skip_futile(&mut self, futile: &[(Split, Then)]) {
+    fn skip_futile(&mut self, futile: &[Compound]) {
         self.stats.candidates += futile.len();
         self.stats.compounds_as_swaps += futile.len();
         for (s, t) in futile {
@@ -748,7 +740,7 @@ impl<'s> Corrector<'_, '_, 's> {
     /// undone before the next. An undo gives the mesh back exactly (slots and handles
     /// included, see [`crate::mesh::Journal`]), so each second step finds the mesh its own
     /// split would have made, and the outcome is that of trying every compound alone.
-    fn best_compound(&mut self, cands: Vec<(Split, Then)>) -> Option<(f64, Candidate)> {
+    fn best_compound(&mut self, cands: Vec<Compound>) -> Option<(f64, Candidate)> {
         let mut best: Option<(f64, Candidate)> = None;
         self.stats.candidates += cands.len();
         // First splits that failed, with why: a failed split changed nothing, so every
@@ -762,7 +754,15 @@ impl<'s> Corrector<'_, '_, 's> {
                 self.undo_all(log);
             }
             if let Some((_, v)) = failed_splits.iter().find(|(f, _)| *f == s) {
-                self.stats.vetoes.add(*v);
+                let v = *v;
+                // Debug builds (the tests) try it anyway and check the claim.
+                if cfg!(debug_assertions) {
+                    let mut log = Steps::new(self.mesh.clock());
+                    let r = self.run_compound(s, t, &mut log);
+                    assert!(log.undo.is_empty(), "a remembered failed split applied");
+                    assert_eq!(r, Err(v), "a remembered failed split");
+                }
+                self.stats.vetoes.add(v);
                 self.stats.compounds_remembered += 1;
                 continue;
             }
@@ -778,13 +778,11 @@ impl<'s> Corrector<'_, '_, 's> {
                     }
                 }
             }
-            let (clock, m) = applied
-                .as_ref()
-                .map(|(_, l, m)| (l.clock, *m))
-                .expect("applied above");
-            let mut log = Steps::new(clock);
-            let r = self.run_second(m, t, &mut log);
-            let split_log = &applied.as_ref().expect("applied above").1;
+            let Some((_, split_log, m)) = applied.as_ref() else {
+                unreachable!("the split is applied above");
+            };
+            let mut log = Steps::new(split_log.clock);
+            let r = self.run_second(*m, t, &mut log);
             let after = self.worst_created(split_log).min(self.worst_created(&log));
             let before = split_log.before.min(log.before);
             self.undo_all(log);

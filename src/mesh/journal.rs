@@ -83,23 +83,34 @@ pub(super) enum Change {
 #[derive(Clone, Debug, Default)]
 pub struct Journal(pub(super) Vec<Change>);
 
-impl Journal {
-    /// Whether nothing was recorded.
-    pub fn is_empty(&self) -> bool {
-        self.0.is_empty()
+/// Undo [`super::detach`] of cell `x` from its vertices' lists: in reverse order, push it
+/// back on each list and swap it into the position it had (skipped where it was missing).
+fn reattach<I: Copy, const N: usize>(
+    lists: &mut [Vec<I>],
+    verts: [VertId; N],
+    positions: [u32; N],
+    x: I,
+) {
+    for k in (0..N).rev() {
+        if positions[k] == u32::MAX {
+            continue;
+        }
+        let list = &mut lists[verts[k].idx()];
+        list.push(x);
+        let last = list.len() - 1;
+        list.swap(positions[k] as usize, last);
     }
 }
 
-/// Undo `list.swap_remove(p)` of `x`: push it back and swap it into place (`p` is
-/// `u32::MAX` where `x` was not in the list).
-fn unswap_remove<I: Copy>(list: &mut Vec<I>, p: u32, x: I) {
-    if p == u32::MAX {
-        return;
+/// Undo the push of cell `x` onto each of its vertices' lists, in reverse order.
+fn unpush_all<I: Copy + PartialEq + std::fmt::Debug, const N: usize>(
+    lists: &mut [Vec<I>],
+    verts: [VertId; N],
+    x: I,
+) {
+    for v in verts.iter().rev() {
+        unpush(&mut lists[v.idx()], x);
     }
-    let p = p as usize;
-    list.push(x);
-    let last = list.len() - 1;
-    list.swap(p, last);
 }
 
 /// Undo a `list.push(x)`.
@@ -135,6 +146,13 @@ impl Mesh {
     /// The current star stamps of `verts`.
     pub(super) fn stamps<const N: usize>(&self, verts: [VertId; N]) -> [u64; N] {
         verts.map(|v| self.vert_stamp[v.idx()])
+    }
+
+    /// Give `verts` back the star stamps [`Mesh::stamps`] read.
+    fn restore_stamps<const N: usize>(&mut self, verts: [VertId; N], stamps: [u64; N]) {
+        for (v, s) in verts.iter().zip(stamps) {
+            self.vert_stamp[v.idx()] = s;
+        }
     }
 
     /// Everything the mesh stores (slots, births, free lists, adjacency order, stamps) as
@@ -208,10 +226,8 @@ impl Mesh {
             } => {
                 let t = TetId(i);
                 let verts = self.tet_verts[i as usize];
-                for (v, s) in verts.iter().zip(stamps).rev() {
-                    unpush(&mut self.vert_tets[v.idx()], t);
-                    self.vert_stamp[v.idx()] = s;
-                }
+                unpush_all(&mut self.vert_tets, verts, t);
+                self.restore_stamps(verts, stamps);
                 self.n_tets -= 1;
                 if fresh {
                     debug_assert_eq!(i as usize + 1, self.tet_verts.len(), "journal out of order");
@@ -234,26 +250,17 @@ impl Mesh {
                 let t = TetId(i);
                 unpush(&mut self.free_tets, t);
                 self.tet_verts[i as usize] = verts;
-                for k in (0..4).rev() {
-                    let v = verts[k].idx();
-                    unswap_remove(&mut self.vert_tets[v], positions[k], t);
-                    self.vert_stamp[v] = stamps[k];
-                }
+                reattach(&mut self.vert_tets, verts, positions, t);
+                self.restore_stamps(verts, stamps);
                 self.n_tets += 1;
             }
             Change::TetRenewed { i, birth, stamps } => {
                 self.tet_birth[i as usize] = birth;
-                let verts = self.tet_verts[i as usize];
-                for (v, s) in verts.iter().zip(stamps).rev() {
-                    self.vert_stamp[v.idx()] = s;
-                }
+                self.restore_stamps(self.tet_verts[i as usize], stamps);
             }
             Change::TriAdded { i, fresh, face } => {
                 let f = TriId(i);
-                let verts = self.tri_verts[i as usize];
-                for v in verts.iter().rev() {
-                    unpush(&mut self.vert_tris[v.idx()], f);
-                }
+                unpush_all(&mut self.vert_tris, self.tri_verts[i as usize], f);
                 self.face_tris.remove(self.tri_face[i as usize]);
                 self.n_tris -= 1;
                 if fresh {
@@ -274,17 +281,12 @@ impl Mesh {
                 unpush(&mut self.free_tris, f);
                 self.tri_verts[i as usize] = verts;
                 self.face_tris.add(self.tri_face[i as usize]);
-                for k in (0..3).rev() {
-                    unswap_remove(&mut self.vert_tris[verts[k].idx()], positions[k], f);
-                }
+                reattach(&mut self.vert_tris, verts, positions, f);
                 self.n_tris += 1;
             }
             Change::SegAdded { i, fresh, edge } => {
                 let s = SegId(i);
-                let verts = self.seg_verts[i as usize];
-                for v in verts.iter().rev() {
-                    unpush(&mut self.vert_segs[v.idx()], s);
-                }
+                unpush_all(&mut self.vert_segs, self.seg_verts[i as usize], s);
                 self.edge_segs.remove(self.seg_edge[i as usize]);
                 self.n_segs -= 1;
                 if fresh {
@@ -305,9 +307,7 @@ impl Mesh {
                 unpush(&mut self.free_segs, s);
                 self.seg_verts[i as usize] = verts;
                 self.edge_segs.add(self.seg_edge[i as usize]);
-                for k in (0..2).rev() {
-                    unswap_remove(&mut self.vert_segs[verts[k].idx()], positions[k], s);
-                }
+                reattach(&mut self.vert_segs, verts, positions, s);
                 self.n_segs += 1;
             }
         }

@@ -167,6 +167,26 @@ fn take_slot<I: Copy>(free: &mut Vec<I>, len: usize, idx: impl Fn(I) -> usize) -
     free.pop().map(idx).unwrap_or(len)
 }
 
+/// Remove cell `x` from the adjacency list of each of its vertices `verts` (`lists` is
+/// indexed by vertex), by `swap_remove`; returns where it stood in each list (`u32::MAX`
+/// where it was missing), which a journal needs to put it back in place.
+fn detach<I: Copy + PartialEq, const N: usize>(
+    lists: &mut [Vec<I>],
+    verts: [VertId; N],
+    x: I,
+) -> [u32; N] {
+    verts.map(|v| {
+        let list = &mut lists[v.idx()];
+        match list.iter().position(|&y| y == x) {
+            Some(p) => {
+                list.swap_remove(p);
+                p as u32
+            }
+            None => u32::MAX,
+        }
+    })
+}
+
 fn put<T>(v: &mut Vec<T>, i: usize, x: T) {
     if i == v.len() {
         v.push(x);
@@ -567,13 +587,8 @@ impl Mesh {
         self.clock += 1;
         let verts = self.tet_verts[t.idx()];
         let stamps = self.stamps(verts);
-        let mut positions = [u32::MAX; 4];
-        for (k, v) in verts.into_iter().enumerate() {
-            let list = &mut self.vert_tets[v.idx()];
-            if let Some(p) = list.iter().position(|&x| x == t) {
-                list.swap_remove(p);
-                positions[k] = p as u32;
-            }
+        let positions = detach(&mut self.vert_tets, verts, t);
+        for v in verts {
             self.vert_stamp[v.idx()] = self.clock;
         }
         self.record(|_| journal::Change::TetRemoved {
@@ -676,14 +691,7 @@ impl Mesh {
             return false;
         }
         let verts = self.tri_verts[f.idx()];
-        let mut positions = [u32::MAX; 3];
-        for (k, v) in verts.into_iter().enumerate() {
-            let list = &mut self.vert_tris[v.idx()];
-            if let Some(p) = list.iter().position(|&x| x == f) {
-                list.swap_remove(p);
-                positions[k] = p as u32;
-            }
-        }
+        let positions = detach(&mut self.vert_tris, verts, f);
         self.record(|_| journal::Change::TriRemoved {
             i: f.0,
             verts,
@@ -761,14 +769,7 @@ impl Mesh {
             return false;
         }
         let verts = self.seg_verts[s.idx()];
-        let mut positions = [u32::MAX; 2];
-        for (k, v) in verts.into_iter().enumerate() {
-            let list = &mut self.vert_segs[v.idx()];
-            if let Some(p) = list.iter().position(|&x| x == s) {
-                list.swap_remove(p);
-                positions[k] = p as u32;
-            }
-        }
+        let positions = detach(&mut self.vert_segs, verts, s);
         self.record(|_| journal::Change::SegRemoved {
             i: s.0,
             verts,

@@ -97,19 +97,15 @@ impl<'s> MeshMetric<'s> {
     /// Store the metric of vertex `v` (growing the arrays as needed).
     pub fn set(&mut self, v: VertId, m: Metric) {
         if v.idx() >= self.metrics.len() {
-            if let Some(j) = self.journal.as_mut() {
-                j.push(FieldChange::Grown(self.metrics.len()));
-            }
+            self.record(FieldChange::Grown(self.metrics.len()));
             self.metrics.resize(v.idx() + 1, Metric::IDENTITY);
             self.aspect.resize(v.idx() + 1, 1.0);
         }
-        if let Some(j) = self.journal.as_mut() {
-            j.push(FieldChange::Metric(
-                v.0,
-                self.metrics[v.idx()],
-                self.aspect[v.idx()],
-            ));
-        }
+        self.record(FieldChange::Metric(
+            v.0,
+            self.metrics[v.idx()],
+            self.aspect[v.idx()],
+        ));
         self.metrics[v.idx()] = m;
         self.aspect[v.idx()] = m.aspect_ratio();
     }
@@ -164,14 +160,10 @@ impl<'s> MeshMetric<'s> {
     }
     fn store_tet_quality(&mut self, t: TetId, birth: u64, q: f64) {
         if t.idx() >= self.tet_q.len() {
-            if let Some(j) = self.journal.as_mut() {
-                j.push(FieldChange::TetsGrown(self.tet_q.len()));
-            }
+            self.record(FieldChange::TetsGrown(self.tet_q.len()));
             self.tet_q.resize(t.idx() + 1, (0, 0.0));
         }
-        if let Some(j) = self.journal.as_mut() {
-            j.push(FieldChange::TetQuality(t.0, self.tet_q[t.idx()]));
-        }
+        self.record(FieldChange::TetQuality(t.0, self.tet_q[t.idx()]));
         self.tet_q[t.idx()] = (birth, q);
     }
     /// Every stored figure as bits (metrics, aspect ratios, η' cache, with the arrays'
@@ -183,6 +175,13 @@ impl<'s> MeshMetric<'s> {
         out.extend(self.aspect.iter().map(|a| a.to_bits()));
         out.extend(self.tet_q.iter().flat_map(|(b, q)| [*b, q.to_bits()]));
         out
+    }
+    /// Record `c` if a journal is open.
+    #[inline]
+    fn record(&mut self, c: FieldChange) {
+        if let Some(j) = self.journal.as_mut() {
+            j.push(c);
+        }
     }
     /// Start recording every change (metrics set, η' stored), as [`Mesh::open_journal`]
     /// does for the mesh. Panics if a journal is already open.
