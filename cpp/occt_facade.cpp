@@ -1,6 +1,7 @@
 #include "occt_facade.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <fstream>
 #include <limits>
@@ -86,6 +87,21 @@ struct OccModel::Impl {
     std::mutex lock;
   };
   std::vector<std::unique_ptr<FaceClass[]>> face_class;
+  // Per face: a grid over its parameter box that remembers, for each cell no trim curve
+  // comes near, whether the cell is inside the trim, so that most queries skip the
+  // classifier (whose cost grows with the wires' polygons: a B-spline-trimmed face of a
+  // wing made snapping's relocation trials spend half their time in it). Built on first
+  // use (see build_trim_grid); a cell's state is filled by the first query that lands in
+  // it, so no query answers differently from the classifier.
+  struct TrimGrid {
+    std::once_flag built;
+    // Cells per side; 0 when the face gets no grid (every query is classified).
+    int n = 0;
+    double u0 = 0.0, v0 = 0.0, du = 1.0, dv = 1.0;
+    // kCellUnknown, kCellIn, kCellOut or kCellNearTrim, per cell (u major).
+    std::unique_ptr<std::atomic<uint8_t>[]> cells;
+  };
+  std::vector<std::unique_ptr<TrimGrid>> trim_grid;
   // Per face: the diagonal of its bounding box, model units, the length scale of its
   // Newton tolerances.
   std::vector<double> face_size;
@@ -267,10 +283,11 @@ double into_box(double x, bool periodic, double period, double lo, double hi) {
   return y;
 }
 
-// Whether (u, v) lies in face `tag`'s trim or on its boundary. The cached classifier is
-// about 10x faster than a BRepClass_FaceClassifier per call on faces with many holes
-// (measured on the pump's planes), and as exact: it defers to one near the wires.
-bool inside_trim(const OccModel::Impl& m, int32_t tag, double u, double v) {
+// Whether (u, v) lies in face `tag`'s trim or on its boundary, by OCCT's classifier. The
+// cached classifier is about 10x faster than a BRepClass_FaceClassifier per call on faces
+// with many holes (measured on the pump's planes), and as exact: it defers to one near the
+// wires. Callers go through inside_trim, which skips it where the trim grid knows.
+bool classify_in_trim(const OccModel::Impl& m, int32_t tag, double u, double v) {
   size_t shard = std::hash<std::thread::id>{}(std::this_thread::get_id()) % kClassShards;
   OccModel::Impl::FaceClass& fc = m.face_class[tag - 1][shard];
   std::lock_guard<std::mutex> lock(fc.lock);
@@ -280,6 +297,105 @@ bool inside_trim(const OccModel::Impl& m, int32_t tag, double u, double v) {
   }
   TopAbs_State s = fc.c->Perform(gp_Pnt2d(u, v));
   return s == TopAbs_IN || s == TopAbs_ON;
+}
+
+// States of a trim grid cell.
+constexpr uint8_t kCellUnknown = 0, kCellIn = 1, kCellOut = 2, kCellNearTrim = 3;
+// Cells per side of a face's trim grid.
+constexpr int kTrimGridCells = 128;
+// Cells around each sample of a trim curve that are marked near it, each way: a curve
+// sampled every half cell passes within one cell of its samples, and the classifier's
+// polygons (and its band of points it calls on the wire) lie within its deflection, well
+// under a cell of a 128-cell grid; the face's and edges' tolerances widen the band.
+constexpr int kTrimGridMargin = 2;
+
+// The trim grid of face `tag` (OccModel::Impl::TrimGrid): every cell within
+// kTrimGridMargin cells (plus the tolerances' reach in parameters) of a sample of a wire's
+// pcurve, sampled at most half a cell apart, is near the trim; the others are unknown
+// until a query classifies them. A cell no wire comes near lies wholly inside or wholly
+// outside the trim, so the first query's answer holds for all of it. No grid (n = 0) when
+// the parameter box is void or a pcurve is missing or the tolerance band spans a quarter
+// of the grid.
+void build_trim_grid(const OccModel::Impl& m, int32_t tag, OccModel::Impl::TrimGrid& g) {
+  g.n = 0;
+  const OccModel::Impl::FaceFrame& fr = m.face_frame[tag - 1];
+  const double wu = fr.u1 - fr.u0, wv = fr.v1 - fr.v0;
+  if (!(std::isfinite(wu) && std::isfinite(wv) && wu > 0.0 && wv > 0.0)) return;
+  const int n = kTrimGridCells;
+  const double du = wu / n, dv = wv / n;
+  const TopoDS_Face& face = TopoDS::Face(m.maps[2].FindKey(tag));
+  try {
+    BRepAdaptor_Surface as(face, false);
+    double tol = BRep_Tool::Tolerance(face);
+    for (TopExp_Explorer x(face, TopAbs_EDGE); x.More(); x.Next())
+      tol = std::max(tol, BRep_Tool::Tolerance(TopoDS::Edge(x.Current())));
+    const double reach = std::max(as.UResolution(tol) / du, as.VResolution(tol) / dv);
+    if (!std::isfinite(reach) || reach > n / 4) return;
+    const int margin = kTrimGridMargin + static_cast<int>(std::ceil(reach));
+    std::vector<uint8_t> near(static_cast<size_t>(n) * n, 0);
+    auto mark = [&](const gp_Pnt2d& p) {
+      const int i = static_cast<int>(std::floor((p.X() - fr.u0) / du));
+      const int j = static_cast<int>(std::floor((p.Y() - fr.v0) / dv));
+      for (int a = std::max(i - margin, 0); a <= std::min(i + margin, n - 1); ++a)
+        for (int b = std::max(j - margin, 0); b <= std::min(j + margin, n - 1); ++b)
+          near[static_cast<size_t>(a) * n + b] = 1;
+    };
+    for (TopExp_Explorer x(face, TopAbs_EDGE); x.More(); x.Next()) {
+      const TopoDS_Edge& e = TopoDS::Edge(x.Current());
+      double t0, t1;
+      Handle(Geom2d_Curve) c = BRep_Tool::CurveOnSurface(e, face, t0, t1);
+      if (c.IsNull() || !(std::isfinite(t0) && std::isfinite(t1))) return;
+      // Uniform samples, doubled until consecutive ones are at most half a cell apart.
+      std::vector<gp_Pnt2d> pts;
+      for (int k = 64;; k *= 2) {
+        pts.clear();
+        double step = 0.0;
+        for (int s = 0; s <= k; ++s) {
+          pts.push_back(c->Value(t0 + (t1 - t0) * s / k));
+          if (s > 0) {
+            const gp_Pnt2d& a = pts[s - 1];
+            const gp_Pnt2d& b = pts[s];
+            step = std::max({step, std::abs(b.X() - a.X()) / du, std::abs(b.Y() - a.Y()) / dv});
+          }
+        }
+        if (step <= 0.5) break;
+        if (k >= (1 << 16)) return;
+      }
+      for (const gp_Pnt2d& p : pts) mark(p);
+    }
+    g.cells.reset(new std::atomic<uint8_t>[static_cast<size_t>(n) * n]);
+    for (size_t k = 0; k < near.size(); ++k)
+      g.cells[k].store(near[k] ? kCellNearTrim : kCellUnknown, std::memory_order_relaxed);
+  } catch (const Standard_Failure&) {
+    g.cells.reset();
+    return;
+  }
+  g.u0 = fr.u0;
+  g.v0 = fr.v0;
+  g.du = du;
+  g.dv = dv;
+  g.n = n;
+}
+
+// Whether (u, v) is inside face `tag`'s trim (or on it): the classifier's answer, through
+// the face's trim grid where a cell already knows it.
+bool inside_trim(const OccModel::Impl& m, int32_t tag, double u, double v) {
+  OccModel::Impl::TrimGrid& g = *m.trim_grid[tag - 1];
+  std::call_once(g.built, [&] { build_trim_grid(m, tag, g); });
+  std::atomic<uint8_t>* cell = nullptr;
+  if (g.n > 0) {
+    const double a = (u - g.u0) / g.du, b = (v - g.v0) / g.dv;
+    if (a >= 0.0 && b >= 0.0 && a < g.n && b < g.n) {
+      cell = &g.cells[static_cast<size_t>(a) * g.n + static_cast<size_t>(b)];
+      const uint8_t s = cell->load(std::memory_order_relaxed);
+      if (s == kCellIn) return true;
+      if (s == kCellOut) return false;
+      if (s == kCellNearTrim) cell = nullptr;
+    }
+  }
+  const bool in = classify_in_trim(m, tag, u, v);
+  if (cell) cell->store(in ? kCellIn : kCellOut, std::memory_order_relaxed);
+  return in;
 }
 
 double clamp(double x, double lo, double hi) { return std::min(std::max(x, lo), hi); }
@@ -670,6 +786,7 @@ std::unique_ptr<OccModel> occ_load(rust::Str path) {
       if (!b.IsVoid()) size = std::sqrt(b.SquareExtent());
       m->face_size.push_back(size > 0 ? size : 1.0);
       m->face_class.push_back(std::make_unique<OccModel::Impl::FaceClass[]>(kClassShards));
+      m->trim_grid.push_back(std::make_unique<OccModel::Impl::TrimGrid>());
       OccModel::Impl::FaceFrame fr;
       BRepTools::UVBounds(TopoDS::Face(face), fr.u0, fr.u1, fr.v0, fr.v1);
       BRepAdaptor_Surface as(TopoDS::Face(face), false);
@@ -1062,5 +1179,49 @@ rust::String occ_surface_kind(const OccModel& model, int32_t face) {
       default: break;
     }
     return rust::String(name);
+  });
+}
+
+rust::Vec<int64_t> occ_trim_grid_check(const OccModel& model, int32_t face, int32_t n) {
+  return guard([&] {
+    const OccModel::Impl& m = model.impl();
+    m.get(2, face);
+    const OccModel::Impl::FaceFrame& fr = m.face_frame[face - 1];
+    const OccModel::Impl::TrimGrid& g = *m.trim_grid[face - 1];
+    int64_t points = 0, known = 0, differ = 0;
+    uint64_t state = 0x9E3779B97F4A7C15ull;
+    auto next = [&state] {
+      state ^= state << 13;
+      state ^= state >> 7;
+      state ^= state << 17;
+      return static_cast<double>(state >> 11) / 9007199254740992.0;
+    };
+    std::vector<std::pair<double, double>> uv;
+    for (int i = 0; i < n; ++i)
+      for (int j = 0; j < n; ++j)
+        uv.emplace_back(fr.u0 + (fr.u1 - fr.u0) * (i + next()) / n,
+                        fr.v0 + (fr.v1 - fr.v0) * (j + next()) / n);
+    for (int pass = 0; pass < 2; ++pass) {
+      for (const auto& [u, v] : uv) {
+        if (pass == 1 && g.n > 0) {
+          const double a = (u - g.u0) / g.du, b = (v - g.v0) / g.dv;
+          if (a >= 0.0 && b >= 0.0 && a < g.n && b < g.n) {
+            const uint8_t s =
+                g.cells[static_cast<size_t>(a) * g.n + static_cast<size_t>(b)].load();
+            known += s == kCellIn || s == kCellOut;
+          }
+        }
+        const bool fast = inside_trim(m, face, u, v);
+        const bool exact = classify_in_trim(m, face, u, v);
+        points += pass == 1;
+        differ += fast != exact;
+      }
+    }
+    rust::Vec<int64_t> out;
+    out.push_back(points);
+    out.push_back(known);
+    out.push_back(differ);
+    out.push_back(g.n > 0 ? 1 : 0);
+    return out;
   });
 }

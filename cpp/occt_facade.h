@@ -66,3 +66,9 @@ double occ_reference_distance(const OccModel& m, int32_t dim, int32_t tag, OccPo
 // The kind of face's surface: "plane", "cylinder", "cone", "sphere", "torus", "bezier",
 // "bspline", "periodic bspline", "revolution", "extrusion", "offset" or "other".
 rust::String occ_surface_kind(const OccModel& m, int32_t face);
+// A self-check of face's trim grid, for tests: n × n points spread over the face's
+// parameter box (jittered lattice, a fixed sequence), each asked twice through the grid (the
+// second time most cells know their state) and once of the classifier alone. Returns
+// [points, cells known on the second pass, answers that differ from the classifier's, 1 if
+// the face has a grid else 0].
+rust::Vec<int64_t> occ_trim_grid_check(const OccModel& m, int32_t face, int32_t n);

@@ -431,3 +431,45 @@ fn concurrent_loads_are_serialized_and_all_succeed() {
     }
     assert_eq!(counts[0], vec![12, 20, 11, 2]);
 }
+
+/// The trim grid (the cached inside-the-trim answers behind every projection) answers as
+/// OCCT's classifier does on every face of every committed STEP file, our own and the
+/// public ones, and answers most queries itself.
+#[test]
+fn the_trim_grid_answers_as_the_classifier_on_every_face() {
+    let mut files: Vec<PathBuf> = Vec::new();
+    for dir in std::fs::read_dir(models()).unwrap() {
+        let dir = dir.unwrap().path();
+        if !dir.is_dir() {
+            continue;
+        }
+        for f in std::fs::read_dir(&dir).unwrap() {
+            let f = f.unwrap().path();
+            let ext = f.extension().and_then(|e| e.to_str()).unwrap_or("");
+            if ["step", "stp"].contains(&ext.to_ascii_lowercase().as_str()) {
+                files.push(f);
+            }
+        }
+    }
+    files.sort();
+    assert!(files.len() >= 10, "{files:?}");
+    let (mut points, mut known, mut gridded, mut faces) = (0, 0, 0, 0);
+    for f in &files {
+        let model = OccModel::load(f).unwrap_or_else(|e| panic!("{e}"));
+        for face in model.entities(2) {
+            let c = model.trim_grid_check(face, 24).unwrap();
+            assert_eq!(c.differ, 0, "{} {face}: {c:?}", f.display());
+            points += c.points;
+            known += c.known;
+            gridded += usize::from(c.gridded);
+            faces += 1;
+        }
+    }
+    println!(
+        "{} files, {faces} faces ({gridded} with a grid), {points} points, {known} answered \
+         by the grid",
+        files.len()
+    );
+    assert!(gridded * 10 >= faces * 9, "{gridded} of {faces} faces");
+    assert!(known * 2 >= points, "{known} of {points}");
+}

@@ -75,6 +75,7 @@ pub(crate) mod bridge {
         fn occ_internal(m: &OccModel, dim: i32, tag: i32) -> Result<Vec<i32>>;
         fn occ_reference_distance(m: &OccModel, dim: i32, tag: i32, x: OccPoint) -> Result<f64>;
         fn occ_surface_kind(m: &OccModel, face: i32) -> Result<String>;
+        fn occ_trim_grid_check(m: &OccModel, face: i32, n: i32) -> Result<Vec<i64>>;
     }
 }
 

@@ -28,6 +28,21 @@ struct EntityInfo {
     internal: Vec<i32>,
 }
 
+/// What [`OccModel::trim_grid_check`] found on one face.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TrimGridCheck {
+    /// Points asked (each twice through the grid).
+    pub points: usize,
+    /// Points whose grid cell knew its state on the second asking (answered without the
+    /// classifier).
+    pub known: usize,
+    /// Answers of the grid that differ from the classifier's (0 is the invariant).
+    pub differ: usize,
+    /// Whether the face has a grid (a void parameter box, a missing pcurve or a tolerance
+    /// band a quarter of the box wide leaves it without one: every query is classified).
+    pub gridded: bool,
+}
+
 /// A CAD model loaded through OCCT. Immutable after loading; `Send + Sync`.
 pub struct OccModel {
     handle: ffi::Handle,
@@ -133,6 +148,20 @@ impl OccModel {
     pub fn reference_distance(&self, e: GeomEntity, x: DVec3) -> Result<f64, GeomError> {
         self.info(e)?;
         bridge::occ_reference_distance(self.raw(), e.dim as i32, e.tag, p3(x)).map_err(kernel)
+    }
+
+    /// A self-check of the trim grid that answers most "inside the trim?" queries of face `e`
+    /// without OCCT's classifier, for tests: `n × n` points spread over the face's parameter
+    /// box, each asked twice through the grid and once of the classifier alone.
+    pub fn trim_grid_check(&self, e: GeomEntity, n: i32) -> Result<TrimGridCheck, GeomError> {
+        self.need_dim(e, &[2], Query::ClosestPoint)?;
+        let r = bridge::occ_trim_grid_check(self.raw(), e.tag, n).map_err(kernel)?;
+        Ok(TrimGridCheck {
+            points: r[0] as usize,
+            known: r[1] as usize,
+            differ: r[2] as usize,
+            gridded: r[3] != 0,
+        })
     }
 
     /// The kind of face `e`'s surface: `"plane"`, `"cylinder"`, `"cone"`, `"sphere"`,
