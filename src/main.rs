@@ -253,7 +253,8 @@ struct AdaptArgs {
     hgrad: Option<f64>,
     /// Chordal bound (as MMG3D's -hausd): `D` in model units, `auto` (0.5 % of the local
     /// radius of curvature 1/k, so a hole or bolt of any size keeps its section within
-    /// 0.5 %), or `none`. Near the model's curved faces the desired size across each
+    /// 0.5 %, but never less than 1e-4 × the model's bounding-box diagonal, so that a cone's
+    /// tip or a tiny fillet does not ask for sizes without limit), or `none`. Near the model's curved faces the desired size across each
     /// principal direction is at most sqrt(6 D / k) / L_up (k that direction's curvature at
     /// the face's closest point; the normal takes the smaller), growing by 0.3 per unit
     /// distance into the volume, so that boundary triangles stay within about D of their
@@ -421,7 +422,8 @@ struct CheckArgs {
     #[command(flatten)]
     input: ModelMesh,
     /// Hold the boundary to this chordal bound (as adapt --hausd: `D` in model units,
-    /// `auto` for 0.5 % of the local radius of curvature, or `none`): fail when a boundary
+    /// `auto` for 0.5 % of the local radius of curvature, at least 1e-4 × the model's
+    /// diagonal, or `none`): fail when a boundary
     /// triangle's centroid or edge mid-point is farther from its face, or a region's volume
     /// is off its solid's by more than such chords cut off.
     #[arg(long, value_name = "D", default_value = "none")]
@@ -958,7 +960,7 @@ fn check_cmd(a: &CheckArgs) -> Result<ExitCode> {
         (None, None) => cadapt::classify::default_tolerance(model.as_ref())?,
     };
     let mut r = check_against_model(&mut file.mesh, model.as_ref(), tol)?;
-    r.hold_to_chordal_bound(hausd);
+    r.hold_to_chordal_bound(hausd.for_model(cadapt::model::model_size(model.as_ref())?));
     print_check_report(&r)?;
     if let Some(id) = json {
         write_json(&mut outputs, id, &r)?;

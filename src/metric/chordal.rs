@@ -22,10 +22,14 @@
 //! Why the relative default is safe for volumes: with `D = ε R` the longest allowed chord is
 //! `a = L_up h = √(6 ε) R`, and a polygon of chords `a` inscribed in a circle of radius `R`
 //! misses `a² / (6 R²) = ε` of its area. A cylinder, bolt or hole of any radius, however much
-//! smaller than the requested size, keeps its cross-section within `ε` (0.5 %), where a fixed
-//! `D` either leaves a small feature a prism or refines the large ones for nothing. It asks
+//! smaller than the requested size (down to the floor below), keeps its cross-section within
+//! `ε` (0.5 %), where a fixed `D` either leaves a small feature a prism or refines the large
+//! ones for nothing. It asks
 //! for `√(6 ε) / L_up ≈ 0.12 R` on the wall (about 51 edges round a full circle), and nothing
-//! on planes. Edges' own curvature (a curved outline of a planar face) is not measured: such
+//! on planes. It stops at [`RELATIVE_FLOOR`] of the model's size ([`ChordalBound::for_model`]),
+//! and a point's curvature counts at most twice its face's sampled largest (the peak the
+//! branch and bound assumes): a cone's tip or a pole would otherwise ask for sizes without
+//! limit. Edges' own curvature (a curved outline of a planar face) is not measured: such
 //! an edge is bounded only through the curved faces it borders. Model units throughout.
 
 use super::{CurvedFaces, Metric, MetricSource, SourceError};
@@ -41,6 +45,13 @@ pub const GROWTH: f64 = 0.3;
 /// The default relative chordal deviation `ε`: boundary triangles within `ε` times the
 /// local radius of curvature of their face (0.5 %; see the module's doc for why).
 pub const DEFAULT_RELATIVE: f64 = 0.005;
+
+/// The smallest deviation a relative bound allows, as a fraction of the model's size (its
+/// bounding-box diagonal): a relative bound alone asks `0.12 R` on a face of radius `R`,
+/// without limit as `R` vanishes (the tip of a cone, a fillet of a hundredth of a
+/// millimetre), where a user asked for the part, not that feature, to be exact. Below radius
+/// `RELATIVE_FLOOR / ε` times the model's size (2 %) the deviation is this absolute one.
+pub const RELATIVE_FLOOR: f64 = 1e-4;
 
 /// Why the chordal bound `hausd` cannot be used, naming it `{prefix}hausd` (`--` on the
 /// command line): it must be a positive, finite number of model units.
@@ -61,14 +72,44 @@ pub enum ChordalBound {
     Off,
     /// At most this distance, model units (`--hausd D`), everywhere.
     Absolute(f64),
-    /// At most this fraction of the local radius of curvature `1 / k` (dimensionless).
-    Relative(f64),
+    /// At most `fraction` (dimensionless) of the local radius of curvature `1 / k`, but
+    /// never less than `floor` (model units; 0 until [`ChordalBound::for_model`] sets it).
+    Relative {
+        /// The fraction of the radius of curvature, in (0, 1).
+        fraction: f64,
+        /// The smallest deviation allowed, model units.
+        floor: f64,
+    },
 }
 
 impl ChordalBound {
-    /// `--hausd auto`: [`DEFAULT_RELATIVE`] of the local radius of curvature (not yet the
+    /// `--hausd auto`: [`DEFAULT_RELATIVE`] of the local radius of curvature, floored by
+    /// [`ChordalBound::for_model`] at [`RELATIVE_FLOOR`] of the model's size (not yet the
     /// command's default, which is none: see the README's chordal bound paragraph).
-    pub const DEFAULT: ChordalBound = ChordalBound::Relative(DEFAULT_RELATIVE);
+    pub const DEFAULT: ChordalBound = ChordalBound::Relative {
+        fraction: DEFAULT_RELATIVE,
+        floor: 0.0,
+    };
+
+    /// This bound on a model of size `model_size` (its bounding-box diagonal, model units):
+    /// a relative bound gets its floor, [`RELATIVE_FLOOR`] of the size; others are as they
+    /// are.
+    pub fn for_model(self, model_size: f64) -> Self {
+        match self {
+            Self::Relative { fraction, floor } if floor == 0.0 && model_size.is_finite() => {
+                Self::Relative {
+                    fraction,
+                    floor: RELATIVE_FLOOR * model_size,
+                }
+            }
+            b => b,
+        }
+    }
+
+    /// Whether this is `--hausd auto` (whatever its floor).
+    pub fn is_default(&self) -> bool {
+        matches!(*self, Self::Relative { fraction, .. } if fraction == DEFAULT_RELATIVE)
+    }
 
     /// Parse `--hausd` (`{prefix}hausd` in messages): `auto` ([`ChordalBound::DEFAULT`]),
     /// `none`, or a positive number of model units.
@@ -95,8 +136,8 @@ impl ChordalBound {
         match *self {
             Self::Off => f64::INFINITY,
             Self::Absolute(d) => d,
-            Self::Relative(e) if k > 0.0 => e / k,
-            Self::Relative(_) => f64::INFINITY,
+            Self::Relative { fraction, floor } if k > 0.0 => (fraction / k).max(floor),
+            Self::Relative { .. } => f64::INFINITY,
         }
     }
 
@@ -106,17 +147,24 @@ impl ChordalBound {
         match *self {
             Self::Off => "none".to_string(),
             Self::Absolute(d) => format!("{d}"),
-            b if b == Self::DEFAULT => "auto".to_string(),
-            Self::Relative(e) => format!("rel:{e}"),
+            b if b.is_default() => "auto".to_string(),
+            Self::Relative { fraction, .. } => format!("rel:{fraction}"),
         }
     }
 
-    /// In words, for reports: `0.002 model units` or `0.5 % of the local radius of curvature`.
+    /// In words, for reports: `0.002 model units` or `0.5 % of the local radius of curvature,
+    /// at least 0.0068 model units`.
     pub fn describe(&self) -> String {
         match *self {
             Self::Off => "none".to_string(),
             Self::Absolute(d) => format!("{d} model units"),
-            Self::Relative(e) => format!("{} % of the local radius of curvature", 100.0 * e),
+            Self::Relative { fraction, floor } if floor > 0.0 => format!(
+                "{} % of the local radius of curvature, at least {floor:.3e} model units",
+                100.0 * fraction
+            ),
+            Self::Relative { fraction, .. } => {
+                format!("{} % of the local radius of curvature", 100.0 * fraction)
+            }
         }
     }
 }
@@ -147,11 +195,15 @@ impl<'s, 'm> Chordal<'s, 'm> {
         match bound {
             ChordalBound::Off => return Err(bad("no bound to apply".to_string())),
             ChordalBound::Absolute(d) => check_hausd(d, "--").map_err(bad)?,
-            ChordalBound::Relative(e) if !(e > 0.0 && e < 1.0) => {
-                return Err(bad(format!("a relative deviation {e} must be in (0, 1)")))
+            ChordalBound::Relative { fraction, .. } if !(fraction > 0.0 && fraction < 1.0) => {
+                return Err(bad(format!(
+                    "a relative deviation {fraction} must be in (0, 1)"
+                )))
             }
-            ChordalBound::Relative(_) => {}
+            ChordalBound::Relative { .. } => {}
         }
+        let size = crate::model::model_size(model).map_err(|e| bad(format!("the model: {e}")))?;
+        let bound = bound.for_model(size);
         let faces = CurvedFaces::of(model).map_err(|e| bad(format!("the model: {e}")))?;
         Ok(Chordal {
             inner,
@@ -213,9 +265,13 @@ impl<'s, 'm> Chordal<'s, 'm> {
     fn face_sizes(&self, p: &super::wall::FacePoint) -> ([f64; 3], Option<[DVec3; 3]>) {
         let model = self.faces.model();
         let frame = model.curvature_frame(p.face, p.params);
+        // At most twice the face's sampled largest curvature, as `lower` assumes: a spot
+        // the grid missed, a pole or a near-apex of a cone, cannot ask for sizes without
+        // limit.
+        let cap = 2.0 * p.sampled_curvature;
         let (k, dirs) = match frame {
-            Ok(f) => ([f.k[0].abs(), f.k[1].abs()], f.directions),
-            Err(_) => ([self.faces.max_curvature(); 2], None),
+            Ok(f) => ([f.k[0].abs().min(cap), f.k[1].abs().min(cap)], f.directions),
+            Err(_) => ([self.faces.max_curvature().min(cap); 2], None),
         };
         let k_max = k[0].max(k[1]);
         let g = GROWTH * p.distance;
@@ -399,5 +455,52 @@ mod tests {
         assert_eq!(ChordalBound::DEFAULT.deviation(4.0), DEFAULT_RELATIVE / 4.0);
         assert_eq!(ChordalBound::DEFAULT.deviation(0.0), f64::INFINITY);
         assert_eq!(ChordalBound::Absolute(0.1).deviation(4.0), 0.1);
+    }
+
+    #[test]
+    fn a_relative_bound_on_a_model_stops_at_its_floor() {
+        // On a model of size 100 the floor is 0.01: radii above 2 keep 0.5 % of theirs, a
+        // cone's tip of radius 0.05 gets 0.01 (0.5 % would be 2.5e-4).
+        let b = ChordalBound::DEFAULT.for_model(100.0);
+        assert!(b.is_default());
+        assert_eq!(b.spec(), "auto");
+        assert!(
+            b.describe().contains("at least 1.000e-2"),
+            "{}",
+            b.describe()
+        );
+        assert_eq!(b.deviation(1.0 / 4.0), DEFAULT_RELATIVE * 4.0);
+        assert_eq!(b.deviation(1.0 / 0.05), RELATIVE_FLOOR * 100.0);
+        assert_eq!(b.deviation(0.0), f64::INFINITY);
+        // Once set, the floor stays; absolute bounds have none.
+        assert_eq!(b.for_model(1.0), b);
+        assert_eq!(
+            ChordalBound::Absolute(0.1).for_model(100.0),
+            ChordalBound::Absolute(0.1)
+        );
+    }
+
+    #[test]
+    fn a_spot_sharper_than_the_face_sampled_asks_no_more_than_twice_its_curvature() {
+        // cube_hole's hole has radius 0.25 (k = 4) everywhere, so the sampled curvature is
+        // 4 and no point's size can fall below what k = 8 asks; on the wall it is k = 4's.
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("models/cube_hole/cube_hole.step");
+        let model = OccModel::load(&path).unwrap();
+        let iso = Box::new(Isotropic::new(0.2).unwrap());
+        let c = Chordal::new(iso, &model, ChordalBound::Absolute(1e-3), 2f64.sqrt()).unwrap();
+        let on_wall = DVec3::new(0.75, 0.5, 0.5);
+        let p = c.faces.nearest_point(on_wall).unwrap();
+        assert!((p.sampled_curvature - 4.0).abs() < 1e-6, "{p:?}");
+        let sharp = super::super::wall::FacePoint {
+            sampled_curvature: 1.0,
+            ..p
+        };
+        let (h, _) = c.face_sizes(&sharp);
+        let floor = (6.0 * 1e-3 / 2.0f64).sqrt() / 2f64.sqrt();
+        assert!(
+            (h[0].min(h[1]) - floor).abs() < 1e-9 * floor,
+            "{h:?} {floor}"
+        );
     }
 }

@@ -60,6 +60,9 @@ pub struct FacePoint {
     pub params: cadapt_geometry::Params,
     /// Distance from the query point, model units.
     pub distance: f64,
+    /// The face's largest |principal curvature| sampled on a grid, 1 / model units (a
+    /// point's own curvature may pass it where the grid missed a peak).
+    pub sampled_curvature: f64,
 }
 
 /// Where the nearest wall is, for [`WallMetric::nearest_wall`].
@@ -282,6 +285,7 @@ impl CurvedFaces<'_> {
                     point,
                     params,
                     distance,
+                    sampled_curvature: self.wall_curvature[i],
                 });
             }
         }
@@ -339,6 +343,7 @@ impl CurvedFaces<'_> {
                 point,
                 params,
                 distance: point.distance(x),
+                sampled_curvature: self.wall_curvature[i],
             };
             cap = cap.min(visit(&p));
         }
