@@ -1,4 +1,4 @@
-//! Real-world CAD (issue 9): six public STEP files written by other CAD systems
+//! Real-world CAD (issues 9 and 22): eleven public STEP files written by other CAD systems
 //! (`models/realcad/README.md`), each classified against Gmsh's own tags, checked, and
 //! adapted, with boundary vertices measured against the trimmed CAD by a route independent
 //! of the projection under test (`OccModel::reference_distance`).
@@ -10,7 +10,19 @@ use cadapt::geometry::occt::OccModel;
 use cadapt::mesh::{Mesh, Violation};
 
 /// The models with their committed meshes (names of `models/realcad/manifest.json`).
-const MODELS: [&str; 6] = ["pump", "zylkopf", "as1", "angled", "part", "periodic_u_cst"];
+const MODELS: [&str; 11] = [
+    "pump",
+    "zylkopf",
+    "as1",
+    "angled",
+    "part",
+    "periodic_u_cst",
+    "kurbelwelle",
+    "wrenchnut",
+    "wing_fuselage",
+    "mambo",
+    "t20",
+];
 
 fn manifest() -> serde_json::Value {
     serde_json::from_str(
@@ -306,7 +318,7 @@ fn as1_volumes(
     assert_eq!(r.snap_failures, 0);
     let diag = diagonal(&model);
     let mut c = cadapt::geometry_check::check_against_model(&mut m, &model, 1e-9 * diag).unwrap();
-    c.hold_to_chordal_bound(bound);
+    c.hold_to_chordal_bound(bound.for_model(cadapt::model::model_size(&model).unwrap()));
     let worst = worst_volume_error(&c);
     println!(
         "as1 {bound:?}: {} tets, worst region volume error {:.3} %, chord error {:.3e}",

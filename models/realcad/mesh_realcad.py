@@ -35,6 +35,11 @@ MODELS = {
     "angled": ("Angled.step", 0),
     "part": ("part.step", 0),
     "periodic_u_cst": ("periodic_u_cst.step", 0),
+    "kurbelwelle": ("Kurbelwelle.stp", 0),
+    "wrenchnut": ("wrenchnut.stp", 0),
+    "wing_fuselage": ("wing_fuselage.step", 0),
+    "mambo": ("mambo_s34.step", 0),
+    "t20": ("t20_data.step", 0),
 }
 
 
