@@ -455,15 +455,13 @@ bool newton_surface(const S& s, bool uper, bool vper, const gp_Pnt& p, double u,
     if (!(det > 1e-14 * a * c) || !std::isfinite(det)) return false;
     double du = -(h11 * g0 - h01 * g1) / det;
     double dv = -(h00 * g1 - h01 * g0) / det;
+    // A periodic direction is not clamped, so a near-singular system can step by many
+    // periods; past about 2^52 periods Geom_BSplineSurface raises (the period is below the
+    // parameter's ulp). A step of a thousand parameter ranges means nothing: Newton fails
+    // and the caller searches globally. Smaller steps are taken as they are.
     if (!std::isfinite(du) || !std::isfinite(dv)) return false;
-    // A periodic direction is not clamped, so a near-singular system could step by many
-    // periods (an infinite parameter makes Geom_BSplineSurface raise): a step is at most
-    // half a period there, its direction kept.
-    double cut = 1.0;
-    if (uper && std::abs(du) > 0.5 * (u2 - u1)) cut = std::min(cut, 0.5 * (u2 - u1) / std::abs(du));
-    if (vper && std::abs(dv) > 0.5 * (v2 - v1)) cut = std::min(cut, 0.5 * (v2 - v1) / std::abs(dv));
-    du *= cut;
-    dv *= cut;
+    if (uper && std::abs(du) > 1e3 * (u2 - u1)) return false;
+    if (vper && std::abs(dv) > 1e3 * (v2 - v1)) return false;
     double d0 = r.Magnitude();
     double step = 1.0;
     bool moved = false;
