@@ -14,7 +14,7 @@ mod wall;
 pub use bounded::{check_gradation, check_size_bounds, Bounded};
 pub use chordal::{
     check_hausd, Chordal, ChordalBound, DEFAULT_RELATIVE as DEFAULT_RELATIVE_CHORDAL,
-    GROWTH as CHORDAL_GROWTH,
+    GROWTH as CHORDAL_GROWTH, RELATIVE_FLOOR as RELATIVE_CHORDAL_FLOOR,
 };
 pub use length::{edge_length, edge_length_quadrature, metric_midpoint, midpoint_parameter};
 pub use load::{load_metric, load_metric_with_model, LoadError};
