@@ -1069,7 +1069,9 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
         say!(
             "chordal bound --hausd {}: {}, on the model's {curved} curved faces",
             a.hausd,
-            hausd.describe()
+            hausd
+                .for_model(cadapt::model::model_size(model.as_ref())?)
+                .describe()
         );
     }
     for w in source.warnings() {

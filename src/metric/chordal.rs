@@ -24,9 +24,8 @@
 //! misses `a² / (6 R²) = ε` of its area. A cylinder, bolt or hole of any radius, however much
 //! smaller than the requested size (down to the floor below), keeps its cross-section within
 //! `ε` (0.5 %), where a fixed `D` either leaves a small feature a prism or refines the large
-//! ones for nothing. It asks
-//! for `√(6 ε) / L_up ≈ 0.12 R` on the wall (about 51 edges round a full circle), and nothing
-//! on planes. It stops at [`RELATIVE_FLOOR`] of the model's size ([`ChordalBound::for_model`]),
+//! ones for nothing. It asks for `√(6 ε) / L_up ≈ 0.12 R` on the wall (about 51 edges round
+//! a full circle), and nothing on planes. It stops at [`RELATIVE_FLOOR`] of the model's size ([`ChordalBound::for_model`]),
 //! and a point's curvature counts at most twice its face's sampled largest (the peak the
 //! branch and bound assumes): a cone's tip or a pole would otherwise ask for sizes without
 //! limit. Edges' own curvature (a curved outline of a planar face) is not measured: such
@@ -153,7 +152,7 @@ impl ChordalBound {
     }
 
     /// In words, for reports: `0.002 model units` or `0.5 % of the local radius of curvature,
-    /// at least 0.0068 model units`.
+    /// at least 6.831e-3 model units`.
     pub fn describe(&self) -> String {
         match *self {
             Self::Off => "none".to_string(),
