@@ -100,6 +100,13 @@ struct OccModel::Impl {
     double u0 = 0.0, v0 = 0.0, du = 1.0, dv = 1.0;
     // kCellUnknown, kCellIn, kCellOut or kCellNearTrim, per cell (u major).
     std::unique_ptr<std::atomic<uint8_t>[]> cells;
+    // The cell holding (u, v); nullptr without a grid or outside the parameter box.
+    std::atomic<uint8_t>* cell(double u, double v) const {
+      if (n <= 0) return nullptr;
+      const double a = (u - u0) / du, b = (v - v0) / dv;
+      if (!(a >= 0.0 && b >= 0.0 && a < n && b < n)) return nullptr;
+      return &cells[static_cast<size_t>(a) * n + static_cast<size_t>(b)];
+    }
   };
   std::vector<std::unique_ptr<TrimGrid>> trim_grid;
   // Per face: the diagonal of its bounding box, model units, the length scale of its
@@ -382,16 +389,12 @@ void build_trim_grid(const OccModel::Impl& m, int32_t tag, OccModel::Impl::TrimG
 bool inside_trim(const OccModel::Impl& m, int32_t tag, double u, double v) {
   OccModel::Impl::TrimGrid& g = *m.trim_grid[tag - 1];
   std::call_once(g.built, [&] { build_trim_grid(m, tag, g); });
-  std::atomic<uint8_t>* cell = nullptr;
-  if (g.n > 0) {
-    const double a = (u - g.u0) / g.du, b = (v - g.v0) / g.dv;
-    if (a >= 0.0 && b >= 0.0 && a < g.n && b < g.n) {
-      cell = &g.cells[static_cast<size_t>(a) * g.n + static_cast<size_t>(b)];
-      const uint8_t s = cell->load(std::memory_order_relaxed);
-      if (s == kCellIn) return true;
-      if (s == kCellOut) return false;
-      if (s == kCellNearTrim) cell = nullptr;
-    }
+  std::atomic<uint8_t>* cell = g.cell(u, v);
+  if (cell) {
+    const uint8_t s = cell->load(std::memory_order_relaxed);
+    if (s == kCellIn) return true;
+    if (s == kCellOut) return false;
+    if (s == kCellNearTrim) cell = nullptr;
   }
   const bool in = classify_in_trim(m, tag, u, v);
   if (cell) cell->store(in ? kCellIn : kCellOut, std::memory_order_relaxed);
@@ -1210,11 +1213,9 @@ rust::Vec<int64_t> occ_trim_grid_check(const OccModel& model, int32_t face, int3
                         fr.v0 + (fr.v1 - fr.v0) * (j + next()) / n);
     for (int pass = 0; pass < 2; ++pass) {
       for (const auto& [u, v] : uv) {
-        if (pass == 1 && g.n > 0) {
-          const double a = (u - g.u0) / g.du, b = (v - g.v0) / g.dv;
-          if (a >= 0.0 && b >= 0.0 && a < g.n && b < g.n) {
-            const uint8_t s =
-                g.cells[static_cast<size_t>(a) * g.n + static_cast<size_t>(b)].load();
+        if (pass == 1) {
+          if (const std::atomic<uint8_t>* cell = g.cell(u, v)) {
+            const uint8_t s = cell->load();
             known += s == kCellIn || s == kCellOut;
           }
         }

@@ -60,6 +60,10 @@ pub struct ModelCheckReport {
     /// model units, 0 on planes) and the regions on its sides.
     #[serde(skip)]
     triangles: Vec<TriangleChord>,
+    /// The model's size (`crate::model::model_size`), model units: what a relative chordal
+    /// bound's floor is a fraction of.
+    #[serde(skip)]
+    model_size: f64,
 }
 
 /// One boundary triangle's figures for the chordal bound (model units).
@@ -76,11 +80,13 @@ impl ModelCheckReport {
     /// off): a violation when a boundary triangle's sampled distance from its face passes
     /// the deviation the bound allows at the face's curvature there (plus the tolerance), or
     /// a region's volume is off its solid's by more than twice what its boundary triangles'
-    /// allowed deviations times their areas could cut off.
+    /// allowed deviations times their areas could cut off. A relative bound gets the
+    /// floor `adapt` gives it on this model ([`ChordalBound::for_model`]).
     pub fn hold_to_chordal_bound(&mut self, bound: ChordalBound) {
         if bound == ChordalBound::Off {
             return;
         }
+        let bound = bound.for_model(self.model_size);
         self.chordal_bound = Some(bound.describe());
         let tol = self.tolerance;
         let mut worst: f64 = 0.0;
@@ -311,6 +317,7 @@ pub fn check_against_model(
         chordal_bound: None,
         max_chord_over_hausd: None,
         triangles,
+        model_size: crate::model::model_size(model)?,
     })
 }
 

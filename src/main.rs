@@ -960,7 +960,7 @@ fn check_cmd(a: &CheckArgs) -> Result<ExitCode> {
         (None, None) => cadapt::classify::default_tolerance(model.as_ref())?,
     };
     let mut r = check_against_model(&mut file.mesh, model.as_ref(), tol)?;
-    r.hold_to_chordal_bound(hausd.for_model(cadapt::model::model_size(model.as_ref())?));
+    r.hold_to_chordal_bound(hausd);
     print_check_report(&r)?;
     if let Some(id) = json {
         write_json(&mut outputs, id, &r)?;
@@ -1069,9 +1069,7 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
         say!(
             "chordal bound --hausd {}: {}, on the model's {curved} curved faces",
             a.hausd,
-            hausd
-                .for_model(cadapt::model::model_size(model.as_ref())?)
-                .describe()
+            hausd.for_model(model_size(model.as_ref())?).describe()
         );
     }
     for w in source.warnings() {

@@ -318,7 +318,7 @@ fn as1_volumes(
     assert_eq!(r.snap_failures, 0);
     let diag = diagonal(&model);
     let mut c = cadapt::geometry_check::check_against_model(&mut m, &model, 1e-9 * diag).unwrap();
-    c.hold_to_chordal_bound(bound.for_model(cadapt::model::model_size(&model).unwrap()));
+    c.hold_to_chordal_bound(bound);
     let worst = worst_volume_error(&c);
     println!(
         "as1 {bound:?}: {} tets, worst region volume error {:.3} %, chord error {:.3e}",

@@ -25,10 +25,10 @@
 //! smaller than the requested size (down to the floor below), keeps its cross-section within
 //! `ε` (0.5 %), where a fixed `D` either leaves a small feature a prism or refines the large
 //! ones for nothing. It asks for `√(6 ε) / L_up ≈ 0.12 R` on the wall (about 51 edges round
-//! a full circle), and nothing on planes. It stops at [`RELATIVE_FLOOR`] of the model's size ([`ChordalBound::for_model`]),
-//! and a point's curvature counts at most twice its face's sampled largest (the peak the
-//! branch and bound assumes): a cone's tip or a pole would otherwise ask for sizes without
-//! limit. Edges' own curvature (a curved outline of a planar face) is not measured: such
+//! a full circle), and nothing on planes. It stops at [`RELATIVE_FLOOR`] of the model's size
+//! ([`ChordalBound::for_model`]), and a point's curvature counts at most twice its face's
+//! sampled largest (the peak the branch and bound assumes): a cone's tip or a pole would
+//! otherwise ask for sizes without limit. Edges' own curvature (a curved outline of a planar face) is not measured: such
 //! an edge is bounded only through the curved faces it borders. Model units throughout.
 
 use super::{CurvedFaces, Metric, MetricSource, SourceError};
