@@ -399,11 +399,17 @@ mod tests {
     use crate::metric::Isotropic;
     use cadapt_geometry::occt::OccModel;
 
-    #[test]
-    fn the_bound_follows_the_curvature_and_grows_away_from_the_face() {
+    /// `models/cube_hole`: the unit cube less a cylinder of radius 0.25 along z through its
+    /// centre.
+    fn cube_hole() -> OccModel {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("models/cube_hole/cube_hole.step");
-        let model = OccModel::load(&path).unwrap();
+        OccModel::load(&path).unwrap()
+    }
+
+    #[test]
+    fn the_bound_follows_the_curvature_and_grows_away_from_the_face() {
+        let model = cube_hole();
         let iso = Box::new(Isotropic::new(0.1).unwrap());
         let c = Chordal::new(iso, &model, ChordalBound::Absolute(1e-3), 2f64.sqrt()).unwrap();
         // cube_hole: the unit cube less a cylinder of radius 0.25 along z through its centre.
@@ -483,9 +489,7 @@ mod tests {
     fn a_spot_sharper_than_the_face_sampled_asks_no_more_than_twice_its_curvature() {
         // cube_hole's hole has radius 0.25 (k = 4) everywhere, so the sampled curvature is
         // 4 and no point's size can fall below what k = 8 asks; on the wall it is k = 4's.
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("models/cube_hole/cube_hole.step");
-        let model = OccModel::load(&path).unwrap();
+        let model = cube_hole();
         let iso = Box::new(Isotropic::new(0.2).unwrap());
         let c = Chordal::new(iso, &model, ChordalBound::Absolute(1e-3), 2f64.sqrt()).unwrap();
         let on_wall = DVec3::new(0.75, 0.5, 0.5);
