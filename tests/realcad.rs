@@ -346,3 +346,58 @@ fn as1_keeps_every_part_within_one_percent_under_the_relative_chordal_bound() {
     );
     assert!(c.max_chord_over_hausd.unwrap() <= 1.0);
 }
+
+/// Adapt `name` to `iso:H` (a third of its mesh size) under `--hausd auto`; the check,
+/// with the chordal bound held. Asserts convergence, no snap failure and a mesh with no
+/// overlapping tets (`Mesh::check`).
+fn adapt_under_the_default_bound(name: &str) -> cadapt::geometry_check::ModelCheckReport {
+    use cadapt::metric::ChordalBound;
+    let (model, mut m, man) = load(name);
+    classify_as_gmsh(name, &model, &mut m);
+    let h = man["mesh_size"].as_f64().unwrap() / 3.0;
+    let src: Box<dyn cadapt::metric::MetricSource> =
+        Box::new(cadapt::metric::Isotropic::new(h).unwrap());
+    let l_up = cadapt::adapt::Options::default().l_up;
+    let bound = ChordalBound::DEFAULT;
+    let (src, _) = cadapt::metric::Chordal::wrap(src, &model, bound, l_up, &[]).unwrap();
+    let r = adapt_to(&mut m, &model, src.as_ref()).unwrap();
+    assert!(r.converged, "{name}: L'max {}", r.l_max);
+    assert_eq!(r.snap_failures, 0, "{name}");
+    let cells = m.check();
+    assert!(
+        cells.is_empty(),
+        "{name}: {:?}",
+        &cells[..cells.len().min(3)]
+    );
+    let diag = diagonal(&model);
+    let mut c = cadapt::geometry_check::check_against_model(&mut m, &model, 1e-9 * diag).unwrap();
+    c.hold_to_chordal_bound(bound);
+    println!(
+        "{name} under {bound:?}: {} tets, worst region volume error {:.3} %, chord {:.3} × bound",
+        m.n_tets(),
+        100.0 * worst_volume_error(&c),
+        c.max_chord_over_hausd.unwrap_or(f64::NAN)
+    );
+    c
+}
+
+/// Under `--hausd auto` snapping once moved boundary vertices of Kurbelwelle's
+/// centre-drill cones past the tets beside their open stars (the output had two vertices
+/// strictly inside other tets), and on periodic_u_cst's periodic B-spline face it folded
+/// the surface until the loop ran for more than ten minutes with L'max near 40. A snap
+/// move that adds an overlap around its vertex is now refused. Every vertex stays on its
+/// CAD entity and each part keeps its volume within 1 %.
+#[test]
+fn under_the_relative_chordal_bound_snapping_folds_no_tet_over_another() {
+    for name in ["kurbelwelle", "periodic_u_cst"] {
+        let c = adapt_under_the_default_bound(name);
+        assert!(worst_volume_error(&c) <= 0.01, "{name}: {:?}", c.volumes);
+        assert!(
+            c.violations
+                .iter()
+                .all(|v| v.to_string().contains("chordal bound")),
+            "{name}: {:?}",
+            &c.violations[..c.violations.len().min(3)]
+        );
+    }
+}

@@ -4,7 +4,8 @@
 //! A vertex created on a model edge or face sits on its parent mesh edge until the pass is
 //! over; then it moves to the closest point of its entity, seeded by its parameters (so on a
 //! periodic face it stays on its branch of the seam). A move that would invert or flatten an
-//! adjacent tet is not made; instead, in rounds: smooth the interior vertices around it
+//! adjacent tet, or make more tets overlap around it (a boundary vertex's star is open, so
+//! positive tets alone allow that), is not made; instead, in rounds: smooth the interior vertices around it
 //! (each to the centroid of its neighbours, kept only if it does not lower their worst
 //! quality) and retry; then repair the tets in the way by mesh modification ([`repair`]:
 //! relocation, edge and face swap, collapse, split, then on the model's faces boundary swap,
@@ -97,6 +98,34 @@ fn worst_if_moved(
 /// where positions and metrics change.
 fn move_vertex(mesh: &mut Mesh, field: &mut MeshMetric, v: VertId, x: DVec3, params: Params) {
     Cavity::move_vertex(mesh, v, x, params).apply(mesh, field);
+}
+
+/// Move the boundary vertex `v` to `x` (with `params`) unless the mesh then has more
+/// overlapping tets around it than before ([`repair::overlaps_near`]); whether it moved.
+///
+/// Positive tets do not keep a boundary vertex's star from overlapping its neighbours: the
+/// star is open, so a vertex moved onto a curved face can pass over a tet next to its star
+/// (seen on Kurbelwelle's cones under `--hausd auto`, where a repaired snap left a vertex
+/// strictly inside another tet). As in the repair's relocation, the overlaps before the
+/// move are counted only when there are some after it.
+fn move_unless_folding(
+    mesh: &mut Mesh,
+    field: &mut MeshMetric,
+    v: VertId,
+    x: DVec3,
+    params: Params,
+) -> bool {
+    let (_, undo) = Cavity::move_vertex(mesh, v, x, params).apply_undoable(mesh, field);
+    let after = repair::overlaps_near(mesh, &[v]);
+    if after == 0 {
+        return true;
+    }
+    undo.undo(mesh, field);
+    if after > repair::overlaps_near(mesh, &[v]) {
+        return false;
+    }
+    move_vertex(mesh, field, v, x, params);
+    true
 }
 
 fn worst_around(mesh: &Mesh, field: &MeshMetric, v: VertId) -> f64 {
@@ -215,8 +244,8 @@ fn repair_and_move(
             Step::Improved => {
                 if repair::deficit(mesh, field, &tgt, &[], opts.min_quality).is_zero()
                     && worst_if_moved(mesh, field, v, target, opts.min_quality).is_some()
+                    && move_unless_folding(mesh, field, v, target, params)
                 {
-                    move_vertex(mesh, field, v, target, params);
                     return true;
                 }
             }
@@ -261,11 +290,12 @@ pub fn snap_vertices(
             let (target, params) = target_of(mesh, model, v, e)?;
             let d = target.distance(x);
             let on = d <= 1e-14 * (1.0 + target.length());
-            if on || worst_if_moved(mesh, field, v, target, opts.min_quality).is_some() {
+            if on
+                || (worst_if_moved(mesh, field, v, target, opts.min_quality).is_some()
+                    && move_unless_folding(mesh, field, v, target, params))
+            {
                 if on {
                     mesh.set_vert_class(v, Some(e), params);
-                } else {
-                    move_vertex(mesh, field, v, target, params);
                 }
                 stats.snapped += 1;
                 stats.max_move = stats.max_move.max(d);
@@ -274,8 +304,10 @@ pub fn snap_vertices(
             }
             let smoothed = smooth_interior_neighbours(mesh, field, v, opts.min_quality);
             stats.smoothed += smoothed;
-            if smoothed > 0 && worst_if_moved(mesh, field, v, target, opts.min_quality).is_some() {
-                move_vertex(mesh, field, v, target, params);
+            if smoothed > 0
+                && worst_if_moved(mesh, field, v, target, opts.min_quality).is_some()
+                && move_unless_folding(mesh, field, v, target, params)
+            {
                 stats.snapped += 1;
                 stats.max_move = stats.max_move.max(d);
                 progress = true;
@@ -298,8 +330,9 @@ pub fn snap_vertices(
             }
             for f in [0.5, 0.25, 0.125] {
                 let q = x + (target - x) * f;
-                if worst_if_moved(mesh, field, v, q, opts.min_quality).is_some() {
-                    move_vertex(mesh, field, v, q, mesh.vert_params(v));
+                if worst_if_moved(mesh, field, v, q, opts.min_quality).is_some()
+                    && move_unless_folding(mesh, field, v, q, mesh.vert_params(v))
+                {
                     stats.partial_moves += 1;
                     progress = true;
                     break;

@@ -216,7 +216,7 @@ fn all_valid(
 /// of them inverted; a boundary vertex's star is open, so positive tets alone do not exclude
 /// it). The tets are those holding a vertex of `near` or one of their neighbours, the
 /// vertices those of these tets. O(2-ring).
-fn overlaps_near(mesh: &Mesh, near: &[VertId]) -> usize {
+pub(super) fn overlaps_near(mesh: &Mesh, near: &[VertId]) -> usize {
     let mut ring: Vec<VertId> = near.to_vec();
     for &w in near {
         ring.extend(mesh.vert_neighbours(w));
