@@ -69,6 +69,10 @@ pub struct ModelCheckReport {
 /// One boundary triangle's figures for the chordal bound (model units).
 #[derive(Clone, Debug)]
 struct TriangleChord {
+    /// The model face it lies on.
+    face: i32,
+    /// Its centroid, model units.
+    centroid: DVec3,
     area: f64,
     chord: f64,
     curvature: f64,
@@ -115,8 +119,13 @@ impl ModelCheckReport {
         if worst > 1.0 {
             let t = worst_at.expect("a worst triangle");
             self.violations.push(format!(
-                "a boundary triangle is {:.3e} from its model face, {worst:.2} times the chordal \
-                 bound {} allows there ({:.3e}, at its centroid or an edge mid-point)",
+                "a boundary triangle on model face {} (centroid {:.6e}, {:.6e}, {:.6e}) is \
+                 {:.3e} from its model face, {worst:.2} times the chordal bound {} allows there \
+                 ({:.3e}, at its centroid or an edge mid-point)",
+                t.face,
+                t.centroid.x,
+                t.centroid.y,
+                t.centroid.z,
                 t.chord,
                 bound.describe(),
                 bound.deviation(t.curvature)
@@ -255,6 +264,8 @@ pub fn check_against_model(
             *slot = Some(mesh.tet_region(t));
         }
         triangles.push(TriangleChord {
+            face: mesh.tri_face(*f),
+            centroid: (p[0] + p[1] + p[2]) / 3.0,
             area: 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length(),
             chord: a,
             curvature: if k.is_finite() { k } else { 0.0 },
