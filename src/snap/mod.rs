@@ -101,7 +101,8 @@ fn move_vertex(mesh: &mut Mesh, field: &mut MeshMetric, v: VertId, x: DVec3, par
 }
 
 /// Move the boundary vertex `v` to `x` (with `params`) unless the mesh then has more
-/// overlapping tets around it than before ([`repair::overlaps_near`]); whether it moved.
+/// overlapping tets around it than before ([`repair::overlaps_of`]: the pairs of a tet and
+/// a vertex strictly inside it that involve `v`, over its 2-ring); whether it moved.
 ///
 /// Positive tets do not keep a boundary vertex's star from overlapping its neighbours: the
 /// star is open, so a vertex moved onto a curved face can pass over a tet next to its star
@@ -116,12 +117,12 @@ fn move_unless_folding(
     params: Params,
 ) -> bool {
     let (_, undo) = Cavity::move_vertex(mesh, v, x, params).apply_undoable(mesh, field);
-    let after = repair::overlaps_near(mesh, &[v]);
+    let after = repair::overlaps_of(mesh, v);
     if after == 0 {
         return true;
     }
     undo.undo(mesh, field);
-    if after > repair::overlaps_near(mesh, &[v]) {
+    if after > repair::overlaps_of(mesh, v) {
         return false;
     }
     move_vertex(mesh, field, v, x, params);

@@ -216,7 +216,7 @@ fn all_valid(
 /// of them inverted; a boundary vertex's star is open, so positive tets alone do not exclude
 /// it). The tets are those holding a vertex of `near` or one of their neighbours, the
 /// vertices those of these tets. O(2-ring).
-pub(super) fn overlaps_near(mesh: &Mesh, near: &[VertId]) -> usize {
+fn overlaps_near(mesh: &Mesh, near: &[VertId]) -> usize {
     let mut ring: Vec<VertId> = near.to_vec();
     for &w in near {
         ring.extend(mesh.vert_neighbours(w));
@@ -245,6 +245,44 @@ pub(super) fn overlaps_near(mesh: &Mesh, near: &[VertId]) -> usize {
                 .count()
         })
         .sum()
+}
+
+/// The (tet, vertex) pairs of [`overlaps_near`] around `v` alone that involve `v`: `v`
+/// strictly inside a tet of the 2-ring it is not a vertex of, or a vertex of the 2-ring
+/// strictly inside a tet of `v`'s star. Moving `v` changes only these pairs, so comparing
+/// them before and after a move of `v` tells whether it adds an overlap there, at a
+/// fraction of [`overlaps_near`]'s cost (which tests every pair of the 2-ring).
+pub(super) fn overlaps_of(mesh: &Mesh, v: VertId) -> usize {
+    let mut tets: Vec<TetId> = mesh.vert_tets(v).to_vec();
+    for u in mesh.vert_neighbours(v) {
+        tets.extend_from_slice(mesh.vert_tets(u));
+    }
+    tets.sort();
+    tets.dedup();
+    let mut verts: Vec<VertId> = tets.iter().flat_map(|t| mesh.tet(*t)).collect();
+    verts.sort();
+    verts.dedup();
+    let x = mesh.coord(v);
+    let inside = |t: TetId, y: DVec3| {
+        let p = mesh.tet(t).map(|w| mesh.coord(w));
+        crate::mesh::strictly_inside(p, crate::mesh::signed_volume(p), y)
+    };
+    let v_inside = tets
+        .iter()
+        .filter(|t| !mesh.tet(**t).contains(&v) && inside(**t, x))
+        .count();
+    let inside_star: usize = mesh
+        .vert_tets(v)
+        .iter()
+        .map(|s| {
+            let sv = mesh.tet(*s);
+            verts
+                .iter()
+                .filter(|u| !sv.contains(u) && inside(*s, mesh.coord(**u)))
+                .count()
+        })
+        .sum();
+    v_inside + inside_star
 }
 
 /// The vertices whose neighbourhood [`overlaps_near`] looks at for a cavity: those it moves,
