@@ -211,12 +211,9 @@ fn all_valid(
         .all(|t| quality_with(mesh, field, *t, over) >= flat)
 }
 
-/// How many (tet, vertex) pairs around the vertices `near` have the vertex strictly inside a
-/// tet it is not a vertex of ([`crate::mesh::strictly_inside`]: tets overlapping without any
-/// of them inverted; a boundary vertex's star is open, so positive tets alone do not exclude
-/// it). The tets are those holding a vertex of `near` or one of their neighbours, the
-/// vertices those of these tets. O(2-ring).
-fn overlaps_near(mesh: &Mesh, near: &[VertId]) -> usize {
+/// The tets holding a vertex of `near` or one of their neighbours, and the vertices of
+/// these tets: where [`overlaps_near`] and [`overlaps_of`] look. Sorted, no repeats.
+fn two_ring(mesh: &Mesh, near: &[VertId]) -> (Vec<TetId>, Vec<VertId>) {
     let mut ring: Vec<VertId> = near.to_vec();
     for &w in near {
         ring.extend(mesh.vert_neighbours(w));
@@ -232,6 +229,16 @@ fn overlaps_near(mesh: &Mesh, near: &[VertId]) -> usize {
     let mut verts: Vec<VertId> = tets.iter().flat_map(|t| mesh.tet(*t)).collect();
     verts.sort();
     verts.dedup();
+    (tets, verts)
+}
+
+/// How many (tet, vertex) pairs around the vertices `near` have the vertex strictly inside a
+/// tet it is not a vertex of ([`crate::mesh::strictly_inside`]: tets overlapping without any
+/// of them inverted; a boundary vertex's star is open, so positive tets alone do not exclude
+/// it). The tets are those holding a vertex of `near` or one of their neighbours, the
+/// vertices those of these tets. O(2-ring).
+fn overlaps_near(mesh: &Mesh, near: &[VertId]) -> usize {
+    let (tets, verts) = two_ring(mesh, near);
     tets.iter()
         .map(|t| {
             let tv = mesh.tet(*t);
@@ -253,15 +260,7 @@ fn overlaps_near(mesh: &Mesh, near: &[VertId]) -> usize {
 /// them before and after a move of `v` tells whether it adds an overlap there, at a
 /// fraction of [`overlaps_near`]'s cost (which tests every pair of the 2-ring).
 pub(super) fn overlaps_of(mesh: &Mesh, v: VertId) -> usize {
-    let mut tets: Vec<TetId> = mesh.vert_tets(v).to_vec();
-    for u in mesh.vert_neighbours(v) {
-        tets.extend_from_slice(mesh.vert_tets(u));
-    }
-    tets.sort();
-    tets.dedup();
-    let mut verts: Vec<VertId> = tets.iter().flat_map(|t| mesh.tet(*t)).collect();
-    verts.sort();
-    verts.dedup();
+    let (tets, verts) = two_ring(mesh, &[v]);
     let x = mesh.coord(v);
     let inside = |t: TetId, y: DVec3| {
         let p = mesh.tet(t).map(|w| mesh.coord(w));
