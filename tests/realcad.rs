@@ -386,18 +386,19 @@ fn adapt_under_the_default_bound(name: &str) -> cadapt::geometry_check::ModelChe
 /// strictly inside other tets), and on periodic_u_cst's periodic B-spline face it folded
 /// the surface until the loop ran for more than ten minutes with L'max near 40. A snap
 /// move that adds an overlap around its vertex is now refused. Every vertex stays on its
-/// CAD entity and each part keeps its volume within 1 %.
+/// CAD entity, each part keeps its volume within 1 %, and `check --hausd auto` passes: no
+/// boundary triangle past the bound (Kurbelwelle's cone tip cut 1.16 × the bound while a
+/// point's curvature was capped at twice its face's sampled largest).
 #[test]
 fn under_the_relative_chordal_bound_snapping_folds_no_tet_over_another() {
     for name in ["kurbelwelle", "periodic_u_cst"] {
         let c = adapt_under_the_default_bound(name);
         assert!(worst_volume_error(&c) <= 0.01, "{name}: {:?}", c.volumes);
         assert!(
-            c.violations
-                .iter()
-                .all(|v| v.to_string().contains("chordal bound")),
+            c.passes(),
             "{name}: {:?}",
             &c.violations[..c.violations.len().min(3)]
         );
+        assert!(c.max_chord_over_hausd.unwrap() <= 1.0, "{name}");
     }
 }

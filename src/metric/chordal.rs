@@ -26,9 +26,11 @@
 //! `ε` (0.5 %), where a fixed `D` either leaves a small feature a prism or refines the large
 //! ones for nothing. It asks for `√(6 ε) / L_up ≈ 0.12 R` on the wall (about 51 edges round
 //! a full circle), and nothing on planes. It stops at [`RELATIVE_FLOOR`] of the model's size
-//! ([`ChordalBound::for_model`]), and a point's curvature counts at most twice its face's
-//! sampled largest (the peak the branch and bound assumes): a cone's tip or a pole would
-//! otherwise ask for sizes without limit. Edges' own curvature (a curved outline of a planar face) is not measured: such
+//! ([`ChordalBound::for_model`]), which is what keeps a cone's tip from asking for sizes
+//! without limit; where the curvature is undefined (a pole) the point takes twice its
+//! face's sampled largest (the peak the branch and bound assumes). Elsewhere a point's own
+//! curvature counts even past that peak: a cap there let one triangle per model cut up to
+//! 1.2 × the bound (Kurbelwelle's cone tip, which passes `check --hausd auto` without it). Edges' own curvature (a curved outline of a planar face) is not measured: such
 //! an edge is bounded only through the curved faces it borders. Model units throughout.
 
 use super::{CurvedFaces, Metric, MetricSource, SourceError};
@@ -264,13 +266,14 @@ impl<'s, 'm> Chordal<'s, 'm> {
     fn face_sizes(&self, p: &super::wall::FacePoint) -> ([f64; 3], Option<[DVec3; 3]>) {
         let model = self.faces.model();
         let frame = model.curvature_frame(p.face, p.params);
-        // At most twice the face's sampled largest curvature, as `lower` assumes: a spot
-        // the grid missed, a pole or a near-apex of a cone, cannot ask for sizes without
-        // limit.
-        let cap = 2.0 * p.sampled_curvature;
+        // Where the curvature is undefined (a pole, a wing tip's singular point): twice the
+        // face's sampled largest, as `lower` assumes, at most the model's largest.
         let (k, dirs) = match frame {
-            Ok(f) => ([f.k[0].abs().min(cap), f.k[1].abs().min(cap)], f.directions),
-            Err(_) => ([self.faces.max_curvature().min(cap); 2], None),
+            Ok(f) => ([f.k[0].abs(), f.k[1].abs()], f.directions),
+            Err(_) => (
+                [self.faces.max_curvature().min(2.0 * p.sampled_curvature); 2],
+                None,
+            ),
         };
         let k_max = k[0].max(k[1]);
         let g = GROWTH * p.distance;
@@ -486,9 +489,10 @@ mod tests {
     }
 
     #[test]
-    fn a_spot_sharper_than_the_face_sampled_asks_no_more_than_twice_its_curvature() {
-        // cube_hole's hole has radius 0.25 (k = 4) everywhere, so the sampled curvature is
-        // 4 and no point's size can fall below what k = 8 asks; on the wall it is k = 4's.
+    fn a_spot_sharper_than_the_face_sampled_asks_for_its_own_curvature() {
+        // cube_hole's hole has radius 0.25 (k = 4) everywhere. Told its face's sampled
+        // curvature is 1, a point on the wall still asks for what k = 4 asks: the bound
+        // holds where the sampling grid missed a peak.
         let model = cube_hole();
         let iso = Box::new(Isotropic::new(0.2).unwrap());
         let c = Chordal::new(iso, &model, ChordalBound::Absolute(1e-3), 2f64.sqrt()).unwrap();
@@ -500,10 +504,7 @@ mod tests {
             ..p
         };
         let (h, _) = c.face_sizes(&sharp);
-        let floor = (6.0 * 1e-3 / 2.0f64).sqrt() / 2f64.sqrt();
-        assert!(
-            (h[0].min(h[1]) - floor).abs() < 1e-9 * floor,
-            "{h:?} {floor}"
-        );
+        let want = (6.0 * 1e-3 / 4.0f64).sqrt() / 2f64.sqrt();
+        assert!((h[0].min(h[1]) - want).abs() < 1e-6 * want, "{h:?} {want}");
     }
 }
