@@ -382,16 +382,27 @@ fn adapt_under_the_default_bound(name: &str) -> cadapt::geometry_check::ModelChe
 }
 
 /// Under `--hausd auto` snapping once moved boundary vertices of Kurbelwelle's
-/// centre-drill cones past the tets beside their open stars (the output had two vertices
-/// strictly inside other tets), and on periodic_u_cst's periodic B-spline face it folded
-/// the surface until the loop ran for more than ten minutes with L'max near 40. A snap
-/// move that adds an overlap around its vertex is now refused. Every vertex stays on its
-/// CAD entity, each part keeps its volume within 1 %, and `check --hausd auto` passes: no
+/// centre-drill cones and pump's faces past the tets beside their open stars (the outputs
+/// had 2 and 3 vertices strictly inside other tets), and on periodic_u_cst's periodic
+/// B-spline face it folded the surface until the loop ran for more than ten minutes with
+/// L'max near 40. A snap move that adds an overlap around its vertex is now refused. Every
+/// model but the four below (and as1, which its own test holds to the same) converges with
+/// no snap failure, keeps every region within 1 %, and passes `check --hausd auto`, with no
 /// boundary triangle past the bound (Kurbelwelle's cone tip cut 1.16 × the bound while a
 /// point's curvature was capped at twice its face's sampled largest).
+///
+/// Not yet (models/realcad/README.md), measured with this test's tolerance (1e-9 ×
+/// diagonal, added to the bound): wrenchnut leaves 2 vertices off model edge 19 (a tet across
+/// a thin wedge inverts when they snap) and has a triangle 4.9 × the bound; one triangle of
+/// wing_fuselage at a singular point of a wing face is 2.5 ×; mambo's and Zylkopf's worst
+/// are 1.17 × and 1.10 ×.
 #[test]
 fn under_the_relative_chordal_bound_snapping_folds_no_tet_over_another() {
-    for name in ["kurbelwelle", "periodic_u_cst"] {
+    const NOT_YET: [&str; 4] = ["wrenchnut", "wing_fuselage", "mambo", "zylkopf"];
+    for name in MODELS
+        .iter()
+        .filter(|n| !NOT_YET.contains(n) && **n != "as1")
+    {
         let c = adapt_under_the_default_bound(name);
         assert!(worst_volume_error(&c) <= 0.01, "{name}: {:?}", c.volumes);
         assert!(
