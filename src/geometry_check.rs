@@ -82,7 +82,8 @@ struct TriangleChord {
 impl ModelCheckReport {
     /// Hold the boundary to the chordal bound `bound` (as `adapt --hausd`; nothing when
     /// off): a violation when a boundary triangle's sampled distance from its face passes
-    /// the deviation the bound allows at the face's curvature there (plus the tolerance), or
+    /// the deviation the bound allows at the face's curvature there (plus the largest distance
+    /// of a boundary vertex from its entity, at most the tolerance), or
     /// a region's volume is off its solid's by more than twice what its boundary triangles'
     /// allowed deviations times their areas could cut off. A relative bound gets the
     /// floor `adapt` gives it on this model ([`ChordalBound::for_model`]).
@@ -92,7 +93,11 @@ impl ModelCheckReport {
         }
         let bound = bound.for_model(self.model_size);
         self.chordal_bound = Some(bound.describe());
-        let tol = self.tolerance;
+        // The slack is what the vertices were measured off the model, not the tolerance
+        // they were allowed: `check`'s default tolerance is the classification's (4.6e-4 ×
+        // periodic_u_cst's diagonal, 4.6 times its floor), which let a triangle pass at up
+        // to 5.6 × the bound; an adapted mesh's vertices lie within about 1e-13 of it.
+        let tol = self.max_vertex_distance.min(self.tolerance);
         let mut worst: f64 = 0.0;
         let mut worst_at = None;
         let mut allowed: std::collections::HashMap<i32, f64> = Default::default();

@@ -387,3 +387,36 @@ fn a_chord_past_the_relative_chordal_bound_fails_check() {
     let o = run("0");
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
 }
+
+/// The chordal test's slack is how far the vertices lie off the model, not the distance
+/// tolerance they are allowed (the classification's by default): a bound just below
+/// cube_hole's largest chord, by half that tolerance, fails although the chord is within
+/// the bound plus the tolerance; a bound just above it passes.
+#[test]
+fn a_chord_past_an_absolute_bound_by_less_than_the_tolerance_fails_check() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("r.json");
+    let run = |hausd: &str, json: Option<&std::path::Path>| {
+        let (model, m) = (cad("cube_hole"), mesh("cube_hole"));
+        let mut a = vec!["check", "--model", &model, "--mesh", &m, "--hausd", hausd];
+        if let Some(j) = json {
+            a.extend(["--json", j.to_str().unwrap()]);
+        }
+        cadapt(&a)
+    };
+    let o = run("none", Some(&json));
+    assert!(o.status.success(), "{}", text(&o));
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let chord = r["max_chord_error"].as_f64().unwrap();
+    let tol = r["tolerance"].as_f64().unwrap();
+    let off = r["max_vertex_distance"].as_f64().unwrap();
+    assert!(chord > 0.0 && off < 0.1 * tol, "{chord} {tol} {off}");
+    let below = format!("{:e}", chord - 0.5 * tol);
+    let o = run(&below, None);
+    assert_eq!(o.status.code(), Some(1), "--hausd {below}: {}", text(&o));
+    assert!(text(&o).contains("times the chordal bound"), "{}", text(&o));
+    let above = format!("{:e}", chord * (1.0 + 1e-6));
+    let o = run(&above, None);
+    assert!(o.status.success(), "--hausd {above}: {}", text(&o));
+}
