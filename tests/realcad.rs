@@ -386,19 +386,19 @@ fn adapt_under_the_default_bound(name: &str) -> cadapt::geometry_check::ModelChe
 /// had 2 and 3 vertices strictly inside other tets), and on periodic_u_cst's periodic
 /// B-spline face it folded the surface until the loop ran for more than ten minutes with
 /// L'max near 40. A snap move that adds an overlap around its vertex is now refused. Every
-/// model but the four below (and as1, which its own test holds to the same) converges with
+/// model but the three below (and as1, which its own test holds to the same) converges with
 /// no snap failure, keeps every region within 1 %, and passes `check --hausd auto`, with no
 /// boundary triangle past the bound (Kurbelwelle's cone tip cut 1.16 × the bound while a
 /// point's curvature was capped at twice its face's sampled largest).
 ///
 /// Not yet (models/realcad/README.md), measured with this test's tolerance (1e-9 ×
-/// diagonal, added to the bound): wrenchnut leaves 2 vertices off model edge 19 (a tet across
-/// a thin wedge inverts when they snap) and has a triangle 4.9 × the bound; one triangle of
-/// wing_fuselage at a singular point of a wing face is 2.5 ×; mambo's and Zylkopf's worst
-/// are 1.17 × and 1.10 ×.
+/// diagonal): one triangle each of wrenchnut (face 7), wing_fuselage (at a singular point of
+/// a wing face, where the bound's foot search falls back on a distant sample) and Zylkopf
+/// (face 27) cuts 3.6, 2.2 and 1.04 × the bound. mambo passes since the bound follows the
+/// model edges' own curvature (it cut 1.17 × along an edge bending twice as much as its face).
 #[test]
 fn under_the_relative_chordal_bound_snapping_folds_no_tet_over_another() {
-    const NOT_YET: [&str; 4] = ["wrenchnut", "wing_fuselage", "mambo", "zylkopf"];
+    const NOT_YET: [&str; 3] = ["wrenchnut", "wing_fuselage", "zylkopf"];
     for name in MODELS
         .iter()
         .filter(|n| !NOT_YET.contains(n) && **n != "as1")

@@ -30,9 +30,13 @@
 //! without limit; where the curvature is undefined (a pole) the point takes twice its
 //! face's sampled largest (the peak the branch and bound assumes). Elsewhere a point's own
 //! curvature counts even past that peak: a cap there let one triangle per model cut up to
-//! 1.2 × the bound (Kurbelwelle's cone tip, which passes `check --hausd auto` without it). Edges' own curvature (a curved outline of a planar face) is not measured: such
-//! an edge is bounded only through the curved faces it borders. Model units throughout.
+//! 1.2 × the bound (Kurbelwelle's cone tip, which passes `check --hausd auto` without it). Along a curved model edge (its
+//! curve sampled, [`super::curved_edges`]) the size along the tangent keeps its segments'
+//! sag `k L² / 8` within the bound too: an edge can bend more than the faces it bounds (a
+//! curved outline of a planar face, or mambo's and Zylkopf's edges at twice their faces'
+//! curvature). Model units throughout.
 
+use super::curved_edges::CurvedEdges;
 use super::{CurvedFaces, Metric, MetricSource, SourceError};
 use crate::mesh::Mesh;
 use cadapt_geometry::GeometricModel;
@@ -175,6 +179,10 @@ impl ChordalBound {
 pub struct Chordal<'s, 'm> {
     inner: Box<dyn MetricSource + 's>,
     faces: CurvedFaces<'m>,
+    /// The model's curved edges: their segments are chords of the edge's own curve.
+    edges: CurvedEdges,
+    /// The model's size (model units), for rebuilding `edges` without kept faces.
+    model_size: f64,
     bound: ChordalBound,
     l_up: f64,
 }
@@ -206,9 +214,12 @@ impl<'s, 'm> Chordal<'s, 'm> {
         let size = crate::model::model_size(model).map_err(|e| bad(format!("the model: {e}")))?;
         let bound = bound.for_model(size);
         let faces = CurvedFaces::of(model).map_err(|e| bad(format!("the model: {e}")))?;
+        let edges = CurvedEdges::of(model, size, &[]);
         Ok(Chordal {
             inner,
             faces,
+            edges,
+            model_size: size,
             bound,
             l_up,
         })
@@ -232,6 +243,9 @@ impl<'s, 'm> Chordal<'s, 'm> {
         }
         let mut c = Chordal::new(inner, model, bound, l_up)?;
         c.faces = c.faces.without(kept);
+        if !kept.is_empty() {
+            c.edges = CurvedEdges::of(model, c.model_size, kept);
+        }
         let n = c.curved_faces();
         Ok((Box::new(c), n))
     }
@@ -353,7 +367,38 @@ impl<'s, 'm> Chordal<'s, 'm> {
                 cap
             },
         );
+        // Along each curved edge near x, the size whose chord of the edge's curve keeps the
+        // bound; across it, nothing (the faces' bound covers that).
+        self.edges.search(
+            x,
+            |k, d| self.on_edge(2.0 * k) + GROWTH * d,
+            cap,
+            |s, d| {
+                let h = self.on_edge(s.curvature) + GROWTH * d;
+                if h >= cap {
+                    return cap;
+                }
+                let t = s.tangent;
+                let a = t.any_orthonormal_vector();
+                if let Ok(e) = Metric::from_sizes([t, a, t.cross(a)], [h, cap, cap]) {
+                    acc = acc.intersect(&e);
+                    cap = largest(&acc);
+                }
+                cap
+            },
+        );
         acc
+    }
+
+    /// The size along a curve of curvature `k` (1 / model units) whose chords of `L_up`
+    /// times it sag by at most the bound's deviation there (`k L² / 8`), model units;
+    /// infinite where `k` is zero.
+    fn on_edge(&self, k: f64) -> f64 {
+        if k.is_finite() && k > 0.0 {
+            (8.0 * self.bound.deviation(k) / k).sqrt() / self.l_up
+        } else {
+            f64::INFINITY
+        }
     }
 }
 

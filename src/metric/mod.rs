@@ -4,6 +4,7 @@
 
 mod bounded;
 mod chordal;
+mod curved_edges;
 mod length;
 mod load;
 mod source;
