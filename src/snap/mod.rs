@@ -107,8 +107,8 @@ fn move_vertex(mesh: &mut Mesh, field: &mut MeshMetric, v: VertId, x: DVec3, par
 /// Positive tets do not keep a boundary vertex's star from overlapping its neighbours: the
 /// star is open, so a vertex moved onto a curved face can pass over a tet next to its star
 /// (seen on Kurbelwelle's cones under `--hausd auto`, where a repaired snap left a vertex
-/// strictly inside another tet). As in the repair's relocation, the overlaps before the
-/// move are counted only when there are some after it.
+/// strictly inside another tet). As in the repair's relocation
+/// ([`repair::apply_unless_folding`]).
 fn move_unless_folding(
     mesh: &mut Mesh,
     field: &mut MeshMetric,
@@ -116,17 +116,14 @@ fn move_unless_folding(
     x: DVec3,
     params: Params,
 ) -> bool {
-    let (_, undo) = Cavity::move_vertex(mesh, v, x, params).apply_undoable(mesh, field);
-    let after = repair::overlaps_of(mesh, v);
-    if after == 0 {
-        return true;
-    }
-    undo.undo(mesh, field);
-    if after > repair::overlaps_of(mesh, v) {
-        return false;
-    }
-    move_vertex(mesh, field, v, x, params);
-    true
+    let c = Cavity::move_vertex(mesh, v, x, params);
+    repair::apply_unless_folding(
+        mesh,
+        field,
+        c,
+        |m| Cavity::move_vertex(m, v, x, params),
+        |m| repair::overlaps_of(m, v),
+    )
 }
 
 fn worst_around(mesh: &Mesh, field: &MeshMetric, v: VertId) -> f64 {

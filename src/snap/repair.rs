@@ -262,26 +262,58 @@ fn overlaps_near(mesh: &Mesh, near: &[VertId]) -> usize {
 pub(super) fn overlaps_of(mesh: &Mesh, v: VertId) -> usize {
     let (tets, verts) = two_ring(mesh, &[v]);
     let x = mesh.coord(v);
-    let inside = |t: TetId, y: DVec3| {
+    let corners = |t: TetId| {
         let p = mesh.tet(t).map(|w| mesh.coord(w));
-        crate::mesh::strictly_inside(p, crate::mesh::signed_volume(p), y)
+        (p, crate::mesh::signed_volume(p))
     };
     let v_inside = tets
         .iter()
-        .filter(|t| !mesh.tet(**t).contains(&v) && inside(**t, x))
+        .filter(|t| !mesh.tet(**t).contains(&v))
+        .filter(|t| {
+            let (p, vol) = corners(**t);
+            crate::mesh::strictly_inside(p, vol, x)
+        })
         .count();
     let inside_star: usize = mesh
         .vert_tets(v)
         .iter()
         .map(|s| {
             let sv = mesh.tet(*s);
+            let (p, vol) = corners(*s);
             verts
                 .iter()
-                .filter(|u| !sv.contains(u) && inside(*s, mesh.coord(**u)))
+                .filter(|u| {
+                    !sv.contains(u) && crate::mesh::strictly_inside(p, vol, mesh.coord(**u))
+                })
                 .count()
         })
         .sum();
     v_inside + inside_star
+}
+
+/// Apply `c` unless the mesh then has more overlapping pairs than before, as `count` sees
+/// them; whether it was applied. As in [`try_cavity`], the count before is taken only when
+/// there are some after (rarely): `c` is undone, the mesh counted, and `again` (the same
+/// change, built on the mesh as it was: by vertex ids and positions, which an undo keeps)
+/// is applied once more.
+pub(super) fn apply_unless_folding(
+    mesh: &mut Mesh,
+    field: &mut MeshMetric,
+    c: Cavity,
+    again: impl FnOnce(&Mesh) -> Cavity,
+    count: impl Fn(&Mesh) -> usize,
+) -> bool {
+    let (_, undo) = c.apply_undoable(mesh, field);
+    let after = count(mesh);
+    if after == 0 {
+        return true;
+    }
+    undo.undo(mesh, field);
+    if after > count(mesh) {
+        return false;
+    }
+    again(mesh).apply(mesh, field);
+    true
 }
 
 /// The vertices whose neighbourhood [`overlaps_near`] looks at for a cavity: those it moves,
@@ -526,17 +558,16 @@ fn relocate_for(
     if !valid(&c, mesh, field, flat) {
         return None;
     }
-    // As in try_cavity: the overlaps before are counted only when there are some after, and
-    // then the move (by vertex ids and positions) is made again.
     let near = cavity_verts(&c, tgt.v);
-    let (_, undo) = c.apply_undoable(mesh, field);
-    let after = overlaps_near(mesh, &near);
-    if after > 0 {
-        undo.undo(mesh, field);
-        if after > overlaps_near(mesh, &near) {
-            return None;
-        }
-        move_many(mesh, &moves).apply(mesh, field);
+    let applied = apply_unless_folding(
+        mesh,
+        field,
+        c,
+        |m| move_many(m, &moves),
+        |m| overlaps_near(m, &near),
+    );
+    if !applied {
+        return None;
     }
     counts.relocations += 1;
     Some(if joint { Step::Snapped } else { Step::Improved })
