@@ -30,11 +30,11 @@
 //! without limit; where the curvature is undefined (a pole) the point takes twice its
 //! face's sampled largest (the peak the branch and bound assumes). Elsewhere a point's own
 //! curvature counts even past that peak: a cap there let one triangle per model cut up to
-//! 1.2 × the bound (Kurbelwelle's cone tip, which passes `check --hausd auto` without it). Along a curved model edge (its
-//! curve sampled, [`super::curved_edges`]) the size along the tangent keeps its segments'
-//! sag `k L² / 8` within the bound too: an edge can bend more than the faces it bounds (a
-//! curved outline of a planar face, or mambo's and Zylkopf's edges at twice their faces'
-//! curvature). Model units throughout.
+//! 1.2 × the bound (Kurbelwelle's cone tip, which passes `check --hausd auto` without it).
+//! Along a curved model edge (its curve sampled, [`super::curved_edges`]) the size along
+//! the tangent keeps its segments' sag `k L² / 8` within the bound too: an edge can bend
+//! more than the faces it bounds (a curved outline of a planar face, or mambo's and
+//! Zylkopf's edges at twice their faces' curvature). Model units throughout.
 
 use super::curved_edges::CurvedEdges;
 use super::{CurvedFaces, Metric, MetricSource, SourceError};
@@ -46,6 +46,14 @@ use glam::DVec3;
 /// of neighbouring tets then differ by about this factor plus one, MMG3D's default
 /// gradation 1.3.
 pub const GROWTH: f64 = 0.3;
+
+/// An equilateral triangle of side `a` on a face of curvature `k` leaves it by `k a² / 6`
+/// at its centroid, the farthest point from its vertices.
+const TRIANGLE_SAG: f64 = 6.0;
+
+/// A segment of length `a` on a curve of curvature `k` leaves it by `k a² / 8` at its
+/// mid-point.
+const SEGMENT_SAG: f64 = 8.0;
 
 /// The default relative chordal deviation `ε`: boundary triangles within `ε` times the
 /// local radius of curvature of their face (0.5 %; see the module's doc for why).
@@ -181,8 +189,6 @@ pub struct Chordal<'s, 'm> {
     faces: CurvedFaces<'m>,
     /// The model's curved edges: their segments are chords of the edge's own curve.
     edges: CurvedEdges,
-    /// The model's size (model units), for rebuilding `edges` without kept faces.
-    model_size: f64,
     bound: ChordalBound,
     l_up: f64,
 }
@@ -196,6 +202,17 @@ impl<'s, 'm> Chordal<'s, 'm> {
         model: &'m dyn GeometricModel,
         bound: ChordalBound,
         l_up: f64,
+    ) -> Result<Self, SourceError> {
+        Self::keeping(inner, model, bound, l_up, &[])
+    }
+
+    /// [`Chordal::new`] with the faces of `kept`, and the edges bounding them, left out.
+    fn keeping(
+        inner: Box<dyn MetricSource + 's>,
+        model: &'m dyn GeometricModel,
+        bound: ChordalBound,
+        l_up: f64,
+        kept: &[cadapt_geometry::GeomEntity],
     ) -> Result<Self, SourceError> {
         let bad = |why: String| SourceError::BadSpec {
             spec: format!("{} --hausd {}", inner.describe(), bound.describe()),
@@ -213,13 +230,14 @@ impl<'s, 'm> Chordal<'s, 'm> {
         }
         let size = crate::model::model_size(model).map_err(|e| bad(format!("the model: {e}")))?;
         let bound = bound.for_model(size);
-        let faces = CurvedFaces::of(model).map_err(|e| bad(format!("the model: {e}")))?;
-        let edges = CurvedEdges::of(model, size, &[]);
+        let faces = CurvedFaces::of(model)
+            .map_err(|e| bad(format!("the model: {e}")))?
+            .without(kept);
+        let edges = CurvedEdges::of(model, size, kept);
         Ok(Chordal {
             inner,
             faces,
             edges,
-            model_size: size,
             bound,
             l_up,
         })
@@ -241,11 +259,7 @@ impl<'s, 'm> Chordal<'s, 'm> {
         if bound == ChordalBound::Off {
             return Ok((inner, 0));
         }
-        let mut c = Chordal::new(inner, model, bound, l_up)?;
-        c.faces = c.faces.without(kept);
-        if !kept.is_empty() {
-            c.edges = CurvedEdges::of(model, c.model_size, kept);
-        }
+        let c = Chordal::keeping(inner, model, bound, l_up, kept)?;
         let n = c.curved_faces();
         Ok((Box::new(c), n))
     }
@@ -259,8 +273,15 @@ impl<'s, 'm> Chordal<'s, 'm> {
     /// the bound, when the point's largest |principal curvature| is `k_max` (which sets a
     /// relative deviation), model units; infinite where `k` is zero.
     fn on_wall(&self, k: f64, k_max: f64) -> f64 {
+        self.chord_size(TRIANGLE_SAG, k, k_max)
+    }
+
+    /// The size whose chords of `L_up` times it, across curvature `k` (1 / model units),
+    /// sag by `k L² / sag` ([`TRIANGLE_SAG`] or [`SEGMENT_SAG`]) no more than the bound's
+    /// deviation at curvature `k_dev`, model units; infinite where `k` is zero.
+    fn chord_size(&self, sag: f64, k: f64, k_dev: f64) -> f64 {
         if k.is_finite() && k > 0.0 {
-            (6.0 * self.bound.deviation(k_max) / k).sqrt() / self.l_up
+            (sag * self.bound.deviation(k_dev) / k).sqrt() / self.l_up
         } else {
             f64::INFINITY
         }
@@ -371,10 +392,10 @@ impl<'s, 'm> Chordal<'s, 'm> {
         // bound; across it, nothing (the faces' bound covers that).
         self.edges.search(
             x,
-            |k, d| self.on_edge(2.0 * k) + GROWTH * d,
+            |k, d| self.chord_size(SEGMENT_SAG, 2.0 * k, 2.0 * k) + GROWTH * d,
             cap,
             |s, d| {
-                let h = self.on_edge(s.curvature) + GROWTH * d;
+                let h = self.chord_size(SEGMENT_SAG, s.curvature, s.curvature) + GROWTH * d;
                 if h >= cap {
                     return cap;
                 }
@@ -388,17 +409,6 @@ impl<'s, 'm> Chordal<'s, 'm> {
             },
         );
         acc
-    }
-
-    /// The size along a curve of curvature `k` (1 / model units) whose chords of `L_up`
-    /// times it sag by at most the bound's deviation there (`k L² / 8`), model units;
-    /// infinite where `k` is zero.
-    fn on_edge(&self, k: f64) -> f64 {
-        if k.is_finite() && k > 0.0 {
-            (8.0 * self.bound.deviation(k) / k).sqrt() / self.l_up
-        } else {
-            f64::INFINITY
-        }
     }
 }
 
