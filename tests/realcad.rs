@@ -303,30 +303,11 @@ fn every_model_adapts_to_an_anisotropic_sol_metric_onto_the_cad() {
 fn as1_volumes(
     bound: cadapt::metric::ChordalBound,
 ) -> (f64, cadapt::geometry_check::ModelCheckReport) {
-    let (model, mut m, man) = load("as1");
-    classify_as_gmsh("as1", &model, &mut m);
-    let h = man["mesh_size"].as_f64().unwrap() / 3.0;
-    let src: Box<dyn cadapt::metric::MetricSource> =
-        Box::new(cadapt::metric::Isotropic::new(h).unwrap());
-    let l_up = cadapt::adapt::Options::default().l_up;
-    let (src, curved) = cadapt::metric::Chordal::wrap(src, &model, bound, l_up, &[]).unwrap();
+    let (curved, c) = adapt_under("as1", bound);
     if bound != cadapt::metric::ChordalBound::Off {
         assert_eq!(curved, 70, "as1's cylinders, tori and B-spline faces");
     }
-    let r = adapt_to(&mut m, &model, src.as_ref()).unwrap();
-    assert!(r.converged, "L'max {}", r.l_max);
-    assert_eq!(r.snap_failures, 0);
-    let diag = diagonal(&model);
-    let mut c = cadapt::geometry_check::check_against_model(&mut m, &model, 1e-9 * diag).unwrap();
-    c.hold_to_chordal_bound(bound);
-    let worst = worst_volume_error(&c);
-    println!(
-        "as1 {bound:?}: {} tets, worst region volume error {:.3} %, chord error {:.3e}",
-        m.n_tets(),
-        100.0 * worst,
-        c.max_chord_error
-    );
-    (worst, c)
+    (worst_volume_error(&c), c)
 }
 
 /// Issue 22 item 3: with `--hausd auto` (0.5 % of the local radius) every part of the
@@ -347,19 +328,20 @@ fn as1_keeps_every_part_within_one_percent_under_the_relative_chordal_bound() {
     assert!(c.max_chord_over_hausd.unwrap() <= 1.0);
 }
 
-/// Adapt `name` to `iso:H` (a third of its mesh size) under `--hausd auto`; the check,
-/// with the chordal bound held. Asserts convergence, no snap failure and a mesh with no
-/// overlapping tets (`Mesh::check`).
-fn adapt_under_the_default_bound(name: &str) -> cadapt::geometry_check::ModelCheckReport {
-    use cadapt::metric::ChordalBound;
+/// Adapt `name` to `iso:H` (a third of its mesh size) under `bound`: the number of curved
+/// faces the bound measures, and the check held to it (at 1e-9 × diagonal). Asserts
+/// convergence, no snap failure and a mesh with no overlapping tets (`Mesh::check`).
+fn adapt_under(
+    name: &str,
+    bound: cadapt::metric::ChordalBound,
+) -> (usize, cadapt::geometry_check::ModelCheckReport) {
     let (model, mut m, man) = load(name);
     classify_as_gmsh(name, &model, &mut m);
     let h = man["mesh_size"].as_f64().unwrap() / 3.0;
     let src: Box<dyn cadapt::metric::MetricSource> =
         Box::new(cadapt::metric::Isotropic::new(h).unwrap());
     let l_up = cadapt::adapt::Options::default().l_up;
-    let bound = ChordalBound::DEFAULT;
-    let (src, _) = cadapt::metric::Chordal::wrap(src, &model, bound, l_up, &[]).unwrap();
+    let (src, curved) = cadapt::metric::Chordal::wrap(src, &model, bound, l_up, &[]).unwrap();
     let r = adapt_to(&mut m, &model, src.as_ref()).unwrap();
     assert!(r.converged, "{name}: L'max {}", r.l_max);
     assert_eq!(r.snap_failures, 0, "{name}");
@@ -373,12 +355,14 @@ fn adapt_under_the_default_bound(name: &str) -> cadapt::geometry_check::ModelChe
     let mut c = cadapt::geometry_check::check_against_model(&mut m, &model, 1e-9 * diag).unwrap();
     c.hold_to_chordal_bound(bound);
     println!(
-        "{name} under {bound:?}: {} tets, worst region volume error {:.3} %, chord {:.3} × bound",
+        "{name} under {bound:?}: {} tets, worst region volume error {:.3} %, chord error \
+         {:.3e}, {:.3} × the bound",
         m.n_tets(),
         100.0 * worst_volume_error(&c),
+        c.max_chord_error,
         c.max_chord_over_hausd.unwrap_or(f64::NAN)
     );
-    c
+    (curved, c)
 }
 
 /// Under `--hausd auto` snapping once moved boundary vertices of Kurbelwelle's
@@ -403,7 +387,7 @@ fn under_the_relative_chordal_bound_snapping_folds_no_tet_over_another() {
         .iter()
         .filter(|n| !NOT_YET.contains(n) && **n != "as1")
     {
-        let c = adapt_under_the_default_bound(name);
+        let (_, c) = adapt_under(name, cadapt::metric::ChordalBound::DEFAULT);
         assert!(worst_volume_error(&c) <= 0.01, "{name}: {:?}", c.volumes);
         assert!(
             c.passes(),
