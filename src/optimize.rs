@@ -445,15 +445,19 @@ fn smooth_pass(
             if taken_in[v.idx()] == round {
                 return Some(None);
             }
-            let mut region = m.vert_neighbours(v);
-            region.push(v);
-            for u in &region {
-                taken_in[u.idx()] = round;
+            // The closed neighbourhood is marked from the star directly (each neighbour as
+            // often as it has tets around `v`, which costs less than collecting and sorting).
+            for t in m.vert_tets(v) {
+                for u in m.tet(*t) {
+                    taken_in[u.idx()] = round;
+                }
             }
-            if !slit {
-                region = vec![v];
+            if slit {
+                let mut region = m.vert_neighbours(v);
+                region.push(v);
+                return Some(Some(region));
             }
-            Some(Some(region))
+            Some(Some(vec![v]))
         });
         let found = {
             let (m, f) = (&*mesh, &*field);

@@ -268,16 +268,22 @@ impl Objective<'_> {
         match self.goal {
             RelocateGoal::WorstQuality => worst_quality(&self.star, x, bound, &mut self.first),
             RelocateGoal::ShortestEdge => {
+                // Lengths first, stopping at the first one at most `bound` (most trial
+                // points fail so; exact when they all beat it), then the volumes' signs.
+                let m = self.field.at(self.v);
+                let mut shortest = f64::INFINITY;
+                for w in self.nbrs {
+                    let l =
+                        crate::metric::edge_length(x, self.mesh.coord(*w), m, self.field.at(*w));
+                    if l <= bound {
+                        return l;
+                    }
+                    shortest = shortest.min(l);
+                }
                 if !self.star.iter().all(|t| t.positive(x)) {
                     return f64::NEG_INFINITY;
                 }
-                let m = self.field.at(self.v);
-                self.nbrs
-                    .iter()
-                    .map(|w| {
-                        crate::metric::edge_length(x, self.mesh.coord(*w), m, self.field.at(*w))
-                    })
-                    .fold(f64::INFINITY, f64::min)
+                shortest
             }
         }
     }
