@@ -297,6 +297,9 @@ impl Mesh {
     /// Tets on the same vertex set, and vertices at the same position (except the two
     /// copies of a vertex across a slit face).
     fn check_duplicates(&self, out: &mut Vec<Violation>, faces: &[super::Face]) {
+        use rayon::prelude::*;
+        // Keys are unique (a tet or vertex id in each), so the parallel sorts' order does not
+        // depend on the number of threads.
         let mut tets: Vec<([VertId; 4], TetId)> = self
             .tets()
             .map(|t| {
@@ -305,7 +308,7 @@ impl Mesh {
                 (k, t)
             })
             .collect();
-        tets.sort_unstable();
+        tets.par_sort_unstable();
         for w in tets.windows(2) {
             if w[0].0 == w[1].0 {
                 out.push(Violation::TetDuplicate {
@@ -318,7 +321,7 @@ impl Mesh {
             .verts()
             .map(|v| (self.coord(v).to_array().map(|x| (x + 0.0).to_bits()), v))
             .collect();
-        at.sort_unstable();
+        at.par_sort_unstable();
         // Parts of an assembly may touch without sharing vertices: only coincident vertices
         // used by tets of one region are copies.
         let share_region = |a: VertId, b: VertId| {
@@ -409,7 +412,7 @@ impl Mesh {
             .iter()
             .map(|&v| (key(cell_of(self.coord(v))), v))
             .collect();
-        grid.sort_unstable();
+        grid.par_sort_unstable();
         let tets: Vec<TetId> = self.tets().collect();
         let found: Vec<(VertId, TetId)> = tets
             .par_iter()
@@ -438,16 +441,17 @@ impl Mesh {
                                 break;
                             }
                             // Touching parts of an assembly (other regions) may cross
-                            // where both approximate one curved face by chords.
-                            if tv.contains(&v)
-                                || !self
-                                    .vert_tets(v)
-                                    .iter()
-                                    .any(|u| self.tet_region(*u) == region)
-                            {
+                            // where both approximate one curved face by chords. The
+                            // region is looked at only for a vertex inside (rare; the
+                            // test of position is the cheaper).
+                            if tv.contains(&v) || !super::strictly_inside(p, vol, self.coord(v)) {
                                 continue;
                             }
-                            if super::strictly_inside(p, vol, self.coord(v)) {
+                            if self
+                                .vert_tets(v)
+                                .iter()
+                                .any(|u| self.tet_region(*u) == region)
+                            {
                                 return Some((v, t));
                             }
                         }
@@ -470,35 +474,47 @@ impl Mesh {
                 out.push(Violation::NonFiniteCoordinate { vert: v });
             }
         }
-        for t in self.tets() {
-            let tv = self.tet(t);
-            let mut ok = true;
-            for v in tv {
-                if !self.is_vert_alive(v) {
-                    out.push(Violation::TetDeadVertex { tet: t, vert: v });
-                    ok = false;
-                } else {
-                    used[v.idx()] = true;
-                    if !self.vert_tets(v).contains(&t) {
-                        out.push(Violation::AdjacencyMismatch { vert: v });
+        // Each tet on its own, on the pool; the violations come out in tet order.
+        use rayon::prelude::*;
+        let tets: Vec<TetId> = self.tets().collect();
+        let per_tet: Vec<Violation> = tets
+            .par_iter()
+            .flat_map_iter(|&t| {
+                let mut found = Vec::new();
+                let tv = self.tet(t);
+                let mut ok = true;
+                for v in tv {
+                    if !self.is_vert_alive(v) {
+                        found.push(Violation::TetDeadVertex { tet: t, vert: v });
+                        ok = false;
+                    } else if !self.vert_tets(v).contains(&t) {
+                        found.push(Violation::AdjacencyMismatch { vert: v });
                     }
                 }
-            }
-            if !ok {
-                continue;
-            }
-            let mut s = tv;
-            s.sort();
-            if s.windows(2).any(|w| w[0] == w[1]) {
-                out.push(Violation::TetRepeatedVertex { tet: t });
-                continue;
-            }
-            let vol = self.tet_volume(t);
-            if vol.is_nan() || vol <= 0.0 {
-                out.push(Violation::TetNotPositive {
-                    tet: t,
-                    volume: vol,
-                });
+                if ok {
+                    let mut s = tv;
+                    s.sort();
+                    if s.windows(2).any(|w| w[0] == w[1]) {
+                        found.push(Violation::TetRepeatedVertex { tet: t });
+                    } else {
+                        let vol = self.tet_volume(t);
+                        if vol.is_nan() || vol <= 0.0 {
+                            found.push(Violation::TetNotPositive {
+                                tet: t,
+                                volume: vol,
+                            });
+                        }
+                    }
+                }
+                found
+            })
+            .collect();
+        out.extend(per_tet);
+        for t in &tets {
+            for v in self.tet(*t) {
+                if self.is_vert_alive(v) {
+                    used[v.idx()] = true;
+                }
             }
         }
         for v in self.verts() {
