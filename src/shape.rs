@@ -39,8 +39,8 @@ use crate::cavity::{Cavity, MovedVertex, QualityRule, Rules, Undo, Veto, VetoCou
 use crate::mesh::{Mesh, TetHandle, TetId, VertId, TET_EDGES};
 use crate::metric::{MeshMetric, Metric};
 use crate::ops::{
-    best_boundary_swap, best_edge_swap, collapse_edge, face_swap_2_3, planar_face, relocate_vertex,
-    split_edge, split_face, RelocateGoal,
+    best_boundary_swap, best_edge_swap, collapse_edge_within, face_swap_2_3, planar_face,
+    relocate_vertex, split_edge, split_face, RelocateGoal,
 };
 use crate::rounds::push_front;
 use crate::sliver::{analyse, edge_extremes, tet_metric, SliverType};
@@ -427,7 +427,7 @@ impl Judge<'_, '_> {
             let cands: Vec<(Cavity, Kind)> = [(a, b), (b, a)]
                 .iter()
                 .filter_map(|(r, k)| {
-                    collapse_edge(self.mesh, *r, *k)
+                    collapse_edge_within(self.mesh, self.field, *r, *k, self.rules.l_cap)
                         .map_err(|v| self.stats.vetoes.add(v))
                         .ok()
                 })
@@ -669,9 +669,12 @@ impl<'s> Corrector<'_, '_, 's> {
     /// Run a compound's second step undoably on `m`, the vertex its split made; `log`
     /// holds the undo records.
     fn run_second(&mut self, m: VertId, then: Then, log: &mut Steps) -> Result<(), Veto> {
+        // Collapses refuse a new edge past the cap before their cells are built (the step
+        // would refuse it after measuring them: the same decision, sooner).
+        let l_cap = self.rules.l_cap;
         let second = match then {
-            Then::CollapseOnto(x) => collapse_edge(self.mesh, m, x)?,
-            Then::CollapseInto(x) => collapse_edge(self.mesh, x, m)?,
+            Then::CollapseOnto(x) => collapse_edge_within(self.mesh, self.field, m, x, l_cap)?,
+            Then::CollapseInto(x) => collapse_edge_within(self.mesh, self.field, x, m, l_cap)?,
             Then::Relocate => relocate_vertex(
                 self.mesh,
                 self.field,
@@ -682,9 +685,9 @@ impl<'s> Corrector<'_, '_, 's> {
             Then::SplitAndCollapse(s2, forward) => {
                 let m2 = self.run_split(s2, log)?;
                 if forward {
-                    collapse_edge(self.mesh, m, m2)?
+                    collapse_edge_within(self.mesh, self.field, m, m2, l_cap)?
                 } else {
-                    collapse_edge(self.mesh, m2, m)?
+                    collapse_edge_within(self.mesh, self.field, m2, m, l_cap)?
                 }
             }
         };
