@@ -252,7 +252,8 @@ impl Judge<'_, '_> {
     /// those fail too, the vertex's other short edges are tried in increasing length, as
     /// refine does: the seed's argument for the shortest edge (Fig. 16) says it succeeds most
     /// often, not that the others cannot.
-    fn process(&self, v: VertId, nbrs: Vec<VertId>) -> Judged {
+    fn process(&self, v: VertId) -> Judged {
+        let nbrs = self.mesh.vert_neighbours(v);
         let mut stats = CoarsenStats {
             processed: 1,
             ..Default::default()
@@ -578,7 +579,7 @@ impl Coarsener<'_, '_, '_> {
                 taken_in.resize(self.mesh.vert_capacity(), 0);
                 let scan = queue.len().min(ROUND_SCAN);
                 let mut next = Vec::new();
-                let mut taken: Vec<(VertHandle, Vec<VertId>)> = Vec::new();
+                let mut taken: Vec<VertHandle> = Vec::new();
                 for h in queue.drain(..scan) {
                     if !self.waiting(&h) {
                         continue;
@@ -604,12 +605,14 @@ impl Coarsener<'_, '_, '_> {
                         next.push(h);
                         continue;
                     }
-                    let nbrs = self.mesh.vert_neighbours(v);
-                    taken_in[v.idx()] = round;
-                    for u in &nbrs {
-                        taken_in[u.idx()] = round;
+                    // The closed neighbourhood, marked from the star (each neighbour as
+                    // often as it has tets around `v`); the judges collect it themselves.
+                    for t in self.mesh.vert_tets(v) {
+                        for u in self.mesh.tet(*t) {
+                            taken_in[u.idx()] = round;
+                        }
                     }
-                    taken.push((h, nbrs));
+                    taken.push(h);
                 }
                 let judged = if taken.is_empty() {
                     Vec::new()
@@ -624,7 +627,7 @@ impl Coarsener<'_, '_, '_> {
                 // the rest.
                 let began = self.mesh.clock();
                 let mut stale = Vec::new();
-                for ((h, _), j) in taken.into_iter().zip(judged) {
+                for (h, j) in taken.into_iter().zip(judged) {
                     let v = h.id;
                     let unchanged = std::iter::once(v)
                         .chain(j.nbrs.iter().copied())
@@ -668,11 +671,11 @@ impl Coarsener<'_, '_, '_> {
         }
     }
 
-    /// The read-only part of processing each of `taken` (vertices with their neighbours, of
-    /// disjoint regions), in parallel; the result does not depend on the number of threads.
-    fn judge_all(&self, taken: &[(VertHandle, Vec<VertId>)]) -> Vec<Judged> {
+    /// The read-only part of processing each of `taken` (vertices of disjoint closed
+    /// neighbourhoods), in parallel; the result does not depend on the number of threads.
+    fn judge_all(&self, taken: &[VertHandle]) -> Vec<Judged> {
         let judge = self.judge();
-        let part = |(h, nbrs): &(VertHandle, Vec<VertId>)| judge.process(h.id, nbrs.clone());
+        let part = |h: &VertHandle| judge.process(h.id);
         // Handing a few vertices to the pool costs more than it saves.
         if taken.len() < MIN_PARALLEL || rayon::current_num_threads() == 1 {
             taken.iter().map(part).collect()
