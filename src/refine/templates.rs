@@ -118,15 +118,21 @@ pub(super) fn subdivide(
     keys.sort_unstable();
     keys.dedup();
     let mut split_keys: Vec<[VertId; 2]> = Vec::with_capacity(keys.len());
-    for key in keys {
-        let s = split_parameter(mesh, field, key[0], key[1]);
-        let Some(split) = split_edge(mesh, key[0], key[1], s) else {
-            continue;
-        };
-        let Some(nv) = split.new_verts.into_iter().next() else {
-            continue;
-        };
-        let m = field.for_new_vertex(nv.pos, &nv.parents);
+    // Each edge's split (its point, cells and metric: an analytic metric may cost a CAD
+    // query) found on the pool, read only; gathered in key order.
+    let splits: Vec<_> = {
+        let (mesh, field) = (&*mesh, &*field);
+        keys.par_iter()
+            .map(|&key| {
+                let s = split_parameter(mesh, field, key[0], key[1]);
+                let mut split = split_edge(mesh, key[0], key[1], s)?;
+                let nv = std::mem::take(&mut split.new_verts).into_iter().next()?;
+                let m = field.for_new_vertex(nv.pos, &nv.parents);
+                Some((key, split, nv, m))
+            })
+            .collect()
+    };
+    for (key, split, nv, m) in splits.into_iter().flatten() {
         pts.aspect.push(m.aspect_ratio());
         pts.metric.push(m);
         pts.index.insert(key, pts.verts.len());
@@ -141,21 +147,25 @@ pub(super) fn subdivide(
     tris.sort_unstable();
     tris.dedup();
 
-    // Lines 17-30: each face decided once, by itself.
-    let mut diagonals: IdMap<[VertId; 3], VertId> = IdMap::default();
-    for &t in &tets {
-        let tv = mesh.tet(t);
-        for f in TET_FACES {
-            let c = f.map(|i| tv[i]);
-            let key = face_key(c);
-            if diagonals.contains_key(&key) {
-                continue;
-            }
-            if let Some(d) = decide_face(mesh, field, &pts, key) {
-                diagonals.insert(key, d);
-            }
-        }
-    }
+    // Lines 17-30: each face decided once, by itself (on the pool: a decision reads only
+    // its face).
+    let mut faces: Vec<[VertId; 3]> = tets
+        .par_iter()
+        .flat_map_iter(|&t| {
+            let tv = mesh.tet(t);
+            TET_FACES.map(|f| face_key(f.map(|i| tv[i])))
+        })
+        .collect();
+    faces.par_sort_unstable();
+    faces.dedup();
+    let diagonals: IdMap<[VertId; 3], VertId> = {
+        let (mesh, field, pts) = (&*mesh, &*field, &pts);
+        let decided: Vec<([VertId; 3], VertId)> = faces
+            .par_iter()
+            .filter_map(|&key| decide_face(mesh, field, pts, key).map(|d| (key, d)))
+            .collect();
+        decided.into_iter().collect()
+    };
 
     // Lines 32-37: each tet filled from its faces, in parallel; the result is in tet order.
     let n_edge_points = pts.verts.len();
