@@ -497,11 +497,24 @@ fn swap_of(
             "an edge on a model edge is never swapped",
         ));
     }
-    let cavity = if !mesh.has_edge_tri(a, b) {
-        best_edge_swap(mesh, field, a, b)?.cavity
+    let (cavity, before, after) = if !mesh.has_edge_tri(a, b) {
+        let s = best_edge_swap(mesh, field, a, b)?;
+        (s.cavity, s.worst_before, s.worst_after)
     } else {
-        best_boundary_swap(mesh, field, model, a, b)?.cavity
+        let s = best_boundary_swap(mesh, field, model, a, b)?;
+        (s.cavity, s.worst_before, s.worst_after)
     };
+    // The best configuration no better than the ring: the rule (strict improvement) would
+    // refuse it after measuring it again, as shape correction's level 1 knows too.
+    if after <= before && rules.quality == QualityRule::Improve {
+        debug_assert!(
+            cavity
+                .assess_above(mesh, field, rules, f64::NEG_INFINITY)
+                .is_err(),
+            "a swap no better than its ring passed the rules"
+        );
+        return Err(crate::cavity::Veto::QualityDrop);
+    }
     cavity.assess_above(mesh, field, rules, f64::NEG_INFINITY)?;
     Ok(cavity)
 }
