@@ -369,8 +369,13 @@ impl Judge<'_, '_> {
         let mut best: Option<(f64, Cavity)> = None;
         for s in [mid, 0.25, 0.75] {
             stats.collapses_evaluated += 1;
-            let found = collapse_edge_to(self.mesh, v, w, a + (b - a) * s)
-                .and_then(|c| c.assess(self.mesh, self.field, &rules).map(|e| (e, c)));
+            // Only a point better than the best so far matters: one at most as good is
+            // refused at its first new tet that shows it.
+            let bound = best.as_ref().map_or(f64::NEG_INFINITY, |(q, _)| *q);
+            let found = collapse_edge_to(self.mesh, v, w, a + (b - a) * s).and_then(|c| {
+                c.assess_above(self.mesh, self.field, &rules, bound)
+                    .map(|e| (e, c))
+            });
             match found {
                 Ok((e, c)) => {
                     if best.as_ref().is_none_or(|(q, _)| e.worst_quality > *q) {
