@@ -34,6 +34,11 @@ unless --passes is given):
 Metrics reach MMG3D as Medit .sol files written by `cadapt stats --write-sol` at the vertices
 of the mesh it is given; cadapt evaluates the same analytic preset at every new vertex.
 
+With `--repeat N` (N > 1) every tool's passes are timed N times more after the protocol run,
+interleaved (cadapt on each thread count, then MMG3D, then again), on the same inputs: the
+times are then medians, and a ratio (to MMG3D, or 1 thread over 2) is the median of the
+ratios within each repetition, so that a drift of the machine's speed cancels.
+
 Writes bench-out/mmg/results.md (the tables) and results.json, and prints the tables.
 """
 
@@ -223,6 +228,9 @@ def run_cadapt(case, metric, passes, work, threads, same_input=False):
             times=r["times"],
             pass_seconds=sec,
         )
+        # The pass again, writing elsewhere: for --repeat.
+        row["cmd"] = [str(c) for c in cmd] + ["--threads", threads]
+        row["cmd"][row["cmd"].index("-o") + 1] = str(work / f"retime-cadapt-t{threads}.mesh")
         rows.append(row)
         log(f"  {tool} pass {k}: {sec:.2f} s, {row['tets']} tets, stop {r['stop']}, exit {p.returncode}")
         mesh = out
@@ -243,10 +251,54 @@ def run_mmg(case, metric, passes, work, exe):
         peak = max(peak, mb)
         row = measure(out, metric, case["model"])
         row.update(tool="MMG3D", passes=k, seconds=total, peak_mb=peak, pass_seconds=sec)
+        row["cmd"] = [str(c) for c in [exe, "-in", mesh, "-sol", sol, "-out", work / "retime-mmg.mesh",
+                                       "-hgrad", "-1", "-v", "1"]]
         rows.append(row)
         log(f"  MMG3D pass {k}: {sec:.2f} s, {row['tets']} tets")
         mesh = out
     return rows
+
+
+def median(xs):
+    xs = sorted(xs)
+    n = len(xs)
+    return xs[n // 2] if n % 2 else 0.5 * (xs[n // 2 - 1] + xs[n // 2])
+
+
+def retime(results, repeat):
+    """Time every tool's passes `repeat` times more, interleaved within each case (each
+    cadapt thread count, then MMG3D, per repetition), on the inputs the protocol run gave
+    them. The last pass's row of each tool gets `runs` (its total over passes, one per
+    repetition) and `seconds` becomes their median."""
+    for name, res in results.items():
+        rows, k = res["rows"], res["passes"]
+        tools = []
+        for r in rows:
+            if r["passes"] == k and "failed" not in r and "cmd" in r:
+                tools.append((r, [x for x in rows if x["tool"] == r["tool"] and "cmd" in x]))
+        for r, _ in tools:
+            r["runs"] = []
+        for i in range(repeat):
+            for r, passes in tools:
+                total = 0.0
+                for x in passes:
+                    sec, p, _ = run(x["cmd"])
+                    if p.returncode != 0:
+                        sys.exit(f"{name}: {r['tool']} failed when timed again (exit {p.returncode})")
+                    total += sec
+                r["runs"].append(total)
+            log(f"  {name} repetition {i + 1}: " + ", ".join(f"{r['tool']} {r['runs'][-1]:.2f} s" for r, _ in tools))
+        for r, _ in tools:
+            r["seconds"] = median(r["runs"])
+
+
+def ratio(a, b):
+    """a's time over b's: the median of the ratios within each repetition when both were
+    timed again, else the ratio of their times."""
+    ra, rb = a.get("runs"), b.get("runs")
+    if ra and rb and len(ra) == len(rb):
+        return median([x / y for x, y in zip(ra, rb)])
+    return a["seconds"] / b["seconds"]
 
 
 def pct(x):
@@ -266,7 +318,7 @@ def table(results):
             last = r["passes"] == k or "failed" in r
             if not last:
                 continue
-            ratio = f"{r['seconds'] / mmg['seconds']:.2f}" if r["tool"] != "MMG3D" and mmg else ""
+            to_mmg = f"{ratio(r, mmg):.2f}" if r["tool"] != "MMG3D" and mmg else ""
             if "failed" in r:
                 lines.append(f"| {name} | {r['tool']} | {r['passes']} | {r['seconds']:.2f} | | failed: {r['failed']} | | | | | | | | |")
                 continue
@@ -274,7 +326,7 @@ def table(results):
             if r["tool"] != "MMG3D" and (r["stop"] != "converged" or r["snap_failures"] or r["exit"]):
                 note = f" ({r['stop']}, exit {r['exit']}, {r['snap_failures']} snap failures)"
             lines.append(
-                f"| {name} | {r['tool']}{note} | {k} | {r['seconds']:.2f} | {ratio} | {r['tets']} "
+                f"| {name} | {r['tool']}{note} | {k} | {r['seconds']:.2f} | {to_mmg} | {r['tets']} "
                 f"| {r['tets'] / r['seconds']:.0f} | {r['peak_mb']:.0f} | {pct(r['in_band'])} | {r['worst_eta']:.2e} "
                 f"| {pct(r['above_01'])} | {pct(r['above_07'])} | {r['peak_bin']} | {r['cad_distance']:.1e} |"
             )
@@ -307,8 +359,8 @@ def speedup_table(results):
         k = res["passes"]
         by = {r.get("threads"): r for r in res["rows"] if r["tool"] != "MMG3D" and r["passes"] == k and "failed" not in r}
         if "1" in by and "2" in by:
-            a, b = by["1"]["seconds"], by["2"]["seconds"]
-            lines.append(f"| {name} | {a:.2f} | {b:.2f} | {a / b:.2f} |")
+            a, b = by["1"], by["2"]
+            lines.append(f"| {name} | {a['seconds']:.2f} | {b['seconds']:.2f} | {ratio(a, b):.2f} |")
     return "\n".join(lines)
 
 
@@ -323,9 +375,15 @@ def main():
     ap.add_argument("--same-input", action="store_true",
                     help="cadapt also reads the metric as MMG3D's .sol at each pass's input vertices "
                          "(interpolated at new vertices), instead of evaluating the preset")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="time every tool's passes this many times, interleaved; report medians "
+                         "and the median of the ratios per repetition (default 1: the protocol run's "
+                         "times)")
     a = ap.parse_args()
     if a.passes is not None and a.passes < 1:
         sys.exit("--passes must be at least 1")
+    if a.repeat < 1:
+        sys.exit("--repeat must be at least 1")
     if a.table_only:
         results = json.loads((OUT / "results.json").read_text())
         print(table(results) + "\n\n" + speedup_table(results) + "\n\n" + stage_table(results))
@@ -350,10 +408,14 @@ def main():
             rows += run_cadapt(case, spec, passes, work, threads, a.same_input)
         rows += run_mmg(case, spec, passes, work, exe)
         results[name] = {"spec": spec, "passes": passes, "rows": rows}
+        if a.repeat > 1:
+            retime({name: results[name]}, a.repeat)
     head = subprocess.run(["git", "-C", ROOT, "log", "-1", "--format=%h %s"], capture_output=True, text=True).stdout.strip()
     md = (
         f"cadapt at `{head}`, MMG3D 5.8.0 ({MMGPY}, `-hgrad -1`), {os.cpu_count()} cores; "
-        "figures by `cadapt stats` with the analytic metric evaluated at each output's vertices.\n\n"
+        + (f"times: medians of {a.repeat} interleaved repetitions, ratios the medians of the ratios "
+           "within each; " if a.repeat > 1 else "times: one run each; ")
+        + "figures by `cadapt stats` with the analytic metric evaluated at each output's vertices.\n\n"
         + table(results)
         + "\n\ncadapt's speed-up from 1 to 2 threads (wall time over all passes):\n\n"
         + speedup_table(results)
