@@ -77,7 +77,15 @@ proptest! {
         let mapped = pts.map(|x| e.map(x));
         let q1 = mean_ratio_cubed(pts, &m);
         let q2 = mean_ratio_cubed(mapped, &Metric::IDENTITY);
-        prop_assert!((q1.abs() - q2.abs()).abs() <= 1e-9, "{} vs {}", q1, q2);
+        // To the eigen-decomposition's accuracy: with sizes down to 1e-3 the map's entries
+        // reach 1e3 and the mapped points carry relative errors of about 1e-8 (a seed that
+        // failed an absolute 1e-9 is kept in properties.proptest-regressions).
+        prop_assert!(
+            (q1.abs() - q2.abs()).abs() <= 1e-9 + 1e-7 * q1.abs().max(q2.abs()),
+            "{} vs {}",
+            q1,
+            q2
+        );
         prop_assert!(q1.abs() <= 1.0 + 1e-12);
     }
 
