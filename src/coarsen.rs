@@ -45,7 +45,7 @@ use crate::ops::{
     best_edge_swap, collapse_edge, collapse_edge_to, collapse_edge_within, relocate_vertex,
     split_parameter, RelocateGoal,
 };
-use crate::rounds::push_front;
+use crate::rounds::{mark_closed_neighbourhood, push_front};
 use cadapt_geometry::GeometricModel;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -610,13 +610,8 @@ impl Coarsener<'_, '_, '_> {
                         next.push(h);
                         continue;
                     }
-                    // The closed neighbourhood, marked from the star (each neighbour as
-                    // often as it has tets around `v`); the judges collect it themselves.
-                    for t in self.mesh.vert_tets(v) {
-                        for u in self.mesh.tet(*t) {
-                            taken_in[u.idx()] = round;
-                        }
-                    }
+                    // The judges collect the neighbours themselves.
+                    mark_closed_neighbourhood(self.mesh, v, &mut taken_in, round);
                     taken.push(h);
                 }
                 let judged = if taken.is_empty() {

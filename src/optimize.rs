@@ -28,7 +28,7 @@ use crate::cavity::{Cavity, QualityRule, Rules, VetoCounts, V};
 use crate::mesh::{Mesh, TetId, VertId, TET_EDGES};
 use crate::metric::MeshMetric;
 use crate::ops::{best_boundary_swap, best_edge_swap, smooth_vertex};
-use crate::rounds::push_front;
+use crate::rounds::{mark_closed_neighbourhood, push_front};
 use crate::stats::{quality_histogram, Histogram};
 use cadapt_geometry::GeometricModel;
 use rayon::prelude::*;
@@ -445,13 +445,7 @@ fn smooth_pass(
             if taken_in[v.idx()] == round {
                 return Some(None);
             }
-            // The closed neighbourhood is marked from the star directly (each neighbour as
-            // often as it has tets around `v`, which costs less than collecting and sorting).
-            for t in m.vert_tets(v) {
-                for u in m.tet(*t) {
-                    taken_in[u.idx()] = round;
-                }
-            }
+            mark_closed_neighbourhood(m, v, &mut taken_in, round);
             if slit {
                 let mut region = m.vert_neighbours(v);
                 region.push(v);

@@ -3,7 +3,20 @@
 //! front and in their order, those it looked at but did not take, so a round costs what it
 //! looks at and never the length of the queue.
 
+use crate::mesh::{Mesh, VertId};
 use std::collections::VecDeque;
+
+/// Mark `v` and its neighbours (every vertex of its star) with `round` in `marks` (indexed
+/// by vertex slot), as a round records the closed neighbourhoods it has taken. A neighbour
+/// is written once per tet it shares with `v`, which costs less than collecting and sorting
+/// them.
+pub fn mark_closed_neighbourhood(mesh: &Mesh, v: VertId, marks: &mut [u32], round: u32) {
+    for t in mesh.vert_tets(v) {
+        for u in mesh.tet(*t) {
+            marks[u.idx()] = round;
+        }
+    }
+}
 
 /// Put `items` back at the front of `queue`, in their order (the first of `items` becomes
 /// the queue's first). O(items).

@@ -42,7 +42,7 @@ use crate::ops::{
     best_boundary_swap, best_edge_swap, collapse_edge_within, face_swap_2_3, planar_face,
     relocate_vertex, split_edge, split_face, RelocateGoal,
 };
-use crate::rounds::push_front;
+use crate::rounds::{mark_closed_neighbourhood, push_front};
 use crate::sliver::{analyse, edge_extremes, tet_metric, SliverType};
 use cadapt_geometry::GeometricModel;
 use glam::DVec3;
@@ -1045,10 +1045,8 @@ pub fn correct_shapes(
                 waiting.push(h);
                 continue;
             }
-            for s in tv.iter().flat_map(|v| c.mesh.vert_tets(*v).iter()) {
-                for u in c.mesh.tet(*s) {
-                    taken_in[u.idx()] = round;
-                }
+            for v in tv {
+                mark_closed_neighbourhood(c.mesh, v, &mut taken_in, round);
             }
             taken.push(tv);
         }
