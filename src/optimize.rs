@@ -27,7 +27,7 @@
 use crate::cavity::{Cavity, QualityRule, Rules, VetoCounts, V};
 use crate::mesh::{Mesh, TetId, VertId, TET_EDGES};
 use crate::metric::MeshMetric;
-use crate::ops::{best_boundary_swap, best_edge_swap, smooth_vertex};
+use crate::ops::{best_swap, smooth_vertex};
 use crate::rounds::{mark_closed_neighbourhood, push_front};
 use crate::stats::{quality_histogram, Histogram};
 use cadapt_geometry::GeometricModel;
@@ -491,26 +491,21 @@ fn swap_of(
             "an edge on a model edge is never swapped",
         ));
     }
-    let (cavity, before, after) = if !mesh.has_edge_tri(a, b) {
-        let s = best_edge_swap(mesh, field, a, b)?;
-        (s.cavity, s.worst_before, s.worst_after)
-    } else {
-        let s = best_boundary_swap(mesh, field, model, a, b)?;
-        (s.cavity, s.worst_before, s.worst_after)
-    };
+    let s = best_swap(mesh, field, model, a, b)?;
     // The best configuration no better than the ring: the rule (strict improvement) would
     // refuse it after measuring it again, as shape correction's level 1 knows too.
-    if after <= before && rules.quality == QualityRule::Improve {
+    if !s.raises() && rules.quality == QualityRule::Improve {
         debug_assert!(
-            cavity
+            s.cavity
                 .assess_above(mesh, field, rules, f64::NEG_INFINITY)
                 .is_err(),
             "a swap no better than its ring passed the rules"
         );
         return Err(crate::cavity::Veto::QualityDrop);
     }
-    cavity.assess_above(mesh, field, rules, f64::NEG_INFINITY)?;
-    Ok(cavity)
+    s.cavity
+        .assess_above(mesh, field, rules, f64::NEG_INFINITY)?;
+    Ok(s.cavity)
 }
 
 fn swap_pass(

@@ -39,8 +39,8 @@ use crate::cavity::{Cavity, MovedVertex, QualityRule, Rules, Undo, Veto, VetoCou
 use crate::mesh::{Mesh, TetHandle, TetId, VertId, TET_EDGES};
 use crate::metric::{MeshMetric, Metric};
 use crate::ops::{
-    best_boundary_swap, best_edge_swap, collapse_edge_within, face_swap_2_3, planar_face,
-    relocate_vertex, split_edge, split_face, RelocateGoal,
+    best_swap, collapse_edge_within, face_swap_2_3, planar_face, relocate_vertex, split_edge,
+    split_face, RelocateGoal,
 };
 use crate::rounds::{mark_closed_neighbourhood, push_front};
 use crate::sliver::{analyse, edge_extremes, tet_metric, SliverType};
@@ -352,14 +352,13 @@ impl Judge<'_, '_> {
     fn edge_swap(&mut self, a: VertId, b: VertId) -> (Option<(Cavity, Kind)>, bool) {
         // The best configuration with the worst η' of the ring and of the configuration.
         let on_face = self.mesh.has_edge_tri(a, b);
-        let r = if on_face {
-            best_boundary_swap(self.mesh, self.field, self.model, a, b)
-                .map(|s| (s.cavity, Kind::BoundarySwap, s.worst_before, s.worst_after))
+        let kind = if on_face {
+            Kind::BoundarySwap
         } else {
-            best_edge_swap(self.mesh, self.field, a, b)
-                .map(|s| (s.cavity, Kind::EdgeSwap, s.worst_before, s.worst_after))
+            Kind::EdgeSwap
         };
-        let no_better = matches!(r, Ok((_, _, before, after)) if after <= before);
+        let r = best_swap(self.mesh, self.field, self.model, a, b);
+        let no_better = matches!(&r, Ok(s) if !s.raises());
         let fans_hopeless = !on_face && (no_better || r.as_ref().err() == Some(&Veto::Inverted));
         match r {
             Err(v) => {
@@ -368,16 +367,18 @@ impl Judge<'_, '_> {
             }
             // The best configuration does not raise the worst η' of the tets it replaces:
             // the rules (strict improvement) would refuse it after measuring it.
-            Ok((c, _, _, _)) if no_better => {
+            Ok(s) if no_better => {
                 debug_assert!(
-                    c.assess(self.mesh, self.field, &self.cavity_rules).is_err(),
+                    s.cavity
+                        .assess(self.mesh, self.field, &self.cavity_rules)
+                        .is_err(),
                     "a swap no better than its ring passed the rules"
                 );
                 self.stats.candidates += 1;
                 self.stats.vetoes.add(Veto::QualityDrop);
                 (None, fans_hopeless)
             }
-            Ok((c, k, _, _)) => (Some((c, k)), fans_hopeless),
+            Ok(s) => (Some((s.cavity, kind)), fans_hopeless),
         }
     }
 

@@ -8,23 +8,12 @@
 //! [`super::MAX_NORMAL_TURN_DEG`] of the model face's normal at the closest point to its
 //! centroid, and neither turns over against the triangles it replaces.
 
-use super::swap::{ring_triangulations, MAX_RING};
+use super::swap::{ring_triangulations, EdgeSwap, MAX_RING};
 use crate::cavity::{Cavity, Veto, V};
 use crate::mesh::{GeomEntity, Mesh, TriId, VertId};
 use crate::metric::MeshMetric;
 use cadapt_geometry::GeometricModel;
 use glam::DVec3;
-
-/// The best boundary swap of edge `ab`.
-#[derive(Clone, Debug)]
-pub struct BoundarySwap {
-    /// The modification.
-    pub cavity: Cavity,
-    /// Worst η' of the tets around `ab` before.
-    pub worst_before: f64,
-    /// Worst η' of the chosen configuration.
-    pub worst_after: f64,
-}
 
 fn tri_normal(p: [DVec3; 3]) -> DVec3 {
     (p[1] - p[0]).cross(p[2] - p[0])
@@ -73,7 +62,7 @@ pub fn best_boundary_swap(
     model: &dyn GeometricModel,
     a: VertId,
     b: VertId,
-) -> Result<BoundarySwap, Veto> {
+) -> Result<EdgeSwap, Veto> {
     let FaceEdge { tris, p, q, tag } = face_edge(mesh, a, b)?;
     if mesh.has_edge(p, q) {
         return Err(Veto::Topology("the new edge already exists"));
@@ -174,7 +163,7 @@ pub fn best_boundary_swap(
         }
     }
     cavity.add_tris = new_boundary_tris(mesh, model, tris, [a, b, p, q], tag)?;
-    Ok(BoundarySwap {
+    Ok(EdgeSwap {
         cavity,
         worst_before,
         worst_after,

@@ -9,7 +9,7 @@ mod smooth;
 mod split;
 mod swap;
 
-pub use boundary_swap::{best_boundary_swap, remove_cap, BoundarySwap};
+pub use boundary_swap::{best_boundary_swap, remove_cap};
 pub(crate) use collapse::check_entities_keep_cells;
 pub use collapse::{collapse_edge, collapse_edge_to, collapse_edge_within, MAX_NORMAL_TURN_DEG};
 pub use face::{face_swap_2_3, face_tets, face_tri, split_face};
@@ -18,7 +18,7 @@ pub use relocate::{
 };
 pub use smooth::{smooth_vertex, MIN_SUM_GAIN, RELAXATION};
 pub use split::{parent_params, split_edge, split_parameter};
-pub use swap::{best_edge_swap, triangulations, EdgeSwap};
+pub use swap::{best_edge_swap, best_swap, triangulations, EdgeSwap};
 
 use crate::mesh::{GeomEntity, Mesh, VertId};
 

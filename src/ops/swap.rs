@@ -47,15 +47,41 @@ pub(super) fn ring_triangulations() -> &'static [Vec<Vec<[usize; 3]>>] {
     TABLE.get_or_init(|| (0..=MAX_RING).map(triangulations).collect())
 }
 
-/// The best swap of one edge.
+/// The best swap of one edge, interior ([`best_edge_swap`]) or on a model face
+/// ([`super::best_boundary_swap`]).
 #[derive(Clone, Debug)]
 pub struct EdgeSwap {
-    /// The modification (ring tets out, new tets in).
+    /// The modification (the tets around the edge out, new tets in).
     pub cavity: Cavity,
-    /// Worst η' of the ring before.
+    /// Worst η' of the tets around the edge before.
     pub worst_before: f64,
     /// Worst η' of the chosen configuration.
     pub worst_after: f64,
+}
+
+impl EdgeSwap {
+    /// Whether the configuration raises the worst η' of the tets it replaces (what a rule
+    /// of strict improvement asks; one that does not is refused once its cavity is
+    /// measured again).
+    pub fn raises(&self) -> bool {
+        self.worst_after > self.worst_before
+    }
+}
+
+/// The best swap of edge `ab`: within its model face by [`super::best_boundary_swap`] when
+/// it lies on one, else of its whole ring by [`best_edge_swap`].
+pub fn best_swap(
+    mesh: &Mesh,
+    field: &MeshMetric,
+    model: &dyn cadapt_geometry::GeometricModel,
+    a: VertId,
+    b: VertId,
+) -> Result<EdgeSwap, Veto> {
+    if mesh.has_edge_tri(a, b) {
+        super::best_boundary_swap(mesh, field, model, a, b)
+    } else {
+        best_edge_swap(mesh, field, a, b)
+    }
 }
 
 /// The best triangulation of the ring of interior edge `ab`, or why it has none. A

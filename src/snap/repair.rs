@@ -842,10 +842,7 @@ fn joint_modification(
         let (_, undo_move) =
             Cavity::move_vertex(mesh, tgt.v, tgt.pos, tgt.params).apply_undoable(mesh, field);
         let c = match *t {
-            Try::Swap(a, b) if mesh.has_edge_tri(a, b) => {
-                ops::best_boundary_swap(mesh, field, model, a, b).map(|s| s.cavity)
-            }
-            Try::Swap(a, b) => ops::best_edge_swap(mesh, field, a, b).map(|s| s.cavity),
+            Try::Swap(a, b) => ops::best_swap(mesh, field, model, a, b).map(|s| s.cavity),
             Try::Cap(a, b) => ops::remove_cap(mesh, model, a, b),
             Try::FaceSwap(f) => ops::face_swap_2_3(mesh, f),
             Try::Collapse(w, k) => ops::collapse_edge(mesh, w, k),
