@@ -370,19 +370,22 @@ fn adapt_under(
 /// had 2 and 3 vertices strictly inside other tets), and on periodic_u_cst's periodic
 /// B-spline face it folded the surface until the loop ran for more than ten minutes with
 /// L'max near 40. A snap move that adds an overlap around its vertex is now refused. Every
-/// model but the three below (and as1, which its own test holds to the same) converges with
+/// model but the one below (and as1, which its own test holds to the same) converges with
 /// no snap failure, keeps every region within 1 %, and passes `check --hausd auto`, with no
 /// boundary triangle past the bound (Kurbelwelle's cone tip cut 1.16 × the bound while a
 /// point's curvature was capped at twice its face's sampled largest).
 ///
-/// Not yet (models/realcad/README.md), measured with this test's tolerance (1e-9 ×
-/// diagonal): one triangle each of wrenchnut (face 7), wing_fuselage (at a singular point of
-/// a wing face, where the bound's foot search falls back on a distant sample) and Zylkopf
-/// (face 27) cuts 3.6, 2.2 and 1.04 × the bound. mambo passes since the bound follows the
-/// model edges' own curvature (it cut 1.17 × along an edge bending twice as much as its face).
+/// Not yet (models/realcad/README.md): wing_fuselage, whose thin faces 13 and 14 curve at up
+/// to 3.4 per unit where their coarse sampling saw far less (a triangle 1.13 × the bound),
+/// and whose run stops at L'max 1.97 on model edge 12 (a split that cannot be snapped).
+/// wrenchnut and Zylkopf pass since the bound is graded along each face (`metric/along_face.rs`): they
+/// cut 3.57 and 1.04 × the bound before (a vertex where B-spline face 7 is flat, beside the
+/// peak its triangle spans; a boundary vertex taking a grid sample 10 units off), and 0.98 and
+/// 0.74 × after. mambo passes since the bound follows the model edges' own curvature (it cut
+/// 1.17 × along an edge bending twice as much as its face).
 #[test]
 fn under_the_relative_chordal_bound_snapping_folds_no_tet_over_another() {
-    const NOT_YET: [&str; 3] = ["wrenchnut", "wing_fuselage", "zylkopf"];
+    const NOT_YET: [&str; 1] = ["wing_fuselage"];
     for name in MODELS
         .iter()
         .filter(|n| !NOT_YET.contains(n) && **n != "as1")

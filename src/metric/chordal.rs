@@ -34,8 +34,14 @@
 //! Along a curved model edge (its curve sampled, [`super::curved_edges`]) the size along
 //! the tangent keeps its segments' sag `k L² / 8` within the bound too: an edge can bend
 //! more than the faces it bounds (a curved outline of a planar face, or mambo's and
-//! Zylkopf's edges at twice their faces' curvature). Model units throughout.
+//! Zylkopf's edges at twice their faces' curvature); a relative deviation there is taken at
+//! the larger of the edge's and its faces' curvature, as `check` measures the segment
+//! against the face. Along each face the sizes are graded too ([`AlongFace`]): at most a
+//! dense sample's own size plus [`GROWTH`] times the distance to it, so that a triangle
+//! whose vertices sit where a B-spline face is flat cannot span the peak between them.
+//! Model units throughout.
 
+use super::along_face::AlongFace;
 use super::curved_edges::CurvedEdges;
 use super::{CurvedFaces, Metric, MetricSource, SourceError};
 use crate::mesh::Mesh;
@@ -46,6 +52,14 @@ use glam::DVec3;
 /// of neighbouring tets then differ by about this factor plus one, MMG3D's default
 /// gradation 1.3.
 pub const GROWTH: f64 = 0.3;
+
+/// How far past its coarsely sampled largest curvature a face's dense samples
+/// ([`AlongFace`]) may count it: wing_fuselage's face 14 peaks at 2.21-3.44 per unit where
+/// twice the coarse grid's largest (the cap the point's own curvature had) saw less, and a
+/// triangle there cut 1.75 × the bound. A cap still, since towards a singular point (a cone's
+/// apex, a wing tip) the curvature has no bound: at 8 Kurbelwelle's cone tips asked for an
+/// estimated 1.38e7 tets (refused), at 16 wing_fuselage's tips no longer converged.
+const DENSE_PEAK: f64 = 4.0;
 
 /// An equilateral triangle of side `a` on a face of curvature `k` leaves it by `k a² / 6`
 /// at its centroid, the farthest point from its vertices.
@@ -182,11 +196,24 @@ impl ChordalBound {
     }
 }
 
+/// The size whose chords of `l_up` times it across curvature `k` (1 / model units) sag by
+/// `k L² / sag` no more than `bound`'s deviation at curvature `k_dev`, model units; infinite
+/// where `k` is zero ([`Chordal::chord_size`]).
+fn chord_size(bound: ChordalBound, l_up: f64, sag: f64, k: f64, k_dev: f64) -> f64 {
+    if k.is_finite() && k > 0.0 {
+        (sag * bound.deviation(k_dev) / k).sqrt() / l_up
+    } else {
+        f64::INFINITY
+    }
+}
+
 /// A source whose sizes near curved faces keep boundary triangles within the bound's
 /// deviation of them.
 pub struct Chordal<'s, 'm> {
     inner: Box<dyn MetricSource + 's>,
     faces: CurvedFaces<'m>,
+    /// The curved faces' dense samples, grading the bound along each face.
+    along: AlongFace,
     /// The model's curved edges: their segments are chords of the edge's own curve.
     edges: CurvedEdges,
     bound: ChordalBound,
@@ -233,10 +260,28 @@ impl<'s, 'm> Chordal<'s, 'm> {
         let faces = CurvedFaces::of(model)
             .map_err(|e| bad(format!("the model: {e}")))?
             .without(kept);
-        let edges = CurvedEdges::of(model, size, kept);
+        // The dense samples count a face's curvature up to DENSE_PEAK times its coarsely
+        // sampled largest; the face's sampled largest then rises to half what they found,
+        // which `lower` doubles, so its lower bounds hold.
+        let caps: Vec<_> = faces
+            .sampled_curvatures()
+            .into_iter()
+            .map(|(f, k)| (f, DENSE_PEAK * k))
+            .collect();
+        let along = AlongFace::of(model, &caps, |k, k_dev| {
+            chord_size(bound, l_up, TRIANGLE_SAG, k, k_dev)
+        });
+        let faces = faces.raise_sampled_curvatures(|f| 0.5 * along.largest_curvature(f));
+        let caps: Vec<_> = faces
+            .sampled_curvatures()
+            .into_iter()
+            .map(|(f, k)| (f, 2.0 * k))
+            .collect();
+        let edges = CurvedEdges::of(model, size, kept, &caps);
         Ok(Chordal {
             inner,
             faces,
+            along,
             edges,
             bound,
             l_up,
@@ -280,11 +325,7 @@ impl<'s, 'm> Chordal<'s, 'm> {
     /// sag by `k L² / sag` ([`TRIANGLE_SAG`] or [`SEGMENT_SAG`]) no more than the bound's
     /// deviation at curvature `k_dev`, model units; infinite where `k` is zero.
     fn chord_size(&self, sag: f64, k: f64, k_dev: f64) -> f64 {
-        if k.is_finite() && k > 0.0 {
-            (sag * self.bound.deviation(k_dev) / k).sqrt() / self.l_up
-        } else {
-            f64::INFINITY
-        }
+        chord_size(self.bound, self.l_up, sag, k, k_dev)
     }
 
     /// The smallest size any point of a face whose sampled largest curvature is `k_max` can
@@ -298,7 +339,7 @@ impl<'s, 'm> Chordal<'s, 'm> {
     /// with their directions: `(sizes, Some(directions))` along the two principal directions
     /// and the normal, the normal taking the smaller tangential size; `(sizes, None)`
     /// isotropic (all three the smallest) where the directions are undefined.
-    fn face_sizes(&self, p: &super::wall::FacePoint) -> ([f64; 3], Option<[DVec3; 3]>) {
+    fn face_sizes(&self, x: DVec3, p: &super::wall::FacePoint) -> ([f64; 3], Option<[DVec3; 3]>) {
         let model = self.faces.model();
         let frame = model.curvature_frame(p.face, p.params);
         // Where the curvature is undefined (a pole, a wing tip's singular point): twice the
@@ -312,7 +353,12 @@ impl<'s, 'm> Chordal<'s, 'm> {
         };
         let k_max = k[0].max(k[1]);
         let g = GROWTH * p.distance;
-        let h = [self.on_wall(k[0], k_max) + g, self.on_wall(k[1], k_max) + g];
+        let mut h = [self.on_wall(k[0], k_max) + g, self.on_wall(k[1], k_max) + g];
+        // Across each direction, no more than the face asks nearby.
+        let i = usize::from(h[1] < h[0]);
+        let g = self.along.graded(p.face, x, GROWTH, [h[i], h[1 - i]]);
+        h[i] = g[0];
+        h[1 - i] = g[1];
         let hn = h[0].min(h[1]);
         match dirs {
             Some([d0, d1]) => {
@@ -336,7 +382,7 @@ impl<'s, 'm> Chordal<'s, 'm> {
             |k, d| self.lower(k, d),
             cap,
             |p| {
-                self.face_sizes(p)
+                self.face_sizes(x, p)
                     .0
                     .iter()
                     .fold(f64::INFINITY, |a, h| a.min(*h))
@@ -371,7 +417,7 @@ impl<'s, 'm> Chordal<'s, 'm> {
             |k, d| self.lower(k, d),
             cap,
             |p| {
-                let (h, dirs) = self.face_sizes(p);
+                let (h, dirs) = self.face_sizes(x, p);
                 if h.iter().all(|h| *h >= cap) {
                     return cap;
                 }
@@ -392,10 +438,11 @@ impl<'s, 'm> Chordal<'s, 'm> {
         // bound; across it, nothing (the faces' bound covers that).
         self.edges.search(
             x,
-            |k, d| self.chord_size(SEGMENT_SAG, 2.0 * k, 2.0 * k) + GROWTH * d,
+            |k, kd, d| self.chord_size(SEGMENT_SAG, 2.0 * k, 2.0 * kd) + GROWTH * d,
             cap,
             |s, d| {
-                let h = self.chord_size(SEGMENT_SAG, s.curvature, s.curvature) + GROWTH * d;
+                let h =
+                    self.chord_size(SEGMENT_SAG, s.curvature, s.deviation_curvature) + GROWTH * d;
                 if h >= cap {
                     return cap;
                 }
@@ -558,7 +605,7 @@ mod tests {
             sampled_curvature: 1.0,
             ..p
         };
-        let (h, _) = c.face_sizes(&sharp);
+        let (h, _) = c.face_sizes(on_wall, &sharp);
         let want = (6.0 * 1e-3 / 4.0f64).sqrt() / 2f64.sqrt();
         assert!((h[0].min(h[1]) - want).abs() < 1e-6 * want, "{h:?} {want}");
     }

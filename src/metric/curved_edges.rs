@@ -21,6 +21,10 @@ pub struct EdgeSample {
     /// The curve's curvature there, 1 / model units: the largest of this sample's and its
     /// two neighbours' (a peak between samples is not missed by less than that).
     pub curvature: f64,
+    /// The curvature the bound's relative deviation is taken at, 1 / model units: the
+    /// largest of [`EdgeSample::curvature`] and the edge's faces' largest |principal
+    /// curvature| there, as `check` measures a segment against the face it bounds.
+    pub deviation_curvature: f64,
 }
 
 /// One curved edge: its samples, the box around them, their largest curvature and the
@@ -29,6 +33,7 @@ struct CurvedEdge {
     samples: Vec<EdgeSample>,
     bbox: [DVec3; 2],
     max_curvature: f64,
+    max_deviation_curvature: f64,
     spacing: f64,
 }
 
@@ -63,7 +68,15 @@ fn curvature_at(
 impl CurvedEdges {
     /// Sample every non-degenerate edge of `model` but those bounding a face of `kept` (the
     /// mesh keeps them as they are); `model_size` (model units) sets what counts as straight.
-    pub fn of(model: &dyn GeometricModel, model_size: f64, kept: &[GeomEntity]) -> Self {
+    /// `faces` are the curved faces with the largest curvature each may count (1 / model
+    /// units; a singular point's can be without bound) for [`EdgeSample::deviation_curvature`];
+    /// other faces count as flat.
+    pub fn of(
+        model: &dyn GeometricModel,
+        model_size: f64,
+        kept: &[GeomEntity],
+        faces: &[(GeomEntity, f64)],
+    ) -> Self {
         let mut edges = Vec::new();
         for e in model.entities(1) {
             if model.is_degenerate(e) {
@@ -83,12 +96,26 @@ impl CurvedEdges {
             if range[1] <= range[0] || !range.iter().all(|x| x.is_finite()) {
                 continue;
             }
-            let raw: Vec<(DVec3, DVec3, f64)> = (0..=EDGE_SAMPLES)
+            let bounded: Vec<(GeomEntity, f64)> = model
+                .adjacent(e, 2)
+                .unwrap_or_default()
+                .into_iter()
+                .filter_map(|f| faces.iter().find(|c| c.0 == f).copied())
+                .collect();
+            let raw: Vec<(DVec3, DVec3, f64, f64)> = (0..=EDGE_SAMPLES)
                 .filter_map(|i| {
                     let t = range[0] + (range[1] - range[0]) * i as f64 / EDGE_SAMPLES as f64;
                     let p = model.eval(e, [t, 0.0]).ok()?;
                     let (tangent, k) = curvature_at(model, e, t, range)?;
-                    Some((p, tangent, k))
+                    let k_faces = bounded
+                        .iter()
+                        .filter_map(|&(f, cap)| {
+                            let uv = model.reparam(e, t, f, None).ok()?;
+                            let c = model.curvature(f, uv).ok()?;
+                            Some(c[0].abs().max(c[1].abs()).min(cap))
+                        })
+                        .fold(0.0, f64::max);
+                    Some((p, tangent, k, k_faces))
                 })
                 .collect();
             if raw.len() < 2 {
@@ -98,10 +125,15 @@ impl CurvedEdges {
                 .map(|i| {
                     let lo = i.saturating_sub(1);
                     let hi = (i + 1).min(raw.len() - 1);
+                    let curvature = raw[lo..=hi].iter().map(|s| s.2).fold(0.0, f64::max);
                     EdgeSample {
                         point: raw[i].0,
                         tangent: raw[i].1,
-                        curvature: raw[lo..=hi].iter().map(|s| s.2).fold(0.0, f64::max),
+                        curvature,
+                        deviation_curvature: raw[lo..=hi]
+                            .iter()
+                            .map(|s| s.3)
+                            .fold(curvature, f64::max),
                     }
                 })
                 .collect();
@@ -109,6 +141,10 @@ impl CurvedEdges {
             if max_curvature * model_size <= 1e-6 {
                 continue;
             }
+            let max_deviation_curvature = samples
+                .iter()
+                .map(|s| s.deviation_curvature)
+                .fold(0.0, f64::max);
             let spacing = samples
                 .windows(2)
                 .map(|w| w[0].point.distance(w[1].point))
@@ -121,6 +157,7 @@ impl CurvedEdges {
                 samples,
                 bbox,
                 max_curvature,
+                max_deviation_curvature,
                 spacing,
             });
         }
@@ -128,20 +165,21 @@ impl CurvedEdges {
     }
 
     /// Branch and bound over the curved edges near `x`, as [`super::CurvedFaces::search`]
-    /// over faces: an edge whose `lower(largest curvature, distance to its box)` is not below
+    /// over faces: an edge whose `lower(largest curvature, largest deviation curvature,
+    /// distance to its box)` is not below
     /// `cap` is skipped; otherwise `visit(sample nearest x, distance)` is called, the distance
     /// less half the sample spacing (so at most the true one), and `cap` becomes what it
     /// returns. Returns the final `cap`.
     pub fn search(
         &self,
         x: DVec3,
-        lower: impl Fn(f64, f64) -> f64,
+        lower: impl Fn(f64, f64, f64) -> f64,
         mut cap: f64,
         mut visit: impl FnMut(&EdgeSample, f64) -> f64,
     ) -> f64 {
         for e in &self.edges {
             let d_box = (e.bbox[0] - x).max(x - e.bbox[1]).max(DVec3::ZERO).length();
-            if lower(e.max_curvature, d_box) >= cap {
+            if lower(e.max_curvature, e.max_deviation_curvature, d_box) >= cap {
                 continue;
             }
             let Some(s) = e.samples.iter().min_by(|a, b| {
@@ -170,7 +208,7 @@ mod tests {
             "/models/cube_hole/cube_hole.step"
         );
         let model = OccModel::load(std::path::Path::new(path)).unwrap();
-        let edges = CurvedEdges::of(&model, 3f64.sqrt(), &[]);
+        let edges = CurvedEdges::of(&model, 3f64.sqrt(), &[], &[]);
         // The hole's two rims (each one closed edge, or split in two): all curved, and no
         // edge of the cube.
         assert!(!edges.edges.is_empty());
@@ -187,7 +225,7 @@ mod tests {
         let mut seen: Vec<(DVec3, f64)> = Vec::new();
         edges.search(
             on_rim,
-            |_, _| 0.0,
+            |_, _, _| 0.0,
             f64::INFINITY,
             |s, d| {
                 seen.push((s.point, d));

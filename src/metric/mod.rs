@@ -2,6 +2,7 @@
 //! space (eqs. 5-6), the metric mid-point (eq. 16), interpolation and intersection, and the
 //! sources a field comes from, bounded (`Bounded`) or graded (`VertexField::graded`) on request.
 
+mod along_face;
 mod bounded;
 mod chordal;
 mod curved_edges;

@@ -214,6 +214,26 @@ impl<'m> CurvedFaces<'m> {
         self.walls.iter().map(|w| w.0).collect()
     }
 
+    /// Each face (in tag order) with its largest |principal curvature| sampled on a 5 × 5
+    /// grid, 1 / model units (a point's own curvature may pass it).
+    pub fn sampled_curvatures(&self) -> Vec<(GeomEntity, f64)> {
+        self.walls
+            .iter()
+            .zip(&self.wall_curvature)
+            .map(|(w, k)| (w.0, *k))
+            .collect()
+    }
+
+    /// Raise each face's sampled largest |principal curvature| to `at_least(face)` where that
+    /// is larger (1 / model units): what a denser sampling found.
+    pub fn raise_sampled_curvatures(mut self, at_least: impl Fn(GeomEntity) -> f64) -> Self {
+        for (w, k) in self.walls.iter().zip(self.wall_curvature.iter_mut()) {
+            *k = k.max(at_least(w.0));
+            self.max_curvature = self.max_curvature.max(*k);
+        }
+        self
+    }
+
     /// The largest |principal curvature| sampled on them, 1 / model units.
     pub fn max_curvature(&self) -> f64 {
         self.max_curvature
@@ -447,7 +467,7 @@ fn grid_params(r: [[f64; 2]; 2], n: usize) -> impl Iterator<Item = cadapt_geomet
 
 /// The points of face `f` on an `n`² grid of its parameter range ([`grid_params`]) inside
 /// its trim, with their parameters.
-fn grid_points(
+pub(super) fn grid_points(
     model: &dyn GeometricModel,
     f: GeomEntity,
     n: usize,
