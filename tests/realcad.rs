@@ -376,12 +376,12 @@ fn adapt_under(
 /// point's curvature was capped at twice its face's sampled largest).
 ///
 /// Not yet (models/realcad/README.md): wing_fuselage, whose thin faces 13 and 14 curve at up
-/// to 3.4 per unit where their coarse sampling saw far less (a triangle 1.13 × the bound),
-/// and whose run stops at L'max 1.97 on model edge 12 (a split that cannot be snapped).
-/// wrenchnut and Zylkopf pass since the bound is graded along each face (`metric/along_face.rs`): they
-/// cut 3.57 and 1.04 × the bound before (a vertex where B-spline face 7 is flat, beside the
-/// peak its triangle spans; a boundary vertex taking a grid sample 10 units off), and 0.98 and
-/// 0.74 × after. mambo passes since the bound follows the model edges' own curvature (it cut
+/// to 3.4 per unit where their coarse sampling saw far less, and whose run stops at L'max
+/// 2.06 on a split of face 3 that cannot be snapped (a triangle beside it 1.86 × the bound).
+/// wrenchnut and Zylkopf pass since the bound is graded along each face
+/// (`metric/along_face.rs`): they cut 3.57 and 1.04 × the bound before (a vertex where
+/// B-spline face 7 is flat, beside the peak its triangle spans; a boundary vertex taking a
+/// grid sample 10 units off), and 0.97 and 0.74 × after. mambo passes since the bound follows the model edges' own curvature (it cut
 /// 1.17 × along an edge bending twice as much as its face).
 #[test]
 fn under_the_relative_chordal_bound_snapping_folds_no_tet_over_another() {

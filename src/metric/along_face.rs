@@ -6,15 +6,16 @@
 //! span a peak between them: wrenchnut's face 7 rises from 0.029 at one vertex to 0.069
 //! at the foot of the triangle's centroid, and that triangle sagged twice what the bound
 //! allows there while its edges all measured within `L_up` in their end points' metrics.
-//! So each curved face is sampled on a dense grid inside its trim, each sample with the wall
-//! size its own largest curvature asks, and the bound at `x` is at most
+//! So each curved face is sampled on a dense grid inside its trim and along its edges, each
+//! sample with the wall sizes its own principal curvatures ask, and the bound at `x` across
+//! each direction is at most
 //! `min_y (h(y) + GROWTH · |x − y|)` over the samples `y`: the size field is then
 //! `GROWTH`-Lipschitz along the face too, and a vertex a few sizes from a peak already asks
 //! for what the peak needs. The same grading keeps a point on a face's boundary (whose local
 //! foot leaves the trim, so that the search takes a sample a grid cell away) near the sizes
 //! of the face around it. Model units throughout.
 
-use super::wall::grid_points;
+use super::wall::{box_distance, grid_points};
 use cadapt_geometry::{GeomEntity, GeometricModel};
 use glam::DVec3;
 use rayon::prelude::*;
@@ -125,7 +126,7 @@ impl AlongFace {
         faces: &[(GeomEntity, f64)],
         size_at: impl Fn(f64, f64) -> f64 + Sync,
     ) -> Self {
-        let faces = faces
+        let mut faces: Vec<FaceSamples> = faces
             .par_iter()
             .map(|&(face, k_cap)| {
                 let sample = |x: DVec3, uv: cadapt_geometry::Params| {
@@ -151,8 +152,7 @@ impl AlongFace {
                     clusters: cs,
                 }
             })
-            .collect::<Vec<_>>();
-        let mut faces = faces;
+            .collect();
         faces.sort_by_key(|f| f.face.tag);
         AlongFace { faces }
     }
@@ -178,7 +178,7 @@ impl AlongFace {
         };
         let mut best = cap;
         for c in &self.faces[i].clusters {
-            let near = grow * (c.bbox[0] - x).max(x - c.bbox[1]).max(DVec3::ZERO).length();
+            let near = grow * box_distance(x, &c.bbox);
             if c.min_h[0] + near >= best[0] && c.min_h[1] + near >= best[1] {
                 continue;
             }
@@ -195,7 +195,8 @@ impl AlongFace {
 mod tests {
     use super::*;
 
-    /// A face's samples, sorted, as `of` leaves them.
+    /// One face's samples (each with a second size twice its first), clustered as `of` leaves
+    /// them.
     fn along(samples: Vec<(f64, DVec3)>) -> AlongFace {
         let mut cs = Vec::new();
         clusters(

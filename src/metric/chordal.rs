@@ -356,9 +356,9 @@ impl<'s, 'm> Chordal<'s, 'm> {
         let mut h = [self.on_wall(k[0], k_max) + g, self.on_wall(k[1], k_max) + g];
         // Across each direction, no more than the face asks nearby.
         let i = usize::from(h[1] < h[0]);
-        let g = self.along.graded(p.face, x, GROWTH, [h[i], h[1 - i]]);
-        h[i] = g[0];
-        h[1 - i] = g[1];
+        let along = self.along.graded(p.face, x, GROWTH, [h[i], h[1 - i]]);
+        h[i] = along[0];
+        h[1 - i] = along[1];
         let hn = h[0].min(h[1]);
         match dirs {
             Some([d0, d1]) => {

@@ -178,7 +178,7 @@ impl CurvedEdges {
         mut visit: impl FnMut(&EdgeSample, f64) -> f64,
     ) -> f64 {
         for e in &self.edges {
-            let d_box = (e.bbox[0] - x).max(x - e.bbox[1]).max(DVec3::ZERO).length();
+            let d_box = super::wall::box_distance(x, &e.bbox);
             if lower(e.max_curvature, e.max_deviation_curvature, d_box) >= cap {
                 continue;
             }

@@ -447,7 +447,7 @@ impl AnalyticMetric for WallMetric<'_> {
 }
 
 /// Distance from `x` to the box `[min, max]` (0 inside), model units.
-fn box_distance(x: DVec3, b: &[DVec3; 2]) -> f64 {
+pub(super) fn box_distance(x: DVec3, b: &[DVec3; 2]) -> f64 {
     (b[0] - x).max(x - b[1]).max(DVec3::ZERO).length()
 }
 
