@@ -43,6 +43,7 @@
 
 use super::along_face::AlongFace;
 use super::curved_edges::CurvedEdges;
+use super::memo::PointMemo;
 use super::{CurvedFaces, Metric, MetricSource, SourceError};
 use crate::mesh::Mesh;
 use cadapt_geometry::GeometricModel;
@@ -218,6 +219,8 @@ pub struct Chordal<'s, 'm> {
     edges: CurvedEdges,
     bound: ChordalBound,
     l_up: f64,
+    /// New vertices' bounds by position and inner metric, exact (`memo.rs`).
+    memo: PointMemo,
 }
 
 impl<'s, 'm> Chordal<'s, 'm> {
@@ -285,6 +288,7 @@ impl<'s, 'm> Chordal<'s, 'm> {
             edges,
             bound,
             l_up,
+            memo: PointMemo::new(),
         })
     }
 
@@ -479,7 +483,8 @@ impl MetricSource for Chordal<'_, '_> {
         Ok(ms)
     }
     fn new_vertex(&self, x: DVec3, parents: &[(Metric, f64)]) -> Metric {
-        self.bound(x, self.inner.new_vertex(x, parents))
+        let m = self.inner.new_vertex(x, parents);
+        self.memo.get_or(x, m, |x, m| self.bound(x, m))
     }
     fn is_analytic(&self) -> bool {
         self.inner.is_analytic()

@@ -8,6 +8,7 @@ mod chordal;
 mod curved_edges;
 mod length;
 mod load;
+mod memo;
 mod source;
 mod state;
 mod tensor;
