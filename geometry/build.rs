@@ -44,6 +44,7 @@ fn main() {
     }
     cxx_build::bridge("src/occt/ffi.rs")
         .file("../cpp/occt_facade.cpp")
+        .file("../cpp/process_memory.cpp")
         .include("../cpp")
         .include(&include)
         .std("c++17")
@@ -58,6 +59,8 @@ fn main() {
         "src/occt/ffi.rs",
         "../cpp/occt_facade.cpp",
         "../cpp/occt_facade.h",
+        "../cpp/process_memory.cpp",
+        "../cpp/process_memory.h",
     ] {
         println!("cargo:rerun-if-changed={f}");
     }

@@ -1490,6 +1490,8 @@ fn run(cli: &Cli) -> Result<ExitCode> {
 }
 
 fn main() -> ExitCode {
+    // Freed transient buffers go back to the system, not to idle arenas: a lower peak.
+    cadapt::geometry::occt::release_freed_memory_eagerly();
     let cli = Cli::parse();
     let level = match (cli.quiet, cli.verbosity) {
         (true, Some(n)) if n > 0 => {

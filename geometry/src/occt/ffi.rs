@@ -1,4 +1,5 @@
-//! The cxx bridge to `cpp/occt_facade.{h,cpp}`. The only module of the crate with `unsafe`.
+//! The cxx bridge to `cpp/occt_facade.{h,cpp}` (and `cpp/process_memory.{h,cpp}`). The only
+//! module of the crate with `unsafe`.
 
 #[cxx::bridge]
 pub(crate) mod bridge {
@@ -76,6 +77,12 @@ pub(crate) mod bridge {
         fn occ_reference_distance(m: &OccModel, dim: i32, tag: i32, x: OccPoint) -> Result<f64>;
         fn occ_surface_kind(m: &OccModel, face: i32) -> Result<String>;
         fn occ_trim_grid_check(m: &OccModel, face: i32, n: i32) -> Result<Vec<i64>>;
+    }
+
+    unsafe extern "C++" {
+        include!("process_memory.h");
+
+        fn release_freed_memory_eagerly() -> bool;
     }
 }
 
