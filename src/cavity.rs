@@ -17,8 +17,18 @@ use serde::Serialize;
 pub enum V {
     /// An existing vertex.
     Old(VertId),
-    /// Index into [`Cavity::new_verts`].
-    New(usize),
+    /// Index into [`Cavity::new_verts`] (32 bits: a refinement pass's cavity holds millions
+    /// of new tets, and this halves what each of their vertices costs).
+    New(u32),
+}
+
+impl V {
+    /// The `i`-th new vertex of the cavity.
+    #[inline]
+    pub fn new_vertex(i: usize) -> V {
+        debug_assert!(i <= u32::MAX as usize);
+        V::New(i as u32)
+    }
 }
 
 /// A vertex the cavity creates.
@@ -107,7 +117,7 @@ impl CellMetrics<'_, '_> {
             V::Old(x) => self
                 .moved_index(x)
                 .map_or(*self.field.at(x), |k| self.metrics[self.n_new + k]),
-            V::New(i) => self.metrics[i],
+            V::New(i) => self.metrics[i as usize],
         }
     }
     fn aspect(&self, v: V) -> f64 {
@@ -115,7 +125,7 @@ impl CellMetrics<'_, '_> {
             V::Old(x) => self
                 .moved_index(x)
                 .map_or(self.field.aspect(x), |k| self.aspects[self.n_new + k]),
-            V::New(i) => self.aspects[i],
+            V::New(i) => self.aspects[i as usize],
         }
     }
     /// η' (eq. 10, signed) of new tet `tv` at positions `p`.
@@ -133,7 +143,7 @@ fn vertex_pos(mesh: &Mesh, new_verts: &[NewVertex], move_verts: &[MovedVertex], 
             .iter()
             .find(|m| m.vert == x)
             .map_or_else(|| mesh.coord(x), |m| m.pos),
-        V::New(i) => new_verts[i].pos,
+        V::New(i) => new_verts[i as usize].pos,
     }
 }
 
@@ -417,7 +427,7 @@ const NEW_BASE: u32 = u32::MAX;
 fn packed(v: V) -> u32 {
     match v {
         V::Old(x) => x.0,
-        V::New(i) => NEW_BASE - i as u32,
+        V::New(i) => NEW_BASE - i,
     }
 }
 
@@ -517,7 +527,7 @@ impl Cavity {
     fn class(&self, mesh: &Mesh, v: V) -> Option<GeomEntity> {
         match v {
             V::Old(x) => mesh.vert_class(x),
-            V::New(i) => Some(self.new_verts[i].class),
+            V::New(i) => Some(self.new_verts[i as usize].class),
         }
     }
 
@@ -842,7 +852,7 @@ impl Cavity {
             match v {
                 V::Old(x) => away_of(x).map(|n| (self.pos(mesh, v), n)),
                 V::New(i) => {
-                    let nv = &self.new_verts[i];
+                    let nv = &self.new_verts[i as usize];
                     if nv.class.dim != 2 || !mesh.is_slit_face(nv.class.tag) {
                         return None;
                     }
@@ -981,7 +991,7 @@ impl Cavity {
         }
         let id = |v: V| match v {
             V::Old(x) => x,
-            V::New(i) => out.verts[i],
+            V::New(i) => out.verts[i as usize],
         };
         for t in &self.remove_tets {
             mesh.remove_tet(*t);

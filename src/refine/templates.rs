@@ -14,6 +14,11 @@ use crate::ops::{split_edge, split_parameter};
 use glam::{DMat3, DVec3};
 use rayon::prelude::*;
 use std::collections::HashMap;
+
+/// Tets filled at once on the pool before their fills join the cavity: enough to keep both
+/// threads busy, few enough that the fills waiting (about 190 bytes a tet with their
+/// vertex maps) stay a few MB, where a pass of millions of tets held them all.
+const FILL_CHUNK: usize = 16_384;
 use std::hash::{BuildHasherDefault, Hasher};
 
 /// A multiplicative hasher for keys of a few vertex ids: the pass looks up every edge and
@@ -72,7 +77,7 @@ impl EdgePoints {
 fn point(mesh: &Mesh, field: &MeshMetric, pts: &EdgePoints, v: V) -> (DVec3, Metric) {
     match v {
         V::Old(x) => (mesh.coord(x), *field.at(x)),
-        V::New(i) => (pts.verts[i].pos, pts.metric[i]),
+        V::New(i) => (pts.verts[i as usize].pos, pts.metric[i as usize]),
     }
 }
 
@@ -92,7 +97,7 @@ fn decide_face(
     let (j, k) = (c[(r + 1) % 3], c[(r + 2) % 3]);
     let (mij, mik) = (mids[r]?, mids[(r + 2) % 3]?);
     let len = |m: usize, x: VertId| {
-        let (pm, mm) = point(mesh, field, pts, V::New(m));
+        let (pm, mm) = point(mesh, field, pts, V::new_vertex(m));
         let (px, mx) = point(mesh, field, pts, V::Old(x));
         edge_length(pm, px, &mm, &mx)
     };
@@ -167,51 +172,54 @@ pub(super) fn subdivide(
         decided.into_iter().collect()
     };
 
-    // Lines 32-37: each tet filled from its faces, in parallel; the result is in tet order.
+    // Lines 32-37: each tet filled from its faces, in parallel, a chunk of tets at a time
+    // (so the fills waiting to be added are bounded, not one per tet of the pass); the
+    // result is in tet order.
     let n_edge_points = pts.verts.len();
-    let fills: Vec<_> = tets
-        .par_iter()
-        .map(|&t| fill(mesh, field, &pts, &diagonals, t))
-        .collect();
-
-    let mut cavity = Cavity {
-        new_verts: std::mem::take(&mut pts.verts),
-        ..Default::default()
-    };
-    let mut interior_vertices = 0;
-    for (&t, (f, local)) in tets.iter().zip(fills) {
-        let region = mesh.tet_region(t);
-        if let Some(x) = f.interior {
-            let corners = mesh.tet(t);
-            cavity.new_verts.push(NewVertex {
-                pos: x,
-                class: GeomEntity::region(region),
-                params: NO_PARAMS,
-                parents: barycentric(corners.map(|v| mesh.coord(v)), x)
-                    .into_iter()
-                    .zip(corners)
-                    .map(|(w, v)| (v, w))
-                    .collect(),
-            });
-            interior_vertices += 1;
-        }
-        let n = cavity.new_verts.len();
-        let to_v = |p: u8| {
-            if p == INTERIOR {
-                V::New(n - 1)
-            } else {
-                local[usize::from(p)]
+    let mut cavity = Cavity::default();
+    // The fills' interior vertices, numbered after the edge points.
+    let mut interiors: Vec<NewVertex> = Vec::new();
+    for chunk in tets.chunks(FILL_CHUNK) {
+        let fills: Vec<_> = chunk
+            .par_iter()
+            .map(|&t| fill(mesh, field, &pts, &diagonals, t))
+            .collect();
+        for (&t, (f, local)) in chunk.iter().zip(fills) {
+            let region = mesh.tet_region(t);
+            if let Some(x) = f.interior {
+                let corners = mesh.tet(t);
+                interiors.push(NewVertex {
+                    pos: x,
+                    class: GeomEntity::region(region),
+                    params: NO_PARAMS,
+                    parents: barycentric(corners.map(|v| mesh.coord(v)), x)
+                        .into_iter()
+                        .zip(corners)
+                        .map(|(w, v)| (v, w))
+                        .collect(),
+                });
             }
-        };
-        cavity
-            .add_tets
-            .extend(f.tets.iter().map(|tv| (tv.map(to_v), region)));
+            let n = n_edge_points + interiors.len();
+            let to_v = |p: u8| {
+                if p == INTERIOR {
+                    V::new_vertex(n - 1)
+                } else {
+                    local[usize::from(p)]
+                }
+            };
+            cavity
+                .add_tets
+                .extend(f.tets.iter().map(|tv| (tv.map(to_v), region)));
+        }
     }
+    let interior_vertices = interiors.len();
+    cavity.new_verts = std::mem::take(&mut pts.verts);
+    cavity.new_verts.append(&mut interiors);
     cavity.remove_tets = tets;
 
     for &f in &tris {
         let c = mesh.tri(f);
-        let mids = [0, 1, 2].map(|e| pts.of(c[e], c[(e + 1) % 3]).map(V::New));
+        let mids = [0, 1, 2].map(|e| pts.of(c[e], c[(e + 1) % 3]).map(V::new_vertex));
         let diagonal = diagonals.get(&face_key(c)).map(|v| V::Old(*v));
         let tag = mesh.tri_face(f);
         cavity.add_tris.extend(
@@ -225,8 +233,8 @@ pub(super) fn subdivide(
         let [a, b] = mesh.seg(s);
         let Some(m) = pts.of(a, b) else { continue };
         let tag = mesh.seg_edge(s);
-        cavity.add_segs.push(([V::Old(a), V::New(m)], tag));
-        cavity.add_segs.push(([V::New(m), V::Old(b)], tag));
+        cavity.add_segs.push(([V::Old(a), V::new_vertex(m)], tag));
+        cavity.add_segs.push(([V::new_vertex(m), V::Old(b)], tag));
     }
     cavity.remove_segs = segs;
 
@@ -267,7 +275,7 @@ fn fill(
     for (e, [i, j]) in TET_EDGES.into_iter().enumerate() {
         if let Some(m) = pts.of(tv[i], tv[j]) {
             mask |= 1 << e;
-            local[usize::from(mid(i, j))] = V::New(m);
+            local[usize::from(mid(i, j))] = V::new_vertex(m);
         }
     }
     let diagonal = TET_FACES.map(|f| {
@@ -285,7 +293,7 @@ fn fill(
         geo.metric[k] = m;
         geo.aspect[k] = match v {
             V::Old(x) => field.aspect(*x),
-            V::New(i) => pts.aspect[*i],
+            V::New(i) => pts.aspect[*i as usize],
         };
     }
     (fill_tet(mask, diagonal, &geo), local)
