@@ -66,6 +66,43 @@ impl Mesh {
             .collect()
     }
 
+    /// The vertices `w > v` sharing an edge with `v`, sorted, written into `out` (cleared
+    /// first): `v`'s edges, each of them found from its lower end only. O(local).
+    pub fn upper_neighbours_into(&self, v: VertId, out: &mut Vec<VertId>) {
+        out.clear();
+        for t in self.vert_tets(v) {
+            out.extend(self.tet(*t).into_iter().filter(|w| *w > v));
+        }
+        out.sort_unstable();
+        out.dedup();
+    }
+
+    /// The number of faces of live tets that only one tet holds (the boundary faces, and
+    /// the two sides of a slit face each once): what `faces()` counts with one use, found
+    /// from each tet's stars without building the face list (no transient memory). O(T).
+    pub fn boundary_face_count(&self) -> usize {
+        (0..self.tet_capacity())
+            .into_par_iter()
+            .map(TetId::from_idx)
+            .filter(|t| self.is_tet_alive(*t))
+            .map(|t| {
+                let tv = self.tet(t);
+                TET_FACES
+                    .iter()
+                    .filter(|f| {
+                        let [a, b, c] = f.map(|i| tv[i]);
+                        !self.vert_tets(a).iter().any(|u| {
+                            *u != t && {
+                                let uv = self.tet(*u);
+                                uv.contains(&b) && uv.contains(&c)
+                            }
+                        })
+                    })
+                    .count()
+            })
+            .sum()
+    }
+
     /// All faces of live tets, each once, sorted by vertex ids, with the tets on each side.
     /// Cost: O(T log T) time, about 80 bytes per tet transient memory.
     pub fn faces(&self) -> Vec<Face> {
@@ -144,6 +181,32 @@ mod tests {
             let boundary = faces.iter().filter(|f| f.uses == 1).count();
             assert_eq!(boundary, 12 * n * n, "boundary faces for n={n}");
             assert!(faces.iter().all(|f| f.uses <= 2 && !f.same_side));
+        }
+    }
+
+    #[test]
+    fn edges_from_lower_ends_and_boundary_count_agree_with_the_lists() {
+        // With dead slots (a tet removed and the mesh's free list holding it) and an open
+        // face inside, where counting from the stars could go wrong.
+        for n in 1..4usize {
+            let mut m = fixtures::kuhn_grid(n);
+            assert!(m.remove_tet(super::TetId::from_idx(0)));
+            let mut upper = Vec::new();
+            let mut from_lower: Vec<[super::VertId; 2]> = Vec::new();
+            for i in 0..m.vert_capacity() {
+                let v = super::VertId::from_idx(i);
+                if m.is_vert_alive(v) {
+                    m.upper_neighbours_into(v, &mut upper);
+                    assert!(upper.windows(2).all(|w| w[0] < w[1]));
+                    from_lower.extend(upper.iter().map(|w| [v, *w]));
+                }
+            }
+            assert_eq!(from_lower, m.edges(), "n={n}");
+            let listed = m.faces().iter().filter(|f| f.uses == 1).count();
+            assert_eq!(m.boundary_face_count(), listed, "n={n}");
+            // The removed tet opened inner faces: some now count that did not.
+            assert!(listed >= 12 * n * n - 2, "n={n}");
+            assert_eq!(m.n_tets(), 6 * n * n * n - 1);
         }
     }
 
