@@ -50,19 +50,20 @@ pub(crate) fn edge_key(a: VertId, b: VertId) -> u64 {
 }
 
 impl Mesh {
-    /// All edges of live tets, each once as `[lo, hi]` with `lo < hi`, sorted.
-    /// Cost: O(T log T) time (parallel sort), 48 bytes per tet transient memory.
+    /// All edges of live tets, each once as `[lo, hi]` with `lo < hi`, sorted: each found
+    /// from its lower end ([`Mesh::upper_neighbours_into`]), vertices in parallel. Cost:
+    /// O(T) time and no transient memory but the output (a sort of six keys per tet took
+    /// 48 bytes a tet and O(T log T)).
     pub fn edges(&self) -> Vec<[VertId; 2]> {
-        let mut keys: Vec<u64> = self
-            .tet_slots()
-            .par_iter()
-            .filter(|t| t[0].0 != u32::MAX)
-            .flat_map_iter(|t| TET_EDGES.iter().map(move |e| edge_key(t[e[0]], t[e[1]])))
-            .collect();
-        keys.par_sort_unstable();
-        keys.dedup();
-        keys.into_iter()
-            .map(|k| [VertId((k >> 32) as u32), VertId(k as u32)])
+        (0..self.vert_capacity())
+            .into_par_iter()
+            .map(VertId::from_idx)
+            .filter(|v| self.is_vert_alive(*v))
+            .flat_map_iter(|v| {
+                let mut upper = Vec::new();
+                self.upper_neighbours_into(v, &mut upper);
+                upper.into_iter().map(move |w| [v, w])
+            })
             .collect()
     }
 
@@ -170,6 +171,22 @@ impl Mesh {
 #[cfg(test)]
 mod tests {
     use super::super::fixtures;
+    use super::*;
+
+    /// The edges by sorting six keys per live tet slot: an independent reference.
+    fn edges_by_sort(m: &Mesh) -> Vec<[VertId; 2]> {
+        let mut keys: Vec<u64> = m
+            .tet_slots()
+            .iter()
+            .filter(|t| t[0].0 != u32::MAX)
+            .flat_map(|t| TET_EDGES.iter().map(move |e| edge_key(t[e[0]], t[e[1]])))
+            .collect();
+        keys.sort_unstable();
+        keys.dedup();
+        keys.into_iter()
+            .map(|k| [VertId((k >> 32) as u32), VertId(k as u32)])
+            .collect()
+    }
 
     #[test]
     fn kuhn_grid_counts_match_closed_form() {
@@ -190,11 +207,11 @@ mod tests {
         // face inside, where counting from the stars could go wrong.
         for n in 1..4usize {
             let mut m = fixtures::kuhn_grid(n);
-            assert!(m.remove_tet(super::TetId::from_idx(0)));
+            assert!(m.remove_tet(TetId::from_idx(0)));
             let mut upper = Vec::new();
-            let mut from_lower: Vec<[super::VertId; 2]> = Vec::new();
+            let mut from_lower: Vec<[VertId; 2]> = Vec::new();
             for i in 0..m.vert_capacity() {
-                let v = super::VertId::from_idx(i);
+                let v = VertId::from_idx(i);
                 if m.is_vert_alive(v) {
                     m.upper_neighbours_into(v, &mut upper);
                     assert!(upper.windows(2).all(|w| w[0] < w[1]));
@@ -202,6 +219,7 @@ mod tests {
                 }
             }
             assert_eq!(from_lower, m.edges(), "n={n}");
+            assert_eq!(from_lower, edges_by_sort(&m), "n={n}");
             let listed = m.faces().iter().filter(|f| f.uses == 1).count();
             assert_eq!(m.boundary_face_count(), listed, "n={n}");
             // The removed tet opened inner faces: some now count that did not.
