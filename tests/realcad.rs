@@ -381,8 +381,9 @@ fn adapt_under(
 /// wrenchnut and Zylkopf pass since the bound is graded along each face
 /// (`metric/along_face.rs`): they cut 3.57 and 1.04 × the bound before (a vertex where
 /// B-spline face 7 is flat, beside the peak its triangle spans; a boundary vertex taking a
-/// grid sample 10 units off), and 0.97 and 0.74 × after. mambo passes since the bound follows the model edges' own curvature (it cut
-/// 1.17 × along an edge bending twice as much as its face).
+/// grid sample 10 units off), and 0.97 and 0.74 × after. mambo passes since the bound
+/// follows the model edges' own curvature (it cut 1.17 × along an edge bending twice as much
+/// as its face).
 #[test]
 fn under_the_relative_chordal_bound_snapping_folds_no_tet_over_another() {
     const NOT_YET: [&str; 1] = ["wing_fuselage"];

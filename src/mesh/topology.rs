@@ -51,31 +51,31 @@ pub(crate) fn edge_key(a: VertId, b: VertId) -> u64 {
 
 impl Mesh {
     /// All edges of live tets, each once as `[lo, hi]` with `lo < hi`, sorted: each found
-    /// from its lower end ([`Mesh::upper_neighbours_into`]), vertices in parallel. Cost:
-    /// O(T) time and no transient memory but the output (a sort of six keys per tet took
-    /// 48 bytes a tet and O(T log T)).
+    /// from its lower end ([`Mesh::upper_neighbours`]), vertices in parallel. Cost: O(T)
+    /// time and no transient memory but the output (a sort of six keys per tet took 48 bytes
+    /// a tet and O(T log T); [`Mesh::vert_neighbours`] filtered, which sorts both ends'
+    /// sides, took 1.08 × this one's time on an `iso:0.025` adaptation).
     pub fn edges(&self) -> Vec<[VertId; 2]> {
         (0..self.vert_capacity())
             .into_par_iter()
             .map(VertId::from_idx)
             .filter(|v| self.is_vert_alive(*v))
-            .flat_map_iter(|v| {
-                let mut upper = Vec::new();
-                self.upper_neighbours_into(v, &mut upper);
-                upper.into_iter().map(move |w| [v, w])
-            })
+            .flat_map_iter(|v| self.upper_neighbours(v).into_iter().map(move |w| [v, w]))
             .collect()
     }
 
-    /// The vertices `w > v` sharing an edge with `v`, sorted, written into `out` (cleared
-    /// first): `v`'s edges, each of them found from its lower end only. O(local).
-    pub fn upper_neighbours_into(&self, v: VertId, out: &mut Vec<VertId>) {
-        out.clear();
-        for t in self.vert_tets(v) {
-            out.extend(self.tet(*t).into_iter().filter(|w| *w > v));
-        }
+    /// The vertices `w > v` sharing an edge with `v`, sorted: the edges whose lower end is
+    /// `v`. O(local).
+    pub fn upper_neighbours(&self, v: VertId) -> Vec<VertId> {
+        let mut out: Vec<VertId> = self
+            .vert_tets(v)
+            .iter()
+            .flat_map(|t| self.tet(*t))
+            .filter(|w| *w > v)
+            .collect();
         out.sort_unstable();
         out.dedup();
+        out
     }
 
     /// The number of faces of live tets that only one tet holds (the boundary faces, and
@@ -208,12 +208,11 @@ mod tests {
         for n in 1..4usize {
             let mut m = fixtures::kuhn_grid(n);
             assert!(m.remove_tet(TetId::from_idx(0)));
-            let mut upper = Vec::new();
             let mut from_lower: Vec<[VertId; 2]> = Vec::new();
             for i in 0..m.vert_capacity() {
                 let v = VertId::from_idx(i);
                 if m.is_vert_alive(v) {
-                    m.upper_neighbours_into(v, &mut upper);
+                    let upper = m.upper_neighbours(v);
                     assert!(upper.windows(2).all(|w| w[0] < w[1]));
                     from_lower.extend(upper.iter().map(|w| [v, *w]));
                 }

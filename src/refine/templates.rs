@@ -14,12 +14,12 @@ use crate::ops::{split_edge, split_parameter};
 use glam::{DMat3, DVec3};
 use rayon::prelude::*;
 use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
 
 /// Tets filled at once on the pool before their fills join the cavity: enough to keep both
 /// threads busy, few enough that the fills waiting (about 190 bytes a tet with their
 /// vertex maps) stay a few MB, where a pass of millions of tets held them all.
 const FILL_CHUNK: usize = 16_384;
-use std::hash::{BuildHasherDefault, Hasher};
 
 /// A multiplicative hasher for keys of a few vertex ids: the pass looks up every edge and
 /// face of every tet it touches, and the std hasher's DoS resistance is not needed for

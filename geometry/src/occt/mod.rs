@@ -13,11 +13,12 @@ use ffi::bridge::{self, OccPoint};
 use glam::DVec3;
 use std::path::Path;
 
-/// Make the C runtime's allocator (glibc's malloc) return freed memory to the system at once
-/// rather than keep it in each thread's arena (`cpp/process_memory.h`). A process-wide
-/// setting for a command line to make before its work starts; it changes no result, only
-/// the peak resident size (an `iso:0.025` adaptation of the cube, 752,659 tets: 418-421 MB
-/// without, 356 MB with, at no measurable cost in time). Returns whether it was taken.
+/// Make the C runtime's allocator (glibc's malloc) give large freed buffers back to the
+/// system rather than keep them in each thread's arena (`cpp/process_memory.h`: a fixed trim
+/// threshold). A process-wide setting for a command line to make before its work starts; it
+/// changes no result, only the peak resident size (an `iso:0.025` adaptation of the cube,
+/// 752,659 tets: 429 MiB without, 371 MiB with, wall-time ratio 1.00 over 4 pairs). Returns
+/// whether it was taken.
 pub fn release_freed_memory_eagerly() -> bool {
     bridge::release_freed_memory_eagerly()
 }
