@@ -8,7 +8,7 @@ use crate::cavity::{QualityRule, VetoCounts};
 use crate::coarsen::{coarsen, CoarsenRules, CoarsenStats};
 use crate::mesh::{Mesh, VertHandle, VertId};
 use crate::metric::MeshMetric;
-use crate::ops::edge_entity;
+use crate::ops::{edge_entity, split_edge};
 use crate::optimize::{optimize, OptimizeRules, OptimizeStats};
 use crate::progress::{Phase, Status};
 use crate::refine::{
@@ -209,6 +209,10 @@ pub struct OperationCounts {
     pub snap_partial_moves: usize,
     /// Interior vertices moved to make room for snapping.
     pub snap_smoothing_moves: usize,
+    /// Boundary edges split again a third of the way along after snapping undid their
+    /// split at the mid-point, whose new vertex then reached the model (counted in
+    /// `edge_splits` too).
+    pub off_centre_splits: usize,
 }
 
 /// Wall time per stage, seconds.
@@ -490,6 +494,10 @@ fn select_shorter(
         .collect()
 }
 
+/// Where [`Driver::split_off_centre`] splits an edge again, as a fraction of it from one end:
+/// a third, so that an edge up to `1.5 L_up` long leaves both children within `L_up`.
+const OFF_CENTRE: f64 = 1.0 / 3.0;
+
 /// Edges left alone by the refinement: a split of each was undone (snapping could not place
 /// its new vertex on the CAD and removed it). An edge is left alone while no tet around
 /// either end has changed since ([`Mesh::star_stamp`]): refining its neighbourhood, which
@@ -748,25 +756,100 @@ impl<'s> Driver<'_, '_, 's> {
         &mut self,
         marked: &[[VertId; 2]],
     ) -> Result<(RefinePass, SnapStats, Vec<VertHandle>), AdaptError> {
-        let pass = self.timed(Stage::Refine, |d| refine_edges(d.mesh, d.field, marked));
+        let mut pass = self.timed(Stage::Refine, |d| refine_edges(d.mesh, d.field, marked));
         self.report.operations.edge_splits += pass.splits;
         self.report.operations.template_interior_vertices += pass.interior_vertices;
         self.report
             .stages
             .refine
             .add(marked.len(), pass.splits, &VetoCounts::default());
-        let (snap, failed) = self.snap(&pass.new_boundary)?;
-        self.unsnapped
-            .extend(failed.iter().map(|v| self.mesh.vert_handle(*v)));
+        // Handles, not slots: snapping's repairs free slots that later splits reuse.
+        let made: Vec<VertHandle> = pass
+            .new_boundary
+            .iter()
+            .map(|v| self.mesh.vert_handle(*v))
+            .collect();
+        let (mut snap, failed) = self.snap(&pass.new_boundary)?;
+        let unsnapped: Vec<VertHandle> = failed.iter().map(|v| self.mesh.vert_handle(*v)).collect();
         let mut moved = Vec::new();
-        for (v, [a, b]) in pass.new_boundary.iter().zip(&pass.boundary_parents) {
-            if !self.mesh.is_vert_alive(*v) {
-                self.left_alone.add(self.mesh, *a, *b, InVain::SnapUndone);
-            } else if !failed.contains(v) {
-                moved.push(self.mesh.vert_handle(*v));
+        for (h, [a, b]) in made.iter().zip(&pass.boundary_parents) {
+            if self.mesh.resolve_vert(*h).is_some() {
+                if !unsnapped.contains(h) {
+                    moved.push(*h);
+                }
+                continue;
+            }
+            match self.split_off_centre(*a, *b)? {
+                Some((m, s)) => {
+                    snap.merge(&s);
+                    pass.splits += 1;
+                    moved.push(m);
+                }
+                None => self.left_alone.add(self.mesh, *a, *b, InVain::SnapUndone),
             }
         }
+        self.unsnapped.extend(unsnapped);
         Ok((pass, snap, moved))
+    }
+
+    /// A boundary edge `ab` whose split snapping undid, split again away from its middle (at
+    /// [`OFF_CENTRE`] of it from either end, in turn) and the new vertex snapped: the vertex
+    /// and the snapping's figures, or None with the mesh and the metrics exactly as they were
+    /// (each try is journalled and rolled back whole when its vertex does not reach the
+    /// model). Where a chord's mid-point projects onto the model right beside another vertex
+    /// (a flat boundary triangle whose apex lies near the middle of the chord, as on
+    /// wing_fuselage's thin faces), the new vertex cannot reach that point without flattening
+    /// its tets, while a point a third of the way along projects clear of it.
+    fn split_off_centre(
+        &mut self,
+        a: VertId,
+        b: VertId,
+    ) -> Result<Option<(VertHandle, SnapStats)>, AdaptError> {
+        for s in [OFF_CENTRE, 1.0 - OFF_CENTRE] {
+            let Some(c) = split_edge(self.mesh, a, b, s) else {
+                return Ok(None);
+            };
+            if c.new_verts.first().is_none_or(|n| n.class.dim == 3) {
+                return Ok(None);
+            }
+            let e = c.evaluate(self.mesh, self.field);
+            if !e.is_valid() {
+                continue;
+            }
+            self.mesh.open_journal();
+            self.field.open_journal();
+            let m = c.apply(self.mesh, self.field).verts[0];
+            let h = self.mesh.vert_handle(m);
+            let snapped = self.timed(Stage::Snap, |d| {
+                snap_vertices(d.mesh, d.model, d.field, &[m], &d.opts.snap)
+            });
+            let (field_log, mesh_log) = (self.field.close_journal(), self.mesh.close_journal());
+            match snapped {
+                Ok((st, failed)) if failed.is_empty() && self.mesh.resolve_vert(h).is_some() => {
+                    let ops = &mut self.report.operations;
+                    ops.edge_splits += 1;
+                    ops.off_centre_splits += 1;
+                    ops.snaps += st.snapped;
+                    ops.snap_partial_moves += st.partial_moves;
+                    ops.snap_smoothing_moves += st.smoothed;
+                    self.report
+                        .stages
+                        .snap
+                        .add(st.attempted, st.snapped, &VetoCounts::default());
+                    return Ok(Some((h, st)));
+                }
+                Ok(_) => {
+                    self.field.roll_back(field_log);
+                    self.mesh.roll_back(mesh_log);
+                }
+                Err(e) => {
+                    self.field.roll_back(field_log);
+                    self.mesh.roll_back(mesh_log);
+                    return Err(e.into());
+                }
+            }
+        }
+        Ok(None)
     }
 
     /// Snapping of `verts` onto the CAD (seed §3.4): returns its figures and the vertices

@@ -1235,6 +1235,77 @@ mod tests {
         assert!(m.check().is_empty(), "{:?}", m.check());
     }
 
+    /// Journals nest: inside an outer journal, cavities applied plainly, applied undoably
+    /// and kept, and applied undoably and taken back all count in it, and rolling the outer
+    /// back gives the mesh and field back exactly as they were when it was opened.
+    #[test]
+    fn an_outer_journal_takes_back_kept_and_undone_inner_trials() {
+        let src = crate::metric::Shock { t: 0.6 };
+        let mut m = fixtures::kuhn_grid(3);
+        let mut field = MeshMetric::new(&src, &m).unwrap();
+        let mut rounds = 0;
+        for (k, [a, b]) in m.edges().into_iter().enumerate().step_by(7).take(30) {
+            if !m.has_edge(a, b) {
+                continue;
+            }
+            let before = exact(&m, &field);
+            m.open_journal();
+            field.open_journal();
+            let mut changed = 0;
+            // A split kept by the outer journal alone.
+            let Some(split) = crate::ops::split_edge(&m, a, b, 0.4) else {
+                continue;
+            };
+            let v = split.apply(&mut m, &mut field).verts[0];
+            changed += 1;
+            for (i, w) in m.vert_neighbours(v).into_iter().take(4).enumerate() {
+                let Ok(c) = collapse_edge(&m, w, v) else {
+                    continue;
+                };
+                if !c.evaluate(&m, &field).is_valid() {
+                    continue;
+                }
+                let inner = exact(&m, &field);
+                let (_, undo) = c.apply_undoable(&mut m, &mut field);
+                if (i + k) % 2 == 0 {
+                    undo.undo(&mut m, &mut field);
+                    assert_eq!(exact(&m, &field), inner, "edge {k}: inner undo");
+                } else {
+                    // Kept: dropping the inner record leaves the change in the outer one.
+                    drop(undo);
+                    changed += 1;
+                    break;
+                }
+            }
+            let (fj, mj) = (field.close_journal(), m.close_journal());
+            assert!(m.check().is_empty(), "{:?}", m.check());
+            m.roll_back(mj);
+            field.roll_back(fj);
+            assert_eq!(exact(&m, &field), before, "edge {k}: outer roll-back");
+            rounds += usize::from(changed > 1);
+        }
+        assert!(rounds > 3, "{rounds} rounds kept an inner trial");
+        assert!(m.check().is_empty(), "{:?}", m.check());
+    }
+
+    /// A journal closed inside another may not be rolled back after the outer one closed:
+    /// its changes are no longer the last ones recorded.
+    #[test]
+    #[should_panic(expected = "inside other journals")]
+    fn an_inner_journal_is_not_rolled_back_outside_its_outer_one() {
+        let mut m = fixtures::kuhn_grid(2);
+        m.open_journal();
+        m.open_journal();
+        let [a, b] = m.edges()[3];
+        let c = crate::ops::split_edge(&m, a, b, 0.5).unwrap();
+        let src = Isotropic::new(0.5).unwrap();
+        let mut field = MeshMetric::new(&src, &m).unwrap();
+        c.apply(&mut m, &mut field);
+        let inner = m.close_journal();
+        let _outer = m.close_journal();
+        m.roll_back(inner);
+    }
+
     #[test]
     fn caches_measured_in_parallel_are_an_evaluations() {
         // An anisotropic field (the seed's shock) on a Kuhn grid: a split's new vertex and a

@@ -370,29 +370,40 @@ fn adapt_under(
 /// had 2 and 3 vertices strictly inside other tets), and on periodic_u_cst's periodic
 /// B-spline face it folded the surface until the loop ran for more than ten minutes with
 /// L'max near 40. A snap move that adds an overlap around its vertex is now refused. Every
-/// model but the one below (and as1, which its own test holds to the same) converges with
-/// no snap failure, keeps every region within 1 %, and passes `check --hausd auto`, with no
-/// boundary triangle past the bound (Kurbelwelle's cone tip cut 1.16 × the bound while a
+/// model (but as1, which its own test holds to the same) converges with no snap failure,
+/// keeps every region within 1 %, and passes `check --hausd auto` (wing_fuselage but for its
+/// chords, below), with no boundary triangle past the bound (Kurbelwelle's cone tip cut 1.16 × the bound while a
 /// point's curvature was capped at twice its face's sampled largest).
 ///
-/// Not yet (models/realcad/README.md): wing_fuselage, whose thin faces 13 and 14 curve at up
-/// to 3.4 per unit where their coarse sampling saw far less, and whose run stops at L'max
-/// 2.06 on a split of face 3 that cannot be snapped (a triangle beside it 1.86 × the bound).
 /// wrenchnut and Zylkopf pass since the bound is graded along each face
 /// (`metric/along_face.rs`): they cut 3.57 and 1.04 × the bound before (a vertex where
 /// B-spline face 7 is flat, beside the peak its triangle spans; a boundary vertex taking a
 /// grid sample 10 units off), and 0.97 and 0.74 × after. mambo passes since the bound
 /// follows the model edges' own curvature (it cut 1.17 × along an edge bending twice as much
 /// as its face).
+///
+/// wing_fuselage converges with no snap failure and keeps its regions within 1 % since an
+/// edge whose mid-point snapping undid is split again a third of the way along (it stopped
+/// at L'max 2.06 on such a split of face 3, whose mid-point projected 0.04 × the edge from a
+/// vertex of model edge 15). Not yet (models/realcad/README.md): its chords, held here only
+/// to 1.25 × the bound, since its thin faces 13 and 14 curve at up to 3.4 per unit where
+/// their coarse sampling saw far less (a triangle of face 13 cuts 1.13 ×).
 #[test]
 fn under_the_relative_chordal_bound_snapping_folds_no_tet_over_another() {
-    const NOT_YET: [&str; 1] = ["wing_fuselage"];
-    for name in MODELS
-        .iter()
-        .filter(|n| !NOT_YET.contains(n) && **n != "as1")
-    {
+    const CHORDS_NOT_YET: [&str; 1] = ["wing_fuselage"];
+    for name in MODELS.iter().filter(|n| **n != "as1") {
         let (_, c) = adapt_under(name, cadapt::metric::ChordalBound::DEFAULT);
         assert!(worst_volume_error(&c) <= 0.01, "{name}: {:?}", c.volumes);
+        if CHORDS_NOT_YET.contains(name) {
+            let other: Vec<&String> = c
+                .violations
+                .iter()
+                .filter(|v| !v.contains("times the chordal bound"))
+                .collect();
+            assert!(other.is_empty(), "{name}: {other:?}");
+            assert!(c.max_chord_over_hausd.unwrap() <= 1.25, "{name}");
+            continue;
+        }
         assert!(
             c.passes(),
             "{name}: {:?}",

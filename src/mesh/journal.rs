@@ -13,6 +13,11 @@
 //! Journals are taken back last-in first-out: a journal is rolled back only on the mesh as
 //! its changes left it, after every later journal was rolled back or dropped. Dropping a
 //! journal keeps its changes.
+//!
+//! Journals nest: a journal opened while another is open records into it too, so that a
+//! trial made of trials (a split whose new vertex snapping then places, repairing around it
+//! by cavities each tried undoably) can be taken back whole. Closing an inner journal
+//! leaves its changes in the outer one; rolling the inner back takes them out of it again.
 
 use super::{Mesh, Params, SegId, TetId, TriId, VertId, DEAD};
 use cadapt_geometry::GeomEntity;
@@ -81,7 +86,12 @@ pub(super) enum Change {
 
 /// The changes made while a journal was open, to take back with [`Mesh::roll_back`].
 #[derive(Clone, Debug, Default)]
-pub struct Journal(pub(super) Vec<Change>);
+pub struct Journal {
+    pub(super) changes: Vec<Change>,
+    /// How many journals were open around it when it was closed: it may be rolled back only
+    /// while exactly those are open.
+    pub(super) depth: usize,
+}
 
 /// Undo [`super::detach`] of cell `x` from its vertices' lists: in reverse order, push it
 /// back on each list and swap it into the position it had (skipped where it was missing).
@@ -120,16 +130,27 @@ fn unpush<I: Copy + PartialEq + std::fmt::Debug>(list: &mut Vec<I>, x: I) {
 }
 
 impl Mesh {
-    /// Start recording every primitive change (see the module documentation). Panics if a
-    /// journal is already open: journals do not nest while recording.
+    /// Start recording every primitive change (see the module documentation), inside the
+    /// journals already open, if any.
     pub fn open_journal(&mut self) {
-        assert!(self.journal.is_none(), "a mesh journal is already open");
-        self.journal = Some(Vec::new());
+        let at = self.journal.get_or_insert_with(Vec::new).len();
+        self.journal_marks.push(at);
     }
 
-    /// Stop recording and return what was recorded since [`Mesh::open_journal`].
+    /// Stop recording into the innermost open journal and return what was recorded since
+    /// its [`Mesh::open_journal`]. The journals around it keep those changes. Panics if no
+    /// journal is open.
     pub fn close_journal(&mut self) -> Journal {
-        Journal(self.journal.take().unwrap_or_default())
+        let at = self.journal_marks.pop().expect("no mesh journal is open");
+        let depth = self.journal_marks.len();
+        let changes = if depth == 0 {
+            self.journal.take().unwrap_or_default()
+        } else {
+            self.journal
+                .as_ref()
+                .map_or_else(Vec::new, |j| j[at..].to_vec())
+        };
+        Journal { changes, depth }
     }
 
     /// Record `c` if a journal is open.
@@ -173,8 +194,18 @@ impl Mesh {
     /// the clock excepted. Valid only on the mesh as the journal's changes left it (later
     /// journals rolled back first).
     pub fn roll_back(&mut self, journal: Journal) {
-        debug_assert!(self.journal.is_none(), "rolling back while recording");
-        for c in journal.0.into_iter().rev() {
+        assert_eq!(
+            journal.depth,
+            self.journal_marks.len(),
+            "a mesh journal rolled back inside other journals than it was closed in"
+        );
+        if let Some(outer) = self.journal.as_mut() {
+            // Its changes are the outer journals' last ones: they are taken back here.
+            let keep = outer.len() - journal.changes.len();
+            debug_assert!(keep >= *self.journal_marks.last().unwrap_or(&0));
+            outer.truncate(keep);
+        }
+        for c in journal.changes.into_iter().rev() {
             self.undo_change(c);
         }
     }

@@ -104,8 +104,11 @@ pub struct Mesh {
     /// see [`Mesh::set_required`].
     required: Vec<GeomEntity>,
 
-    /// The open undo log of primitive changes, if any (see [`Mesh::open_journal`]).
+    /// The open undo log of primitive changes, if any (see [`Mesh::open_journal`]): the
+    /// changes of every open journal, outermost first.
     journal: Option<Vec<journal::Change>>,
+    /// Where each open journal starts in `journal`, outermost first (journals nest).
+    journal_marks: Vec<usize>,
 }
 
 /// A vertex id pinned to one life of its slot: after the vertex is removed and the free list

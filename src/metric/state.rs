@@ -17,8 +17,11 @@ pub struct MeshMetric<'s> {
     aspect: Vec<f64>,
     /// Per tet slot: (the tet's birth, its η'); birth 0 for none.
     tet_q: Vec<(u64, f64)>,
-    /// The open undo log, if any (see [`MeshMetric::open_journal`]).
+    /// The open undo log, if any (see [`MeshMetric::open_journal`]): the changes of every
+    /// open journal, outermost first.
     journal: Option<Vec<FieldChange>>,
+    /// Where each open journal starts in `journal`, outermost first (journals nest).
+    journal_marks: Vec<usize>,
 }
 
 /// One change to a [`MeshMetric`], with what it overwrote.
@@ -37,7 +40,11 @@ enum FieldChange {
 /// The changes made to a [`MeshMetric`] while its journal was open, to take back with
 /// [`MeshMetric::roll_back`] (the field's half of [`crate::mesh::Journal`]).
 #[derive(Clone, Debug, Default)]
-pub struct FieldJournal(Vec<FieldChange>);
+pub struct FieldJournal {
+    changes: Vec<FieldChange>,
+    /// How many journals were open around it when it was closed.
+    depth: usize,
+}
 
 impl<'s> MeshMetric<'s> {
     /// Evaluate `source` at every vertex of `mesh`.
@@ -51,6 +58,7 @@ impl<'s> MeshMetric<'s> {
             aspect,
             tet_q: Vec::new(),
             journal: None,
+            journal_marks: Vec::new(),
         };
         field.tet_q = (0..mesh.tet_capacity())
             .into_par_iter()
@@ -184,19 +192,38 @@ impl<'s> MeshMetric<'s> {
         }
     }
     /// Start recording every change (metrics set, η' stored), as [`Mesh::open_journal`]
-    /// does for the mesh. Panics if a journal is already open.
+    /// does for the mesh, inside the journals already open, if any.
     pub fn open_journal(&mut self) {
-        assert!(self.journal.is_none(), "a metric journal is already open");
-        self.journal = Some(Vec::new());
+        let at = self.journal.get_or_insert_with(Vec::new).len();
+        self.journal_marks.push(at);
     }
-    /// Stop recording and return what was recorded.
+    /// Stop recording into the innermost open journal and return what it recorded; the
+    /// journals around it keep those changes. Panics if no journal is open.
     pub fn close_journal(&mut self) -> FieldJournal {
-        FieldJournal(self.journal.take().unwrap_or_default())
+        let at = self.journal_marks.pop().expect("no metric journal is open");
+        let depth = self.journal_marks.len();
+        let changes = if depth == 0 {
+            self.journal.take().unwrap_or_default()
+        } else {
+            self.journal
+                .as_ref()
+                .map_or_else(Vec::new, |j| j[at..].to_vec())
+        };
+        FieldJournal { changes, depth }
     }
     /// Take back every change of `journal`, newest first: the field is then exactly as it
     /// was when the journal was opened. Last-in first-out, as [`Mesh::roll_back`].
     pub fn roll_back(&mut self, journal: FieldJournal) {
-        for c in journal.0.into_iter().rev() {
+        assert_eq!(
+            journal.depth,
+            self.journal_marks.len(),
+            "a metric journal rolled back inside other journals than it was closed in"
+        );
+        if let Some(outer) = self.journal.as_mut() {
+            let keep = outer.len() - journal.changes.len();
+            outer.truncate(keep);
+        }
+        for c in journal.changes.into_iter().rev() {
             match c {
                 FieldChange::Grown(n) => {
                     self.metrics.truncate(n);

@@ -65,6 +65,19 @@ pub struct SnapStats {
     pub max_move: f64,
 }
 
+impl SnapStats {
+    /// Add `o`'s counts (the longest move is the larger of the two).
+    pub fn merge(&mut self, o: &SnapStats) {
+        self.attempted += o.attempted;
+        self.snapped += o.snapped;
+        self.partial_moves += o.partial_moves;
+        self.smoothed += o.smoothed;
+        self.repairs.merge(&o.repairs);
+        self.failed += o.failed;
+        self.max_move = self.max_move.max(o.max_move);
+    }
+}
+
 /// Whether moving `v` to `x` keeps every tet around it positive with η' at least
 /// `min_quality`; returns the worst η' it would leave (None if invalid).
 fn worst_if_moved(
