@@ -259,7 +259,7 @@ struct AdaptArgs {
     /// the face's closest point; the normal takes the smaller), growing by 0.3 per unit
     /// distance into the volume, so that boundary triangles stay within about D of their
     /// faces. Faces given to --required are left out.
-    #[arg(long, value_name = "D", default_value = "none")]
+    #[arg(long, value_name = "D", default_value = "auto")]
     hausd: String,
     /// Model entities whose mesh is kept as it is, comma-separated: `face:N`, `edge:N`,
     /// `region:N` (or `vertex:N`) by the CAD's tags, or the name of a physical group (all

@@ -318,8 +318,9 @@ fn a_wall_metric_past_the_curvature_limit_is_warned_about_and_one_within_it_is_n
     assert!(!past.status.success() && !within.status.success() && !out.exists());
 }
 
-/// `adapt` of `models/cube_hole/MESH.msh` to `spec` with `extra` options: the exit status,
-/// the report and the printed text.
+/// `adapt` of `models/cube_hole/MESH.msh` to `spec` with `extra` options, without the
+/// default chordal bound (these tests compare the sizes the metric options give): the exit
+/// status, the report and the printed text.
 fn adapt_report(mesh: &str, spec: &str, extra: &[&str]) -> (bool, serde_json::Value, String) {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out.msh");
@@ -340,6 +341,7 @@ fn adapt_report(mesh: &str, spec: &str, extra: &[&str]) -> (bool, serde_json::Va
     ];
     let model = repo("models/cube_hole/cube_hole.step");
     args[2] = &model;
+    args.extend_from_slice(&["--hausd", "none"]);
     args.extend_from_slice(extra);
     let o = cadapt(&args);
     let r = std::fs::read_to_string(&rep)

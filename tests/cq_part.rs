@@ -13,8 +13,8 @@ mod common;
 use std::path::Path;
 
 /// Adapt the part to `metric` with `extra` options; asserts exit 0, a converged run with
-/// every new boundary vertex on the CAD and `cadapt check` passing on the output; returns
-/// the report.
+/// every new boundary vertex on the CAD and `cadapt check` passing on the output (held to
+/// the chordal bound `auto` unless `extra` sets one); returns the report.
 fn adapt_converged_and_checked(metric: &str, extra: &[&str]) -> serde_json::Value {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out.msh");
@@ -34,7 +34,15 @@ fn adapt_converged_and_checked(metric: &str, extra: &[&str]) -> serde_json::Valu
     assert_eq!(r["stop"], "converged", "{}", r["stop"]);
     assert_eq!(r["snap_failures"], 0);
     assert_eq!(r["output_violation_count"], 0, "{}", r["output_violations"]);
-    let c = common::cadapt(&["check", "--model", &model, "--mesh", out_s]);
+    // Under adapt's default chordal bound (`auto`) the output meets it.
+    let hausd = if extra.contains(&"--hausd") {
+        "none"
+    } else {
+        "auto"
+    };
+    let c = common::cadapt(&[
+        "check", "--model", &model, "--mesh", out_s, "--hausd", hausd,
+    ]);
     assert!(c.status.success(), "{}", common::text(&c));
     assert!(Path::new(out_s).exists());
     r
@@ -58,7 +66,9 @@ fn the_cadquery_part_at_gmsh_defaults_converges_on_the_cad() {
 /// the wall's own tets, 8079a6b). The repair refused every change there, because the mesh
 /// near the unsnapped vertex already had a vertex inside a tet not its own; it now refuses
 /// only a change that adds to that, and the run converges with the defaults (1,053,771
-/// tets; `--chords-first` was needed before).
+/// tets; `--chords-first` was needed before). Under the default chordal bound since it is
+/// `auto`: 1,114,166 tets, `check --hausd auto` passing (1,054,149 tets without the bound,
+/// whose output cuts 3.16 × it).
 #[test]
 fn the_cadquery_part_converges_with_the_defaults_under_a_fine_wall_metric() {
     let r = adapt_converged_and_checked("wall:0.1,0.5,0.5", &[]);

@@ -6,9 +6,10 @@ mod common;
 
 use common::{cadapt, repo_arg, text};
 
-/// Adapt the sphere (radius 0.5) to `iso:0.3`, with `--hausd` when given; the check report.
+/// Adapt the sphere (radius 0.5) to `iso:0.3`, with `--hausd` when given (else the default,
+/// `auto`); the check report.
 fn adapt_and_check(dir: &std::path::Path, hausd: Option<&str>) -> serde_json::Value {
-    let tag = hausd.unwrap_or("none");
+    let tag = hausd.unwrap_or("default");
     let out = dir.join(format!("sphere-{tag}.msh"));
     let json = dir.join(format!("check-{tag}.json"));
     let model = repo_arg("models/sphere/sphere.step");
@@ -30,8 +31,18 @@ fn adapt_and_check(dir: &std::path::Path, hausd: Option<&str>) -> serde_json::Va
     }
     let o = cadapt(&args);
     assert!(o.status.success(), "{tag}: {}", text(&o));
-    if hausd.is_some() {
-        assert!(text(&o).contains("chordal bound --hausd"), "{}", text(&o));
+    match hausd {
+        Some("none") => assert!(!text(&o).contains("chordal bound"), "{}", text(&o)),
+        Some(d) => assert!(
+            text(&o).contains(&format!("chordal bound --hausd {d}:")),
+            "{}",
+            text(&o)
+        ),
+        None => assert!(
+            text(&o).contains("chordal bound --hausd auto: 0.5 % of the local radius"),
+            "{}",
+            text(&o)
+        ),
     }
     let o = cadapt(&[
         "check",
@@ -52,7 +63,7 @@ fn the_chordal_deviation_stays_below_hausd_and_halves_with_it() {
     let chord = |r: &serde_json::Value| r["max_chord_error"].as_f64().unwrap();
     let volume_error =
         |r: &serde_json::Value| r["volumes"][0]["relative_error"].as_f64().unwrap().abs();
-    let free = adapt_and_check(dir.path(), None);
+    let free = adapt_and_check(dir.path(), Some("none"));
     let d = 0.004;
     let coarse = adapt_and_check(dir.path(), Some("0.004"));
     let fine = adapt_and_check(dir.path(), Some("0.002"));
@@ -96,6 +107,23 @@ fn the_chordal_deviation_stays_below_hausd_and_halves_with_it() {
                 "{t}"
             );
         }
+    }
+    // The default is `auto`: the default run meets the relative bound that `check --hausd
+    // auto` holds it to, which the unbounded run does not.
+    let default = adapt_and_check(dir.path(), None);
+    assert!(chord(&default) < chord(&free), "{}", chord(&default));
+    for (tag, pass) in [("default", true), ("none", false)] {
+        let mesh = dir.path().join(format!("sphere-{tag}.msh"));
+        let o = cadapt(&[
+            "check",
+            "--model",
+            &sphere,
+            "--mesh",
+            mesh.to_str().unwrap(),
+            "--hausd",
+            "auto",
+        ]);
+        assert_eq!(o.status.success(), pass, "{tag}: {}", text(&o));
     }
     // A bound that is not a positive length is a usage error.
     let o = cadapt(&[

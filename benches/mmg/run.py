@@ -200,8 +200,8 @@ def run_cadapt(case, metric, passes, work, threads, same_input=False):
                   "--write-sol", given], "stats --write-sol")
         # The same work as MMG3D's: its default -hausd (0.01 of the unit box it scales the
         # mesh into) asks nothing finer than these metrics on the cube and cube_hole, so
-        # cadapt's chordal bound stays off (its default; `auto` would refine cube_hole's
-        # hole to 0.5 % of its radius).
+        # cadapt's chordal bound is turned off (its default, `auto`, would refine
+        # cube_hole's hole to 0.5 % of its radius).
         cmd = [CADAPT, "adapt", "--model", case["model"], "--mesh", mesh, "--metric", given,
                "--hausd", "none", "-o", out]
         sec, p, mb = run(cmd + ["--report", report, "--threads", threads])

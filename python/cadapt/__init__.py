@@ -439,7 +439,7 @@ def adapt(model: Model, mesh: Mesh, metric: MetricLike, *, plots: Union[str, os.
     Options are the CLI's, by name: ``l_up``, ``l_low``, ``alpha``, ``max_iterations``,
     ``final_rounds``, ``optimize_passes``, ``optimize_target``, ``optimize_only``,
     ``chords_first``, ``hmin``, ``hmax``, ``hausd`` (these three not with a callable metric; ``hausd`` is a
-    number of model units, ``"auto"`` or ``"none"``, the default), ``hgrad``,
+    number of model units, ``"auto"`` (the default, but for a callable metric) or ``"none"``), ``hgrad``,
     ``required`` (a string
     ``"face:1,edge:4"`` or a list of such names and physical group names), ``threads``,
     ``tol``, ``max_tets``; ``plots`` is where the Fig. 32 histograms go: an existing

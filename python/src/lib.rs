@@ -740,7 +740,8 @@ struct AdaptArgs {
     hmin: Option<f64>,
     hmax: Option<f64>,
     hgrad: Option<f64>,
-    /// `--hausd` as given: a number of model units, `"auto"` or `"none"`; None: none.
+    /// `--hausd` as given: a number of model units, `"auto"` or `"none"`; None: `auto` for a
+    /// SPEC or an array metric (the CLI's default), none for a callable.
     hausd: Option<String>,
     required: Option<String>,
     threads: Option<usize>,
@@ -1084,7 +1085,7 @@ fn adapt(
             cadapt::metric::Chordal::wrap(
                 b,
                 geom,
-                bound.unwrap_or(cadapt::metric::ChordalBound::Off),
+                bound.unwrap_or(cadapt::metric::ChordalBound::DEFAULT),
                 opts.l_up,
                 &kept,
             )
