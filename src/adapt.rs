@@ -431,6 +431,19 @@ pub struct Report {
     pub output_violation_count: usize,
 }
 
+impl Report {
+    /// Count a snapping's moves in the operations and its attempts in the snap stage.
+    fn count_snaps(&mut self, s: &SnapStats) {
+        let ops = &mut self.operations;
+        ops.snaps += s.snapped;
+        ops.snap_partial_moves += s.partial_moves;
+        ops.snap_smoothing_moves += s.smoothed;
+        self.stages
+            .snap
+            .add(s.attempted, s.snapped, &VetoCounts::default());
+    }
+}
+
 /// Why adaptation could not run.
 #[derive(Debug, Error)]
 pub enum AdaptError {
@@ -829,13 +842,7 @@ impl<'s> Driver<'_, '_, 's> {
                     let ops = &mut self.report.operations;
                     ops.edge_splits += 1;
                     ops.off_centre_splits += 1;
-                    ops.snaps += st.snapped;
-                    ops.snap_partial_moves += st.partial_moves;
-                    ops.snap_smoothing_moves += st.smoothed;
-                    self.report
-                        .stages
-                        .snap
-                        .add(st.attempted, st.snapped, &VetoCounts::default());
+                    self.report.count_snaps(&st);
                     return Ok(Some((h, st)));
                 }
                 Ok(_) => {
@@ -857,14 +864,7 @@ impl<'s> Driver<'_, '_, 's> {
     fn snap(&mut self, verts: &[VertId]) -> Result<(SnapStats, Vec<VertId>), AdaptError> {
         self.timed(Stage::Snap, |d| {
             let (s, failed) = snap_vertices(d.mesh, d.model, d.field, verts, &d.opts.snap)?;
-            let ops = &mut d.report.operations;
-            ops.snaps += s.snapped;
-            ops.snap_partial_moves += s.partial_moves;
-            ops.snap_smoothing_moves += s.smoothed;
-            d.report
-                .stages
-                .snap
-                .add(s.attempted, s.snapped, &VetoCounts::default());
+            d.report.count_snaps(&s);
             Ok((s, failed))
         })
     }

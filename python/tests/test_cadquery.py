@@ -51,9 +51,15 @@ def test_adapt_a_cadquery_part(tmp_path):
     part.val().exportBrep(str(brep))
     mesh = gmsh_mesh(str(brep), 6.0)
     metric = "wall:0.5,1.5,4"  # 1:3 at the walls of the hole and the fillet
-    out, report = cadapt.adapt(model, mesh, metric)
+    # By default the chordal bound (hausd "auto") refines the hole and the fillet past the
+    # wall metric; the band is measured against the wall metric alone, so without it.
+    out, report = cadapt.adapt(model, mesh, metric, hausd="none")
     assert report.snap_failures == 0 and report.converged
     assert cadapt.check(model, out) == []
+    bounded, default = cadapt.adapt(model, mesh, metric)
+    assert default.snap_failures == 0 and default.converged
+    assert "--hausd 0.5 % of the local radius" in default.to_dict()["metric"]
+    assert bounded.n_tets > out.n_tets and cadapt.check(model, bounded) == []
     s = cadapt.stats(out, metric, model=model)
     assert s["length"]["in_07_15"] > 0.85, s["length"]  # measured 0.907
     assert s["quality"]["above_01"] > 0.99, s["quality"]  # measured 1.0

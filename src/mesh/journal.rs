@@ -93,6 +93,79 @@ pub struct Journal {
     pub(super) depth: usize,
 }
 
+/// The records of the open journals, nested: one log of changes, outermost journal first,
+/// with where each open journal starts in it. The mesh's and the metric field's journals
+/// are both kept so (`T` their kind of change).
+#[derive(Clone, Debug)]
+pub(crate) struct NestedLog<T> {
+    log: Option<Vec<T>>,
+    marks: Vec<usize>,
+}
+
+impl<T> Default for NestedLog<T> {
+    fn default() -> Self {
+        NestedLog {
+            log: None,
+            marks: Vec::new(),
+        }
+    }
+}
+
+impl<T: Clone> NestedLog<T> {
+    /// Whether a journal is open (changes are to be recorded).
+    #[inline]
+    pub(crate) fn is_open(&self) -> bool {
+        self.log.is_some()
+    }
+
+    /// Record `c` in the open journals, if any.
+    #[inline]
+    pub(crate) fn push(&mut self, c: T) {
+        if let Some(j) = self.log.as_mut() {
+            j.push(c);
+        }
+    }
+
+    /// Open a journal inside those already open.
+    pub(crate) fn open(&mut self) {
+        let at = self.log.get_or_insert_with(Vec::new).len();
+        self.marks.push(at);
+    }
+
+    /// Close the innermost journal: its changes, and how many journals are still open
+    /// around it (which keep them). Panics with `what` if none is open.
+    pub(crate) fn close(&mut self, what: &str) -> (Vec<T>, usize) {
+        let at = self
+            .marks
+            .pop()
+            .unwrap_or_else(|| panic!("no {what} journal is open"));
+        let depth = self.marks.len();
+        let changes = if depth == 0 {
+            self.log.take().unwrap_or_default()
+        } else {
+            self.log
+                .as_ref()
+                .map_or_else(Vec::new, |j| j[at..].to_vec())
+        };
+        (changes, depth)
+    }
+
+    /// Before a journal of `n` changes closed at `depth` is rolled back: it must be taken
+    /// back inside the same open journals, whose last `n` changes are its own and go.
+    pub(crate) fn take_back(&mut self, n: usize, depth: usize, what: &str) {
+        assert_eq!(
+            depth,
+            self.marks.len(),
+            "a {what} journal rolled back inside other journals than it was closed in"
+        );
+        if let Some(outer) = self.log.as_mut() {
+            let keep = outer.len() - n;
+            debug_assert!(keep >= *self.marks.last().unwrap_or(&0));
+            outer.truncate(keep);
+        }
+    }
+}
+
 /// Undo [`super::detach`] of cell `x` from its vertices' lists: in reverse order, push it
 /// back on each list and swap it into the position it had (skipped where it was missing).
 fn reattach<I: Copy, const N: usize>(
@@ -133,34 +206,23 @@ impl Mesh {
     /// Start recording every primitive change (see the module documentation), inside the
     /// journals already open, if any.
     pub fn open_journal(&mut self) {
-        let at = self.journal.get_or_insert_with(Vec::new).len();
-        self.journal_marks.push(at);
+        self.journal.open();
     }
 
     /// Stop recording into the innermost open journal and return what was recorded since
     /// its [`Mesh::open_journal`]. The journals around it keep those changes. Panics if no
     /// journal is open.
     pub fn close_journal(&mut self) -> Journal {
-        let at = self.journal_marks.pop().expect("no mesh journal is open");
-        let depth = self.journal_marks.len();
-        let changes = if depth == 0 {
-            self.journal.take().unwrap_or_default()
-        } else {
-            self.journal
-                .as_ref()
-                .map_or_else(Vec::new, |j| j[at..].to_vec())
-        };
+        let (changes, depth) = self.journal.close("mesh");
         Journal { changes, depth }
     }
 
     /// Record `c` if a journal is open.
     #[inline]
     pub(super) fn record(&mut self, c: impl FnOnce(&Mesh) -> Change) {
-        if self.journal.is_some() {
+        if self.journal.is_open() {
             let change = c(self);
-            if let Some(j) = self.journal.as_mut() {
-                j.push(change);
-            }
+            self.journal.push(change);
         }
     }
 
@@ -194,17 +256,8 @@ impl Mesh {
     /// the clock excepted. Valid only on the mesh as the journal's changes left it (later
     /// journals rolled back first).
     pub fn roll_back(&mut self, journal: Journal) {
-        assert_eq!(
-            journal.depth,
-            self.journal_marks.len(),
-            "a mesh journal rolled back inside other journals than it was closed in"
-        );
-        if let Some(outer) = self.journal.as_mut() {
-            // Its changes are the outer journals' last ones: they are taken back here.
-            let keep = outer.len() - journal.changes.len();
-            debug_assert!(keep >= *self.journal_marks.last().unwrap_or(&0));
-            outer.truncate(keep);
-        }
+        self.journal
+            .take_back(journal.changes.len(), journal.depth, "mesh");
         for c in journal.changes.into_iter().rev() {
             self.undo_change(c);
         }

@@ -30,6 +30,7 @@ pub use compact::Compaction;
 pub use entities::{EntityRecord, ModelTopology};
 pub use ids::{SegId, TetId, TriId, VertId};
 pub use journal::Journal;
+pub(crate) use journal::NestedLog;
 pub use physical::{PhysicalGroup, PhysicalGroups};
 pub use topology::{Face, TET_EDGES, TET_FACES};
 
@@ -106,9 +107,7 @@ pub struct Mesh {
 
     /// The open undo log of primitive changes, if any (see [`Mesh::open_journal`]): the
     /// changes of every open journal, outermost first.
-    journal: Option<Vec<journal::Change>>,
-    /// Where each open journal starts in `journal`, outermost first (journals nest).
-    journal_marks: Vec<usize>,
+    journal: journal::NestedLog<journal::Change>,
 }
 
 /// A vertex id pinned to one life of its slot: after the vertex is removed and the free list

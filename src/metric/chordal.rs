@@ -292,8 +292,9 @@ impl<'s, 'm> Chordal<'s, 'm> {
         })
     }
 
-    /// Bound `inner` as `bound` says, or return it as it is when the bound is off; the
-    /// number of curved faces measured (0 when off or none). The faces in `kept` (those the
+    /// Bound `inner` as `bound` says, or return it as it is when the bound is off or the
+    /// model has no curved face or edge; the number of curved faces measured (0 when off
+    /// or none). The faces in `kept` (those the
     /// mesh keeps as they are, `--required`) are not measured: their mesh cannot follow.
     pub fn wrap(
         inner: Box<dyn MetricSource + 's>,
@@ -310,6 +311,11 @@ impl<'s, 'm> Chordal<'s, 'm> {
         }
         let c = Chordal::keeping(inner, model, bound, l_up, kept)?;
         let n = c.curved_faces();
+        // A model with no curved face or edge (the cube): the bound changes nothing, and the
+        // source is given back as it was (its description too).
+        if n == 0 && c.edges.is_empty() {
+            return Ok((c.inner, 0));
+        }
         Ok((Box::new(c), n))
     }
 

@@ -164,6 +164,11 @@ impl CurvedEdges {
         CurvedEdges { edges }
     }
 
+    /// Whether no model edge is curved (the bound asks nothing along edges).
+    pub fn is_empty(&self) -> bool {
+        self.edges.is_empty()
+    }
+
     /// Branch and bound over the curved edges near `x`, as [`super::CurvedFaces::search`]
     /// over faces: an edge whose `lower(largest curvature, largest deviation curvature,
     /// distance to its box)` is not below

@@ -19,9 +19,7 @@ pub struct MeshMetric<'s> {
     tet_q: Vec<(u64, f64)>,
     /// The open undo log, if any (see [`MeshMetric::open_journal`]): the changes of every
     /// open journal, outermost first.
-    journal: Option<Vec<FieldChange>>,
-    /// Where each open journal starts in `journal`, outermost first (journals nest).
-    journal_marks: Vec<usize>,
+    journal: crate::mesh::NestedLog<FieldChange>,
 }
 
 /// One change to a [`MeshMetric`], with what it overwrote.
@@ -57,8 +55,7 @@ impl<'s> MeshMetric<'s> {
             metrics,
             aspect,
             tet_q: Vec::new(),
-            journal: None,
-            journal_marks: Vec::new(),
+            journal: Default::default(),
         };
         field.tet_q = (0..mesh.tet_capacity())
             .into_par_iter()
@@ -187,42 +184,24 @@ impl<'s> MeshMetric<'s> {
     /// Record `c` if a journal is open.
     #[inline]
     fn record(&mut self, c: FieldChange) {
-        if let Some(j) = self.journal.as_mut() {
-            j.push(c);
-        }
+        self.journal.push(c);
     }
     /// Start recording every change (metrics set, η' stored), as [`Mesh::open_journal`]
     /// does for the mesh, inside the journals already open, if any.
     pub fn open_journal(&mut self) {
-        let at = self.journal.get_or_insert_with(Vec::new).len();
-        self.journal_marks.push(at);
+        self.journal.open();
     }
     /// Stop recording into the innermost open journal and return what it recorded; the
     /// journals around it keep those changes. Panics if no journal is open.
     pub fn close_journal(&mut self) -> FieldJournal {
-        let at = self.journal_marks.pop().expect("no metric journal is open");
-        let depth = self.journal_marks.len();
-        let changes = if depth == 0 {
-            self.journal.take().unwrap_or_default()
-        } else {
-            self.journal
-                .as_ref()
-                .map_or_else(Vec::new, |j| j[at..].to_vec())
-        };
+        let (changes, depth) = self.journal.close("metric");
         FieldJournal { changes, depth }
     }
     /// Take back every change of `journal`, newest first: the field is then exactly as it
     /// was when the journal was opened. Last-in first-out, as [`Mesh::roll_back`].
     pub fn roll_back(&mut self, journal: FieldJournal) {
-        assert_eq!(
-            journal.depth,
-            self.journal_marks.len(),
-            "a metric journal rolled back inside other journals than it was closed in"
-        );
-        if let Some(outer) = self.journal.as_mut() {
-            let keep = outer.len() - journal.changes.len();
-            outer.truncate(keep);
-        }
+        self.journal
+            .take_back(journal.changes.len(), journal.depth, "metric");
         for c in journal.changes.into_iter().rev() {
             match c {
                 FieldChange::Grown(n) => {
