@@ -837,24 +837,19 @@ impl<'s> Driver<'_, '_, 's> {
                 snap_vertices(d.mesh, d.model, d.field, &[m], &d.opts.snap)
             });
             let (field_log, mesh_log) = (self.field.close_journal(), self.mesh.close_journal());
-            match snapped {
-                Ok((st, failed)) if failed.is_empty() && self.mesh.resolve_vert(h).is_some() => {
+            if let Ok((st, failed)) = &snapped {
+                if failed.is_empty() && self.mesh.resolve_vert(h).is_some() {
                     let ops = &mut self.report.operations;
                     ops.edge_splits += 1;
                     ops.off_centre_splits += 1;
-                    self.report.count_snaps(&st);
-                    return Ok(Some((h, st)));
-                }
-                Ok(_) => {
-                    self.field.roll_back(field_log);
-                    self.mesh.roll_back(mesh_log);
-                }
-                Err(e) => {
-                    self.field.roll_back(field_log);
-                    self.mesh.roll_back(mesh_log);
-                    return Err(e.into());
+                    self.report.count_snaps(st);
+                    return Ok(Some((h, st.clone())));
                 }
             }
+            // Not placed, or a geometry error: the try is taken back whole either way.
+            self.field.roll_back(field_log);
+            self.mesh.roll_back(mesh_log);
+            snapped?;
         }
         Ok(None)
     }
