@@ -5,9 +5,10 @@
 //! correction of what that created.
 
 use crate::cavity::{QualityRule, VetoCounts};
+use crate::chord::spots_over_bound;
 use crate::coarsen::{coarsen, CoarsenRules, CoarsenStats};
 use crate::mesh::{Mesh, VertHandle, VertId};
-use crate::metric::MeshMetric;
+use crate::metric::{curved_face_tags, ChordalBound, MeshMetric};
 use crate::ops::{edge_entity, split_edge};
 use crate::optimize::{optimize, OptimizeRules, OptimizeStats};
 use crate::progress::{Phase, Status};
@@ -97,6 +98,13 @@ pub struct Options {
     /// (coarse mesh) under `wall:0.01,0.1,0.1` converges without (45,066 tets, 47,478 with
     /// at 95cc2f2).
     pub chords_first: bool,
+    /// The chordal bound the boundary is held to after the loop (`--hausd`; off by
+    /// default): the source carries its size field ([`crate::metric::Chordal`]), and the
+    /// driver measures the boundary triangles against it, asking finer sizes where one is
+    /// still past it ([`Driver::chord_feedback`]). A relative bound gets its floor from the
+    /// model ([`ChordalBound::for_model`]).
+    #[serde(skip)]
+    pub chordal: ChordalBound,
     /// Snapping limits.
     #[serde(skip)]
     pub snap: SnapOptions,
@@ -153,6 +161,7 @@ impl Default for Options {
             optimize_passes: 1,
             optimize_only: false,
             chords_first: false,
+            chordal: ChordalBound::Off,
             snap: SnapOptions::default(),
         }
     }
@@ -405,6 +414,8 @@ pub struct Report {
     pub final_shape: ShapeStats,
     /// Optimization after the closing stage.
     pub optimization: OptimizeStats,
+    /// The chord feedback after the loop ([`Options::chordal`]).
+    pub chord_feedback: ChordFeedback,
     /// Refinement iterations.
     pub iterations: Vec<Iteration>,
     /// Operation counts.
@@ -443,6 +454,29 @@ impl Report {
             .add(s.attempted, s.snapped, &VetoCounts::default());
     }
 }
+
+/// What the chord feedback ([`Options::chordal`]) found and did: after the loop, the closing
+/// stage and optimization, the boundary triangles on curved faces are measured against the
+/// chordal bound ([`crate::chord::spots_over_bound`]); where one is past it, the sizes around
+/// it are made finer ([`crate::metric::MeshMetric::add_spots`]) and the loop, the closing
+/// stage and optimization run again, at most [`CHORD_FEEDBACK_ROUNDS`] times.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct ChordFeedback {
+    /// Rounds that found triangles past the bound and ran the loop again.
+    pub rounds: usize,
+    /// Per measurement, the boundary triangles past the bound (the last: those left).
+    pub over_bound: Vec<usize>,
+    /// Per measurement, the largest ratio of a triangle's sampled chord to the deviation
+    /// allowed there.
+    pub worst_over: Vec<f64>,
+    /// Vertices whose metric the spots made finer, all rounds.
+    pub vertices_refined: usize,
+    /// Wall time measuring the chords, seconds (also in the mark stage's).
+    pub seconds: f64,
+}
+
+/// Rounds of the chord feedback at most ([`ChordFeedback`]).
+pub const CHORD_FEEDBACK_ROUNDS: usize = 3;
 
 /// Why adaptation could not run.
 #[derive(Debug, Error)]
@@ -1145,6 +1179,48 @@ impl<'s> Driver<'_, '_, 's> {
         }
     }
 
+    /// The chord feedback ([`ChordFeedback`]) on a converged, closed and optimized mesh:
+    /// returns the last measurement of its edges.
+    fn chord_feedback<R: ProgressReply>(
+        &mut self,
+        progress: &mut impl FnMut(&Iteration) -> R,
+    ) -> Result<Measured, AdaptError> {
+        if self.opts.chordal == ChordalBound::Off {
+            return Ok(self.measure());
+        }
+        let t = Instant::now();
+        let bound = self
+            .opts
+            .chordal
+            .for_model(crate::model::model_size(self.model)?);
+        let mut curved = curved_face_tags(self.model)?;
+        curved.sort_unstable();
+        self.report.times.mark += t.elapsed().as_secs_f64();
+        self.report.chord_feedback.seconds += t.elapsed().as_secs_f64();
+        for round in 0..=CHORD_FEEDBACK_ROUNDS {
+            let t = Instant::now();
+            let found = self.timed(Stage::Mark, |d| {
+                spots_over_bound(d.mesh, d.model, bound, d.opts.l_up, &curved)
+            })?;
+            let fb = &mut self.report.chord_feedback;
+            fb.seconds += t.elapsed().as_secs_f64();
+            fb.over_bound.push(found.spots.len());
+            fb.worst_over.push(found.worst);
+            if found.spots.is_empty() || round == CHORD_FEEDBACK_ROUNDS {
+                break;
+            }
+            fb.rounds += 1;
+            fb.vertices_refined += self.field.add_spots(self.mesh, &found.spots);
+            let measured = self.refine_loop(progress)?;
+            if !(measured.l_max <= self.opts.l_up && self.report.stop == Stop::Converged) {
+                return Ok(measured);
+            }
+            self.closing_stage(&measured);
+            self.optimize();
+        }
+        Ok(self.measure())
+    }
+
     /// Optimization ([`crate::optimize`]) under the loop's rules.
     fn optimize(&mut self) {
         self.phase(Phase::Optimize);
@@ -1291,7 +1367,7 @@ pub fn adapt_watched<R: ProgressReply>(
         if measured.l_max <= opts.l_up && d.report.stop == Stop::Converged {
             d.closing_stage(&measured);
             d.optimize();
-            d.measure()
+            d.chord_feedback(&mut progress)?
         } else {
             measured
         }

@@ -3,6 +3,7 @@
 //! its entity within tolerance (and at its stored parameters), the chord error of boundary
 //! triangles, and mesh volume against CAD volume per region.
 
+use crate::chord::{triangle_sag, TriangleSag};
 use crate::mesh::{GeomEntity, Mesh, ModelTopology, VertId};
 use crate::metric::ChordalBound;
 use cadapt_geometry::{GeomError, GeometricModel};
@@ -213,56 +214,18 @@ pub fn check_against_model(
         .tris()
         .filter(|f| model.find(GeomEntity::face(mesh.tri_face(*f))))
         .collect();
-    let chords: Vec<Result<(f64, f64, f64, f64), GeomError>> = tris
+    let chords: Vec<Result<TriangleSag, GeomError>> = tris
         .par_iter()
-        .map(|f| {
-            let verts = mesh.tri(*f);
-            let p = verts.map(|v| mesh.coord(v));
-            let face = GeomEntity::face(mesh.tri_face(*f));
-            let longest = [(0, 1), (1, 2), (0, 2)]
-                .iter()
-                .map(|&(a, b)| p[a].distance(p[b]))
-                .fold(0.0, f64::max);
-            // Newton starts from a vertex's parameters on this face where one has them; the
-            // projection still returns the closest point of the trimmed face.
-            let hint = verts.iter().find_map(|v| {
-                let uv = mesh.vert_params(*v);
-                (mesh.vert_class(*v) == Some(face) && uv.iter().all(|x| x.is_finite()))
-                    .then_some(uv)
-            });
-            let samples: [DVec3; 4] = [
-                (p[0] + p[1] + p[2]) / 3.0,
-                0.5 * (p[0] + p[1]),
-                0.5 * (p[1] + p[2]),
-                0.5 * (p[0] + p[2]),
-            ];
-            let (mut worst, mut over, mut k): (f64, f64, f64) = (0.0, 0.0, 0.0);
-            for s in samples {
-                let (q, uv) = model.closest_point(face, s, hint)?;
-                let d = q.distance(s);
-                let bound = p
-                    .iter()
-                    .map(|q| q.distance(s))
-                    .fold(f64::INFINITY, f64::min);
-                if d >= worst {
-                    worst = d;
-                    k = model
-                        .curvature(face, uv)
-                        .map(|c| c[0].abs().max(c[1].abs()))
-                        .unwrap_or(0.0);
-                }
-                over = over.max(d / (bound + tol));
-            }
-            Ok((worst, worst / longest.max(f64::MIN_POSITIVE), over, k))
-        })
+        .map(|f| triangle_sag(mesh, model, *f, tol))
         .collect();
     let (mut max_chord, mut max_rel, mut max_over) = (0.0f64, 0.0f64, 0.0f64);
     let mut triangles = Vec::with_capacity(tris.len());
     for (f, c) in tris.iter().zip(chords) {
-        let (a, r, o, k) = c?;
+        let c = c?;
+        let a = c.worst;
         max_chord = max_chord.max(a);
-        max_rel = max_rel.max(r);
-        max_over = max_over.max(o);
+        max_rel = max_rel.max(a / c.longest.max(f64::MIN_POSITIVE));
+        max_over = max_over.max(c.over_nearest);
         let p = mesh.tri(*f).map(|v| mesh.coord(v));
         let mut regions = [None; 2];
         for (slot, t) in regions.iter_mut().zip(mesh.tri_tets(*f)) {
@@ -273,7 +236,7 @@ pub fn check_against_model(
             centroid: (p[0] + p[1] + p[2]) / 3.0,
             area: 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length(),
             chord: a,
-            curvature: if k.is_finite() { k } else { 0.0 },
+            curvature: c.curvature,
             regions,
         });
     }

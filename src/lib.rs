@@ -12,6 +12,7 @@ pub use cadapt_geometry as geometry;
 pub mod adapt;
 pub mod budget;
 pub mod cavity;
+pub mod chord;
 pub mod classify;
 pub mod coarsen;
 pub mod fit;

@@ -999,6 +999,7 @@ fn adapt_cmd(a: &AdaptArgs) -> Result<ExitCode> {
     opts.chords_first = a.chords_first;
     cadapt::metric::check_size_bounds(a.hmin, a.hmax, "--").map_err(UsageError)?;
     let hausd = ChordalBound::parse(&a.hausd, "--").map_err(UsageError)?;
+    opts.chordal = hausd;
     if let Some(b) = a.hgrad {
         cadapt::metric::check_gradation(b, "--").map_err(UsageError)?;
     }

@@ -162,15 +162,14 @@ fn adapt_to(
     m: &mut Mesh,
     model: &OccModel,
     src: &dyn cadapt::metric::MetricSource,
+    chordal: cadapt::metric::ChordalBound,
 ) -> Result<cadapt::adapt::Report, cadapt::adapt::AdaptError> {
     let mut field = cadapt::metric::MeshMetric::new(src, m).unwrap();
-    cadapt::adapt::adapt(
-        m,
-        model,
-        &mut field,
-        &cadapt::adapt::Options::default(),
-        |_| {},
-    )
+    let opts = cadapt::adapt::Options {
+        chordal,
+        ..Default::default()
+    };
+    cadapt::adapt::adapt(m, model, &mut field, &opts, |_| {})
 }
 
 /// The largest |relative volume error| over the regions of a check.
@@ -209,7 +208,13 @@ fn adapt_and_measure(name: &str, spec: &str, h: f64) -> Vec<String> {
         node_data: Vec::new(),
     };
     let src = cadapt::metric::load_metric(&spec, std::path::Path::new("in.msh"), &file).unwrap();
-    let r = adapt_to(&mut m, &model, src.as_ref()).unwrap_or_else(|e| panic!("{name} {kind}: {e}"));
+    let r = adapt_to(
+        &mut m,
+        &model,
+        src.as_ref(),
+        cadapt::metric::ChordalBound::Off,
+    )
+    .unwrap_or_else(|e| panic!("{name} {kind}: {e}"));
     let out = r.output.as_ref().unwrap();
     let d = measure_distances(&model, &m, 1e-9 * diag);
     let c = cadapt::geometry_check::check_against_model(&mut m, &model, 1e-9 * diag).unwrap();
@@ -330,7 +335,8 @@ fn as1_keeps_every_part_within_one_percent_under_the_relative_chordal_bound() {
 
 /// Adapt `name` to `iso:H` (a third of its mesh size) under `bound`: the number of curved
 /// faces the bound measures, and the check held to it (at 1e-9 × diagonal). Asserts
-/// convergence, no snap failure and a mesh with no overlapping tets (`Mesh::check`).
+/// convergence, no snap failure, a mesh with no overlapping tets (`Mesh::check`) and every
+/// boundary vertex within 1e-9 × diagonal of its trimmed entity by BRepExtrema.
 fn adapt_under(
     name: &str,
     bound: cadapt::metric::ChordalBound,
@@ -342,7 +348,7 @@ fn adapt_under(
         Box::new(cadapt::metric::Isotropic::new(h).unwrap());
     let l_up = cadapt::adapt::Options::default().l_up;
     let (src, curved) = cadapt::metric::Chordal::wrap(src, &model, bound, l_up, &[]).unwrap();
-    let r = adapt_to(&mut m, &model, src.as_ref()).unwrap();
+    let r = adapt_to(&mut m, &model, src.as_ref(), bound).unwrap();
     assert!(r.converged, "{name}: L'max {}", r.l_max);
     assert_eq!(r.snap_failures, 0, "{name}");
     let cells = m.check();
@@ -352,6 +358,17 @@ fn adapt_under(
         &cells[..cells.len().min(3)]
     );
     let diag = diagonal(&model);
+    // Every boundary vertex inside its trimmed entity, measured by BRepExtrema, not by the
+    // projection snapping and `check` use.
+    let d = measure_distances(&model, &m, 1e-9 * diag);
+    assert!(
+        d.off == 0 && d.max <= 1e-9 * diag,
+        "{name}: {} of {} boundary vertices farther than 1e-9 × diagonal from their trimmed \
+         entity (BRepExtrema; max {:.1e} × diagonal)",
+        d.off,
+        d.vertices,
+        d.max / diag
+    );
     let mut c = cadapt::geometry_check::check_against_model(&mut m, &model, 1e-9 * diag).unwrap();
     c.hold_to_chordal_bound(bound);
     println!(
@@ -371,9 +388,9 @@ fn adapt_under(
 /// B-spline face it folded the surface until the loop ran for more than ten minutes with
 /// L'max near 40. A snap move that adds an overlap around its vertex is now refused. Every
 /// model (but as1, which its own test holds to the same) converges with no snap failure,
-/// keeps every region within 1 %, and passes `check --hausd auto` (wing_fuselage but for its
-/// chords, below), with no boundary triangle past the bound (Kurbelwelle's cone tip cut 1.16 × the bound while a
-/// point's curvature was capped at twice its face's sampled largest).
+/// keeps every region within 1 %, and passes `check --hausd auto`, with no boundary
+/// triangle past the bound (Kurbelwelle's cone tip cut 1.16 × the bound while a point's
+/// curvature was capped at twice its face's sampled largest).
 ///
 /// wrenchnut and Zylkopf pass since the bound is graded along each face
 /// (`metric/along_face.rs`): they cut 3.57 and 1.04 × the bound before (a vertex where
@@ -385,25 +402,16 @@ fn adapt_under(
 /// wing_fuselage converges with no snap failure and keeps its regions within 1 % since an
 /// edge whose mid-point snapping undid is split again a third of the way along (it stopped
 /// at L'max 2.06 on such a split of face 3, whose mid-point projected 0.04 × the edge from a
-/// vertex of model edge 15). Not yet (models/realcad/README.md): its chords, held here only
-/// to 1.25 × the bound, since its thin faces 13 and 14 curve at up to 3.4 per unit where
-/// their coarse sampling saw far less (a triangle of face 13 cuts 1.13 ×).
+/// vertex of model edge 15), and passes since the driver measures the boundary against the
+/// bound after the loop and asks finer sizes where a triangle is past it (the chord
+/// feedback): its thin faces 13 and 14 curve at up to 4.5 times what their coarse sampling
+/// saw, past the 4 times the size field may assume, and two triangles of face 13 cut up to
+/// 1.13 × the bound before it.
 #[test]
 fn under_the_relative_chordal_bound_snapping_folds_no_tet_over_another() {
-    const CHORDS_NOT_YET: [&str; 1] = ["wing_fuselage"];
     for name in MODELS.iter().filter(|n| **n != "as1") {
         let (_, c) = adapt_under(name, cadapt::metric::ChordalBound::DEFAULT);
         assert!(worst_volume_error(&c) <= 0.01, "{name}: {:?}", c.volumes);
-        if CHORDS_NOT_YET.contains(name) {
-            let other: Vec<&String> = c
-                .violations
-                .iter()
-                .filter(|v| !v.contains("times the chordal bound"))
-                .collect();
-            assert!(other.is_empty(), "{name}: {other:?}");
-            assert!(c.max_chord_over_hausd.unwrap() <= 1.25, "{name}");
-            continue;
-        }
         assert!(
             c.passes(),
             "{name}: {:?}",

@@ -1080,6 +1080,11 @@ fn adapt(
         None => Vec::new(),
     };
     // The chordal bound first, so that hmin and hmax bound it too.
+    // The driver holds the boundary to the same bound (a callable keeps none).
+    opts.chordal = match (&holder, hausd) {
+        (Source::Boxed(_), bound) => bound.unwrap_or(cadapt::metric::ChordalBound::DEFAULT),
+        _ => cadapt::metric::ChordalBound::Off,
+    };
     holder = match (holder, hausd) {
         (Source::Boxed(b), bound) => Source::Boxed(
             cadapt::metric::Chordal::wrap(

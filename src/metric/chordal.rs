@@ -39,7 +39,11 @@
 //! against the face. Along each face the sizes are graded too ([`AlongFace`]): at most a
 //! dense sample's own size plus [`GROWTH`] times the distance to it, so that a triangle
 //! whose vertices sit where a B-spline face is flat cannot span the peak between them.
-//! Model units throughout.
+//! Those dense samples count a face's curvature up to `DENSE_PEAK` times its coarse
+//! sampling's largest: a strip's true peak and a singular point's unbounded one look alike
+//! here. Where a face peaks past that, the driver's chord feedback ([`crate::adapt`],
+//! [`super::SizeSpots`]) measures the triangles of the adapted boundary and asks finer sizes
+//! around those still past the bound. Model units throughout.
 
 use super::along_face::AlongFace;
 use super::curved_edges::CurvedEdges;

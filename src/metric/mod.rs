@@ -10,6 +10,7 @@ mod length;
 mod load;
 mod memo;
 mod source;
+mod spots;
 mod state;
 mod tensor;
 mod wall;
@@ -25,6 +26,7 @@ pub use source::{
     check_vertex_metrics, parse_preset, AnalyticMetric, Isotropic, MetricSource, Planar, Shock,
     SourceError, VertexField, SIZE_RANGE,
 };
+pub use spots::{SizeSpot, SizeSpots};
 pub use state::{FieldJournal, MeshMetric};
 pub use tensor::{Metric, MetricEigen, MetricError};
-pub use wall::{parse_wall, CurvedFaces, FacePoint, WallFoot, WallMetric};
+pub use wall::{curved_face_tags, parse_wall, CurvedFaces, FacePoint, WallFoot, WallMetric};

@@ -1,4 +1,4 @@
-use super::{edge_length, Metric, MetricSource, SourceError};
+use super::{edge_length, Metric, MetricSource, SizeSpot, SizeSpots, SourceError};
 use crate::mesh::{Mesh, TetId, VertId};
 use crate::quality::eta;
 use glam::DVec3;
@@ -9,14 +9,18 @@ use glam::DVec3;
 /// [`MeshMetric::set`] whenever a vertex is added (the cavity does it at apply, the one
 /// place metrics are transferred). Aspect ratios are cached for Remark 3's choice, and each
 /// tet's η' under the tet's birth ([`MeshMetric::tet_quality`]): it holds while the tet's
-/// vertices keep their positions and metrics, which change only through a cavity, and a
-/// cavity rebuilds every tet around a vertex it moves.
+/// vertices keep their positions and metrics, which change only through a cavity, which
+/// rebuilds every tet around a vertex it moves, or [`MeshMetric::add_spots`], which renews
+/// every tet around a vertex it gives a finer metric.
 pub struct MeshMetric<'s> {
     source: &'s dyn MetricSource,
     metrics: Vec<Metric>,
     aspect: Vec<f64>,
     /// Per tet slot: (the tet's birth, its η'); birth 0 for none.
     tet_q: Vec<(u64, f64)>,
+    /// Sizes asked at places after the fact ([`MeshMetric::add_spots`]): every vertex's
+    /// metric, and every new one's, is intersected with them.
+    spots: SizeSpots,
     /// The open undo log, if any (see [`MeshMetric::open_journal`]): the changes of every
     /// open journal, outermost first.
     journal: crate::mesh::NestedLog<FieldChange>,
@@ -55,6 +59,7 @@ impl<'s> MeshMetric<'s> {
             metrics,
             aspect,
             tet_q: Vec::new(),
+            spots: SizeSpots::default(),
             journal: Default::default(),
         };
         field.tet_q = (0..mesh.tet_capacity())
@@ -91,13 +96,64 @@ impl<'s> MeshMetric<'s> {
     pub fn is_empty(&self) -> bool {
         self.metrics.is_empty()
     }
-    /// The metric a vertex at physical `x` created from `parents` (vertex, weight) would get.
+    /// The metric a vertex at physical `x` created from `parents` (vertex, weight) would get:
+    /// the source's, intersected with the spots' sizes ([`MeshMetric::add_spots`]).
     pub fn for_new_vertex(&self, x: DVec3, parents: &[(VertId, f64)]) -> Metric {
         let p: Vec<(Metric, f64)> = parents
             .iter()
             .map(|(v, w)| (self.metrics[v.idx()], *w))
             .collect();
-        self.source.new_vertex(x, &p)
+        let m = self.source.new_vertex(x, &p);
+        if self.spots.is_empty() {
+            m
+        } else {
+            self.spots.bound(x, m)
+        }
+    }
+
+    /// The spots given so far ([`MeshMetric::add_spots`]).
+    pub fn spots(&self) -> &SizeSpots {
+        &self.spots
+    }
+
+    /// Ask the sizes of `spots` from now on: every live vertex of `mesh` whose metric they
+    /// make finer gets the intersection ([`SizeSpots::bound`]), and every tet around such a
+    /// vertex is renewed ([`Mesh::renew_tet`]: what was refused around it may be tried
+    /// again) with its η' measured anew. New vertices take the spots' sizes too
+    /// ([`MeshMetric::for_new_vertex`]). Returns how many vertices changed. Outside any
+    /// journal (the cavity's trials are over).
+    pub fn add_spots(&mut self, mesh: &mut Mesh, spots: &[SizeSpot]) -> usize {
+        use rayon::prelude::*;
+        let mut added = SizeSpots::default();
+        for s in spots {
+            added.push(*s);
+            self.spots.push(*s);
+        }
+        if added.is_empty() {
+            return 0;
+        }
+        let changed: Vec<(VertId, Metric)> = mesh
+            .verts()
+            .collect::<Vec<_>>()
+            .par_iter()
+            .filter_map(|&v| {
+                let m = self.metrics[v.idx()];
+                let b = added.bound(mesh.coord(v), m);
+                (b != m).then_some((v, b))
+            })
+            .collect();
+        let mut tets = Vec::new();
+        for (v, m) in &changed {
+            self.set(*v, *m);
+            tets.extend_from_slice(mesh.vert_tets(*v));
+        }
+        tets.sort_unstable();
+        tets.dedup();
+        for t in tets {
+            mesh.renew_tet(t);
+            self.remember_tet(mesh, t);
+        }
+        changed.len()
     }
     /// Store the metric of vertex `v` (growing the arrays as needed).
     pub fn set(&mut self, v: VertId, m: Metric) {

@@ -485,6 +485,22 @@ pub(super) fn grid_points(
         .collect()
 }
 
+/// The tags of `model`'s curved faces, as [`CurvedFaces::of`] tells them from planes (a
+/// sampled largest |principal curvature| above 1e-9 over the model's size), in the model's
+/// order; degenerate faces left out.
+pub fn curved_face_tags(
+    model: &dyn GeometricModel,
+) -> Result<Vec<i32>, cadapt_geometry::GeomError> {
+    let size = crate::model::model_size(model)?;
+    let mut tags = Vec::new();
+    for f in model.entities(2) {
+        if !model.is_degenerate(f) && max_curvature(model, f)? * size > 1e-9 {
+            tags.push(f.tag);
+        }
+    }
+    Ok(tags)
+}
+
 /// The largest |principal curvature| of face `f` over a grid of its parameter range.
 fn max_curvature(
     model: &dyn GeometricModel,
