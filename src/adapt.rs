@@ -440,6 +440,8 @@ pub struct Report {
     pub output_violations: Vec<String>,
     /// How many violations [`Mesh::check`] finds in the output.
     pub output_violation_count: usize,
+    /// Times the loop renumbered the mesh for locality ([`REORDER_GROWTH`]).
+    pub reorders: usize,
 }
 
 impl Report {
@@ -664,6 +666,26 @@ impl LeftAlone {
     fn holds(&self, mesh: &Mesh, a: VertId, b: VertId) -> bool {
         self.why(mesh, a, b).is_some()
     }
+
+    /// Follow the mesh's renumbering `ids` (births and stamps move with their vertices):
+    /// edges whose ends are gone are dropped.
+    fn remap(&mut self, ids: &crate::mesh::Compaction) {
+        let map = |v: VertId| ids.verts.get(v.idx()).copied().flatten();
+        self.edges = std::mem::take(&mut self.edges)
+            .into_iter()
+            .filter_map(|([a, b], e)| Some((Self::key(map(a)?, map(b)?), e)))
+            .collect();
+        for marked in &mut self.recent {
+            *marked = std::mem::take(marked)
+                .into_iter()
+                .filter_map(|[a, b]| {
+                    let h = |x: VertHandle| map(x.id).map(|id| VertHandle { id, birth: x.birth });
+                    let (a, b) = (h(a)?, h(b)?);
+                    Some(if a.id < b.id { [a, b] } else { [b, a] })
+                })
+                .collect();
+        }
+    }
 }
 
 /// What one measurement of every edge gives the loop: the edges with their metric lengths,
@@ -675,6 +697,10 @@ struct Measured {
     /// Edges longer than `L_up` not left alone.
     long_free: usize,
 }
+
+/// The driver renumbers the mesh for locality ([`Driver::reorder`]) after a refinement
+/// iteration that leaves it with this many times the tets it had when last renumbered.
+pub const REORDER_GROWTH: usize = 2;
 
 /// Levels of [`Driver::chord_stage`]: 120° chords become 15° ones in three.
 const CHORD_LEVELS: usize = 4;
@@ -692,6 +718,9 @@ struct Driver<'a, 'm, 's> {
     /// may remove such a vertex and its slot be reused).
     unsnapped: Vec<VertHandle>,
     left_alone: LeftAlone,
+    /// Tets when the mesh was last renumbered ([`Driver::reorder`]; the input's count
+    /// before).
+    reordered_at: usize,
     /// Where a watcher reads the run's progress ([`crate::progress`]).
     status: Option<&'a Status>,
 }
@@ -728,6 +757,35 @@ impl<'s> Driver<'_, '_, 's> {
             st.set_phase(phase);
             st.set_tets(self.mesh.n_tets());
         }
+    }
+
+    /// Renumber the mesh for locality ([`Mesh::reorder_for_locality`]: vertices along a
+    /// Hilbert curve, tets by lowest vertex), the field and every id the driver holds
+    /// following. Refinement appends new vertices and tets and coarsening frees slots all
+    /// over, so a mesh that has grown several times over is scattered in memory; renumbered,
+    /// its stars are near one another again.
+    fn reorder(&mut self) {
+        let ids = self.timed(Stage::Mark, |d| {
+            let ids = d.mesh.reorder_for_locality();
+            d.field.remap(&ids);
+            ids
+        });
+        self.left_alone.remap(&ids);
+        // A handle of a removed vertex maps to whatever now holds its slot's old id, under
+        // the removed one's birth: it still resolves to nothing.
+        self.unsnapped = self
+            .unsnapped
+            .iter()
+            .filter_map(|h| {
+                ids.verts
+                    .get(h.id.idx())
+                    .copied()
+                    .flatten()
+                    .map(|id| VertHandle { id, birth: h.birth })
+            })
+            .collect();
+        self.report.reorders += 1;
+        self.reordered_at = self.mesh.n_tets();
     }
 
     /// Every edge measured in metric space (Fig. 6 lines 7 and 15), but those touching a
@@ -1065,6 +1123,9 @@ impl<'s> Driver<'_, '_, 's> {
                 self.report.stop = Stop::Stalled;
                 break;
             }
+            if self.mesh.n_tets() >= REORDER_GROWTH * self.reordered_at.max(1) {
+                self.reorder();
+            }
             measured = self.measure();
             let it = Iteration {
                 l_max: measured.l_max,
@@ -1345,6 +1406,7 @@ pub fn adapt_watched<R: ProgressReply>(
             .stages_run
             .push("optimization (edge swaps and vertex smoothing)".into());
     }
+    let mesh_tets_in = mesh.n_tets();
     let mut d = Driver {
         mesh,
         model,
@@ -1353,6 +1415,7 @@ pub fn adapt_watched<R: ProgressReply>(
         report,
         unsnapped: Vec::new(),
         left_alone: LeftAlone::default(),
+        reordered_at: mesh_tets_in,
         status,
     };
     let measured = if opts.optimize_only {
