@@ -101,7 +101,7 @@ pub struct Options {
     /// The chordal bound the boundary is held to after the loop (`--hausd`; off by
     /// default): the source carries its size field ([`crate::metric::Chordal`]), and the
     /// driver measures the boundary triangles against it, asking finer sizes where one is
-    /// still past it ([`Driver::chord_feedback`]). A relative bound gets its floor from the
+    /// still past it (the chord feedback, [`ChordFeedback`]). A relative bound gets its floor from the
     /// model ([`ChordalBound::for_model`]).
     #[serde(skip)]
     pub chordal: ChordalBound,
@@ -698,7 +698,7 @@ struct Measured {
     long_free: usize,
 }
 
-/// The driver renumbers the mesh for locality ([`Driver::reorder`]) after a refinement
+/// The driver renumbers the mesh for locality ([`Mesh::reorder_for_locality`]) after a refinement
 /// iteration that leaves it with this many times the tets it had when last renumbered.
 pub const REORDER_GROWTH: usize = 2;
 
