@@ -1250,13 +1250,12 @@ impl<'s> Driver<'_, '_, 's> {
             return Ok(self.measure());
         }
         let t = Instant::now();
-        let bound = self
-            .opts
-            .chordal
-            .for_model(crate::model::model_size(self.model)?);
-        let mut curved = curved_face_tags(self.model)?;
-        curved.sort_unstable();
-        self.report.times.mark += t.elapsed().as_secs_f64();
+        let (bound, curved) = self.timed(Stage::Mark, |d| {
+            let bound = d.opts.chordal.for_model(crate::model::model_size(d.model)?);
+            let mut curved = curved_face_tags(d.model)?;
+            curved.sort_unstable();
+            Ok::<_, GeomError>((bound, curved))
+        })?;
         self.report.chord_feedback.seconds += t.elapsed().as_secs_f64();
         for round in 0..=CHORD_FEEDBACK_ROUNDS {
             let t = Instant::now();

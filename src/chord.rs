@@ -30,8 +30,6 @@ pub enum Sample {
 pub struct TriangleSag {
     /// The largest sampled distance from the face, model units.
     pub worst: f64,
-    /// Where it was sampled.
-    pub worst_at: Sample,
     /// The largest |principal curvature| of the face at the foot of that sample, 1 / model
     /// units (0 where undefined).
     pub curvature: f64,
@@ -84,7 +82,6 @@ pub fn triangle_sag(
     });
     let mut out = TriangleSag {
         worst: 0.0,
-        worst_at: Sample::Centroid,
         curvature: 0.0,
         longest,
         over_nearest: 0.0,
@@ -100,7 +97,6 @@ pub fn triangle_sag(
             .fold(f64::INFINITY, f64::min);
         if d >= out.worst {
             out.worst = d;
-            out.worst_at = s;
             worst_uv = Some(uv);
         }
         out.over_nearest = out.over_nearest.max(d / (nearest + tol));
@@ -162,7 +158,7 @@ pub fn spots_over_bound(
                 return Ok((over, None));
             }
             let p = mesh.tri(*f).map(|v| mesh.coord(v));
-            let centre = (p[0] + p[1] + p[2]) / 3.0;
+            let centre = sample_point(&p, Sample::Centroid);
             let radius = p.iter().map(|q| q.distance(centre)).fold(0.0, f64::max);
             let a = s.longest * (CHORD_TARGET / over).sqrt();
             Ok((

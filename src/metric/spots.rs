@@ -73,12 +73,8 @@ impl SizeSpots {
         if !h.is_finite() {
             return m;
         }
-        let smallest_eigen = m
-            .eigen()
-            .values
-            .iter()
-            .fold(f64::INFINITY, |a, v| a.min(*v));
-        if smallest_eigen * h * h >= 1.0 {
+        let largest = m.eigen().sizes().into_iter().fold(0.0, f64::max);
+        if largest <= h {
             return m;
         }
         match Metric::isotropic(h) {

@@ -177,11 +177,7 @@ impl<'m> CurvedFaces<'m> {
         let mut wall_samples = Vec::new();
         let mut k_max = 0.0f64;
         for (f, b) in faces {
-            if model.is_degenerate(f) {
-                continue;
-            }
-            let k = max_curvature(model, f).map_err(geom)?;
-            if k * size > 1e-9 {
+            if let Some(k) = curved_face_curvature(model, f, size).map_err(geom)? {
                 walls.push((f, b));
                 wall_curvature.push(k);
                 wall_samples.push(grid_points(model, f, HINT_SAMPLES));
@@ -485,16 +481,32 @@ pub(super) fn grid_points(
         .collect()
 }
 
-/// The tags of `model`'s curved faces, as [`CurvedFaces::of`] tells them from planes (a
-/// sampled largest |principal curvature| above 1e-9 over the model's size), in the model's
-/// order; degenerate faces left out.
+/// Face `f`'s sampled largest |principal curvature| ([`max_curvature`]) if it is curved: not
+/// degenerate, and that curvature above `1e-9 / size` (`size`: the model's diagonal, model
+/// units); None for a plane. What [`CurvedFaces::of`] and [`curved_face_tags`] tell curved
+/// faces from planes by.
+fn curved_face_curvature(
+    model: &dyn GeometricModel,
+    f: GeomEntity,
+    size: f64,
+) -> Result<Option<f64>, cadapt_geometry::GeomError> {
+    if model.is_degenerate(f) {
+        return Ok(None);
+    }
+    let k = max_curvature(model, f)?;
+    Ok((k * size > 1e-9).then_some(k))
+}
+
+/// The tags of `model`'s curved faces, as [`CurvedFaces::of`] tells them from planes (not
+/// degenerate, a sampled largest |principal curvature| above 1e-9 over the model's size), in
+/// the model's order.
 pub fn curved_face_tags(
     model: &dyn GeometricModel,
 ) -> Result<Vec<i32>, cadapt_geometry::GeomError> {
     let size = crate::model::model_size(model)?;
     let mut tags = Vec::new();
     for f in model.entities(2) {
-        if !model.is_degenerate(f) && max_curvature(model, f)? * size > 1e-9 {
+        if curved_face_curvature(model, f, size)?.is_some() {
             tags.push(f.tag);
         }
     }
