@@ -39,7 +39,7 @@ use crate::cavity::{Cavity, MovedVertex, QualityRule, Rules, Undo, Veto, VetoCou
 use crate::mesh::{Mesh, TetHandle, TetId, VertId, TET_EDGES};
 use crate::metric::{MeshMetric, Metric};
 use crate::ops::{
-    best_swap, collapse_edge_within, face_swap_2_3, planar_face, relocate_vertex, split_edge,
+    collapse_edge_within, face_swap_2_3, planar_face, raising_swap, relocate_vertex, split_edge,
     split_face, RelocateGoal,
 };
 use crate::rounds::{mark_closed_neighbourhood, push_front};
@@ -357,10 +357,18 @@ impl Judge<'_, '_> {
         } else {
             Kind::EdgeSwap
         };
-        let r = best_swap(self.mesh, self.field, self.model, a, b);
-        let no_better = matches!(&r, Ok(s) if !s.raises());
+        // Only a configuration that raises the ring's worst η' can pass the rules (strict
+        // improvement); one that does not is QualityDrop, found after fewer measurements.
+        let r = raising_swap(self.mesh, self.field, self.model, a, b);
+        let no_better =
+            matches!(&r, Ok(s) if !s.raises()) || r.as_ref().err() == Some(&Veto::QualityDrop);
         let fans_hopeless = !on_face && (no_better || r.as_ref().err() == Some(&Veto::Inverted));
         match r {
+            Err(Veto::QualityDrop) => {
+                self.stats.candidates += 1;
+                self.stats.vetoes.add(Veto::QualityDrop);
+                (None, fans_hopeless)
+            }
             Err(v) => {
                 self.stats.vetoes.add(v);
                 (None, fans_hopeless)

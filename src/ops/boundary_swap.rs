@@ -63,6 +63,20 @@ pub fn best_boundary_swap(
     a: VertId,
     b: VertId,
 ) -> Result<EdgeSwap, Veto> {
+    boundary_swap_above(mesh, field, model, a, b, false)
+}
+
+/// [`best_boundary_swap`], or with `raise` only a swap whose every half-ring's best
+/// configuration is above the worst η' of the ring's tets ([`super::raising_swap`]): else
+/// [`Veto::QualityDrop`].
+pub(super) fn boundary_swap_above(
+    mesh: &Mesh,
+    field: &MeshMetric,
+    model: &dyn GeometricModel,
+    a: VertId,
+    b: VertId,
+    raise: bool,
+) -> Result<EdgeSwap, Veto> {
     let FaceEdge { tris, p, q, tag } = face_edge(mesh, a, b)?;
     if mesh.has_edge(p, q) {
         return Err(Veto::Topology("the new edge already exists"));
@@ -103,6 +117,12 @@ pub fn best_boundary_swap(
         .iter()
         .map(|t| field.tet_quality(mesh, *t))
         .fold(f64::INFINITY, f64::min);
+    // What each half's configuration must beat, besides the best so far.
+    let floor = if raise {
+        worst_before
+    } else {
+        f64::NEG_INFINITY
+    };
     let mut cavity = Cavity {
         remove_tets: ring.tets.clone(),
         remove_tris: tris.to_vec(),
@@ -131,6 +151,7 @@ pub fn best_boundary_swap(
         let tets_of = |[i, j, k]: [usize; 3]| [[v(i), v(k), v(j), a], [v(i), v(j), v(k), b]];
         let mut best: Option<(f64, &Vec<[usize; 3]>)> = None;
         for tri in &ring_triangulations()[m] {
+            let bar = best.map_or(floor, |(bw, _)| bw);
             let mut w = f64::INFINITY;
             for t in tri {
                 let interior = [(t[0], t[1]), (t[1], t[2]), (t[0], t[2])]
@@ -144,16 +165,20 @@ pub fn best_boundary_swap(
                     w = w.min(field.quality(mesh, tv));
                 }
                 // This triangulation cannot win any more.
-                if w <= 0.0 || best.is_some_and(|(bw, _)| w <= bw) {
+                if w <= 0.0 || w <= bar {
                     break;
                 }
             }
-            if w > 0.0 && best.is_none_or(|(bw, _)| w > bw) {
+            if w > 0.0 && w > bar {
                 best = Some((w, tri));
             }
         }
         let Some((w, tri)) = best else {
-            return Err(Veto::Inverted);
+            return Err(if raise {
+                Veto::QualityDrop
+            } else {
+                Veto::Inverted
+            });
         };
         worst_after = worst_after.min(w);
         for t in tri {

@@ -78,9 +78,30 @@ pub fn best_swap(
     b: VertId,
 ) -> Result<EdgeSwap, Veto> {
     if mesh.has_edge_tri(a, b) {
-        super::best_boundary_swap(mesh, field, model, a, b)
+        super::boundary_swap::boundary_swap_above(mesh, field, model, a, b, false)
     } else {
-        best_edge_swap(mesh, field, a, b)
+        edge_swap_above(mesh, field, a, b, false)
+    }
+}
+
+/// [`best_swap`] for a rule of strict improvement: the best swap of edge `ab` when it
+/// raises the worst η' of the tets it replaces ([`EdgeSwap::raises`]), else
+/// [`Veto::QualityDrop`] (also when no configuration is positive at all). The same swap as
+/// [`best_swap`] where that one raises, found with fewer tets measured: a triangulation is
+/// given up at its first triangle no better than the ring, so on a ring that no swap can
+/// improve (most of them, in shape correction and optimization) a few triangles are
+/// measured instead of all.
+pub fn raising_swap(
+    mesh: &Mesh,
+    field: &MeshMetric,
+    model: &dyn cadapt_geometry::GeometricModel,
+    a: VertId,
+    b: VertId,
+) -> Result<EdgeSwap, Veto> {
+    if mesh.has_edge_tri(a, b) {
+        super::boundary_swap::boundary_swap_above(mesh, field, model, a, b, true)
+    } else {
+        edge_swap_above(mesh, field, a, b, true)
     }
 }
 
@@ -94,6 +115,18 @@ pub fn best_edge_swap(
     field: &MeshMetric,
     a: VertId,
     b: VertId,
+) -> Result<EdgeSwap, Veto> {
+    edge_swap_above(mesh, field, a, b, false)
+}
+
+/// [`best_edge_swap`], or with `raise` only a configuration whose worst η' is above the
+/// ring's ([`raising_swap`]).
+fn edge_swap_above(
+    mesh: &Mesh,
+    field: &MeshMetric,
+    a: VertId,
+    b: VertId,
+    raise: bool,
 ) -> Result<EdgeSwap, Veto> {
     if mesh.has_edge_tri(a, b) || mesh.has_edge_seg(a, b) {
         return Err(Veto::Classification("a boundary edge is not swapped here"));
@@ -151,24 +184,35 @@ pub fn best_edge_swap(
         }
         *slot
     };
+    // What a configuration must beat: the best so far, and with `raise` the ring itself.
+    let floor = if raise {
+        worst_before
+    } else {
+        f64::NEG_INFINITY
+    };
     let mut best: Option<(f64, &[[usize; 3]])> = None;
     for tri in &ring_triangulations()[n] {
         // A triangulation is done with as soon as it cannot win: a triangle no better than
-        // the best so far, or not positive (the triangles it leaves unmeasured may never be
-        // asked for).
+        // what it must beat, or not positive (the triangles it leaves unmeasured may never
+        // be asked for).
+        let bar = best.map_or(floor, |(bw, _)| bw);
         let mut w = f64::INFINITY;
         for t in tri {
             w = w.min(tri_quality(*t));
-            if w <= 0.0 || best.is_some_and(|(bw, _)| w <= bw) {
+            if w <= 0.0 || w <= bar {
                 break;
             }
         }
-        if w > 0.0 && best.is_none_or(|(bw, _)| w > bw) {
+        if w > 0.0 && w > bar {
             best = Some((w, tri));
         }
     }
     let Some((worst_after, tri)) = best else {
-        return Err(Veto::Inverted);
+        return Err(if raise {
+            Veto::QualityDrop
+        } else {
+            Veto::Inverted
+        });
     };
     let mut cavity = Cavity {
         remove_tets: ring.tets.clone(),
@@ -209,6 +253,50 @@ mod tests {
                 assert_eq!(sides, n);
             }
         }
+    }
+
+    #[test]
+    fn a_raising_swap_is_the_best_swap_where_that_one_raises_and_refused_elsewhere() {
+        use crate::mesh::fixtures;
+        use crate::metric::{Isotropic, MeshMetric};
+        use cadapt_geometry::analytic::AxisBox;
+        use glam::DVec3;
+        let model = AxisBox::unit();
+        let src = Isotropic::new(0.4).unwrap();
+        let mut m = fixtures::kuhn_grid(3);
+        // Displaced interior vertices make some rings worth swapping.
+        for (i, v) in m.verts().collect::<Vec<_>>().into_iter().enumerate() {
+            if m.vert_class(v).is_some_and(|c| c.dim == 3) {
+                let d = [0.07, -0.05, 0.06, -0.08][i % 4];
+                m.set_coord(v, m.coord(v) + DVec3::new(d, -0.6 * d, 0.4 * d));
+            }
+        }
+        assert!(m.check().is_empty());
+        let field = MeshMetric::new(&src, &m).unwrap();
+        let (mut raised, mut refused) = (0, 0);
+        for [a, b] in m.edges() {
+            let best = best_swap(&m, &field, &model, a, b);
+            let raising = raising_swap(&m, &field, &model, a, b);
+            match (&best, &raising) {
+                (Ok(s), Ok(r)) => {
+                    assert!(s.raises() && r.raises());
+                    assert_eq!(s.cavity.add_tets, r.cavity.add_tets);
+                    assert_eq!(s.worst_after, r.worst_after);
+                    raised += 1;
+                }
+                (Ok(s), Err(Veto::QualityDrop)) => {
+                    assert!(!s.raises(), "{a}-{b}: a raising swap was missed");
+                    refused += 1;
+                }
+                (Err(Veto::Inverted), Err(Veto::QualityDrop)) => refused += 1,
+                (Err(x), Err(y)) => assert_eq!(x, y),
+                _ => panic!("{a}-{b}: {best:?} against {raising:?}"),
+            }
+        }
+        assert!(
+            raised > 0 && refused > 0,
+            "{raised} raised, {refused} refused"
+        );
     }
 
     #[test]
