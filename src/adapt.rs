@@ -1294,7 +1294,7 @@ impl<'s> Driver<'_, '_, 's> {
         };
         let rules = OptimizeRules {
             target: o.optimize_target,
-            swap_below: o.sliver_threshold.max(0.5 * o.optimize_target),
+            swap_below: o.optimize_target,
             passes: o.optimize_passes,
             min_gain: 0.005,
             l_cap,

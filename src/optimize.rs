@@ -2,14 +2,16 @@
 //! tets below a target η' (metric space) and the vertices around them are improved by edge
 //! swaps and vertex smoothing, in passes, until a pass gains less than a stated amount.
 //!
-//! - **Swaps.** Each edge of a listed tet below [`OptimizeRules::swap_below`] offers its best
-//!   swap (interior edges: every triangulation of the ring; edges on a model face: the two
-//!   half-rings within it; model edges are never swapped), applied if it raises the worst η'
-//!   of the tets it replaces.
+//! - **Swaps.** Each edge of a listed tet below [`OptimizeRules::swap_below`] (its three
+//!   longest in metric space, of small enough rings: [`MAX_SWAP_RING`],
+//!   [`MAX_FACE_SWAP_RING`]) offers its best swap (interior edges: every triangulation of the
+//!   ring; edges on a model face: the two half-rings within it; model edges are never
+//!   swapped), applied if it raises the worst η' of the tets it replaces
+//!   ([`crate::ops::raising_swap`]).
 //! - **Smoothing.** Each vertex of a listed tet is moved towards the length-weighted mean of
-//!   its edges' mid-points ([`crate::ops::smooth_vertex`]) where that raises its star's worst
-//!   η', or keeps it and raises the star's sum; boundary vertices move on their model
-//!   entity, model vertices stay.
+//!   its edges' mid-points, then up its star's Σ log η' ([`crate::ops::smooth_vertex`]),
+//!   where that raises its star's worst η', or keeps it and raises the star's sum;
+//!   boundary vertices move on their model entity, model vertices stay.
 //!
 //! Every change is a cavity judged under the loop's rules: no inverted or flat tet, no new
 //! edge longer than `L_up`, no worst η' lower than before, no cell off its model entity.
@@ -27,7 +29,7 @@
 use crate::cavity::{Cavity, QualityRule, Rules, VetoCounts, V};
 use crate::mesh::{Mesh, TetId, VertId, TET_EDGES};
 use crate::metric::MeshMetric;
-use crate::ops::{best_swap, smooth_vertex};
+use crate::ops::{best_swap, raising_swap, smooth_vertex};
 use crate::rounds::{mark_closed_neighbourhood, push_front};
 use crate::stats::{quality_histogram, Histogram};
 use cadapt_geometry::GeometricModel;
@@ -41,7 +43,9 @@ pub struct OptimizeRules {
     /// Tets below this η' are listed, with the vertices around them.
     pub target: f64,
     /// Listed tets below this η' also offer their edges' swaps (swaps cost tens of
-    /// evaluations each; smoothing, a few).
+    /// evaluations each; smoothing, a few). The driver sets it to `target`: on `iso:0.025`
+    /// (one pass) 0.35 gave 32.4 % of tets at η' ≥ 0.7, 0.5 gave 35.0 % and 0.7 35.4 %, for
+    /// a stage time within the host's noise (4.1-4.6 s).
     pub swap_below: f64,
     /// Passes at most.
     pub passes: usize,
@@ -143,6 +147,38 @@ fn below(mesh: &Mesh, field: &MeshMetric, target: f64) -> Vec<TetId> {
 /// Edges of tet `t` a swap is tried on: its [`SWAP_EDGES_PER_TET`] longest in metric space
 /// (ends in id order). A sliver's two nearly crossing edges and a cap's base are its longest;
 /// swapping the short edges of a bad tet rarely raises it.
+/// The number of tets around edge `ab`, without collecting them.
+fn ring_size(mesh: &Mesh, a: VertId, b: VertId) -> usize {
+    mesh.vert_tets(a)
+        .iter()
+        .filter(|t| mesh.tet(**t).contains(&b))
+        .count()
+}
+
+/// Whether optimization judges the swap of edge `ab`: an interior edge of at most
+/// [`MAX_SWAP_RING`] tets, or one on a model face of at most [`MAX_FACE_SWAP_RING`]. The
+/// larger rings cost the most triangulations (14 and 42 for 6 and 7 tets) and almost never
+/// have one that raises their worst η' once the loop has corrected the slivers: judged on
+/// the seed's 4.1, the planar 4.1, the curved wall and `iso:0.025` (one pass after b179f01,
+/// every listed edge), swaps raised 0.1-0.4 % of the interior rings of 6 tets,
+/// none of 7 or 8, and 0.1-0.4 % of the face edges with 3 tets, against 16-17 % of the
+/// interior rings of 4 and of the face edges with 2. On `iso:0.025` the larger rings were
+/// 235K of the 580K judged edges and gave 734 of the 45.6K swaps.
+fn swap_judged(mesh: &Mesh, a: VertId, b: VertId) -> bool {
+    let n = ring_size(mesh, a, b);
+    if mesh.has_edge_tri(a, b) {
+        n <= MAX_FACE_SWAP_RING
+    } else {
+        n <= MAX_SWAP_RING
+    }
+}
+
+/// The largest ring of an interior edge whose swap optimization judges.
+pub const MAX_SWAP_RING: usize = 5;
+/// The largest ring (tets around it) of an edge on a model face whose swap optimization
+/// judges.
+pub const MAX_FACE_SWAP_RING: usize = 2;
+
 fn longest_edges(mesh: &Mesh, field: &MeshMetric, t: TetId) -> Vec<[VertId; 2]> {
     let tv = mesh.tet(t);
     let mut e: Vec<(f64, [VertId; 2])> = TET_EDGES
@@ -207,6 +243,7 @@ pub fn optimize(
             .collect();
         edges.par_sort_unstable();
         edges.dedup();
+        edges.retain(|[a, b]| swap_judged(mesh, *a, *b));
         let handles = edges
             .par_iter()
             .map(|e| e.map(|v| mesh.vert_handle(v)))
@@ -491,7 +528,11 @@ fn swap_of(
             "an edge on a model edge is never swapped",
         ));
     }
-    let s = best_swap(mesh, field, model, a, b)?;
+    let s = if rules.quality == QualityRule::Improve {
+        raising_swap(mesh, field, model, a, b)?
+    } else {
+        best_swap(mesh, field, model, a, b)?
+    };
     // The best configuration no better than the ring: the rule (strict improvement) would
     // refuse it after measuring it again, as shape correction's level 1 knows too.
     if !s.raises() && rules.quality == QualityRule::Improve {

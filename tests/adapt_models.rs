@@ -194,3 +194,36 @@ fn non_manifold_models_refine_on_both_sides_of_shared_and_embedded_faces() {
         assert!(per_face.values().all(|n| *n > 20), "{name}: {per_face:?}");
     }
 }
+
+/// The seed's 4.1 made planar (footnote 3: eq. 18 with r → z), one adapt with the default
+/// options. The optimization stage must raise the share of tets at η' ≥ 0.7 by 8 points or
+/// more (measured: 15.6 % → 25.3 %, with 22.6 % before its smoothing climbed the star's
+/// Σ log η'), keep the worst η' at 0.1 or more and 90 % of the edges in the band. The seed's
+/// own figures for planar anisotropy (60 % of tets above 0.7, the peak in [0.8, 0.9]) are not
+/// met yet: the peak is in [0.5, 0.6].
+#[test]
+fn the_planar_shock_is_optimized_towards_the_seeds_planar_quality() {
+    let (m, r, _) = run("cube", "cube", "plane:0.6", 2);
+    assert!(r.converged, "L'max {}", r.l_max);
+    let out = r.output.as_ref().unwrap();
+    assert_eq!(out.inverted_tets, 0);
+    let o = &r.optimization;
+    println!(
+        "plane:0.6: {} tets, {:.1} % of edges in the band, worst eta' {:.3}, eta' >= 0.7: {:.1} % -> {:.1} %",
+        out.tets,
+        100.0 * out.length.in_band,
+        out.quality.min,
+        100.0 * o.above_target_before,
+        100.0 * o.above_target_after
+    );
+    assert!(o.passes >= 1 && o.smoothed > 0 && o.swaps > 0, "{o:?}");
+    assert!(
+        o.above_target_after >= 0.24 && o.above_target_after - o.above_target_before >= 0.08,
+        "{o:?}"
+    );
+    assert!(out.quality.min >= 0.1, "worst eta' {}", out.quality.min);
+    assert!(out.length.in_band >= 0.9, "{}", out.length.in_band);
+    // The report's histogram after optimization is the output's.
+    let after = o.quality_after.as_ref().unwrap();
+    assert_eq!(after.counts.iter().sum::<usize>(), m.n_tets());
+}

@@ -156,7 +156,7 @@ impl StarTet {
     /// metric giving the lowest η'. From eq. 10, `η' = c V² / S³` with `V` the volume
     /// (linear in `x`) and `S` the sum of squared metric edge lengths (quadratic in `x`):
     /// `∇η' = η' (2 ∇V / V − 3 ∇S / S)`.
-    fn quality_and_gradient(&self, x: DVec3) -> (f64, DVec3) {
+    pub(super) fn quality_and_gradient(&self, x: DVec3) -> (f64, DVec3) {
         let v = self.normal.dot(x - self.others[0]) / 6.0;
         let mut best = (f64::INFINITY, DVec3::ZERO);
         for (m, scale, fixed) in &self.metrics[..self.n] {

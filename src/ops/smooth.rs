@@ -1,19 +1,27 @@
-//! Vertex smoothing for mesh optimization (issue 21): a vertex is moved towards the mean of
-//! its edges' mid-points weighted by their metric lengths (a length-weighted Laplacian: long
-//! edges pull, short ones push, so the star's edges even out in metric space; for a vertex
-//! between two neighbours on a line it is the point that makes both edges equally long), by
-//! the first of a few relaxation factors whose position raises the star's worst η', or keeps
-//! it and raises the star's sum of η'. A boundary vertex moves within its model entity (towards its
-//! neighbours on that entity, every trial point put back on the CAD: inside a plane by
-//! projecting onto it, else by the model's closest point seeded by the vertex's parameters),
-//! and its boundary triangles may not turn by more than [`MAX_NORMAL_TURN_DEG`]. A model
-//! vertex never moves.
+//! Vertex smoothing for mesh optimization (issue 21), in two steps:
+//! 1. **Laplacian.** The vertex moves towards the mean of its edges' mid-points weighted by
+//!    their metric lengths (long edges pull, short ones push, so the star's edges even out in
+//!    metric space; for a vertex between two neighbours on a line it is the point that makes
+//!    both edges equally long), by the first of a few relaxation factors whose position
+//!    raises the star's worst η', or keeps it and raises the star's sum of η'.
+//! 2. **Ascent.** From there (or from where it is when no factor passed), an interior vertex
+//!    or one inside a planar face climbs the star's Σ log η' by a few gradient steps in
+//!    metric space ([`ASCENT_STEPS`]), never lowering the star's worst η'; the point reached
+//!    replaces the Laplacian one where it passes the same rules. The Laplacian start matters:
+//!    ascending from the vertex's own position gave 31.1 % of η' ≥ 0.7 on `iso:0.025` against
+//!    32.4 %, and a worst η' on the curved wall of 5.0e-5 against 1.2e-4.
+//!
+//! A boundary vertex moves within its model entity (towards its neighbours on that entity,
+//! every trial point put back on the CAD: inside a plane by projecting onto it, else by the
+//! model's closest point seeded by the vertex's parameters; only a plane's vertices climb,
+//! a curved face's would cost a projection per trial), and its boundary triangles may not
+//! turn by more than [`MAX_NORMAL_TURN_DEG`]. A model vertex never moves.
 //!
 //! The search measures the star with the vertex's metric fixed where it is (as relocation
 //! does, [`super::relocate_vertex`]); the caller assesses the cavity, which evaluates the
 //! metric at the chosen point.
 
-use super::relocate::star;
+use super::relocate::{star, StarTet};
 use super::{planar_face, MAX_NORMAL_TURN_DEG};
 use crate::cavity::{Cavity, Veto};
 use crate::mesh::{GeomEntity, Mesh, Params, VertId};
@@ -28,6 +36,78 @@ pub const RELAXATION: [f64; 3] = [1.0, 0.5, 0.25];
 /// A move must raise the star's worst η', or its sum, by at least this fraction, so that
 /// moves of round-off size do not follow one another.
 pub const MIN_SUM_GAIN: f64 = 1e-3;
+
+/// Steps of the ascent on the star's Σ log η' that follows the Laplacian trial.
+pub const ASCENT_STEPS: usize = 4;
+
+/// The first step of the ascent, and the longest, in the moved vertex's metric (metric
+/// units: an edge in the band is about 1 long).
+const ASCENT_STEP: [f64; 2] = [0.1, 0.3];
+
+/// The star's Σ log η' and worst η' with its vertex at `x` (None when a tet inverts).
+fn log_sum(tets: &[StarTet], x: DVec3) -> Option<(f64, f64)> {
+    let (mut sum, mut min) = (0.0, f64::INFINITY);
+    for t in tets {
+        let q = t.quality(x);
+        if q <= 0.0 {
+            return None;
+        }
+        sum += q.ln();
+        min = min.min(q);
+    }
+    Some((sum, min))
+}
+
+/// Gradient ascent of the star's Σ log η' (the log of its geometric mean: every tet counts
+/// and a poor one counts most, and it is smooth where the star is valid) from `start`, its
+/// worst η' kept at `min0` or more. The direction is the gradient mapped by the inverse of
+/// the vertex's metric `m` (steepest ascent in metric space, so an anisotropic star moves
+/// as an isotropic one would), within the plane of `normal` when given; each step is a
+/// metric length in [`ASCENT_STEP`], halved up to 4 times until the sum rises, grown by 1.5
+/// after a step taken. None when no step rises.
+fn ascend(
+    tets: &[StarTet],
+    m: &crate::metric::Metric,
+    normal: Option<DVec3>,
+    start: DVec3,
+    min0: f64,
+) -> Option<DVec3> {
+    let inv = m.matrix().try_inverse()?;
+    let (mut f, _) = log_sum(tets, start)?;
+    let (mut x, mut step, mut moved) = (start, ASCENT_STEP[0], false);
+    for _ in 0..ASCENT_STEPS {
+        let g = tets.iter().fold(DVec3::ZERO, |acc, t| {
+            let (q, dq) = t.quality_and_gradient(x);
+            acc + dq / q
+        });
+        let d = inv * nalgebra::Vector3::new(g.x, g.y, g.z);
+        let mut d = DVec3::new(d.x, d.y, d.z);
+        if let Some(n) = normal {
+            d -= n * n.dot(d);
+        }
+        let len = m.length(d);
+        if !(len.is_finite() && len > 0.0) {
+            break;
+        }
+        let dir = d / len;
+        let mut rose = false;
+        for _ in 0..5 {
+            let y = x + dir * step;
+            if let Some((fy, my)) = log_sum(tets, y) {
+                if my >= min0 && fy > f {
+                    (x, f, rose, moved) = (y, fy, true, true);
+                    step = (step * 1.5).min(ASCENT_STEP[1]);
+                    break;
+                }
+            }
+            step *= 0.5;
+        }
+        if !rose {
+            break;
+        }
+    }
+    moved.then_some(x)
+}
 
 /// Whether `u` (a neighbour of a vertex on entity `class`) counts for its smoothing: any
 /// neighbour of an interior vertex; for a vertex on a model face or edge, a neighbour on the
@@ -126,12 +206,11 @@ pub fn smooth_vertex(
     };
     let band0 = in_band(x0);
     let cos_max = MAX_NORMAL_TURN_DEG.to_radians().cos();
-    for w in RELAXATION {
-        let Some((x, params)) = place(x0 + (mean - x0) * w) else {
-            continue;
-        };
+    // Whether `x` (on the entity) may replace `x0`: a better star, no edge leaving the band,
+    // no boundary triangle turned too far.
+    let acceptable = |x: DVec3| {
         if x == x0 || !x.is_finite() {
-            continue;
+            return false;
         }
         let (mut min, mut sum) = (f64::INFINITY, 0.0);
         for t in &tets {
@@ -141,19 +220,36 @@ pub fn smooth_vertex(
         }
         let better =
             min > min0 * (1.0 + MIN_SUM_GAIN) || (min >= min0 && sum > sum0 * (1.0 + MIN_SUM_GAIN));
-        if !(min > 0.0 && better) {
+        min > 0.0
+            && better
+            && in_band(x) >= band0
+            && !tri_normals(mesh, v, x)
+                .iter()
+                .zip(&normals0)
+                .any(|(n, n0)| n.dot(*n0) < cos_max)
+    };
+    let climbs = class.dim == 3 || plane.is_some();
+    let mut chosen = None;
+    for w in RELAXATION {
+        let Some((x, params)) = place(x0 + (mean - x0) * w) else {
             continue;
+        };
+        if acceptable(x) {
+            chosen = Some((x, params));
+            break;
         }
-        if in_band(x) < band0 {
-            continue;
+    }
+    // Inside the volume or a plane, the point found climbs the star's Σ log η' from there.
+    if climbs {
+        let start = chosen.map_or(x0, |(x, _)| x);
+        let normal = plane.map(|(_, n)| n);
+        if let Some(x) = ascend(&tets, &m, normal, start, min0) {
+            if acceptable(x) {
+                chosen = Some((x, p0));
+            }
         }
-        let turned = tri_normals(mesh, v, x)
-            .iter()
-            .zip(&normals0)
-            .any(|(n, n0)| n.dot(*n0) < cos_max);
-        if turned {
-            continue;
-        }
+    }
+    if let Some((x, params)) = chosen {
         let (x, params) = match plane {
             Some(_) => {
                 // The point chosen inside a plane is placed on the trimmed face once; one the
@@ -163,7 +259,7 @@ pub fn smooth_vertex(
                     .closest_point(class, x, h)
                     .map_err(|_| Veto::Geometry("the point found is not on the face"))?;
                 if y.distance(x) > model.tolerance(class) {
-                    continue;
+                    return Err(Veto::QualityDrop);
                 }
                 (y, py)
             }
@@ -181,6 +277,66 @@ mod tests {
     use crate::mesh::fixtures;
     use crate::metric::Isotropic;
     use cadapt_geometry::analytic::AxisBox;
+
+    /// A constant anisotropic metric: size `h` along x, y and `h / ratio` along z.
+    struct Flat {
+        m: crate::metric::Metric,
+    }
+    impl crate::metric::AnalyticMetric for Flat {
+        fn at(&self, _x: DVec3) -> crate::metric::Metric {
+            self.m
+        }
+        fn describe(&self) -> String {
+            "flat".into()
+        }
+    }
+
+    #[test]
+    fn the_ascent_raises_the_stars_geometric_mean_and_never_its_worst() {
+        use crate::metric::Metric;
+        let aniso = Flat {
+            m: Metric::from_sizes([DVec3::X, DVec3::Y, DVec3::Z], [0.5, 0.5, 0.1]).unwrap(),
+        };
+        let iso = Isotropic::new(0.5).unwrap();
+        let sources: [&dyn crate::metric::MetricSource; 2] = [&iso, &aniso];
+        let centre = DVec3::splat(0.5);
+        for (k, src) in sources.into_iter().enumerate() {
+            for off in [
+                DVec3::new(0.12, -0.08, 0.1),
+                DVec3::new(-0.05, 0.02, 0.03),
+                DVec3::new(0.0, 0.0, 0.14),
+            ] {
+                let mut m = fixtures::kuhn_grid(2);
+                let v = fixtures::vertex_at(&m, centre);
+                m.set_coord(v, centre + off);
+                let field = MeshMetric::new(src, &m).unwrap();
+                let tets = star(&m, &field, v);
+                let x0 = m.coord(v);
+                let (f0, min0) = log_sum(&tets, x0).unwrap();
+                let x = ascend(&tets, field.at(v), None, x0, min0)
+                    .unwrap_or_else(|| panic!("source {k}, offset {off}: no step rose"));
+                let (f, min) = log_sum(&tets, x).unwrap();
+                assert!(
+                    f > f0 && min >= min0,
+                    "source {k}: {f0} -> {f}, {min0} -> {min}"
+                );
+                // Within a plane the ascent stays in it.
+                let n = DVec3::Z;
+                if let Some(y) = ascend(&tets, field.at(v), Some(n), x0, min0) {
+                    assert!((y - x0).dot(n).abs() < 1e-15, "left the plane: {y}");
+                    assert!(log_sum(&tets, y).unwrap().0 > f0);
+                }
+            }
+        }
+        // A regular enough star at its optimum gives no step: the centre of the grid,
+        // where symmetry puts the gradient at zero.
+        let m = fixtures::kuhn_grid(2);
+        let field = MeshMetric::new(&iso, &m).unwrap();
+        let v = fixtures::vertex_at(&m, centre);
+        let tets = star(&m, &field, v);
+        let (_, min0) = log_sum(&tets, centre).unwrap();
+        assert!(ascend(&tets, field.at(v), None, centre, min0).is_none());
+    }
 
     #[test]
     fn a_displaced_vertex_is_smoothed_back_with_a_valid_star_on_its_entity() {
