@@ -233,46 +233,24 @@ pub fn optimize(
     for _ in 0..rules.passes {
         stats.passes += 1;
         let listed = below(mesh, field, rules.target);
-        // Each edge once, though several listed tets hold it.
-        // The lists are built on the pool (sorted, so in an order that does not depend on
-        // it): hundreds of thousands of listed tets on an `iso:0.025` run.
-        let mut edges: Vec<[VertId; 2]> = listed
-            .par_iter()
-            .filter(|t| field.tet_quality(mesh, **t) < rules.swap_below)
-            .flat_map_iter(|t| longest_edges(mesh, field, *t))
-            .collect();
-        edges.par_sort_unstable();
-        edges.dedup();
-        edges.retain(|[a, b]| swap_judged(mesh, *a, *b));
-        let handles = edges
-            .par_iter()
-            .map(|e| e.map(|v| mesh.vert_handle(v)))
-            .collect();
-        swap_pass(
+        let band = [rules.l_low, rules.l_cap];
+        swap_listed(
             mesh,
             field,
             model,
             &swap_rules,
-            handles,
+            rules.swap_below,
+            &listed,
             &mut memory,
             &mut stats,
         );
-        let mut verts: Vec<VertId> = listed
-            .par_iter()
-            .filter(|t| mesh.is_tet_alive(**t))
-            .flat_map_iter(|t| mesh.tet(*t))
-            .collect();
-        verts.par_sort_unstable();
-        verts.dedup();
-        let handles = verts.par_iter().map(|v| mesh.vert_handle(*v)).collect();
-        let band = [rules.l_low, rules.l_cap];
-        smooth_pass(
+        smooth_listed(
             mesh,
             field,
             model,
             &cavity_rules,
             band,
-            handles,
+            &listed,
             &mut memory,
             &mut stats,
         );
@@ -297,6 +275,61 @@ pub fn optimize(
 /// around it (and which edges its ring's vertices have: a refused swap whose ring's vertices
 /// gained an edge elsewhere stays refused, one that lost one might not), remembered by the
 /// stamps of its two ends.
+/// The swap pass of one optimization pass: the listed tets' edges (see the module
+/// documentation) judged and applied in rounds.
+#[allow(clippy::too_many_arguments)]
+fn swap_listed(
+    mesh: &mut Mesh,
+    field: &mut MeshMetric,
+    model: &dyn GeometricModel,
+    rules: &Rules,
+    swap_below: f64,
+    listed: &[TetId],
+    memory: &mut Refusals,
+    stats: &mut OptimizeStats,
+) {
+    // Each edge once, though several listed tets hold it.
+    // The lists are built on the pool (sorted, so in an order that does not depend on
+    // it): hundreds of thousands of listed tets on an `iso:0.025` run.
+    let mut edges: Vec<[VertId; 2]> = listed
+        .par_iter()
+        .filter(|t| mesh.is_tet_alive(**t) && field.tet_quality(mesh, **t) < swap_below)
+        .flat_map_iter(|t| longest_edges(mesh, field, *t))
+        .collect();
+    edges.par_sort_unstable();
+    edges.dedup();
+    edges.retain(|[a, b]| swap_judged(mesh, *a, *b));
+    let handles = edges
+        .par_iter()
+        .map(|e| e.map(|v| mesh.vert_handle(v)))
+        .collect();
+    swap_pass(mesh, field, model, rules, handles, memory, stats);
+}
+
+/// The smoothing pass of one optimization pass: every vertex of the listed tets still alive,
+/// judged and applied in rounds.
+#[allow(clippy::too_many_arguments)]
+fn smooth_listed(
+    mesh: &mut Mesh,
+    field: &mut MeshMetric,
+    model: &dyn GeometricModel,
+    rules: &Rules,
+    band: [f64; 2],
+    listed: &[TetId],
+    memory: &mut Refusals,
+    stats: &mut OptimizeStats,
+) {
+    let mut verts: Vec<VertId> = listed
+        .par_iter()
+        .filter(|t| mesh.is_tet_alive(**t))
+        .flat_map_iter(|t| mesh.tet(*t))
+        .collect();
+    verts.par_sort_unstable();
+    verts.dedup();
+    let handles = verts.par_iter().map(|v| mesh.vert_handle(*v)).collect();
+    smooth_pass(mesh, field, model, rules, band, handles, memory, stats);
+}
+
 #[derive(Default)]
 struct Refusals {
     verts: std::collections::HashMap<VertId, (u64, u64)>,

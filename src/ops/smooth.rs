@@ -37,8 +37,10 @@ pub const RELAXATION: [f64; 3] = [1.0, 0.5, 0.25];
 /// moves of round-off size do not follow one another.
 pub const MIN_SUM_GAIN: f64 = 1e-3;
 
-/// Steps of the ascent on the star's Σ log η' that follows the Laplacian trial.
-pub const ASCENT_STEPS: usize = 4;
+/// Steps of the ascent on the star's Σ log η' that follows the Laplacian trial. On
+/// `iso:0.025` (one pass) 2 steps gave 35.14 % of tets at η' ≥ 0.7 and 4 gave 35.18 %, with
+/// 12 % more vertices moved than with none (33.41 %).
+pub const ASCENT_STEPS: usize = 2;
 
 /// The first step of the ascent, and the longest, in the moved vertex's metric (metric
 /// units: an edge in the band is about 1 long).
@@ -46,16 +48,22 @@ const ASCENT_STEP: [f64; 2] = [0.1, 0.3];
 
 /// The star's Σ log η' and worst η' with its vertex at `x` (None when a tet inverts).
 fn log_sum(tets: &[StarTet], x: DVec3) -> Option<(f64, f64)> {
-    let (mut sum, mut min) = (0.0, f64::INFINITY);
+    // The product of the η' (each in (0, 1]), its log taken only when it gets small: one
+    // logarithm per star instead of one per tet.
+    let (mut sum, mut product, mut min) = (0.0, 1.0, f64::INFINITY);
     for t in tets {
         let q = t.quality(x);
         if q <= 0.0 {
             return None;
         }
-        sum += q.ln();
+        product *= q;
+        if product < 1e-200 {
+            sum += product.ln();
+            product = 1.0;
+        }
         min = min.min(q);
     }
-    Some((sum, min))
+    Some((sum + product.ln(), min))
 }
 
 /// Gradient ascent of the star's Σ log η' (the log of its geometric mean: every tet counts
