@@ -77,10 +77,22 @@ pub fn best_swap(
     a: VertId,
     b: VertId,
 ) -> Result<EdgeSwap, Veto> {
+    swap_above(mesh, field, model, [a, b], false)
+}
+
+/// The swap of edge `ab` on its model face or of its whole ring; with `raise`, only one that
+/// raises the ring's worst η'.
+fn swap_above(
+    mesh: &Mesh,
+    field: &MeshMetric,
+    model: &dyn cadapt_geometry::GeometricModel,
+    [a, b]: [VertId; 2],
+    raise: bool,
+) -> Result<EdgeSwap, Veto> {
     if mesh.has_edge_tri(a, b) {
-        super::boundary_swap::boundary_swap_above(mesh, field, model, a, b, false)
+        super::boundary_swap::boundary_swap_above(mesh, field, model, a, b, raise)
     } else {
-        edge_swap_above(mesh, field, a, b, false)
+        edge_swap_above(mesh, field, a, b, raise)
     }
 }
 
@@ -98,11 +110,7 @@ pub fn raising_swap(
     a: VertId,
     b: VertId,
 ) -> Result<EdgeSwap, Veto> {
-    if mesh.has_edge_tri(a, b) {
-        super::boundary_swap::boundary_swap_above(mesh, field, model, a, b, true)
-    } else {
-        edge_swap_above(mesh, field, a, b, true)
-    }
+    swap_above(mesh, field, model, [a, b], true)
 }
 
 /// The best triangulation of the ring of interior edge `ab`, or why it has none. A
