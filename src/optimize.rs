@@ -29,7 +29,7 @@
 use crate::cavity::{Cavity, QualityRule, Rules, VetoCounts, V};
 use crate::mesh::{Mesh, TetId, VertId, TET_EDGES};
 use crate::metric::MeshMetric;
-use crate::ops::{best_swap, raising_swap, smooth_vertex};
+use crate::ops::{raising_swap, smooth_vertex};
 use crate::rounds::{mark_closed_neighbourhood, push_front};
 use crate::stats::{quality_histogram, Histogram};
 use cadapt_geometry::GeometricModel;
@@ -144,9 +144,6 @@ fn below(mesh: &Mesh, field: &MeshMetric, target: f64) -> Vec<TetId> {
         .collect()
 }
 
-/// Edges of tet `t` a swap is tried on: its [`SWAP_EDGES_PER_TET`] longest in metric space
-/// (ends in id order). A sliver's two nearly crossing edges and a cap's base are its longest;
-/// swapping the short edges of a bad tet rarely raises it.
 /// The number of tets around edge `ab`, without collecting them.
 fn ring_size(mesh: &Mesh, a: VertId, b: VertId) -> usize {
     mesh.vert_tets(a)
@@ -179,6 +176,9 @@ pub const MAX_SWAP_RING: usize = 5;
 /// judges.
 pub const MAX_FACE_SWAP_RING: usize = 2;
 
+/// Edges of tet `t` a swap is tried on: its [`SWAP_EDGES_PER_TET`] longest in metric space
+/// (ends in id order). A sliver's two nearly crossing edges and a cap's base are its longest;
+/// swapping the short edges of a bad tet rarely raises it.
 fn longest_edges(mesh: &Mesh, field: &MeshMetric, t: TetId) -> Vec<[VertId; 2]> {
     let tv = mesh.tet(t);
     let mut e: Vec<(f64, [VertId; 2])> = TET_EDGES
@@ -269,12 +269,6 @@ pub fn optimize(
     stats
 }
 
-/// Refused candidates, with the mesh clock of the refusal: a vertex's smoothing reads only
-/// its star (positions, metrics and cells around it), so while [`Mesh::star_stamp`] of the
-/// vertex is not younger it is refused again and not judged; an edge's swap reads the tets
-/// around it (and which edges its ring's vertices have: a refused swap whose ring's vertices
-/// gained an edge elsewhere stays refused, one that lost one might not), remembered by the
-/// stamps of its two ends.
 /// The swap pass of one optimization pass: the listed tets' edges (see the module
 /// documentation) judged and applied in rounds.
 #[allow(clippy::too_many_arguments)]
@@ -293,7 +287,7 @@ fn swap_listed(
     // it): hundreds of thousands of listed tets on an `iso:0.025` run.
     let mut edges: Vec<[VertId; 2]> = listed
         .par_iter()
-        .filter(|t| mesh.is_tet_alive(**t) && field.tet_quality(mesh, **t) < swap_below)
+        .filter(|t| field.tet_quality(mesh, **t) < swap_below)
         .flat_map_iter(|t| longest_edges(mesh, field, *t))
         .collect();
     edges.par_sort_unstable();
@@ -330,6 +324,12 @@ fn smooth_listed(
     smooth_pass(mesh, field, model, rules, band, handles, memory, stats);
 }
 
+/// Refused candidates, with the mesh clock of the refusal: a vertex's smoothing reads only
+/// its star (positions, metrics and cells around it), so while [`Mesh::star_stamp`] of the
+/// vertex is not younger it is refused again and not judged; an edge's swap reads the tets
+/// around it (and which edges its ring's vertices have: a refused swap whose ring's vertices
+/// gained an edge elsewhere stays refused, one that lost one might not), remembered by the
+/// stamps of its two ends.
 #[derive(Default)]
 struct Refusals {
     verts: std::collections::HashMap<VertId, (u64, u64)>,
@@ -546,9 +546,10 @@ fn smooth_pass(
     }
 }
 
-/// The best swap of edge `ab`, judged under `rules`: interior edges by every triangulation
-/// of their ring, edges on a model face by the half-rings within it, edges on a model edge
-/// never. None if it does not raise the worst η' of the tets it replaces.
+/// The best swap of edge `ab`, judged under `rules` (strict improvement, as the stage's swap
+/// rules are): interior edges by every triangulation of their ring, edges on a model face by
+/// the half-rings within it, edges on a model edge never. A veto if it does not raise the
+/// worst η' of the tets it replaces ([`raising_swap`] gives up on those early).
 fn swap_of(
     mesh: &Mesh,
     field: &MeshMetric,
@@ -561,22 +562,8 @@ fn swap_of(
             "an edge on a model edge is never swapped",
         ));
     }
-    let s = if rules.quality == QualityRule::Improve {
-        raising_swap(mesh, field, model, a, b)?
-    } else {
-        best_swap(mesh, field, model, a, b)?
-    };
-    // The best configuration no better than the ring: the rule (strict improvement) would
-    // refuse it after measuring it again, as shape correction's level 1 knows too.
-    if !s.raises() && rules.quality == QualityRule::Improve {
-        debug_assert!(
-            s.cavity
-                .assess_above(mesh, field, rules, f64::NEG_INFINITY)
-                .is_err(),
-            "a swap no better than its ring passed the rules"
-        );
-        return Err(crate::cavity::Veto::QualityDrop);
-    }
+    debug_assert_eq!(rules.quality, QualityRule::Improve);
+    let s = raising_swap(mesh, field, model, a, b)?;
     s.cavity
         .assess_above(mesh, field, rules, f64::NEG_INFINITY)?;
     Ok(s.cavity)

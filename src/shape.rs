@@ -358,32 +358,16 @@ impl Judge<'_, '_> {
             Kind::EdgeSwap
         };
         // Only a configuration that raises the ring's worst η' can pass the rules (strict
-        // improvement); one that does not is QualityDrop, found after fewer measurements.
+        // improvement); QualityDrop says no configuration does (none positive, or none
+        // better than the ring), which also makes the fans hopeless.
         let r = raising_swap(self.mesh, self.field, self.model, a, b);
-        let no_better =
-            matches!(&r, Ok(s) if !s.raises()) || r.as_ref().err() == Some(&Veto::QualityDrop);
-        let fans_hopeless = !on_face && (no_better || r.as_ref().err() == Some(&Veto::Inverted));
+        let fans_hopeless = !on_face && r.as_ref().err() == Some(&Veto::QualityDrop);
         match r {
-            Err(Veto::QualityDrop) => {
-                self.stats.candidates += 1;
-                self.stats.vetoes.add(Veto::QualityDrop);
-                (None, fans_hopeless)
-            }
             Err(v) => {
+                if v == Veto::QualityDrop {
+                    self.stats.candidates += 1;
+                }
                 self.stats.vetoes.add(v);
-                (None, fans_hopeless)
-            }
-            // The best configuration does not raise the worst η' of the tets it replaces:
-            // the rules (strict improvement) would refuse it after measuring it.
-            Ok(s) if no_better => {
-                debug_assert!(
-                    s.cavity
-                        .assess(self.mesh, self.field, &self.cavity_rules)
-                        .is_err(),
-                    "a swap no better than its ring passed the rules"
-                );
-                self.stats.candidates += 1;
-                self.stats.vetoes.add(Veto::QualityDrop);
                 (None, fans_hopeless)
             }
             Ok(s) => (Some((s.cavity, kind)), fans_hopeless),

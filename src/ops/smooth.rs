@@ -71,8 +71,8 @@ fn log_sum(tets: &[StarTet], x: DVec3) -> Option<(f64, f64)> {
 /// worst η' kept at `min0` or more. The direction is the gradient mapped by the inverse of
 /// the vertex's metric `m` (steepest ascent in metric space, so an anisotropic star moves
 /// as an isotropic one would), within the plane of `normal` when given; each step is a
-/// metric length in [`ASCENT_STEP`], halved up to 4 times until the sum rises, grown by 1.5
-/// after a step taken. None when no step rises.
+/// metric length in [`ASCENT_STEP`], tried at up to 5 lengths, each half the last, until the
+/// sum rises, and grown by 1.5 after a step taken. None when no step rises.
 fn ascend(
     tets: &[StarTet],
     m: &crate::metric::Metric,
@@ -286,7 +286,7 @@ mod tests {
     use crate::metric::Isotropic;
     use cadapt_geometry::analytic::AxisBox;
 
-    /// A constant anisotropic metric: size `h` along x, y and `h / ratio` along z.
+    /// A constant metric, `m` everywhere.
     struct Flat {
         m: crate::metric::Metric,
     }
