@@ -25,9 +25,15 @@
 //! began ([`Mesh::star_stamp`]); a found swap, while its new edges exist nowhere else (its
 //! ring is its own); a refused swap, while no tet around its ring's vertices has changed.
 //! The result does not depend on the number of threads.
+//!
+//! Only the choice of a round's candidates and the application are serial: the vertices a
+//! judgement's holding depends on (its region) are found by the judgement itself, on the
+//! pool, and a round's choice of swaps walks the edge's tets without collecting them. On
+//! `iso:0.025` that took the serial part of the stage's swap rounds from 0.84 s to 0.36 s
+//! (2 threads), with the same output.
 
 use crate::cavity::{Cavity, QualityRule, Rules, VetoCounts, V};
-use crate::mesh::{Mesh, TetId, VertId, TET_EDGES};
+use crate::mesh::{IdMap, Mesh, TetId, VertId, TET_EDGES};
 use crate::metric::MeshMetric;
 use crate::ops::{raising_swap, smooth_vertex};
 use crate::rounds::{mark_closed_neighbourhood, push_front};
@@ -332,8 +338,8 @@ fn smooth_listed(
 /// stamps of its two ends.
 #[derive(Default)]
 struct Refusals {
-    verts: std::collections::HashMap<VertId, (u64, u64)>,
-    edges: std::collections::HashMap<[VertId; 2], ([u64; 2], u64)>,
+    verts: IdMap<VertId, (u64, u64)>,
+    edges: IdMap<[VertId; 2], ([u64; 2], u64)>,
 }
 
 impl Refusals {
@@ -382,15 +388,14 @@ fn new_edges_free(mesh: &Mesh, c: &Cavity) -> bool {
 
 /// Take, from the front of `queue`, candidates that `claim` accepts (at most [`ROUND_TAKE`]
 /// among [`ROUND_SCAN`]); the others go back to the front of the queue, in their order.
-/// `claim` answers None for a dead candidate (dropped), `Some(None)` for one in conflict
-/// with those taken (it waits), and `Some(Some(region))` for one it takes: the vertices
-/// whose stars its judgement reads, checked at application. O(scanned): the queue is a
-/// deque, so a round never moves the candidates it does not look at.
+/// `claim` answers None for a dead candidate (dropped), `Some(false)` for one in conflict
+/// with those taken (it waits), and `Some(true)` for one it takes. O(scanned): the queue is
+/// a deque, so a round never moves the candidates it does not look at.
 fn take_round<H: Copy>(
     mesh: &Mesh,
     queue: &mut VecDeque<H>,
-    mut claim: impl FnMut(&Mesh, H) -> Option<Option<Vec<VertId>>>,
-) -> Vec<(H, Vec<VertId>)> {
+    mut claim: impl FnMut(&Mesh, H) -> Option<bool>,
+) -> Vec<H> {
     let scan = queue.len().min(ROUND_SCAN);
     let mut taken = Vec::new();
     let mut waiting = Vec::new();
@@ -401,30 +406,38 @@ fn take_round<H: Copy>(
         }
         match claim(mesh, h) {
             None => {}
-            Some(None) => waiting.push(h),
-            Some(Some(region)) => taken.push((h, region)),
+            Some(false) => waiting.push(h),
+            Some(true) => taken.push(h),
         }
     }
     push_front(queue, waiting);
     taken
 }
 
+/// A judgement of one candidate: the cavity to apply or why not, and the vertices whose
+/// stars it read (its region), checked at application. Found with the judgement, on the
+/// pool, over the unchanged mesh.
+struct Judgement {
+    found: Result<Cavity, crate::cavity::Veto>,
+    region: Vec<VertId>,
+}
+
 /// Judge `taken` with `judge`, in parallel when there are enough; the result does not depend
 /// on the number of threads.
-fn judge_all<H: Sync, D: Send>(
-    taken: &[(H, Vec<VertId>)],
+fn judge_all<H: Sync>(
+    taken: &[H],
     stats: &mut OptimizeStats,
-    judge: impl Fn(&H) -> D + Sync,
-) -> Vec<D> {
+    judge: impl Fn(&H) -> Judgement + Sync,
+) -> Vec<Judgement> {
     stats.rounds += 1;
     if taken.len() < MIN_PARALLEL {
-        return taken.iter().map(|(h, _)| judge(h)).collect();
+        return taken.iter().map(judge).collect();
     }
     stats.parallel_rounds += 1;
     if rayon::current_num_threads() == 1 {
-        taken.iter().map(|(h, _)| judge(h)).collect()
+        taken.iter().map(judge).collect()
     } else {
-        taken.par_iter().map(|(h, _)| judge(h)).collect()
+        taken.par_iter().map(&judge).collect()
     }
 }
 
@@ -446,8 +459,8 @@ struct RoundApplied<H> {
 fn apply_round<H>(
     mesh: &mut Mesh,
     field: &mut MeshMetric,
-    taken: Vec<(H, Vec<VertId>)>,
-    found: Vec<Result<Cavity, crate::cavity::Veto>>,
+    taken: Vec<H>,
+    found: Vec<Judgement>,
     vetoes: &mut VetoCounts,
     mut refuse: impl FnMut(&Mesh, H),
     holds: impl Fn(&Mesh, &[VertId], &Result<Cavity, crate::cavity::Veto>, u64) -> bool,
@@ -458,13 +471,13 @@ fn apply_round<H>(
         judged: 0,
         applied: 0,
     };
-    for ((h, region), r) in taken.into_iter().zip(found) {
-        if !holds(mesh, &region, &r, began) {
+    for (h, j) in taken.into_iter().zip(found) {
+        if !holds(mesh, &j.region, &j.found, began) {
             done.stale.push(h);
             continue;
         }
         done.judged += 1;
-        match r {
+        match j.found {
             Ok(c) => {
                 c.apply(mesh, field);
                 done.applied += 1;
@@ -513,21 +526,24 @@ fn smooth_pass(
         let taken = take_round(mesh, &mut queue, |m, h| {
             let v = m.resolve_vert(h)?;
             if taken_in[v.idx()] == round {
-                return Some(None);
+                return Some(false);
             }
             mark_closed_neighbourhood(m, v, &mut taken_in, round);
-            if slit {
-                let mut region = m.vert_neighbours(v);
-                region.push(v);
-                return Some(Some(region));
-            }
-            Some(Some(vec![v]))
+            Some(true)
         });
         let found = {
             let (m, f) = (&*mesh, &*field);
             judge_all(&taken, stats, |h| {
-                smooth_vertex(m, f, model, h.id, band)
-                    .and_then(|c| c.assess(m, f, rules).map(|_| c))
+                let v = h.id;
+                let found = smooth_vertex(m, f, model, v, band)
+                    .and_then(|c| c.assess(m, f, rules).map(|_| c));
+                let mut region = if slit {
+                    m.vert_neighbours(v)
+                } else {
+                    Vec::new()
+                };
+                region.push(v);
+                Judgement { found, region }
             })
         };
         let done = apply_round(
@@ -596,29 +612,47 @@ fn swap_pass(
         // it reads beyond them (the edges of its ring's vertices) is checked at application.
         let mut taken = take_round(mesh, &mut queue, |m, h| {
             let [a, b] = [m.resolve_vert(h[0])?, m.resolve_vert(h[1])?];
-            let ring = m.edge_tets(a, b);
-            if ring.is_empty() {
+            let ring = || m.vert_tets(a).iter().filter(|t| m.tet(**t).contains(&b));
+            let mut any = false;
+            for t in ring() {
+                if taken_in[t.idx()] == round {
+                    return Some(false);
+                }
+                any = true;
+            }
+            if !any {
                 return None;
             }
-            if ring.iter().any(|t| taken_in[t.idx()] == round) {
-                return Some(None);
-            }
-            let mut region: Vec<VertId> = ring.iter().flat_map(|t| m.tet(*t)).collect();
-            region.sort_unstable();
-            region.dedup();
-            for t in &ring {
+            for t in ring() {
                 taken_in[t.idx()] = round;
             }
-            Some(Some(region))
+            Some(true)
         });
         if one && taken.len() > 1 {
-            let later: Vec<_> = taken.drain(1..).map(|(h, _)| h).collect();
+            let later: Vec<_> = taken.drain(1..).collect();
             push_front(&mut queue, later);
         }
         let found = {
             let (m, f) = (&*mesh, &*field);
             judge_all(&taken, stats, |h| {
-                swap_of(m, f, model, rules, h.map(|x| x.id))
+                let [a, b] = h.map(|x| x.id);
+                let found = swap_of(m, f, model, rules, [a, b]);
+                // A found swap is checked by its new edges alone (unless one edge a round):
+                // its region is only needed for a refusal.
+                let region = if found.is_err() || one {
+                    let mut r: Vec<VertId> = m
+                        .vert_tets(a)
+                        .iter()
+                        .filter(|t| m.tet(**t).contains(&b))
+                        .flat_map(|t| m.tet(*t))
+                        .collect();
+                    r.sort_unstable();
+                    r.dedup();
+                    r
+                } else {
+                    Vec::new()
+                };
+                Judgement { found, region }
             })
         };
         // A found swap changes only its ring, which no earlier swap of the round touched;

@@ -36,7 +36,7 @@
 //! change the figures by under 0.4 points.
 
 use crate::cavity::{Cavity, MovedVertex, QualityRule, Rules, Undo, Veto, VetoCounts};
-use crate::mesh::{Mesh, TetHandle, TetId, VertId, TET_EDGES};
+use crate::mesh::{IdMap, Mesh, TetHandle, TetId, VertId, TET_EDGES};
 use crate::metric::{MeshMetric, Metric};
 use crate::ops::{
     collapse_edge_within, face_swap_2_3, planar_face, raising_swap, relocate_vertex, split_edge,
@@ -48,7 +48,7 @@ use cadapt_geometry::GeometricModel;
 use glam::DVec3;
 use rayon::prelude::*;
 use serde::Serialize;
-use std::collections::{HashMap, VecDeque};
+use std::collections::VecDeque;
 
 /// Limits of one shape-correction run, in metric space.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -238,7 +238,7 @@ struct Corrector<'a, 'm, 's> {
     /// and any change to the star creates a tet holding the vertex (a moved neighbour's
     /// tets are created anew too), so while no tet of the star is younger, it fails again
     /// the same way and is not searched again.
-    failed_relocations: HashMap<VertId, (u64, Veto)>,
+    failed_relocations: IdMap<VertId, (u64, Veto)>,
 }
 
 /// The read-only evaluations of Table 2 for one tet: the collapse of its short edge, the
@@ -253,7 +253,7 @@ struct Judge<'a, 's> {
     model: &'a dyn GeometricModel,
     rules: ShapeRules,
     cavity_rules: Rules,
-    memory: &'a HashMap<VertId, (u64, Veto)>,
+    memory: &'a IdMap<VertId, (u64, Veto)>,
     stats: ShapeStats,
     failed: Vec<(VertId, u64, Veto)>,
 }
@@ -970,7 +970,7 @@ pub fn correct_shapes(
         },
         stats: ShapeStats::default(),
         short: Vec::new(),
-        failed_relocations: HashMap::new(),
+        failed_relocations: IdMap::default(),
     };
     let tets: Vec<TetId> = match scope {
         Scope::All => c.mesh.tets().collect(),
@@ -1190,7 +1190,7 @@ mod tests {
             },
             stats: ShapeStats::default(),
             short: Vec::new(),
-            failed_relocations: HashMap::new(),
+            failed_relocations: IdMap::default(),
         }
     }
 

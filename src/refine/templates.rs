@@ -8,43 +8,16 @@ use super::faces::{diagonal_corner, split_triangle};
 use super::tets::{fill_tet, mid, Local, INTERIOR};
 use super::RefinePass;
 use crate::cavity::{Cavity, NewVertex, V};
-use crate::mesh::{GeomEntity, Mesh, TetId, VertId, NO_PARAMS, TET_EDGES, TET_FACES};
+use crate::mesh::{GeomEntity, IdMap, Mesh, TetId, VertId, NO_PARAMS, TET_EDGES, TET_FACES};
 use crate::metric::{edge_length, MeshMetric, Metric};
 use crate::ops::{split_edge, split_parameter};
 use glam::{DMat3, DVec3};
 use rayon::prelude::*;
-use std::collections::HashMap;
-use std::hash::{BuildHasherDefault, Hasher};
 
 /// Tets filled at once on the pool before their fills join the cavity: enough to keep both
 /// threads busy, few enough that the fills waiting (about 190 bytes a tet with their
 /// vertex maps) stay a few MB, where a pass of millions of tets held them all.
 const FILL_CHUNK: usize = 16_384;
-
-/// A multiplicative hasher for keys of a few vertex ids: the pass looks up every edge and
-/// face of every tet it touches, and the std hasher's DoS resistance is not needed for
-/// keys the mesh makes.
-#[derive(Default)]
-struct IdHasher(u64);
-
-impl Hasher for IdHasher {
-    fn write(&mut self, bytes: &[u8]) {
-        for b in bytes {
-            self.write_u64(u64::from(*b));
-        }
-    }
-    fn write_u32(&mut self, x: u32) {
-        self.write_u64(u64::from(x));
-    }
-    fn write_u64(&mut self, x: u64) {
-        self.0 = (self.0.rotate_left(5) ^ x).wrapping_mul(0x517c_c1b7_2722_0a95);
-    }
-    fn finish(&self) -> u64 {
-        self.0
-    }
-}
-
-type IdMap<K, T> = HashMap<K, T, BuildHasherDefault<IdHasher>>;
 
 fn edge_key(a: VertId, b: VertId) -> [VertId; 2] {
     if a < b {
