@@ -604,6 +604,39 @@ impl<'s> Corrector<'_, '_, 's> {
             && self.longest_edge(t) <= self.rules.l_sized
     }
 
+    /// Per tet of `created` (live, in order): its edges shorter than `L_low` (ends in id
+    /// order) and whether it is [`Corrector::listable`]. On the pool when there are enough.
+    fn measure_created(&self, created: &[TetHandle]) -> Vec<NewTet> {
+        let measure = |h: &TetHandle| {
+            debug_assert!(
+                self.mesh.resolve_tet(*h).is_some(),
+                "a later candidate of the round removed a new tet"
+            );
+            let nv = self.mesh.tet(h.id);
+            let mut short = Vec::new();
+            let mut longest = 0.0f64;
+            for [a, b] in TET_EDGES {
+                let l = self.field.length(self.mesh, nv[a], nv[b]);
+                longest = longest.max(l);
+                if l < self.rules.l_low {
+                    short.push([nv[a].min(nv[b]), nv[a].max(nv[b])]);
+                }
+            }
+            let listable = self.field.tet_quality(self.mesh, h.id) < self.rules.threshold
+                && longest <= self.rules.l_sized;
+            NewTet {
+                handle: *h,
+                short,
+                listable,
+            }
+        };
+        if created.len() < MIN_PARALLEL || rayon::current_num_threads() == 1 {
+            created.iter().map(measure).collect()
+        } else {
+            created.par_iter().map(measure).collect()
+        }
+    }
+
     /// The cavity of a split step inside a region. None when the split is not possible or
     /// its new vertex would lie on a model face or edge.
     fn split_cavity(&self, s: Split) -> Option<Cavity> {
@@ -925,6 +958,15 @@ impl<'s> Corrector<'_, '_, 's> {
     }
 }
 
+/// A tet an operation of a round created, as [`Corrector::measure_created`] found it.
+struct NewTet {
+    handle: TetHandle,
+    /// Its edges shorter than `L_low`, ends in id order.
+    short: Vec<[VertId; 2]>,
+    /// Whether it goes on the list ([`Corrector::listable`]).
+    listable: bool,
+}
+
 /// Undo records and measures of a compound being tried.
 struct Steps {
     clock: u64,
@@ -1049,6 +1091,7 @@ pub fn correct_shapes(
         c.stats.rounds += 1;
         c.stats.parallel_rounds += usize::from(taken.len() >= MIN_PARALLEL);
         let found = c.read_only_parts(&taken);
+        let mut created = Vec::new();
         for (prefix, counted) in found {
             if c.stats.applied() >= budget {
                 break;
@@ -1057,19 +1100,17 @@ pub fn correct_shapes(
             let Some(cand) = c.finish(prefix) else {
                 continue;
             };
-            let created = c.apply(cand);
-            for nt in created {
-                let nv = c.mesh.tet(nt);
-                for [a, b] in TET_EDGES {
-                    if c.field.length(c.mesh, nv[a], nv[b]) < rules.l_low {
-                        c.short.push([nv[a].min(nv[b]), nv[a].max(nv[b])]);
-                    }
-                }
-                if c.listable(nt) {
-                    let h = c.mesh.tet_handle(nt);
-                    list.push_back(h);
-                    ever.push(h);
-                }
+            let made = c.apply(cand);
+            created.extend(made.into_iter().map(|t| c.mesh.tet_handle(t)));
+        }
+        // The round's new tets, measured on the pool: each is within the stars of its own
+        // candidate, which no later candidate of the round touched, so it is as its
+        // operation left it.
+        for t in c.measure_created(&created) {
+            c.short.extend(t.short);
+            if t.listable {
+                list.push_back(t.handle);
+                ever.push(t.handle);
             }
         }
         if let Some(st) = status {
@@ -1083,7 +1124,8 @@ pub fn correct_shapes(
         .filter(|t| c.field.tet_quality(c.mesh, *t) < rules.threshold)
         .count();
     let mut short = std::mem::take(&mut c.short);
-    short.sort_unstable();
+    // Equal keys are equal values: any unstable sort gives this order.
+    short.par_sort_unstable();
     short.dedup();
     short.retain(|[a, b]| c.mesh.is_vert_alive(*a) && c.mesh.has_edge(*a, *b));
     (c.stats, short)
