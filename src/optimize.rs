@@ -236,7 +236,10 @@ pub fn optimize(
     };
     stats.quality_before = Some(histogram(mesh, field));
     let mut memory = Refusals::default();
-    for _ in 0..rules.passes {
+    for pass in 0..rules.passes {
+        // A pass reads only the refusals of the passes before it: the last one records none
+        // (on `iso:0.016`, 2.9M tets, they were millions of entries).
+        memory.recording = pass + 1 < rules.passes;
         stats.passes += 1;
         let listed = below(mesh, field, rules.target);
         let band = [rules.l_low, rules.l_cap];
@@ -340,6 +343,8 @@ fn smooth_listed(
 struct Refusals {
     verts: IdMap<VertId, (u64, u64)>,
     edges: IdMap<[VertId; 2], ([u64; 2], u64)>,
+    /// Whether refusals are remembered (a pass after this one may read them).
+    recording: bool,
 }
 
 impl Refusals {
@@ -349,7 +354,9 @@ impl Refusals {
             .is_some_and(|(birth, at)| mesh.vert_birth(v) == *birth && mesh.star_stamp(v) <= *at)
     }
     fn refuse_vert(&mut self, mesh: &Mesh, v: VertId) {
-        self.verts.insert(v, (mesh.vert_birth(v), mesh.clock()));
+        if self.recording {
+            self.verts.insert(v, (mesh.vert_birth(v), mesh.clock()));
+        }
     }
     fn edge_holds(&self, mesh: &Mesh, e: [VertId; 2]) -> bool {
         self.edges.get(&e).is_some_and(|(births, at)| {
@@ -359,8 +366,10 @@ impl Refusals {
         })
     }
     fn refuse_edge(&mut self, mesh: &Mesh, e: [VertId; 2]) {
-        let births = e.map(|v| mesh.vert_birth(v));
-        self.edges.insert(e, (births, mesh.clock()));
+        if self.recording {
+            let births = e.map(|v| mesh.vert_birth(v));
+            self.edges.insert(e, (births, mesh.clock()));
+        }
     }
 }
 
