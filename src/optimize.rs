@@ -302,11 +302,8 @@ fn swap_listed(
     edges.par_sort_unstable();
     edges.dedup();
     edges.retain(|[a, b]| swap_judged(mesh, *a, *b));
-    let handles = edges
-        .par_iter()
-        .map(|e| e.map(|v| mesh.vert_handle(v)))
-        .collect();
-    swap_pass(mesh, field, model, rules, handles, memory, stats);
+    edges.shrink_to_fit();
+    swap_pass(mesh, field, model, rules, edges, memory, stats);
 }
 
 /// The smoothing pass of one optimization pass: every vertex of the listed tets still alive,
@@ -329,8 +326,8 @@ fn smooth_listed(
         .collect();
     verts.par_sort_unstable();
     verts.dedup();
-    let handles = verts.par_iter().map(|v| mesh.vert_handle(*v)).collect();
-    smooth_pass(mesh, field, model, rules, band, handles, memory, stats);
+    verts.shrink_to_fit();
+    smooth_pass(mesh, field, model, rules, band, verts, memory, stats);
 }
 
 /// Refused candidates, with the mesh clock of the refusal: a vertex's smoothing reads only
@@ -488,6 +485,8 @@ fn apply_round<H>(
         done.judged += 1;
         match j.found {
             Ok(c) => {
+                // Candidates are bare ids, valid for the whole stage: it removes no vertex.
+                debug_assert!(c.remove_verts.is_empty());
                 c.apply(mesh, field);
                 done.applied += 1;
             }
@@ -507,15 +506,12 @@ fn smooth_pass(
     model: &dyn GeometricModel,
     rules: &Rules,
     band: [f64; 2],
-    verts: Vec<crate::mesh::VertHandle>,
+    verts: Vec<VertId>,
     memory: &mut Refusals,
     stats: &mut OptimizeStats,
 ) {
     let mut verts = verts;
-    verts.retain(|h| {
-        mesh.resolve_vert(*h)
-            .is_some_and(|v| !memory.vert_holds(mesh, v))
-    });
+    verts.retain(|v| !memory.vert_holds(mesh, *v));
     let mut taken_in = vec![0u32; mesh.vert_capacity()];
     let mut round = 0u32;
     let mut queue = VecDeque::from(verts);
@@ -533,7 +529,8 @@ fn smooth_pass(
         // neighbourhood is checked.
         let slit = !mesh.slit_faces().is_empty();
         let taken = take_round(mesh, &mut queue, |m, h| {
-            let v = m.resolve_vert(h)?;
+            let v = h;
+            debug_assert!(m.is_vert_alive(v), "optimization removes no vertex");
             if taken_in[v.idx()] == round {
                 return Some(false);
             }
@@ -543,7 +540,7 @@ fn smooth_pass(
         let found = {
             let (m, f) = (&*mesh, &*field);
             judge_all(&taken, stats, |h| {
-                let v = h.id;
+                let v = *h;
                 let found = smooth_vertex(m, f, model, v, band)
                     .and_then(|c| c.assess(m, f, rules).map(|_| c));
                 let mut region = if slit {
@@ -561,7 +558,7 @@ fn smooth_pass(
             taken,
             found,
             &mut stats.vetoes,
-            |m, h| memory.refuse_vert(m, h.id),
+            |m, v| memory.refuse_vert(m, v),
             |m, region, _, began| unchanged(m, region, began),
         );
         stats.smooth_judged += done.judged;
@@ -599,15 +596,12 @@ fn swap_pass(
     field: &mut MeshMetric,
     model: &dyn GeometricModel,
     rules: &Rules,
-    edges: Vec<[crate::mesh::VertHandle; 2]>,
+    edges: Vec<[VertId; 2]>,
     memory: &mut Refusals,
     stats: &mut OptimizeStats,
 ) {
     let mut edges = edges;
-    edges.retain(|h| {
-        let e = h.map(|x| x.id);
-        h.iter().all(|x| mesh.resolve_vert(*x).is_some()) && !memory.edge_holds(mesh, e)
-    });
+    edges.retain(|e| !memory.edge_holds(mesh, *e));
     let mut taken_in = vec![0u32; mesh.tet_capacity()];
     let mut round = 0u32;
     let mut queue = VecDeque::from(edges);
@@ -620,7 +614,8 @@ fn swap_pass(
         // Edges with no tet around both: a swap changes only the tets around its edge; what
         // it reads beyond them (the edges of its ring's vertices) is checked at application.
         let mut taken = take_round(mesh, &mut queue, |m, h| {
-            let [a, b] = [m.resolve_vert(h[0])?, m.resolve_vert(h[1])?];
+            let [a, b] = h;
+            debug_assert!(a != b && m.is_vert_alive(a) && m.is_vert_alive(b));
             let ring = || m.vert_tets(a).iter().filter(|t| m.tet(**t).contains(&b));
             let mut any = false;
             for t in ring() {
@@ -644,7 +639,7 @@ fn swap_pass(
         let found = {
             let (m, f) = (&*mesh, &*field);
             judge_all(&taken, stats, |h| {
-                let [a, b] = h.map(|x| x.id);
+                let [a, b] = *h;
                 let found = swap_of(m, f, model, rules, [a, b]);
                 // A found swap is checked by its new edges alone (unless one edge a round):
                 // its region is only needed for a refusal.
@@ -676,7 +671,7 @@ fn swap_pass(
             taken,
             found,
             &mut stats.vetoes,
-            |m, h| memory.refuse_edge(m, h.map(|x| x.id)),
+            |m, e| memory.refuse_edge(m, e),
             |m, region, r, began| match r {
                 Ok(c) if !one => new_edges_free(m, c),
                 _ => unchanged(m, region, began),
