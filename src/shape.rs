@@ -35,7 +35,7 @@
 //! round this is the one-at-a-time order; measured on the seed's 4.1 at eb6732f, the rounds
 //! change the figures by under 0.4 points.
 
-use crate::cavity::{Cavity, MovedVertex, QualityRule, Rules, Undo, Veto, VetoCounts};
+use crate::cavity::{Cavity, Evaluation, MovedVertex, QualityRule, Rules, Undo, Veto, VetoCounts};
 use crate::mesh::{IdMap, Mesh, TetHandle, TetId, VertId, TET_EDGES};
 use crate::metric::{MeshMetric, Metric};
 use crate::ops::{
@@ -275,10 +275,57 @@ enum Prefix {
 /// A compound of level 2: a split, then a step on its new vertex.
 type Compound = (Split, Then);
 
+/// Why a compound's split was refused when [`split_cavity`] has none.
+const SPLIT_NOT_POSSIBLE: Veto = Veto::Topology("the split is not possible");
+
+/// A compound's first split, prepared: the split, and its cavity with that cavity's
+/// evaluation, or None when the split is not possible.
+type PreparedSplit = (Split, Option<(Cavity, Evaluation)>);
+
+/// Each distinct first split of `compounds`, in order, prepared on `mesh` as it is.
+fn prepare_splits(mesh: &Mesh, field: &MeshMetric, compounds: &[Compound]) -> Vec<PreparedSplit> {
+    let mut out: Vec<PreparedSplit> = Vec::new();
+    for (s, _) in compounds {
+        if out.iter().any(|(p, _)| p == s) {
+            continue;
+        }
+        let c = split_cavity(mesh, *s).map(|c| {
+            let e = c.evaluate(mesh, field);
+            (c, e)
+        });
+        out.push((*s, c));
+    }
+    out
+}
+
+/// The cavity of a split step inside a region. None when the split is not possible or its
+/// new vertex would lie on a model face or edge.
+fn split_cavity(mesh: &Mesh, s: Split) -> Option<Cavity> {
+    let c = match s {
+        Split::Edge([a, b], t) => split_edge(mesh, a, b, t)?,
+        Split::Face(f, w) => {
+            let pos = f
+                .iter()
+                .zip(w)
+                .fold(DVec3::ZERO, |acc, (v, wi)| acc + mesh.coord(*v) * wi);
+            split_face(mesh, f, pos, w).ok()?
+        }
+    };
+    // Only interior splits: a vertex placed on a model face or edge here would need the
+    // snapping's parameter seeding (on a periodic face a parent's parameters may lie on
+    // another branch); boundary slivers get boundary swaps and relocation instead.
+    (c.new_verts[0].class.dim == 3).then_some(c)
+}
+
 /// Level 2's compounds for one tet and level 3's move after them.
 struct Compounds {
     /// The compounds to try, in order.
     tried: Vec<Compound>,
+    /// Each distinct first split of `tried`, in order, as a cavity with its evaluation
+    /// (None where the split is not possible): found with the read-only part, on the pool,
+    /// over the stars of the tet's vertices, which no other candidate of the round touches,
+    /// so they hold when the compounds are tried.
+    splits: Vec<PreparedSplit>,
     /// Split + collapse compounds known to fail without trying: each makes a triangulation
     /// that level 1 found no better than the tets it replaces (the fan of a key edge's
     /// ring from a ring vertex, or the 2 → 3 swap of the key face). Debug builds try them
@@ -470,6 +517,7 @@ impl Judge<'_, '_> {
                     (s == sa && hopeless[0]) || (s == sb && hopeless[1])
                 });
                 Prefix::Compounds(Compounds {
+                    splits: prepare_splits(self.mesh, self.field, &l2),
                     tried: l2,
                     futile,
                     relocation: self.level3_move(tv),
@@ -518,6 +566,7 @@ impl Judge<'_, '_> {
                     |_| face_hopeless,
                 );
                 Prefix::Compounds(Compounds {
+                    splits: prepare_splits(self.mesh, self.field, &tried),
                     tried,
                     futile,
                     relocation: self.level3_move(tv),
@@ -637,28 +686,19 @@ impl<'s> Corrector<'_, '_, 's> {
         }
     }
 
-    /// The cavity of a split step inside a region. None when the split is not possible or
-    /// its new vertex would lie on a model face or edge.
-    fn split_cavity(&self, s: Split) -> Option<Cavity> {
-        let c = match s {
-            Split::Edge([a, b], t) => split_edge(self.mesh, a, b, t)?,
-            Split::Face(f, w) => {
-                let pos = f
-                    .iter()
-                    .zip(w)
-                    .fold(DVec3::ZERO, |acc, (v, wi)| acc + self.mesh.coord(*v) * wi);
-                split_face(self.mesh, f, pos, w).ok()?
-            }
-        };
-        // Only interior splits: a vertex placed on a model face or edge here would need the
-        // snapping's parameter seeding (on a periodic face a parent's parameters may lie on
-        // another branch); boundary slivers get boundary swaps and relocation instead.
-        (c.new_verts[0].class.dim == 3).then_some(c)
-    }
-
     /// Apply `c` undoably, adding its tets' worst-before and tracking what it created.
     fn step(&mut self, c: Cavity, log: &mut Steps) -> Result<Vec<VertId>, Veto> {
         let e = c.evaluate(self.mesh, self.field);
+        self.step_evaluated(c, e, log)
+    }
+
+    /// [`Corrector::step`] with `e`, the evaluation of `c` on the mesh as it is.
+    fn step_evaluated(
+        &mut self,
+        c: Cavity,
+        e: Evaluation,
+        log: &mut Steps,
+    ) -> Result<Vec<VertId>, Veto> {
         if !e.is_valid() || e.worst_quality < self.cavity_rules.flat_limit(e.worst_quality_before) {
             return Err(if !e.classification_ok {
                 Veto::Classification("a new cell leaves its model entity")
@@ -686,10 +726,19 @@ impl<'s> Corrector<'_, '_, 's> {
     /// Run a compound's split undoably; returns the new vertex. The mesh is left modified
     /// and `log` holds the undo record (none when it is refused).
     fn run_split(&mut self, split: Split, log: &mut Steps) -> Result<VertId, Veto> {
-        let c = self
-            .split_cavity(split)
-            .ok_or(Veto::Topology("the split is not possible"))?;
+        let c = split_cavity(self.mesh, split).ok_or(SPLIT_NOT_POSSIBLE)?;
         Ok(self.step(c, log)?[0])
+    }
+
+    /// [`Corrector::run_split`] of a prepared split (its cavity and evaluation found on the
+    /// mesh as it is now).
+    fn run_prepared_split(
+        &mut self,
+        prepared: Option<(Cavity, Evaluation)>,
+        log: &mut Steps,
+    ) -> Result<VertId, Veto> {
+        let (c, e) = prepared.ok_or(SPLIT_NOT_POSSIBLE)?;
+        Ok(self.step_evaluated(c, e, log)?[0])
     }
 
     /// Run a compound's second step undoably on `m`, the vertex its split made; `log`
@@ -769,7 +818,11 @@ impl<'s> Corrector<'_, '_, 's> {
     /// undone before the next. An undo gives the mesh back exactly (slots and handles
     /// included, see [`crate::mesh::Journal`]), so each second step finds the mesh its own
     /// split would have made, and the outcome is that of trying every compound alone.
-    fn best_compound(&mut self, cands: Vec<Compound>) -> Option<(f64, Candidate)> {
+    fn best_compound(
+        &mut self,
+        cands: Vec<Compound>,
+        splits: Vec<PreparedSplit>,
+    ) -> Option<(f64, Candidate)> {
         let mut best: Option<(f64, Candidate)> = None;
         self.stats.candidates += cands.len();
         // First splits that failed, with why: a failed split changed nothing, so every
@@ -797,7 +850,16 @@ impl<'s> Corrector<'_, '_, 's> {
             }
             if applied.is_none() {
                 let mut log = Steps::new(self.mesh.clock());
-                match self.run_split(s, &mut log) {
+                // From the split's preparation when it has one (the tests' compounds come
+                // without). A split may come back after others (a double split starts with
+                // the first key edge's): every undo gives the mesh back exactly, so its
+                // preparation still holds.
+                let prepared = splits.iter().find(|(p, _)| *p == s).map(|(_, c)| c.clone());
+                let r = match prepared {
+                    Some(c) => self.run_prepared_split(c, &mut log),
+                    None => self.run_split(s, &mut log),
+                };
+                match r {
                     Ok(m) => applied = Some((s, log, m)),
                     Err(v) => {
                         debug_assert!(log.undo.is_empty(), "a refused split applied");
@@ -895,11 +957,12 @@ impl<'s> Corrector<'_, '_, 's> {
             Prefix::Chosen(c) => c.map(|c| *c),
             Prefix::Compounds(Compounds {
                 tried,
+                splits,
                 futile,
                 relocation,
             }) => {
                 self.skip_futile(&futile);
-                if let Some((_, c)) = self.best_compound(tried) {
+                if let Some((_, c)) = self.best_compound(tried, splits) {
                     return Some(c);
                 }
                 let mv = relocation?;
@@ -1202,7 +1265,7 @@ mod tests {
         let tv = c.mesh.tet(t);
         let split = Split::Edge([tv[0], tv[1]], 0.5);
         let cands = vec![(split, Then::Relocate), (split, Then::CollapseOnto(tv[2]))];
-        let _ = c.best_compound(cands);
+        let _ = c.best_compound(cands, Vec::new());
         assert!(m.check().is_empty());
         // Exactly as it was: the same tets in the same slots with the same handles.
         assert_eq!(m.exact_state(), before.exact_state());
@@ -1275,7 +1338,7 @@ mod tests {
                 }
             }
             let before = c.mesh.exact_state();
-            let shared = c.best_compound(cands.clone());
+            let shared = c.best_compound(cands.clone(), Vec::new());
             assert_eq!(
                 c.mesh.exact_state(),
                 before,
