@@ -150,14 +150,6 @@ fn below(mesh: &Mesh, field: &MeshMetric, target: f64) -> Vec<TetId> {
         .collect()
 }
 
-/// The number of tets around edge `ab`, without collecting them.
-fn ring_size(mesh: &Mesh, a: VertId, b: VertId) -> usize {
-    mesh.vert_tets(a)
-        .iter()
-        .filter(|t| mesh.tet(**t).contains(&b))
-        .count()
-}
-
 /// Whether optimization judges the swap of edge `ab`: an interior edge of at most
 /// [`MAX_SWAP_RING`] tets, or one on a model face of at most [`MAX_FACE_SWAP_RING`]. The
 /// larger rings cost the most triangulations (14 and 42 for 6 and 7 tets) and almost never
@@ -168,7 +160,7 @@ fn ring_size(mesh: &Mesh, a: VertId, b: VertId) -> usize {
 /// interior rings of 4 and of the face edges with 2. On `iso:0.025` the larger rings were
 /// 235K of the 580K judged edges and gave 734 of the 45.6K swaps.
 fn swap_judged(mesh: &Mesh, a: VertId, b: VertId) -> bool {
-    let n = ring_size(mesh, a, b);
+    let n = mesh.edge_tets_iter(a, b).count();
     if mesh.has_edge_tri(a, b) {
         n <= MAX_FACE_SWAP_RING
     } else {
@@ -616,7 +608,7 @@ fn swap_pass(
         let mut taken = take_round(mesh, &mut queue, |m, h| {
             let [a, b] = h;
             debug_assert!(a != b && m.is_vert_alive(a) && m.is_vert_alive(b));
-            let ring = || m.vert_tets(a).iter().filter(|t| m.tet(**t).contains(&b));
+            let ring = || m.edge_tets_iter(a, b);
             let mut any = false;
             for t in ring() {
                 if taken_in[t.idx()] == round {
@@ -644,12 +636,8 @@ fn swap_pass(
                 // A found swap is checked by its new edges alone (unless one edge a round):
                 // its region is only needed for a refusal.
                 let region = if found.is_err() || one {
-                    let mut r: Vec<VertId> = m
-                        .vert_tets(a)
-                        .iter()
-                        .filter(|t| m.tet(**t).contains(&b))
-                        .flat_map(|t| m.tet(*t))
-                        .collect();
+                    let mut r: Vec<VertId> =
+                        m.edge_tets_iter(a, b).flat_map(|t| m.tet(t)).collect();
                     r.sort_unstable();
                     r.dedup();
                     r

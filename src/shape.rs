@@ -649,8 +649,12 @@ impl<'s> Corrector<'_, '_, 's> {
     }
 
     fn listable(&self, t: TetId) -> bool {
-        self.field.tet_quality(self.mesh, t) < self.rules.threshold
-            && self.longest_edge(t) <= self.rules.l_sized
+        self.listable_with(t, self.longest_edge(t))
+    }
+
+    /// [`Corrector::listable`] of tet `t` whose longest edge (metric space) is `longest`.
+    fn listable_with(&self, t: TetId, longest: f64) -> bool {
+        self.field.tet_quality(self.mesh, t) < self.rules.threshold && longest <= self.rules.l_sized
     }
 
     /// Per tet of `created` (live, in order): its edges shorter than `L_low` (ends in id
@@ -671,12 +675,10 @@ impl<'s> Corrector<'_, '_, 's> {
                     short.push([nv[a].min(nv[b]), nv[a].max(nv[b])]);
                 }
             }
-            let listable = self.field.tet_quality(self.mesh, h.id) < self.rules.threshold
-                && longest <= self.rules.l_sized;
             NewTet {
                 handle: *h,
                 short,
-                listable,
+                listable: self.listable_with(h.id, longest),
             }
         };
         if created.len() < MIN_PARALLEL || rayon::current_num_threads() == 1 {

@@ -375,7 +375,7 @@ impl Mesh {
     /// no common tet, both on the boundary of the tet complex, their open faces turned away
     /// from each other.
     fn open_copies(&self, a: VertId, b: VertId, faces: &[super::Face]) -> bool {
-        if self.vert_tets(a).iter().any(|t| self.tet(*t).contains(&b)) {
+        if self.has_edge(a, b) {
             return false;
         }
         let (na, nb) = (self.open_normal(a, faces), self.open_normal(b, faces));

@@ -448,17 +448,21 @@ impl Mesh {
     }
     /// Tets that use both `a` and `b` (the tets around edge `ab`). O(adjacency of `a`).
     pub fn edge_tets(&self, a: VertId, b: VertId) -> Vec<TetId> {
+        self.edge_tets_iter(a, b).collect()
+    }
+    /// [`Mesh::edge_tets`] without collecting them, in the same order (`a`'s adjacency).
+    #[inline]
+    pub fn edge_tets_iter(&self, a: VertId, b: VertId) -> impl Iterator<Item = TetId> + '_ {
         self.vert_tets(a)
             .iter()
             .copied()
-            .filter(|t| self.tet(*t).contains(&b))
-            .collect()
+            .filter(move |t| self.tet(*t).contains(&b))
     }
     /// Whether some tet uses both `a` and `b` (`ab` is an edge of the mesh), without
     /// collecting them. O(adjacency of `a`).
     #[inline]
     pub fn has_edge(&self, a: VertId, b: VertId) -> bool {
-        self.vert_tets(a).iter().any(|t| self.tet(*t).contains(&b))
+        self.edge_tets_iter(a, b).next().is_some()
     }
     /// Whether some triangle uses both `a` and `b` (`ab` lies on a model face or edge).
     #[inline]

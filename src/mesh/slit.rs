@@ -162,7 +162,7 @@ impl Mesh {
         let (Some(fa), Some(fb)) = (self.slit_face_of(a), self.slit_face_of(b)) else {
             return false;
         };
-        if fa != fb || self.vert_tets(a).iter().any(|t| self.tet(*t).contains(&b)) {
+        if fa != fb || self.has_edge(a, b) {
             return false;
         }
         match (self.slit_away_normal(a), self.slit_away_normal(b)) {
