@@ -712,21 +712,32 @@ impl Cavity {
             V::Old(x) => self.moved(x).is_some(),
         };
         // Old and new edges in small open-addressing sets (a cavity has tens of edges):
-        // sorting them cost 4.4 % of the planar case's instructions.
-        let mut old_edges = KeySet::with_room(6 * self.remove_tets.len());
-        for t in &self.remove_tets {
-            let tv = mesh.tet(*t);
-            for [a, b] in TET_EDGES {
-                old_edges.insert(edge_key(V::Old(tv[a]), V::Old(tv[b])));
+        // sorting them cost 4.4 % of the planar case's instructions. A pure move (smoothing,
+        // relocation) adds back its removed tets, so every edge of a new tet is an old one
+        // and only those at a moved vertex are measured: no set of old edges is needed.
+        let pure_move = self.is_pure_move(mesh);
+        let mut old_edges = KeySet::with_room(if pure_move {
+            0
+        } else {
+            6 * self.remove_tets.len()
+        });
+        if !pure_move {
+            for t in &self.remove_tets {
+                let tv = mesh.tet(*t);
+                for [a, b] in TET_EDGES {
+                    old_edges.insert(edge_key(V::Old(tv[a]), V::Old(tv[b])));
+                }
             }
         }
         // Each new edge measured once; max and min lengths do not depend on the order.
-        let mut seen = KeySet::with_room(6 * self.add_tets.len());
+        // (A tet of a pure move has at most three edges at its moved vertex.)
+        let mut seen = KeySet::with_room(if pure_move { 3 } else { 6 } * self.add_tets.len());
         for (tv, _) in &self.add_tets {
             for [a, b] in TET_EDGES {
                 let (x, y) = (tv[a], tv[b]);
                 let k = edge_key(x, y);
-                if (changed(x) || changed(y) || !old_edges.contains(k)) && seen.insert(k) {
+                let new_edge = changed(x) || changed(y) || (!pure_move && !old_edges.contains(k));
+                if new_edge && seen.insert(k) {
                     let l = crate::metric::edge_length(
                         self.pos(mesh, x),
                         self.pos(mesh, y),
