@@ -7,7 +7,7 @@
 //!   [`MAX_FACE_SWAP_RING`]) offers its best swap (interior edges: every triangulation of the
 //!   ring; edges on a model face: the two half-rings within it; model edges are never
 //!   swapped), applied if it raises the worst η' of the tets it replaces
-//!   ([`crate::ops::raising_swap`]).
+//!   ([`crate::ops::raising_swap_reading`]).
 //! - **Smoothing.** Each vertex of a listed tet is moved towards the length-weighted mean of
 //!   its edges' mid-points, then up its star's Σ log η' ([`crate::ops::smooth_vertex`]),
 //!   where that raises its star's worst η', or keeps it and raises the star's sum;
@@ -35,7 +35,7 @@
 use crate::cavity::{Cavity, QualityRule, Rules, VetoCounts, V};
 use crate::mesh::{IdMap, Mesh, TetId, VertId, TET_EDGES};
 use crate::metric::MeshMetric;
-use crate::ops::{raising_swap, smooth_vertex};
+use crate::ops::{raising_swap_reading, smooth_vertex};
 use crate::rounds::{mark_closed_neighbourhood, push_front};
 use crate::stats::{quality_histogram, Histogram};
 use cadapt_geometry::GeometricModel;
@@ -293,8 +293,12 @@ fn swap_listed(
         .collect();
     edges.par_sort_unstable();
     edges.dedup();
-    edges.retain(|[a, b]| swap_judged(mesh, *a, *b));
-    edges.shrink_to_fit();
+    // The ring sizes on the pool too (the order kept): on the driver thread they were an
+    // eighth of the stage's serial samples on `iso:0.025`.
+    let edges: Vec<[VertId; 2]> = edges
+        .into_par_iter()
+        .filter(|[a, b]| swap_judged(mesh, *a, *b))
+        .collect();
     swap_pass(mesh, field, model, rules, edges, memory, stats);
 }
 
@@ -460,7 +464,7 @@ fn apply_round<H>(
     taken: Vec<H>,
     found: Vec<Judgement>,
     vetoes: &mut VetoCounts,
-    mut refuse: impl FnMut(&Mesh, H),
+    mut remember: impl FnMut(&Mesh, H, bool),
     holds: impl Fn(&Mesh, &[VertId], &Result<Cavity, crate::cavity::Veto>, u64) -> bool,
 ) -> RoundApplied<H> {
     let began = mesh.clock();
@@ -481,10 +485,11 @@ fn apply_round<H>(
                 debug_assert!(c.remove_verts.is_empty());
                 c.apply(mesh, field);
                 done.applied += 1;
+                remember(mesh, h, true);
             }
             Err(v) => {
                 vetoes.add(v);
-                refuse(mesh, h);
+                remember(mesh, h, false);
             }
         }
     }
@@ -550,7 +555,7 @@ fn smooth_pass(
             taken,
             found,
             &mut stats.vetoes,
-            |m, v| memory.refuse_vert(m, v),
+            |m, v, _| memory.refuse_vert(m, v),
             |m, region, _, began| unchanged(m, region, began),
         );
         stats.smooth_judged += done.judged;
@@ -563,24 +568,28 @@ fn smooth_pass(
 /// The best swap of edge `ab`, judged under `rules` (strict improvement, as the stage's swap
 /// rules are): interior edges by every triangulation of their ring, edges on a model face by
 /// the half-rings within it, edges on a model edge never. A veto if it does not raise the
-/// worst η' of the tets it replaces ([`raising_swap`] gives up on those early).
+/// worst η' of the tets it replaces ([`raising_swap_reading`] gives up on those early). With
+/// it, whether the answer read the mesh beyond the tets around `ab` (see
+/// [`raising_swap_reading`]; the rules' own tests read only the new tets' vertices).
 fn swap_of(
     mesh: &Mesh,
     field: &MeshMetric,
     model: &dyn GeometricModel,
     rules: &Rules,
     [a, b]: [VertId; 2],
-) -> Result<Cavity, crate::cavity::Veto> {
+) -> (Result<Cavity, crate::cavity::Veto>, bool) {
     if mesh.has_edge_seg(a, b) {
-        return Err(crate::cavity::Veto::Classification(
-            "an edge on a model edge is never swapped",
-        ));
+        let veto = crate::cavity::Veto::Classification("an edge on a model edge is never swapped");
+        return (Err(veto), false);
     }
     debug_assert_eq!(rules.quality, QualityRule::Improve);
-    let s = raising_swap(mesh, field, model, a, b)?;
-    s.cavity
-        .assess_above(mesh, field, rules, f64::NEG_INFINITY)?;
-    Ok(s.cavity)
+    let (s, beyond) = raising_swap_reading(mesh, field, model, a, b);
+    let found = s.and_then(|s| {
+        s.cavity
+            .assess_above(mesh, field, rules, f64::NEG_INFINITY)?;
+        Ok(s.cavity)
+    });
+    (found, beyond)
 }
 
 fn swap_pass(
@@ -632,10 +641,12 @@ fn swap_pass(
             let (m, f) = (&*mesh, &*field);
             judge_all(&taken, stats, |h| {
                 let [a, b] = *h;
-                let found = swap_of(m, f, model, rules, [a, b]);
-                // A found swap is checked by its new edges alone (unless one edge a round):
-                // its region is only needed for a refusal.
-                let region = if found.is_err() || one {
+                let (found, beyond) = swap_of(m, f, model, rules, [a, b]);
+                // A found swap is checked by its new edges alone (unless one edge a round),
+                // and a refusal that read only the tets around the edge holds (no other
+                // swap of the round changes them, and swaps move no vertex): the region is
+                // only needed for a refusal that read beyond them.
+                let region = if (found.is_err() && beyond) || one {
                     let mut r: Vec<VertId> =
                         m.edge_tets_iter(a, b).flat_map(|t| m.tet(t)).collect();
                     r.sort_unstable();
@@ -649,17 +660,21 @@ fn swap_pass(
         };
         // A found swap changes only its ring, which no earlier swap of the round touched;
         // beyond the ring it reads only whether its new edges exist elsewhere, which an
-        // earlier swap may have changed: checked as such. A refusal may have come from an
-        // edge an earlier swap removed, so it holds only if nothing around it changed. (The
-        // ring's stamps alone made stale 47,760 of 257,775 swap judgements of an
-        // `iso:0.025` run on the cube; with this test, 27,283.)
+        // earlier swap may have changed: checked as such. A refusal that gave up a
+        // configuration for an edge or face found elsewhere may have come from one an
+        // earlier swap removed, so it holds only if nothing around it changed; any other
+        // refusal read only its ring (its region is empty) and holds.
         let done = apply_round(
             mesh,
             field,
             taken,
             found,
             &mut stats.vetoes,
-            |m, e| memory.refuse_edge(m, e),
+            |m, e, applied| {
+                if !applied {
+                    memory.refuse_edge(m, e)
+                }
+            },
             |m, region, r, began| match r {
                 Ok(c) if !one => new_edges_free(m, c),
                 _ => unchanged(m, region, began),

@@ -18,7 +18,9 @@ pub use relocate::{
 };
 pub use smooth::{smooth_vertex, MIN_SUM_GAIN, RELAXATION};
 pub use split::{parent_params, split_edge, split_parameter};
-pub use swap::{best_edge_swap, best_swap, raising_swap, triangulations, EdgeSwap};
+pub use swap::{
+    best_edge_swap, best_swap, raising_swap, raising_swap_reading, triangulations, EdgeSwap,
+};
 
 use crate::mesh::{GeomEntity, Mesh, VertId};
 

@@ -71,8 +71,12 @@ fn log_sum(tets: &[StarTet], x: DVec3) -> Option<(f64, f64)> {
 /// worst η' kept at `min0` or more. The direction is the gradient mapped by the inverse of
 /// the vertex's metric `m` (steepest ascent in metric space, so an anisotropic star moves
 /// as an isotropic one would), within the plane of `normal` when given; each step is a
-/// metric length in [`ASCENT_STEP`], tried at up to 5 lengths, each half the last, until the
-/// sum rises, and grown by 1.5 after a step taken. None when no step rises.
+/// metric length in [`ASCENT_STEP`], tried at up to 5 lengths until the sum rises, each
+/// after the first at the top of the parabola through the sum at the start, its slope and
+/// the sum at the last length (between a tenth and half of it; half where the parabola has
+/// no top), and grown by 1.5 after a step taken. None when no step rises. Against plain
+/// halving, on `iso:0.025` (two passes): 11 % fewer star sums measured, the same share of
+/// η' ≥ 0.7 (39.37 %); with 3 lengths instead of 5, 39.14 %.
 fn ascend(
     tets: &[StarTet],
     m: &crate::metric::Metric,
@@ -98,17 +102,33 @@ fn ascend(
             break;
         }
         let dir = d / len;
+        // The slope of the sum along `dir`, per metric unit.
+        let slope = g.dot(dir);
         let mut rose = false;
         for _ in 0..5 {
             let y = x + dir * step;
-            if let Some((fy, my)) = log_sum(tets, y) {
+            let fy = log_sum(tets, y);
+            if let Some((fy, my)) = fy {
                 if my >= min0 && fy > f {
                     (x, f, rose, moved) = (y, fy, true, true);
                     step = (step * 1.5).min(ASCENT_STEP[1]);
                     break;
                 }
             }
-            step *= 0.5;
+            // The next trial at the top of the parabola through f(0), its slope and f(step),
+            // kept within [0.1, 0.5] of the last step (plain halving where there is none).
+            let next = match fy {
+                Some((fy, _)) if slope > 0.0 => {
+                    let curv = fy - f - slope * step;
+                    if curv < 0.0 {
+                        -slope * step * step / (2.0 * curv)
+                    } else {
+                        0.5 * step
+                    }
+                }
+                _ => 0.5 * step,
+            };
+            step = next.clamp(0.1 * step, 0.5 * step);
         }
         if !rose {
             break;

@@ -92,7 +92,7 @@ fn swap_above(
     if mesh.has_edge_tri(a, b) {
         super::boundary_swap::boundary_swap_above(mesh, field, model, a, b, raise)
     } else {
-        edge_swap_above(mesh, field, a, b, raise)
+        edge_swap_above(mesh, field, a, b, raise, &std::cell::Cell::new(false))
     }
 }
 
@@ -110,7 +110,32 @@ pub fn raising_swap(
     a: VertId,
     b: VertId,
 ) -> Result<EdgeSwap, Veto> {
-    swap_above(mesh, field, model, [a, b], true)
+    raising_swap_reading(mesh, field, model, a, b).0
+}
+
+/// [`raising_swap`], and whether its answer read the mesh beyond the tets around `ab`: true
+/// when an edge or face that a configuration would have made was found elsewhere (that
+/// configuration was given up for it), and for every edge on a model face (whose half-rings
+/// are not tracked). When false, the answer depends only on the tets around `ab` (their
+/// vertices' positions, metrics and classification): a round that changes none of them,
+/// and moves none of their vertices, leaves it as it was.
+pub fn raising_swap_reading(
+    mesh: &Mesh,
+    field: &MeshMetric,
+    model: &dyn cadapt_geometry::GeometricModel,
+    a: VertId,
+    b: VertId,
+) -> (Result<EdgeSwap, Veto>, bool) {
+    if mesh.has_edge_tri(a, b) {
+        let r = super::boundary_swap::boundary_swap_above(mesh, field, model, a, b, true);
+        (r, true)
+    } else {
+        let beyond = std::cell::Cell::new(false);
+        (
+            edge_swap_above(mesh, field, a, b, true, &beyond),
+            beyond.get(),
+        )
+    }
 }
 
 /// The best triangulation of the ring of interior edge `ab`, or why it has none. A
@@ -124,17 +149,19 @@ pub fn best_edge_swap(
     a: VertId,
     b: VertId,
 ) -> Result<EdgeSwap, Veto> {
-    edge_swap_above(mesh, field, a, b, false)
+    edge_swap_above(mesh, field, a, b, false, &std::cell::Cell::new(false))
 }
 
 /// [`best_edge_swap`], or with `raise` only a configuration whose worst η' is above the
-/// ring's ([`raising_swap`]).
+/// ring's ([`raising_swap`]). `beyond` is set when a configuration was given up for an edge
+/// or face found elsewhere in the mesh ([`raising_swap_reading`]).
 fn edge_swap_above(
     mesh: &Mesh,
     field: &MeshMetric,
     a: VertId,
     b: VertId,
     raise: bool,
+    beyond: &std::cell::Cell<bool>,
 ) -> Result<EdgeSwap, Veto> {
     if mesh.has_edge_tri(a, b) || mesh.has_edge_seg(a, b) {
         return Err(Veto::Classification("a boundary edge is not swapped here"));
@@ -181,6 +208,7 @@ fn edge_swap_above(
                     .iter()
                     .any(|&(i, j)| (j - i) % n > 1 && (i + n - j) % n > 1 && exists_edge(i, j));
                 if interior || exists_face(t) {
+                    beyond.set(true);
                     f64::NEG_INFINITY
                 } else {
                     tets_of(t)
