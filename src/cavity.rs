@@ -588,8 +588,9 @@ impl Cavity {
             aspects: new_metrics.iter().map(Metric::aspect_ratio).collect(),
         };
         let metric = |v: V| cells.metric(v);
+        let pure_move = self.is_pure_move(mesh);
         if let Mode::Judge(rules, true) = mode {
-            self.measure_edges(mesh, &metric, &mut e);
+            self.measure_edges(mesh, &metric, pure_move, &mut e);
             if e.max_length > rules.max_length {
                 return Err(fault(&e, Veto::TooLong));
             }
@@ -637,9 +638,10 @@ impl Cavity {
             let _ = self.qualities.0.set(qualities);
         }
         if !matches!(mode, Mode::Judge(..)) {
-            self.measure_edges(mesh, &metric, &mut e);
+            self.measure_edges(mesh, &metric, pure_move, &mut e);
         }
-        e.classification_ok = self.classification_ok(mesh);
+        // A pure move's cells are the mesh's own, over vertices that keep their entities.
+        e.classification_ok = pure_move || self.classification_ok(mesh);
         Ok(e)
     }
 
@@ -705,8 +707,15 @@ impl Cavity {
     }
 
     /// Every new edge's metric length into `e`: each edge of a new tet that is not an edge of
-    /// a removed tet, or that ends at a new or moved vertex.
-    fn measure_edges(&self, mesh: &Mesh, metric: &impl Fn(V) -> Metric, e: &mut Evaluation) {
+    /// a removed tet, or that ends at a new or moved vertex. `pure_move` is
+    /// [`Cavity::is_pure_move`].
+    fn measure_edges(
+        &self,
+        mesh: &Mesh,
+        metric: &impl Fn(V) -> Metric,
+        pure_move: bool,
+        e: &mut Evaluation,
+    ) {
         let changed = |v: V| match v {
             V::New(_) => true,
             V::Old(x) => self.moved(x).is_some(),
@@ -715,7 +724,6 @@ impl Cavity {
         // sorting them cost 4.4 % of the planar case's instructions. A pure move (smoothing,
         // relocation) adds back its removed tets, so every edge of a new tet is an old one
         // and only those at a moved vertex are measured: no set of old edges is needed.
-        let pure_move = self.is_pure_move(mesh);
         let mut old_edges = KeySet::with_room(if pure_move {
             0
         } else {
