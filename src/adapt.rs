@@ -81,10 +81,11 @@ pub struct Options {
     /// snapping (the mesh keeps its vertices, and its edges whatever their lengths; the
     /// report's `stop` is `not_run`). Default false.
     pub optimize_only: bool,
-    /// Optimization passes; 0 turns the stage off. Default 1. Measured at c44af0b on
-    /// `iso:0.025` on the cube (2 threads; share of tets with η' ≥ 0.7, optimization's
-    /// time): none 23.3 %; one pass 30.5 %, about 5 s (a third of the run); two 32.6 %,
-    /// about 10 s.
+    /// Optimization passes; 0 turns the stage off. Default 2. Measured at 69c75c6 (2
+    /// threads; share of tets with η' ≥ 0.7, the stage's share of the run): `iso:0.025` on
+    /// the cube, none 23.5 %, one pass 35.1 % (18-24 %), two 39.4 % (28-33 %; MMG3D 38.8 %);
+    /// `plane:0.6` (two outer passes) 35.7 % → 39.5 %, the wall 11.9 % → 13.3 %, the shock
+    /// 8.1 % → 9.3 % (each under 10 % of its run); four passes gave the plane 41.2 %.
     pub optimize_passes: usize,
     /// Coarse chords first ([`crate::refine::coarse_chords`]): before Fig. 6's first stage,
     /// boundary edges longer than `L_up` that cut across an arc wider than about 25° of their
@@ -158,7 +159,7 @@ impl Default for Options {
             final_rounds: 1,
             initial_rounds: 5,
             optimize_target: 0.7,
-            optimize_passes: 1,
+            optimize_passes: 2,
             optimize_only: false,
             chords_first: false,
             chordal: ChordalBound::Off,

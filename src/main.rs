@@ -221,7 +221,7 @@ struct AdaptArgs {
     final_rounds: Option<usize>,
     /// Optimization after the closing stage (swaps and vertex smoothing of the tets below
     /// --optimize-target and the vertices around them, in metric space): passes at most
-    /// [default 1; 0 turns it off].
+    /// [default 2; 0 turns it off].
     #[arg(long, value_name = "N")]
     optimize_passes: Option<usize>,
     /// The η' (mean ratio cubed, eq. 10, in metric space) optimization aims for: tets below
