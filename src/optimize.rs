@@ -23,7 +23,9 @@
 //! read still holds; a stale one waits for the next round. A smoothing reads only its
 //! vertex's star, so it holds while no tet around the vertex has changed since the round
 //! began ([`Mesh::star_stamp`]); a found swap, while its new edges exist nowhere else (its
-//! ring is its own); a refused swap, while no tet around its ring's vertices has changed.
+//! ring is its own); a refused swap, always when it read only the tets around its edge
+//! (which the round gave it alone), else while no tet around its ring's vertices has
+//! changed.
 //! The result does not depend on the number of threads.
 //!
 //! Only the choice of a round's candidates and the application are serial: the vertices a
@@ -242,7 +244,6 @@ pub fn optimize(
             &swap_rules,
             rules.swap_below,
             &listed,
-            &mut memory,
             &mut stats,
         );
         smooth_listed(
@@ -280,7 +281,6 @@ fn swap_listed(
     rules: &Rules,
     swap_below: f64,
     listed: &[TetId],
-    memory: &mut Refusals,
     stats: &mut OptimizeStats,
 ) {
     // Each edge once, though several listed tets hold it.
@@ -293,13 +293,17 @@ fn swap_listed(
         .collect();
     edges.par_sort_unstable();
     edges.dedup();
-    // The ring sizes on the pool too (the order kept): on the driver thread they were an
-    // eighth of the stage's serial samples on `iso:0.025`.
-    let edges: Vec<[VertId; 2]> = edges
-        .into_par_iter()
-        .filter(|[a, b]| swap_judged(mesh, *a, *b))
+    // The ring sizes on the pool too (on the driver thread they were an eighth of the
+    // stage's serial samples on `iso:0.025`), the list kept in place (a second list beside
+    // the first, with its capacity from before `dedup`, raised the peak at 3M tets by 5 %).
+    let keep: Vec<bool> = edges
+        .par_iter()
+        .map(|[a, b]| swap_judged(mesh, *a, *b))
         .collect();
-    swap_pass(mesh, field, model, rules, edges, memory, stats);
+    let mut kept = keep.iter();
+    edges.retain(|_| kept.next() == Some(&true));
+    edges.shrink_to_fit();
+    swap_pass(mesh, field, model, rules, edges, stats);
 }
 
 /// The smoothing pass of one optimization pass: every vertex of the listed tets still alive,
@@ -326,18 +330,17 @@ fn smooth_listed(
     smooth_pass(mesh, field, model, rules, band, verts, memory, stats);
 }
 
-/// Refused candidates, with the mesh clock of the refusal: a vertex's smoothing reads only
+/// Refused vertices, with the mesh clock of the refusal: a vertex's smoothing reads only
 /// its star (positions, metrics and cells around it), so while [`Mesh::star_stamp`] of the
-/// vertex is not younger it is refused again and not judged (a smoothed vertex is kept here
+/// vertex is not younger it is refused again and not judged. A smoothed vertex is kept here
 /// too, with the clock after its move: it is smoothed again only once a change around it
-/// renews its star; on `iso:0.025` that skipped 3,900 of 268,500 judgements, for the same
-/// share of η' ≥ 0.7); an edge's swap reads the tets around it (and which edges its ring's
-/// vertices have: a refused swap whose ring's vertices gained an edge elsewhere stays
-/// refused, one that lost one might not), remembered by the stamps of its two ends.
+/// renews its star (on `iso:0.025`, two passes, that skipped 5,400 of 270,000 judgements).
+/// Swaps are not remembered: their refusals, kept by the stamps of the edge's two ends until
+/// 3a47304, spared 21 of 737,000 judgements there (the smoothing between the passes renews
+/// nearly every ring) for millions of entries at 3M tets.
 #[derive(Default)]
 struct Refusals {
     verts: IdMap<VertId, (u64, u64)>,
-    edges: IdMap<[VertId; 2], ([u64; 2], u64)>,
     /// Whether refusals are remembered (a pass after this one may read them).
     recording: bool,
 }
@@ -351,19 +354,6 @@ impl Refusals {
     fn refuse_vert(&mut self, mesh: &Mesh, v: VertId) {
         if self.recording {
             self.verts.insert(v, (mesh.vert_birth(v), mesh.clock()));
-        }
-    }
-    fn edge_holds(&self, mesh: &Mesh, e: [VertId; 2]) -> bool {
-        self.edges.get(&e).is_some_and(|(births, at)| {
-            e.iter().zip(births).all(|(v, b)| {
-                mesh.is_vert_alive(*v) && mesh.vert_birth(*v) == *b && mesh.star_stamp(*v) <= *at
-            })
-        })
-    }
-    fn refuse_edge(&mut self, mesh: &Mesh, e: [VertId; 2]) {
-        if self.recording {
-            let births = e.map(|v| mesh.vert_birth(v));
-            self.edges.insert(e, (births, mesh.clock()));
         }
     }
 }
@@ -459,14 +449,14 @@ struct RoundApplied<H> {
 /// Apply a round's judgements `found` (one per `taken` candidate) in list order: a
 /// candidate for which `holds` (given the mesh as it is now, the candidate's region, its
 /// judgement and the clock when the round began) says no is stale; else its cavity is
-/// applied, or its veto counted in `vetoes` and `refuse` remembers it.
+/// applied, or its veto counted in `vetoes`, and `judged` is told of it.
 fn apply_round<H>(
     mesh: &mut Mesh,
     field: &mut MeshMetric,
     taken: Vec<H>,
     found: Vec<Judgement>,
     vetoes: &mut VetoCounts,
-    mut remember: impl FnMut(&Mesh, H, bool),
+    mut judged: impl FnMut(&Mesh, H),
     holds: impl Fn(&Mesh, &[VertId], &Result<Cavity, crate::cavity::Veto>, u64) -> bool,
 ) -> RoundApplied<H> {
     let began = mesh.clock();
@@ -487,11 +477,11 @@ fn apply_round<H>(
                 debug_assert!(c.remove_verts.is_empty());
                 c.apply(mesh, field);
                 done.applied += 1;
-                remember(mesh, h, true);
+                judged(mesh, h);
             }
             Err(v) => {
                 vetoes.add(v);
-                remember(mesh, h, false);
+                judged(mesh, h);
             }
         }
     }
@@ -557,7 +547,7 @@ fn smooth_pass(
             taken,
             found,
             &mut stats.vetoes,
-            |m, v, _| memory.refuse_vert(m, v),
+            |m, v| memory.refuse_vert(m, v),
             |m, region, _, began| unchanged(m, region, began),
         );
         stats.smooth_judged += done.judged;
@@ -600,11 +590,8 @@ fn swap_pass(
     model: &dyn GeometricModel,
     rules: &Rules,
     edges: Vec<[VertId; 2]>,
-    memory: &mut Refusals,
     stats: &mut OptimizeStats,
 ) {
-    let mut edges = edges;
-    edges.retain(|e| !memory.edge_holds(mesh, *e));
     let mut taken_in = vec![0u32; mesh.tet_capacity()];
     let mut round = 0u32;
     let mut queue = VecDeque::from(edges);
@@ -672,11 +659,7 @@ fn swap_pass(
             taken,
             found,
             &mut stats.vetoes,
-            |m, e, applied| {
-                if !applied {
-                    memory.refuse_edge(m, e)
-                }
-            },
+            |_, _| {},
             |m, region, r, began| match r {
                 Ok(c) if !one => new_edges_free(m, c),
                 _ => unchanged(m, region, began),
