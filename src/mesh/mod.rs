@@ -293,12 +293,11 @@ impl Mesh {
     }
     /// Vertices sharing an edge with `v`, sorted by id. O(local): the tets around `v`.
     pub fn vert_neighbours(&self, v: VertId) -> Vec<VertId> {
-        let mut out: Vec<VertId> = self
-            .vert_tets(v)
-            .iter()
-            .flat_map(|t| self.tet(*t))
-            .filter(|w| *w != v)
-            .collect();
+        // Room for every tet's three others at once: collected from a filter, the list grew
+        // by doubling, five or six times for a star of 20-30 tets.
+        let star = self.vert_tets(v);
+        let mut out: Vec<VertId> = Vec::with_capacity(3 * star.len());
+        out.extend(star.iter().flat_map(|t| self.tet(*t)).filter(|w| *w != v));
         out.sort_unstable();
         out.dedup();
         out
@@ -448,7 +447,10 @@ impl Mesh {
     }
     /// Tets that use both `a` and `b` (the tets around edge `ab`). O(adjacency of `a`).
     pub fn edge_tets(&self, a: VertId, b: VertId) -> Vec<TetId> {
-        self.edge_tets_iter(a, b).collect()
+        // Room for a usual ring at once (a filter's collect starts at 4 and doubles).
+        let mut out = Vec::with_capacity(8);
+        out.extend(self.edge_tets_iter(a, b));
+        out
     }
     /// [`Mesh::edge_tets`] without collecting them, in the same order (`a`'s adjacency).
     #[inline]

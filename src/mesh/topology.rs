@@ -67,12 +67,10 @@ impl Mesh {
     /// The vertices `w > v` sharing an edge with `v`, sorted: the edges whose lower end is
     /// `v`. O(local).
     pub fn upper_neighbours(&self, v: VertId) -> Vec<VertId> {
-        let mut out: Vec<VertId> = self
-            .vert_tets(v)
-            .iter()
-            .flat_map(|t| self.tet(*t))
-            .filter(|w| *w > v)
-            .collect();
+        // Sized at once, as `vert_neighbours` is (about half of a star's others are above).
+        let star = self.vert_tets(v);
+        let mut out: Vec<VertId> = Vec::with_capacity(2 * star.len());
+        out.extend(star.iter().flat_map(|t| self.tet(*t)).filter(|w| *w > v));
         out.sort_unstable();
         out.dedup();
         out

@@ -74,13 +74,14 @@ fn sorted_dedup(mut v: Vec<VertId>) -> Vec<VertId> {
 /// Violating it pinches the mesh (two cells glued along a face or edge they should not
 /// share).
 fn check_link(mesh: &Mesh, a: VertId, b: VertId) -> Result<(), Veto> {
-    let ring = sorted_dedup(
-        mesh.edge_tets(a, b)
-            .iter()
+    let tets = mesh.edge_tets(a, b);
+    let mut ring = Vec::with_capacity(2 * tets.len());
+    ring.extend(
+        tets.iter()
             .flat_map(|t| mesh.tet(*t))
-            .filter(|x| *x != a && *x != b)
-            .collect(),
+            .filter(|x| *x != a && *x != b),
     );
+    let ring = sorted_dedup(ring);
     // Every common neighbour in the ring: `b`'s neighbours are scanned with repeats
     // against `a`'s sorted ones, which costs less than sorting them too.
     let na = mesh.vert_neighbours(a);
@@ -205,15 +206,18 @@ pub fn collapse_edge_within(
     }
     check_classification(mesh, remove, keep)?;
     check_volumes(mesh, remove, keep, mesh.coord(keep))?;
-    let mut ring: Vec<VertId> = edge_tets.iter().flat_map(|t| mesh.tet(*t)).collect();
+    // Both lists sized at once (collected from flat maps, they grew by doubling).
+    let mut ring: Vec<VertId> = Vec::with_capacity(4 * edge_tets.len());
+    ring.extend(edge_tets.iter().flat_map(|t| mesh.tet(*t)));
     ring.sort_unstable();
     ring.dedup();
-    let mut far: Vec<VertId> = mesh
-        .vert_tets(remove)
-        .iter()
-        .flat_map(|t| mesh.tet(*t))
-        .filter(|u| ring.binary_search(u).is_err())
-        .collect();
+    let star = mesh.vert_tets(remove);
+    let mut far: Vec<VertId> = Vec::with_capacity(2 * star.len());
+    far.extend(
+        star.iter()
+            .flat_map(|t| mesh.tet(*t))
+            .filter(|u| ring.binary_search(u).is_err()),
+    );
     far.sort_unstable();
     far.dedup();
     if far
