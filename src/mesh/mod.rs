@@ -313,33 +313,35 @@ impl Mesh {
         if tets.is_empty() {
             return None;
         }
-        // The two other vertices of each tet, ordered so that (a, b, c, d) is positive.
-        let others: Vec<[VertId; 2]> = tets
-            .iter()
-            .map(|t| {
-                let tv = self.tet(*t);
-                let mut rest = tv.iter().copied().filter(|x| *x != a && *x != b);
-                let (c, d) = (rest.next()?, rest.next()?);
-                Some(if parity_of(tv, [a, b, c, d]) {
-                    [c, d]
-                } else {
-                    [d, c]
-                })
-            })
-            .collect::<Option<_>>()?;
+        // The two other vertices of each tet, ordered so that (a, b, c, d) is positive. (Every
+        // list is sized at once: this runs for every swap judged.)
+        let k = tets.len();
+        let mut others: Vec<[VertId; 2]> = Vec::with_capacity(k);
+        for t in &tets {
+            let tv = self.tet(*t);
+            let mut rest = tv.iter().copied().filter(|x| *x != a && *x != b);
+            let (c, d) = (rest.next()?, rest.next()?);
+            others.push(if parity_of(tv, [a, b, c, d]) {
+                [c, d]
+            } else {
+                [d, c]
+            });
+        }
         // Start at a tet whose first ring vertex ends no other tet (an open fan's start).
-        let start = (0..tets.len())
+        let start = (0..k)
             .find(|&i| !others.iter().any(|o| o[1] == others[i][0]))
             .unwrap_or(0);
-        let mut order = vec![start];
-        let mut used = vec![false; tets.len()];
+        let mut used = vec![false; k];
         used[start] = true;
-        let mut ring = vec![others[start][0], others[start][1]];
-        while order.len() < tets.len() {
+        let mut in_order = Vec::with_capacity(k);
+        in_order.push(tets[start]);
+        let mut ring = Vec::with_capacity(k + 1);
+        ring.extend(others[start]);
+        while in_order.len() < k {
             let last = *ring.last()?;
-            let next = (0..tets.len()).find(|&j| !used[j] && others[j][0] == last)?;
+            let next = (0..k).find(|&j| !used[j] && others[j][0] == last)?;
             used[next] = true;
-            order.push(next);
+            in_order.push(tets[next]);
             ring.push(others[next][1]);
         }
         let closed = ring.first() == ring.last();
@@ -347,7 +349,7 @@ impl Mesh {
             ring.pop();
         }
         Some(EdgeRing {
-            tets: order.into_iter().map(|i| tets[i]).collect(),
+            tets: in_order,
             ring,
             closed,
         })
