@@ -238,15 +238,20 @@ fn build(mesh: &Mesh, remove: VertId, keep: VertId) -> Result<Cavity, Veto> {
         ..Default::default()
     };
     // Tets: those on the edge vanish, the rest of the removed vertex's star is re-attached.
+    // Every list sized at once (filled by pushes and filters, they grew by doubling).
     let star: Vec<TetId> = mesh.vert_tets(remove).to_vec();
-    let keep_only: Vec<TetId> = mesh
-        .vert_tets(keep)
-        .iter()
-        .copied()
-        .filter(|t| !mesh.tet(*t).contains(&remove))
-        .collect();
+    let keep_star = mesh.vert_tets(keep);
+    let mut keep_only: Vec<TetId> = Vec::with_capacity(keep_star.len());
+    keep_only.extend(
+        keep_star
+            .iter()
+            .copied()
+            .filter(|t| !mesh.tet(*t).contains(&remove)),
+    );
     let keep_keys: Vec<[VertId; 4]> = keep_only.iter().map(|t| sorted4(mesh.tet(*t))).collect();
-    let mut new_tets: Vec<[VertId; 4]> = Vec::new();
+    let mut new_tets: Vec<[VertId; 4]> = Vec::with_capacity(star.len());
+    c.remove_tets.reserve_exact(star.len());
+    c.add_tets.reserve_exact(star.len());
     for t in &star {
         c.remove_tets.push(*t);
         let tv = mesh.tet(*t);
@@ -262,7 +267,7 @@ fn build(mesh: &Mesh, remove: VertId, keep: VertId) -> Result<Cavity, Veto> {
     }
     // Faces of the new tets must keep their number of users; a boundary triangle must not
     // gain a tet on its outer side.
-    let mut face_uses: Vec<u128> = Vec::new();
+    let mut face_uses: Vec<u128> = Vec::with_capacity(3 * (keep_only.len() + new_tets.len()));
     for tv in keep_only
         .iter()
         .map(|t| mesh.tet(*t))
