@@ -724,19 +724,16 @@ impl Cavity {
         // sorting them cost 4.4 % of the planar case's instructions. A pure move (smoothing,
         // relocation) adds back its removed tets, so every edge of a new tet is an old one
         // and only those at a moved vertex are measured: no set of old edges is needed.
-        let mut old_edges = KeySet::with_room(if pure_move {
-            0
-        } else {
-            6 * self.remove_tets.len()
-        });
-        if !pure_move {
+        let old_edges = (!pure_move).then(|| {
+            let mut old = KeySet::with_room(6 * self.remove_tets.len());
             for t in &self.remove_tets {
                 let tv = mesh.tet(*t);
                 for [a, b] in TET_EDGES {
-                    old_edges.insert(edge_key(V::Old(tv[a]), V::Old(tv[b])));
+                    old.insert(edge_key(V::Old(tv[a]), V::Old(tv[b])));
                 }
             }
-        }
+            old
+        });
         // Each new edge measured once; max and min lengths do not depend on the order.
         // (A tet of a pure move has at most three edges at its moved vertex.)
         let mut seen = KeySet::with_room(if pure_move { 3 } else { 6 } * self.add_tets.len());
@@ -744,7 +741,9 @@ impl Cavity {
             for [a, b] in TET_EDGES {
                 let (x, y) = (tv[a], tv[b]);
                 let k = edge_key(x, y);
-                let new_edge = changed(x) || changed(y) || (!pure_move && !old_edges.contains(k));
+                let new_edge = changed(x)
+                    || changed(y)
+                    || old_edges.as_ref().is_some_and(|old| !old.contains(k));
                 if new_edge && seen.insert(k) {
                     let l = crate::metric::edge_length(
                         self.pos(mesh, x),

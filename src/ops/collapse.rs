@@ -72,9 +72,9 @@ fn sorted_dedup(mut v: Vec<VertId>) -> Vec<VertId> {
 /// The link condition at each level of the complex: vertices joined to both ends by tets,
 /// by boundary triangles and by segments must be exactly those of the cells around the edge.
 /// Violating it pinches the mesh (two cells glued along a face or edge they should not
-/// share).
-fn check_link(mesh: &Mesh, a: VertId, b: VertId) -> Result<(), Veto> {
-    let tets = mesh.edge_tets(a, b);
+/// share). `tets` are the tets around the edge ([`Mesh::edge_tets`]), which every caller
+/// has already found.
+fn check_link(mesh: &Mesh, a: VertId, b: VertId, tets: &[TetId]) -> Result<(), Veto> {
     let mut ring = Vec::with_capacity(2 * tets.len());
     ring.extend(
         tets.iter()
@@ -160,6 +160,20 @@ fn normal(mesh: &Mesh, f: [VertId; 3]) -> DVec3 {
     (p[1] - p[0]).cross(p[2] - p[0])
 }
 
+/// The tets around edge `(remove, keep)` ([`Mesh::edge_tets`]), or a veto when it is not an
+/// edge of the mesh.
+fn tets_of_edge(mesh: &Mesh, remove: VertId, keep: VertId) -> Result<Vec<TetId>, Veto> {
+    let tets = if remove == keep {
+        Vec::new()
+    } else {
+        mesh.edge_tets(remove, keep)
+    };
+    if tets.is_empty() {
+        return Err(Veto::Topology("not an edge"));
+    }
+    Ok(tets)
+}
+
 /// The cavity of collapsing edge `(remove, keep)` with `remove` merged into `keep`, or the
 /// rule that forbids it. Checked here: Fig. 14 against the model topology (the removed
 /// vertex's own entity, model vertices stay), the link condition, no doubled tet, triangle
@@ -168,17 +182,10 @@ fn normal(mesh: &Mesh, f: [VertId; 3]) -> DVec3 {
 /// move, so a boundary vertex that survives stays on the CAD. Shape and metric lengths are
 /// the caller's to assess. Cost: O(local) (the stars of both vertices).
 pub fn collapse_edge(mesh: &Mesh, remove: VertId, keep: VertId) -> Result<Cavity, Veto> {
-    let edge_tets = if remove == keep {
-        Vec::new()
-    } else {
-        mesh.edge_tets(remove, keep)
-    };
-    if edge_tets.is_empty() {
-        return Err(Veto::Topology("not an edge"));
-    }
+    let edge_tets = tets_of_edge(mesh, remove, keep)?;
     check_classification(mesh, remove, keep)?;
     check_volumes(mesh, remove, keep, mesh.coord(keep))?;
-    check_link(mesh, remove, keep)?;
+    check_link(mesh, remove, keep, &edge_tets)?;
     build(mesh, remove, keep)
 }
 
@@ -196,14 +203,7 @@ pub fn collapse_edge_within(
     keep: VertId,
     max_length: f64,
 ) -> Result<Cavity, Veto> {
-    let edge_tets = if remove == keep {
-        Vec::new()
-    } else {
-        mesh.edge_tets(remove, keep)
-    };
-    if edge_tets.is_empty() {
-        return Err(Veto::Topology("not an edge"));
-    }
+    let edge_tets = tets_of_edge(mesh, remove, keep)?;
     check_classification(mesh, remove, keep)?;
     check_volumes(mesh, remove, keep, mesh.coord(keep))?;
     // Both lists sized at once (collected from flat maps, they grew by doubling).
@@ -226,7 +226,7 @@ pub fn collapse_edge_within(
     {
         return Err(Veto::TooLong);
     }
-    check_link(mesh, remove, keep)?;
+    check_link(mesh, remove, keep, &edge_tets)?;
     build(mesh, remove, keep)
 }
 
@@ -372,12 +372,10 @@ pub fn collapse_edge_to(
     if !pos.is_finite() {
         return Err(Veto::Geometry("the merge point is not finite"));
     }
-    if remove == keep || !mesh.has_edge(remove, keep) {
-        return Err(Veto::Topology("not an edge"));
-    }
+    let edge_tets = tets_of_edge(mesh, remove, keep)?;
     check_volumes(mesh, remove, keep, pos)?;
     check_classification(mesh, remove, keep)?;
-    check_link(mesh, remove, keep)?;
+    check_link(mesh, remove, keep, &edge_tets)?;
     let mut c = build(mesh, remove, keep)?;
     // The kept vertex's own tets are rebuilt over the same vertices, so that the evaluation
     // sees them at its new position.
