@@ -83,7 +83,7 @@ pub struct Options {
     pub optimize_only: bool,
     /// Optimization passes; 0 turns the stage off. Default 2. Measured at 69c75c6 (2
     /// threads; share of tets with η' ≥ 0.7, the stage's share of the run): `iso:0.025` on
-    /// the cube, none 23.5 %, one pass 35.1 % (18-24 %), two 39.4 % (28-33 %; MMG3D 38.8 %);
+    /// the cube, none 23.5 %, one pass 35.1 % (18-24 %), two 39.4 % (26-40 %; MMG3D 38.8 %);
     /// `plane:0.6` (two outer passes) 35.7 % → 39.5 %, the wall 11.9 % → 13.3 %, the shock
     /// 8.1 % → 9.3 % (each under 10 % of its run); four passes gave the plane 41.2 %.
     pub optimize_passes: usize,
